@@ -1,0 +1,125 @@
+"""The sampled-data controller interface, and the simplest controllers.
+
+A controller runs at sample instants t_k = k h. At each sample it receives
+the sensor's measurement ``y`` and a contact flag (1 if the swing foot struck
+the ground since the previous sample, 0 otherwise: the foot-contact switch),
+updates its internal state ``z`` and returns the joint torques (4,), held
+constant until the next sample (zero-order hold).
+
+A controller gives this update in one or both of two forms:
+
+* :meth:`Controller.casadi_update`, a CasADi function
+  ``(t, h, y, impact, z) -> (torque, z_next)``; the simulator then compiles a
+  whole sample (sensor, controller, plant integration, event and fall checks)
+  into one C function and runs many samples per Python call;
+* :meth:`Controller.update`, plain Python with NumPy arrays (any user code);
+  the simulator then calls it once per sample.
+"""
+
+from __future__ import annotations
+
+from abc import ABC
+
+import casadi as ca
+import numpy as np
+
+from .._validation import as_vector
+
+__all__ = ["Controller", "ZeroTorque", "ConstantTorque", "JointPD"]
+
+
+class Controller(ABC):
+    """Base class of sampled-data controllers (see the module docstring).
+
+    Attributes
+    ----------
+    n_state : int
+        Dimension of the internal state ``z`` (0 for a static feedback).
+    measures_velocities : bool
+        True if the controller needs joint velocities in its measurement
+        (``y = (q, dq)``, 10 entries); false if it uses joint positions only
+        (``y = q``, 5 entries).
+    name : str
+        Short label used in results and figures.
+    """
+
+    n_state: int = 0
+    measures_velocities: bool = True
+    name: str = "controller"
+
+    def initial_state(self, t0: float, y0: np.ndarray) -> np.ndarray:
+        """Internal state at the first sample, from the first measurement."""
+        return np.zeros(self.n_state)
+
+    def casadi_update(self) -> ca.Function | None:
+        """CasADi function ``(t, h, y, impact, z) -> (torque(4), z_next)``, or None."""
+        return None
+
+    def update(self, t: float, h: float, y: np.ndarray, impact: bool, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One sample: returns ``(torque (4,), z_next (n_state,))``.
+
+        The default evaluates :meth:`casadi_update`; pure-Python controllers override this.
+        """
+        fn = self.casadi_update()
+        if fn is None:
+            raise NotImplementedError(f"{type(self).__name__} defines neither update() nor casadi_update()")
+        tau, z_next = fn(t, h, y, float(impact), z)
+        return np.asarray(tau).ravel(), np.asarray(z_next).ravel()
+
+    def on_sample_log(self, z: np.ndarray) -> np.ndarray:
+        """What the simulator records of the internal state (default: all of it)."""
+        return z
+
+
+def _sym_inputs(n_y: int, n_z: int):
+    t = ca.SX.sym("t")
+    h = ca.SX.sym("h")
+    y = ca.SX.sym("y", n_y)
+    impact = ca.SX.sym("impact")
+    z = ca.SX.sym("z", n_z)
+    return t, h, y, impact, z
+
+
+class ZeroTorque(Controller):
+    """No actuation at all (a passive robot)."""
+
+    name = "zero"
+
+    def casadi_update(self) -> ca.Function:
+        t, h, y, impact, z = _sym_inputs(10, 0)
+        return ca.Function("zero_torque", [t, h, y, impact, z], [ca.DM.zeros(4), z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
+
+
+class ConstantTorque(Controller):
+    """A constant torque vector (N m), e.g. for testing the zero-order hold."""
+
+    name = "constant"
+
+    def __init__(self, torque):
+        self.torque = as_vector(torque, "torque", 4)
+
+    def casadi_update(self) -> ca.Function:
+        t, h, y, impact, z = _sym_inputs(10, 0)
+        tau = ca.DM(self.torque)
+        return ca.Function("constant_torque", [t, h, y, impact, z], [tau, z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
+
+
+class JointPD(Controller):
+    """Independent PD loops holding the actuated joints at a set point.
+
+    ``torque = Kp (q_a,ref - q_a) - Kd dq_a`` with scalar or (4,) gains.
+    Used for the standing demo; it does not walk.
+    """
+
+    name = "joint_pd"
+
+    def __init__(self, q_ref, kp=200.0, kd=20.0):
+        self.q_ref = as_vector(q_ref, "q_ref", 4)
+        self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (4,)).copy()
+        self.kd = np.broadcast_to(np.asarray(kd, dtype=float), (4,)).copy()
+
+    def casadi_update(self) -> ca.Function:
+        t, h, y, impact, z = _sym_inputs(10, 0)
+        qa, dqa = y[1:5], y[6:10]
+        tau = ca.DM(self.kp) * (ca.DM(self.q_ref) - qa) - ca.DM(self.kd) * dqa
+        return ca.Function("joint_pd", [t, h, y, impact, z], [tau, z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])

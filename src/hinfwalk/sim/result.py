@@ -1,0 +1,211 @@
+"""The result of a hybrid simulation: sampled trajectory, impacts, and how the run ended."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_save_npz, atomic_write_json
+
+__all__ = ["SimResult", "PHASE_WEIGHTS"]
+
+#: theta = q1 + q2 / 2 (59)
+PHASE_WEIGHTS = np.array([1.0, 0.5, 0.0, 0.0, 0.0])
+
+_ARRAYS = (
+    "t",
+    "q",
+    "dq",
+    "torque",
+    "grf",
+    "step",
+    "stance_foot",
+    "controller_state",
+    "impact_t",
+    "impact_q_minus",
+    "impact_dq_minus",
+    "impact_q_plus",
+    "impact_dq_plus",
+    "impact_impulse",
+    "impact_slope",
+)
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """A simulated run (arrays in SI units, one row per controller sample).
+
+    Attributes
+    ----------
+    t : ndarray (M,)
+        Sample instants (s).
+    q, dq : ndarray (M, 5)
+        Plant state at each sample instant (the stance-leg labels of that step).
+    torque : ndarray (M, 4)
+        Torque applied (held) from each sample instant (N m).
+    grf : ndarray (M, 2)
+        Stance-foot ground force (F_x, F_y) at each sample instant (N).
+    step : ndarray (M,) int
+        Index of the step each sample belongs to (0 before the first impact).
+    stance_foot : ndarray (M, 2)
+        World position (m) of the stance foot (for animation and distance).
+    controller_state : ndarray (M, n_z)
+        The controller's internal state (e.g. an observer's estimate).
+    impact_t : ndarray (K,)
+        Impact instants (s), located to the event tolerance.
+    impact_q_minus, impact_dq_minus, impact_q_plus, impact_dq_plus : ndarray (K, 5)
+        State just before and just after each impact (post-impact relabeled).
+    impact_impulse : ndarray (K, 2)
+        Ground impulse on the new stance foot (N s).
+    impact_slope : ndarray (K,)
+        Virtual slope (rad) of the ground the foot landed on.
+    status : str
+        ``"completed"`` (the requested steps), ``"t_max"`` (time limit) or ``"fall"``.
+    fall_reason : str or None
+        Why the run ended early.
+    end_time : float
+        Time (s) at which the run ended.
+    meta : dict
+        Settings and diagnostics (sample time, tolerances, wall time ...).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    torque: np.ndarray
+    grf: np.ndarray
+    step: np.ndarray
+    stance_foot: np.ndarray
+    controller_state: np.ndarray
+    impact_t: np.ndarray
+    impact_q_minus: np.ndarray
+    impact_dq_minus: np.ndarray
+    impact_q_plus: np.ndarray
+    impact_dq_plus: np.ndarray
+    impact_impulse: np.ndarray
+    impact_slope: np.ndarray
+    status: str
+    fall_reason: str | None
+    end_time: float
+    meta: dict = field(default_factory=dict)
+
+    # -- summaries ---------------------------------------------------------------------
+    @property
+    def completed(self) -> bool:
+        """True unless the robot fell."""
+        return self.status != "fall"
+
+    @property
+    def steps(self) -> int:
+        """Number of impacts (completed steps)."""
+        return int(len(self.impact_t))
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Phase variable theta = q1 + q2/2 at each sample (rad)."""
+        return self.q @ PHASE_WEIGHTS
+
+    @property
+    def dtheta(self) -> np.ndarray:
+        """Phase velocity (rad/s) at each sample."""
+        return self.dq @ PHASE_WEIGHTS
+
+    def step_durations(self) -> np.ndarray:
+        """Durations (s) of the completed steps after the first impact."""
+        return np.diff(self.impact_t)
+
+    def step_lengths(self) -> np.ndarray:
+        """Horizontal distance (m) covered by each step (swing foot at impact)."""
+        sf = self.stance_foot
+        if len(self.impact_t) == 0:
+            return np.zeros(0)
+        # the stance foot position changes at each impact: take one value per step
+        starts = [sf[0, 0]]
+        for k in range(1, len(self.impact_t) + 1):
+            idx = np.flatnonzero(self.step == k)
+            if len(idx):
+                starts.append(sf[idx[0], 0])
+        return np.diff(np.array(starts))
+
+    def poincare(self, theta_section: float = np.pi / 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Crossings of the section theta = ``theta_section`` (decreasing theta).
+
+        Returns
+        -------
+        t_cross : ndarray (P,)
+            Crossing times (s), by linear interpolation between samples.
+        x_cross : ndarray (P, 10)
+            Interpolated state (q, dq) at the crossings.
+        step : ndarray (P,) int
+            Step index of each crossing.
+        """
+        th = self.theta
+        same_step = self.step[1:] == self.step[:-1]
+        idx = np.flatnonzero((th[:-1] > theta_section) & (th[1:] <= theta_section) & same_step)
+        if len(idx) == 0:
+            return np.zeros(0), np.zeros((0, 10)), np.zeros(0, dtype=int)
+        lam = (th[idx] - theta_section) / (th[idx] - th[idx + 1])
+        x = np.hstack([self.q, self.dq])
+        xc = x[idx] + lam[:, None] * (x[idx + 1] - x[idx])
+        tc = self.t[idx] + lam * (self.t[idx + 1] - self.t[idx])
+        return tc, xc, self.step[idx]
+
+    def summary(self) -> dict:
+        """A few headline numbers (plain Python types)."""
+        fy = self.grf[:, 1] if len(self.grf) else np.zeros(1)
+        ratio = np.abs(self.grf[:, 0]) / np.maximum(self.grf[:, 1], 1e-12) if len(self.grf) else np.zeros(1)
+        return {
+            "status": self.status,
+            "completed": self.completed,
+            "steps": self.steps,
+            "fall_reason": self.fall_reason,
+            "end_time": float(self.end_time),
+            "min_normal_force": float(np.min(fy)),
+            "max_friction_ratio": float(np.max(ratio)),
+        }
+
+    # -- persistence ---------------------------------------------------------------------
+    def save(self, path: str | Path) -> tuple[Path, Path]:
+        """Write ``<path>.npz`` (arrays) and ``<path>.json`` (status, meta), each atomically."""
+        path = Path(path)
+        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        npz = atomic_save_npz(stem.with_suffix(".npz"), **arrays)
+        js = atomic_write_json(
+            stem.with_suffix(".json"),
+            {
+                "status": self.status,
+                "fall_reason": self.fall_reason,
+                "end_time": self.end_time,
+                "meta": self.meta,
+                "summary": self.summary(),
+            },
+        )
+        return npz, js
+
+    @classmethod
+    def load(cls, path: str | Path) -> "SimResult":
+        """Read a result written by :meth:`save`."""
+        path = Path(path)
+        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        with np.load(stem.with_suffix(".npz")) as data:
+            arrays = {name: data[name] for name in _ARRAYS}
+        info = json.loads(stem.with_suffix(".json").read_text())
+        return cls(**arrays, status=info["status"], fall_reason=info["fall_reason"], end_time=info["end_time"], meta=info["meta"])
+
+    def __eq__(self, other) -> bool:  # arrays compare elementwise; define equality as "same data"
+        if not isinstance(other, SimResult):
+            return NotImplemented
+        for f in fields(self):
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray):
+                if a.shape != b.shape or not np.array_equal(a, b):
+                    return False
+            elif f.name != "meta" and a != b:
+                return False
+        return True
+
+    __hash__ = None  # type: ignore[assignment]

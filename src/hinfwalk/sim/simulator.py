@@ -1,0 +1,714 @@
+"""Hybrid simulator of a biped under sampled-data control.
+
+How one run proceeds
+--------------------
+* The controller runs at t_k = k h (``sample_time`` h, 1 ms by default) and
+  its torque is held constant until the next sample (zero-order hold). It
+  sees only what its sensor gives it, and learns of an impact only at the
+  first sample after it (the contact flag).
+* Between samples the swing phase is integrated with Dormand-Prince 5(4)
+  substeps of at most ``max_substep`` (1 ms). The embedded error estimate,
+  scaled by ``atol + rtol |x|`` (both 1e-9 by default), must stay <= 1: a
+  sample that fails is integrated again with 2, 4, ... times more substeps.
+* The impact is located inside the sample where the swing foot's ground
+  clearance changes sign, by Brent's method on the integrated flow, to
+  ``event_tol`` (1e-11 s by default); the impact map is applied there and the
+  rest of the sample is integrated with the held torque (relabeled: the
+  motors keep pushing the same physical joints).
+* Falls end the run with a reason instead of an exception: hip below a bound,
+  a knee or the torso touching the ground, the stance-foot force pulling
+  (F_y <= 0) or leaving the friction cone, the swing foot striking the ground
+  behind the stance foot, an impact impulse outside the friction cone or
+  without lift-off, a step that never ends.
+
+Speed
+-----
+When the controller and the sensor provide CasADi forms, one whole sample
+(sensor, controller and observer update, plant integration, event and fall
+quantities) is one CasADi function; ``chunk`` samples are chained with
+``mapaccum`` and compiled to C once (cached on disk), so Python runs once
+per ``chunk`` samples, not once per integration step. A Python controller
+(``update`` only) is called once per sample instead.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import brentq
+
+from .._casadi import FastFunction, compile_function
+from .._validation import as_vector, check_positive
+from ..control.base import Controller
+from ..model.biped import PlanarBiped
+from ..model.symbolic import INPUT_MATRIX, POINT_NAMES
+from .disturbances import Disturbance, NoDisturbance
+from .integrators import integrate_fixed
+from .result import PHASE_WEIGHTS, SimResult
+from .sensors import JointSensor, Sensor
+from .terrain import FlatGround, Terrain
+
+__all__ = ["SimOptions", "Simulator", "simulate", "integrate_swing", "TORQUE_RELABEL"]
+
+#: Held torques after an impact, in the new labels: the motor of the old stance
+#: knee (q2) is now the swing knee (q5), and so on (q2<->q5, q3<->q4).
+TORQUE_RELABEL = np.fliplr(np.eye(4))
+
+_IDX = {name: i for i, name in enumerate(POINT_NAMES)}
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Numerical settings of the simulator.
+
+    Attributes
+    ----------
+    rtol, atol : float
+        Tolerances of the Dormand-Prince error estimate on x = (q, dq).
+    max_substep : float
+        Longest plant integration substep (s).
+    max_refine : int
+        A sample failing the tolerance is redone with up to 2**max_refine times more substeps.
+    event_tol : float
+        Tolerance (s) on the impact time.
+    chunk : int
+        Samples per compiled call.
+    hip_min : float or None
+        Fall if the hip drops below this height (m); default half the leg length.
+    max_step_time : float
+        Fall if a step lasts longer than this (s).
+    check_friction : bool
+        Fall if the stance force leaves the friction cone.
+    compile : bool
+        Generate and compile C code for the sample function (else the CasADi VM).
+    """
+
+    rtol: float = 1e-9
+    atol: float = 1e-9
+    max_substep: float = 1e-3
+    max_refine: int = 8
+    event_tol: float = 1e-11
+    chunk: int = 64
+    hip_min: float | None = None
+    max_step_time: float = 2.0
+    check_friction: bool = True
+    compile: bool = True
+
+    def __post_init__(self):
+        check_positive(self.rtol, "options.rtol")
+        check_positive(self.atol, "options.atol")
+        check_positive(self.max_substep, "options.max_substep")
+        check_positive(self.event_tol, "options.event_tol")
+        check_positive(self.max_step_time, "options.max_step_time")
+        if int(self.chunk) != self.chunk or not 1 <= self.chunk <= 100000:
+            raise ValueError(f"options.chunk must be an integer in [1, 100000]; got {self.chunk!r}")
+        if int(self.max_refine) != self.max_refine or not 0 <= self.max_refine <= 16:
+            raise ValueError(f"options.max_refine must be an integer in [0, 16]; got {self.max_refine!r}")
+
+
+class Simulator:
+    """A biped, a controller and their environment, built once and run many times.
+
+    Parameters
+    ----------
+    model : PlanarBiped
+        The plant.
+    controller : Controller
+        Sampled-data controller.
+    sample_time : float
+        Controller sample time h (s), in (0, 0.1].
+    sensor : Sensor, optional
+        Default: joint encoders giving q (and dq if the controller needs them).
+    disturbance : Disturbance, optional
+        External forces, measurement offsets, impact-map errors. Default none.
+    terrain : Terrain, optional
+        Slope per step. Default flat ground.
+    options : SimOptions, optional
+        Numerical settings.
+    """
+
+    def __init__(
+        self,
+        model: PlanarBiped,
+        controller: Controller,
+        *,
+        sample_time: float = 1e-3,
+        sensor: Sensor | None = None,
+        disturbance: Disturbance | None = None,
+        terrain: Terrain | None = None,
+        options: SimOptions | None = None,
+    ):
+        if not isinstance(model, PlanarBiped):
+            raise TypeError(f"model must be a PlanarBiped, got {type(model).__name__}")
+        if not isinstance(controller, Controller):
+            raise TypeError(f"controller must be a hinfwalk.control.Controller, got {type(controller).__name__}")
+        h = check_positive(sample_time, "sample_time")
+        if h > 0.1:
+            raise ValueError(f"sample_time must be in (0, 0.1] s; got {sample_time!r}")
+        self.model = model
+        self.controller = controller
+        self.h = h
+        self.sensor = sensor if sensor is not None else JointSensor(velocities=controller.measures_velocities)
+        if self.sensor.measures_velocities != controller.measures_velocities:
+            raise ValueError(
+                f"sensor gives {'q, dq' if self.sensor.measures_velocities else 'q only'} but controller "
+                f"{controller.name!r} expects {'q, dq' if controller.measures_velocities else 'q only'}"
+            )
+        self.disturbance = disturbance if disturbance is not None else NoDisturbance()
+        self.terrain = terrain if terrain is not None else FlatGround()
+        self.options = options if options is not None else SimOptions()
+        self.hip_min = self.options.hip_min if self.options.hip_min is not None else 0.5 * model.params.leg_length
+        self.mu = model.params.friction_coefficient
+        self.n_sub = max(1, math.ceil(h / self.options.max_substep - 1e-12))
+        self.n_z = int(controller.n_state)
+        self.n_s = int(self.sensor.n_state)
+        self.n_noise = int(self.sensor.n_noise)
+        self.n_acc = 1 + 10 + 4 + self.n_z + self.n_s
+        self._plant_cache: dict[int, FastFunction] = {}
+        self._build()
+
+    # -- symbolic pieces ------------------------------------------------------------------
+    def _rhs(self):
+        m = self.model
+        dist = self.disturbance
+
+        def f(t, x, tau):
+            q, dq = x[:5], x[5:]
+            w_e = dist.generalized_force(m, t, q, dq)
+            ddq = m.casadi.forward_dynamics(q, dq, tau, w_e[:5])
+            return ca.vertcat(dq, ddq)
+
+        return f
+
+    def _aux_expr(self, t, x, tau, alpha):
+        """Ground reaction at (t, x) with torque tau, and clearances at x."""
+        m = self.model
+        q, dq = x[:5], x[5:]
+        w_e = self.disturbance.generalized_force(m, t, q, dq)
+        ddq = m.casadi.forward_dynamics(q, dq, tau, w_e[:5])
+        grf = m.casadi.ground_reaction(q, dq, ddq, w_e)
+        pts = m.casadi.points(q)
+        slope = ca.tan(alpha)
+
+        def clearance(name):
+            p = pts[:, _IDX[name]]
+            return p[1] - slope * ca.fmax(p[0], 0)
+
+        quantities = ca.vertcat(
+            clearance("swing_foot"),
+            pts[0, _IDX["swing_foot"]],
+            pts[1, _IDX["hip"]],
+            clearance("stance_knee"),
+            clearance("swing_knee"),
+            clearance("torso_top"),
+        )
+        return grf, quantities
+
+    def _build(self):
+        opts = self.options
+        f = self._rhs()
+        t = ca.SX.sym("t")
+        x = ca.SX.sym("x", 10)
+        tau = ca.SX.sym("tau", 4)
+        hh = ca.SX.sym("h")
+        alpha = ca.SX.sym("alpha")
+
+        grf, quant = self._aux_expr(t, x, tau, alpha)
+        self._aux = FastFunction(ca.Function("aux", [t, x, tau, alpha], [grf, quant]))
+        offset_expr = self.disturbance.measurement_offset(t)
+        self._offset = FastFunction(ca.Function("offset", [t], [ca.densify(ca.reshape(offset_expr, 5, 1))]))
+        self._sensor_fn = self.sensor.casadi_function(self.model)
+        self._sensor = FastFunction(self._sensor_fn)
+        self._ctrl_fn = self.controller.casadi_update()
+        if self._ctrl_fn is not None:
+            n_y = self._ctrl_fn.size1_in(2)
+            if n_y != self.sensor.n_y:
+                raise ValueError(f"controller {self.controller.name!r} takes y of length {n_y}, sensor gives {self.sensor.n_y}")
+            self._ctrl = FastFunction(self._ctrl_fn)
+        else:
+            self._ctrl = None
+
+        self._chunk = None
+        if self._ctrl_fn is not None:
+            acc = ca.SX.sym("acc", self.n_acc)
+            noise = ca.SX.sym("noise", self.n_noise)
+            flag = ca.SX.sym("flag")
+            ts, xs, taup = acc[0], acc[1:11], acc[11:15]
+            z = acc[15 : 15 + self.n_z]
+            s = acc[15 + self.n_z :]
+            y, s_next = self._sensor_fn(ts, xs, taup, s, noise, flag, offset_expr_at(self.disturbance, ts))
+            tau_k, z_next = self._ctrl_fn(ts, hh, y, flag, z)
+            grf_k, _ = self._aux_expr(ts, xs, tau_k, alpha)
+            x_next, err = integrate_fixed(lambda tt, xx: f(tt, xx, tau_k), ts, xs, hh, self.n_sub, rtol=opts.rtol, atol=opts.atol)
+            _, quant_end = self._aux_expr(ts + hh, x_next, tau_k, alpha)
+            acc_next = ca.vertcat(ts + hh, x_next, tau_k, z_next, s_next)
+            out = ca.vertcat(tau_k, grf_k, err, quant_end)
+            sample = ca.Function("sample", [acc, noise, flag, alpha, hh], [acc_next, out])
+            chunk = sample.mapaccum("chunk", int(opts.chunk))
+            if opts.compile:
+                chunk = compile_function(chunk)
+            self._chunk = FastFunction(chunk)
+            self._n_out = int(out.numel())
+
+    def _plant(self, n_sub: int) -> FastFunction:
+        """Compiled ``(t, x, tau, h) -> (x_next, err)`` with ``n_sub`` substeps."""
+        fast = self._plant_cache.get(n_sub)
+        if fast is None:
+            f = self._rhs()
+            t = ca.SX.sym("t")
+            x = ca.SX.sym("x", 10)
+            tau = ca.SX.sym("tau", 4)
+            hh = ca.SX.sym("h")
+            x_next, err = integrate_fixed(lambda tt, xx: f(tt, xx, tau), t, x, hh, n_sub, rtol=self.options.rtol, atol=self.options.atol)
+            fast = self._plant_cache[n_sub] = FastFunction(ca.Function(f"plant{n_sub}", [t, x, tau, hh], [x_next, err]))
+        return fast
+
+    def _flow(self, t: float, x: np.ndarray, tau: np.ndarray, h: float) -> tuple[np.ndarray, int]:
+        """Integrate the plant over ``[t, t + h]`` meeting the tolerance; returns (x_next, substeps used)."""
+        n = max(1, math.ceil(h / self.options.max_substep - 1e-12))
+        for _ in range(self.options.max_refine + 1):
+            x_next, err = self._plant(n)(t, x, tau, h)
+            if err <= 1.0:
+                return x_next, n
+            n *= 2
+        return x_next, -n  # negative: tolerance not met even at the finest level
+
+    # -- one run ---------------------------------------------------------------------
+    def run(
+        self,
+        q0,
+        dq0,
+        *,
+        steps: int = 10,
+        t_max: float | None = None,
+        seed: int = 0,
+        z0=None,
+        progress: Callable[[float, int], None] | None = None,
+    ) -> SimResult:
+        """Simulate from ``(q0, dq0)`` until ``steps`` impacts, ``t_max`` or a fall.
+
+        Parameters
+        ----------
+        q0, dq0 : array_like (5,)
+            Initial state (single support, stance foot at the origin).
+        steps : int
+            Number of impacts after which the run is complete (>= 0).
+        t_max : float, optional
+            Time limit (s); default ``2 * steps + 2``.
+        seed : int
+            Seed of the sensor-noise generator (same seed, same result).
+        z0 : array_like, optional
+            Initial controller state; default ``controller.initial_state``.
+        progress : callable, optional
+            Called as ``progress(t, steps_done)`` after each chunk.
+        """
+        q0 = as_vector(q0, "q0", 5)
+        dq0 = as_vector(dq0, "dq0", 5)
+        if int(steps) != steps or steps < 0:
+            raise ValueError(f"steps must be a non-negative integer; got {steps!r}")
+        steps = int(steps)
+        t_max = float(2.0 * steps + 2.0 if t_max is None else check_positive(t_max, "t_max"))
+        wall0 = time.perf_counter()
+        rng = np.random.default_rng(seed)
+        h = self.h
+        opts = self.options
+
+        x = np.concatenate([q0, dq0])
+        s = np.asarray(self.sensor.initial_state(self.model, q0, dq0), dtype=float).reshape(self.n_s)
+        taup = np.zeros(4)
+        if z0 is None:
+            noise0 = np.zeros(self.n_noise)
+            y0, _ = self._sensor(0.0, x, taup, s, noise0, 0.0, self._offset(0.0))
+            z = np.asarray(self.controller.initial_state(0.0, np.atleast_1d(y0)), dtype=float).reshape(self.n_z)
+        else:
+            z = as_vector(z0, "z0", self.n_z)
+        t = 0.0
+        step = 0
+        t_step_start = 0.0
+        flag = 0.0
+        alpha = self.terrain.slope(0)
+        foot_world = np.zeros(2)
+        log = _Log(self.n_z)
+        impacts = _ImpactLog()
+        status, reason = "completed", None
+        n_refined = 0
+        n_tol_fail = 0
+
+        if steps == 0:
+            return self._finish(log, impacts, "completed", None, t, wall0, n_refined, n_tol_fail)
+
+        while True:
+            # ---- compute a batch of samples ---------------------------------------------------
+            if self._chunk is not None:
+                N = int(opts.chunk)
+                noise = rng.standard_normal((self.n_noise, N)) if self.n_noise else np.zeros((0, N))
+                flags = np.zeros(N)
+                flags[0] = flag
+                acc0 = np.concatenate([[t], x, taup, z, s])
+                acc_out, outs = self._chunk(acc0, noise, flags, np.full(N, alpha), np.full(N, h))
+                acc_out = acc_out.reshape(self.n_acc, N) if acc_out.ndim == 1 else acc_out
+                outs = outs.reshape(self._n_out, N) if outs.ndim == 1 else outs
+                acc_start = np.hstack([acc0[:, None], acc_out[:, :-1]])
+            else:
+                N = 1
+                noise = rng.standard_normal((self.n_noise, 1)) if self.n_noise else np.zeros((0, 1))
+                acc0 = np.concatenate([[t], x, taup, z, s])
+                y, s_next = self._sensor(t, x, taup, s, noise[:, 0], flag, self._offset(t))
+                tau_k, z_next = self.controller.update(t, h, np.atleast_1d(y), bool(flag), z)
+                tau_k = as_vector(tau_k, "controller torque", 4)
+                z_next = np.asarray(z_next, dtype=float).reshape(self.n_z)
+                grf_k, _ = self._aux(t, x, tau_k, alpha)
+                x_next, err = self._plant(self.n_sub)(t, x, tau_k, h)
+                _, quant_end = self._aux(t + h, x_next, tau_k, alpha)
+                acc_start = acc0[:, None]
+                acc_out = np.concatenate([[t + h], x_next, tau_k, z_next, np.atleast_1d(s_next)])[:, None]
+                outs = np.concatenate([tau_k, grf_k, [err], quant_end])[:, None]
+
+            tau_all = outs[0:4]
+            grf_all = outs[4:6]
+            err_all = outs[6]
+            q_end = outs[7:13]
+            clear_end = q_end[0]
+            t_start = acc_start[0]
+
+            # ---- find the first sample needing attention ------------------------------------
+            special = err_all > 1.0
+            special |= clear_end < 0.0
+            special |= q_end[2] < self.hip_min
+            special |= np.min(q_end[3:6], axis=0) < 0.0
+            special |= grf_all[1] <= 0.0
+            if opts.check_friction:
+                special |= np.abs(grf_all[0]) > self.mu * grf_all[1]
+            special |= t_start + h > t_max + 1e-12
+            special |= t_start + h - t_step_start > opts.max_step_time
+            hits = np.flatnonzero(special)
+            n_ok = int(hits[0]) if len(hits) else N
+
+            if n_ok:
+                log.add_block(
+                    t_start[:n_ok], acc_start[1:11, :n_ok], tau_all[:, :n_ok], grf_all[:, :n_ok], step, foot_world,
+                    acc_start[15 : 15 + self.n_z, :n_ok],
+                )
+            if n_ok:
+                last = acc_out[:, n_ok - 1]
+                t, x, taup = float(last[0]), last[1:11].copy(), last[11:15].copy()
+                z, s = last[15 : 15 + self.n_z].copy(), last[15 + self.n_z :].copy()
+                flag = 0.0
+            if progress is not None:
+                progress(t, step)
+            if n_ok == N:
+                continue
+
+            # ---- handle sample n_ok in Python ----------------------------------------------
+            i = n_ok
+            tau_k = tau_all[:, i].copy()
+            grf_k = grf_all[:, i].copy()
+            z_next = acc_out[15 : 15 + self.n_z, i].copy()
+            s_next = acc_out[15 + self.n_z :, i].copy()
+            log.add(t, x, tau_k, grf_k, step, foot_world, z)
+
+            # Faults visible at the start of the sample.
+            if grf_k[1] <= 0.0:
+                status, reason = "fall", f"stance foot lifted off (F_y = {grf_k[1]:.3g} N <= 0) at t = {t:.4f} s"
+                break
+            if opts.check_friction and abs(grf_k[0]) > self.mu * grf_k[1]:
+                status, reason = (
+                    "fall",
+                    f"stance foot slipped (|F_x/F_y| = {abs(grf_k[0]) / grf_k[1]:.3f} > mu = {self.mu}) at t = {t:.4f} s",
+                )
+                break
+            if t + h > t_max + 1e-12:
+                status, reason = "t_max", None
+                break
+            if t + h - t_step_start > opts.max_step_time:
+                status, reason = "fall", f"step {step} never ended (longer than {opts.max_step_time} s)"
+                break
+
+            # Integrate the sample accurately (refining if the tolerance failed).
+            x_next, nsub = self._flow(t, x, tau_k, h)
+            if nsub != self.n_sub:
+                n_refined += 1
+            if nsub < 0:
+                n_tol_fail += 1
+            _, quant = self._aux(t + h, x_next, tau_k, alpha)
+            if quant[0] < 0.0:
+                # Impact inside this sample: locate it.
+                t_hit, x_minus = self._locate_impact(t, x, tau_k, h, alpha)
+                q_m, dq_m = x_minus[:5], x_minus[5:]
+                pts = self.model.points(q_m)
+                if pts["swing_foot"][0] <= 0.0:
+                    status, reason = "fall", f"swing foot struck the ground behind the stance foot at t = {t_hit:.4f} s"
+                    log.add(t_hit, x_minus, tau_k, grf_k, step, foot_world, z)
+                    break
+                imp = self.model.impact(q_m, dq_m)
+                fn, ft = _impulse_in_slope_frame(imp.impulse, alpha)
+                if fn <= 0 or abs(ft) > self.mu * fn:
+                    status, reason = (
+                        "fall",
+                        f"impact impulse outside the friction cone (F_t/F_n = {ft / max(fn, 1e-300):.3f}, F_n = {fn:.3g}) at t = {t_hit:.4f} s",
+                    )
+                    log.add(t_hit, x_minus, tau_k, grf_k, step, foot_world, z)
+                    break
+                if imp.lift_velocity[1] < -1e-9:
+                    status, reason = (
+                        "fall",
+                        f"new swing foot does not lift off (vertical velocity {imp.lift_velocity[1]:.3g} m/s) at t = {t_hit:.4f} s",
+                    )
+                    log.add(t_hit, x_minus, tau_k, grf_k, step, foot_world, z)
+                    break
+                q_p, dq_p = self.disturbance.impact(step, imp.q, imp.dq)
+                impacts.add(t_hit, q_m, dq_m, q_p, dq_p, imp.impulse, alpha)
+                foot_world = foot_world + pts["swing_foot"]
+                step += 1
+                t_step_start = t_hit
+                alpha = self.terrain.slope(step)
+                tau_held = TORQUE_RELABEL @ tau_k
+                x_plus = np.concatenate([q_p, dq_p])
+                if step >= steps:
+                    log.add(t_hit, x_plus, tau_held, grf_k, step, foot_world, z)
+                    t = t_hit
+                    status, reason = "completed", None
+                    break
+                x_next, nsub = self._flow(t_hit, x_plus, tau_held, t + h - t_hit)
+                if nsub < 0:
+                    n_tol_fail += 1
+                _, quant = self._aux(t + h, x_next, tau_held, alpha)
+                tau_k = tau_held
+                flag = 1.0
+            else:
+                flag = 0.0
+            # Falls visible at the end of the sample.
+            if quant[0] < 0.0:
+                status, reason = "fall", f"swing foot did not lift off after the impact at t = {t_step_start:.4f} s"
+                break
+            if quant[2] < self.hip_min:
+                status, reason = "fall", f"hip below {self.hip_min:.3f} m (at {quant[2]:.3f} m) at t = {t + h:.4f} s"
+                break
+            low = int(np.argmin(quant[3:6]))
+            if quant[3 + low] < 0.0:
+                part = ("stance knee", "swing knee", "torso")[low]
+                status, reason = "fall", f"{part} touched the ground at t = {t + h:.4f} s"
+                break
+            t, x, taup, z, s = t + h, x_next, tau_k, z_next, s_next
+
+        return self._finish(log, impacts, status, reason, t if status != "fall" else log.t[-1], wall0, n_refined, n_tol_fail)
+
+    def _locate_impact(self, t, x, tau, h, alpha) -> tuple[float, np.ndarray]:
+        """Time (to ``event_tol``) and state of the first zero of the swing-foot clearance in (t, t + h]."""
+
+        def clearance(dt):
+            if dt <= 0.0:
+                xd = x
+            else:
+                xd, _ = self._flow(t, x, tau, dt)
+            return self._aux(t + dt, xd, tau, alpha)[1][0]
+
+        c0 = clearance(0.0)
+        if c0 < 0.0:  # already below (cannot happen after a clean step start)
+            return t, x.copy()
+        dt = brentq(clearance, 0.0, h, xtol=self.options.event_tol, rtol=4 * np.finfo(float).eps, maxiter=200)
+        xd, _ = self._flow(t, x, tau, dt) if dt > 0 else (x.copy(), 0)
+        return t + dt, xd
+
+    def _finish(self, log, impacts, status, reason, t_end, wall0, n_refined, n_tol_fail) -> SimResult:
+        arrays = log.arrays()
+        imp = impacts.arrays()
+        meta = {
+            "sample_time": self.h,
+            "controller": self.controller.name,
+            "sensor": type(self.sensor).__name__,
+            "disturbance": type(self.disturbance).__name__,
+            "terrain": type(self.terrain).__name__,
+            "options": asdict(self.options),
+            "hip_min": self.hip_min,
+            "friction_coefficient": self.mu,
+            "plant_substeps_per_sample": self.n_sub,
+            "refined_samples": n_refined,
+            "tolerance_failures": n_tol_fail,
+            "compiled_chunks": self._chunk is not None,
+            "wall_time": time.perf_counter() - wall0,
+        }
+        return SimResult(**arrays, **imp, status=status, fall_reason=reason, end_time=float(t_end), meta=meta)
+
+
+def offset_expr_at(disturbance: Disturbance, t):
+    """The measurement offset expression evaluated at the symbol ``t``."""
+    return ca.densify(ca.reshape(disturbance.measurement_offset(t), 5, 1))
+
+
+def _impulse_in_slope_frame(impulse: np.ndarray, alpha: float) -> tuple[float, float]:
+    """(normal, tangential) components of the impulse on ground of slope ``alpha``."""
+    n = np.array([-math.sin(alpha), math.cos(alpha)])
+    tt = np.array([math.cos(alpha), math.sin(alpha)])
+    return float(impulse @ n), float(impulse @ tt)
+
+
+class _Log:
+    """Sample log kept as blocks of rows (one block per chunk), stacked at the end."""
+
+    def __init__(self, n_z: int):
+        self.n_z = n_z
+        self.blocks: list[tuple] = []
+        self.t: list[float] = []  # last time of each block (cheap access to the latest time)
+
+    def add_block(self, t, x, tau, grf, step, foot, z):
+        """Rows: t (n,), x (10, n), tau (4, n), grf (2, n), z (n_z, n); step and foot are shared."""
+        n = len(t)
+        if n == 0:
+            return
+        self.blocks.append(
+            (
+                np.array(t, dtype=float),
+                np.array(x, dtype=float).T.reshape(n, 10),
+                np.array(tau, dtype=float).T.reshape(n, 4),
+                np.array(grf, dtype=float).T.reshape(n, 2),
+                np.full(n, int(step)),
+                np.tile(np.asarray(foot, dtype=float), (n, 1)),
+                np.array(z, dtype=float).T.reshape(n, self.n_z),
+            )
+        )
+        self.t.append(float(t[-1]))
+
+    def add(self, t, x, tau, grf, step, foot, z):
+        self.add_block(
+            [t],
+            np.asarray(x, dtype=float)[:, None],
+            np.asarray(tau, dtype=float)[:, None],
+            np.asarray(grf, dtype=float)[:, None],
+            step,
+            foot,
+            np.asarray(z, dtype=float).reshape(self.n_z, 1),
+        )
+
+    def arrays(self) -> dict:
+        if not self.blocks:
+            cols = [np.zeros(0), np.zeros((0, 10)), np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0, dtype=int), np.zeros((0, 2)), np.zeros((0, self.n_z))]
+        else:
+            cols = [np.concatenate([b[i] for b in self.blocks]) for i in range(7)]
+        t, x, tau, grf, step, foot, z = cols
+        return {
+            "t": t,
+            "q": x[:, :5].copy(),
+            "dq": x[:, 5:].copy(),
+            "torque": tau,
+            "grf": grf,
+            "step": step.astype(int),
+            "stance_foot": foot,
+            "controller_state": z,
+        }
+
+
+class _ImpactLog:
+    def __init__(self):
+        self.rows = []
+
+    def add(self, t, qm, dqm, qp, dqp, impulse, slope):
+        self.rows.append((float(t), np.array(qm), np.array(dqm), np.array(qp), np.array(dqp), np.array(impulse), float(slope)))
+
+    def arrays(self) -> dict:
+        k = len(self.rows)
+        col = lambda j, shape: np.array([r[j] for r in self.rows], dtype=float).reshape((k, *shape))  # noqa: E731
+        return {
+            "impact_t": col(0, ()),
+            "impact_q_minus": col(1, (5,)),
+            "impact_dq_minus": col(2, (5,)),
+            "impact_q_plus": col(3, (5,)),
+            "impact_dq_plus": col(4, (5,)),
+            "impact_impulse": col(5, (2,)),
+            "impact_slope": col(6, ()),
+        }
+
+
+def simulate(
+    model: PlanarBiped,
+    controller: Controller,
+    q0,
+    dq0,
+    *,
+    steps: int = 10,
+    t_max: float | None = None,
+    sample_time: float = 1e-3,
+    sensor: Sensor | None = None,
+    disturbance: Disturbance | None = None,
+    terrain: Terrain | None = None,
+    options: SimOptions | None = None,
+    seed: int = 0,
+    z0=None,
+    progress: Callable[[float, int], None] | None = None,
+) -> SimResult:
+    """Simulate the hybrid closed loop (see :class:`Simulator` and the module docstring).
+
+    Returns
+    -------
+    SimResult
+        Sampled trajectory, impacts and how the run ended.
+    """
+    sim = Simulator(
+        model, controller, sample_time=sample_time, sensor=sensor, disturbance=disturbance, terrain=terrain, options=options
+    )
+    return sim.run(q0, dq0, steps=steps, t_max=t_max, seed=seed, z0=z0, progress=progress)
+
+
+def integrate_swing(
+    model: PlanarBiped,
+    q0,
+    dq0,
+    duration: float,
+    *,
+    torque=None,
+    h: float = 1e-3,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate the swing-phase dynamics alone (no events), with error control.
+
+    Parameters
+    ----------
+    model : PlanarBiped
+    q0, dq0 : array_like (5,)
+    duration : float
+        Length of the interval (s).
+    torque : array_like (4,), optional
+        Constant torque (N m); zero (passive) by default.
+    h : float
+        Output interval (s); each interval is refined until the Dormand-Prince
+        error estimate meets ``rtol``/``atol``.
+
+    Returns
+    -------
+    t : ndarray (M,)
+    x : ndarray (M, 10)
+        States (q, dq) at the output times.
+    """
+    q0 = as_vector(q0, "q0", 5)
+    dq0 = as_vector(dq0, "dq0", 5)
+    duration = check_positive(duration, "duration")
+    tau = np.zeros(4) if torque is None else as_vector(torque, "torque", 4)
+    sim = _PlantOnly(model, rtol=rtol, atol=atol, max_substep=h)
+    n = max(1, int(round(duration / h)))
+    ts = np.linspace(0.0, duration, n + 1)
+    xs = np.zeros((n + 1, 10))
+    xs[0] = np.concatenate([q0, dq0])
+    for k in range(n):
+        xs[k + 1], nsub = sim._flow(ts[k], xs[k], tau, ts[k + 1] - ts[k])
+        if nsub < 0:
+            raise RuntimeError(f"integrate_swing: tolerance {rtol} not met at t = {ts[k]:.4f} s")
+    return ts, xs
+
+
+class _PlantOnly(Simulator):
+    """Just the plant's flow (for :func:`integrate_swing`)."""
+
+    def __init__(self, model, *, rtol, atol, max_substep):
+        self.model = model
+        self.disturbance = NoDisturbance()
+        self.options = SimOptions(rtol=rtol, atol=atol, max_substep=max_substep, max_refine=12, compile=False)
+        self._plant_cache = {}
+
+
+_ = INPUT_MATRIX, PHASE_WEIGHTS  # re-exported for users of this module

@@ -1,0 +1,20 @@
+import numpy as np
+import pytest
+
+from hinfwalk.model import rabbit
+
+
+@pytest.fixture(scope="session")
+def model():
+    return rabbit()
+
+
+@pytest.fixture(scope="session")
+def model_no_rotor():
+    return rabbit(rotor_inertia=False)
+
+
+def random_state(rng, scale_q=1.0, scale_dq=3.0):
+    q = np.array([np.pi / 2, 0, 0, 0, 0]) + rng.uniform(-scale_q, scale_q, 5)
+    dq = rng.uniform(-scale_dq, scale_dq, 5)
+    return q, dq

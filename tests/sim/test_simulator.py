@@ -1,0 +1,188 @@
+"""The hybrid simulator: accuracy, events, zero-order hold, falls, errors."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from hinfwalk.control import ConstantTorque, Controller, JointPD, ZeroTorque
+from hinfwalk.model import BipedParameters
+from hinfwalk.sim import SimOptions, SimResult, Simulator, integrate_swing, simulate
+
+UPRIGHT = np.array([np.pi / 2, 0, 0, 0, 0])
+
+
+def near_strike_state(model, height=0.01):
+    """Stance leg leaning forward, swing foot ahead and ``height`` above the ground, moving down."""
+    from scipy.optimize import brentq
+
+    q1, q2, q3, q5 = np.pi / 2 - 0.3, 0.1, 0.0, 0.2
+    q4 = brentq(lambda a: model.swing_foot_height(np.array([q1, q2, q3, a, q5])) - height, -1.2, -0.52)
+    q = np.array([q1, q2, q3, q4, q5])
+    assert model.points(q)["swing_foot"][0] > 0.1
+    dq = np.array([-0.8, 0.0, 0.0, -0.3, 0.0])
+    assert model.point_velocities(q, dq)["swing_foot"][1] < 0
+    return q, dq
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_passive_swing_conserves_energy(model, seed):
+    rng = np.random.default_rng(seed)
+    q0 = UPRIGHT + rng.uniform(-0.6, 0.6, 5)
+    dq0 = rng.uniform(-2, 2, 5)
+    t, x = integrate_swing(model, q0, dq0, 0.5)
+    E = model.energy(x[:, :5], x[:, 5:])
+    scale = abs(E[0]) + model.kinetic_energy(q0, dq0) + 1.0
+    assert np.abs(E - E[0]).max() / scale < 1e-8
+
+
+def test_integration_matches_scipy(model):
+    q0, dq0 = UPRIGHT + np.array([0.1, 0.2, -0.1, 0.3, 0.2]), np.array([-1.0, 0.5, 0.0, 0.2, -0.3])
+    t, x = integrate_swing(model, q0, dq0, 0.3)
+
+    def f(_, s):
+        return np.concatenate([s[5:], model.forward_dynamics(s[:5], s[5:])])
+
+    ref = solve_ivp(f, (0, 0.3), np.concatenate([q0, dq0]), method="DOP853", rtol=1e-13, atol=1e-13, t_eval=t)
+    assert np.abs(ref.y.T - x).max() < 1e-8
+
+
+def test_impact_time_located_to_1e_9(model):
+    q0, dq0 = near_strike_state(model)
+    res = simulate(model, ZeroTorque(), q0, dq0, steps=1, t_max=0.5)
+    assert res.steps == 1, res.fall_reason
+
+    def f(_, s):
+        return np.concatenate([s[5:], model.forward_dynamics(s[:5], s[5:])])
+
+    def hit(_, s):
+        return model.swing_foot_height(s[:5])
+
+    hit.terminal, hit.direction = True, -1
+    ref = solve_ivp(f, (0, 0.5), np.concatenate([q0, dq0]), method="DOP853", rtol=1e-13, atol=1e-13, events=hit)
+    t_ref = ref.t_events[0][0]
+    assert abs(res.impact_t[0] - t_ref) < 1e-9
+    # the pre-impact state is on the guard and the post-impact state is relabeled
+    assert abs(model.swing_foot_height(res.impact_q_minus[0])) < 1e-10
+    assert np.allclose(res.impact_q_plus[0], model.relabel @ res.impact_q_minus[0])
+
+
+def test_fall_is_reported_not_raised(model):
+    res = simulate(model, ZeroTorque(), UPRIGHT + np.array([-0.05, 0.1, 0.1, 0.0, 0.1]), np.zeros(5), steps=3, t_max=3.0)
+    assert res.status == "fall"
+    assert not res.completed
+    assert isinstance(res.fall_reason, str) and "t =" in res.fall_reason
+    assert res.end_time < 3.0
+
+
+class RecordingController(Controller):
+    """A Python controller whose torque is a function of time only; records its calls."""
+
+    name = "recording"
+
+    def __init__(self):
+        self.calls = []
+
+    def update(self, t, h, y, impact, z):
+        self.calls.append((t, bool(impact)))
+        return np.array([np.sin(40 * t), 0.0, 0.0, 0.0]), z
+
+
+def test_zero_order_hold_changes_torque_only_at_samples(model):
+    ctrl = RecordingController()
+    h = 0.004
+    res = simulate(model, ctrl, *near_strike_state(model, 0.03), steps=1, t_max=0.2, sample_time=h)
+    times = np.array([c[0] for c in ctrl.calls])
+    assert np.allclose(times, h * np.arange(len(times)), atol=1e-12)
+    # between samples the torque is what the controller returned at the sample
+    assert np.allclose(res.torque[: len(times), 0][res.step[: len(times)] == 0], np.sin(40 * times)[res.step[: len(times)] == 0])
+    # the plant sees piecewise-constant torque: compare with scipy over the first samples
+    k = 10
+    s = np.concatenate([res.q[0], res.dq[0]])
+    for i in range(k):
+        tau = np.array([np.sin(40 * i * h), 0, 0, 0])
+        sol = solve_ivp(
+            lambda _, x: np.concatenate([x[5:], model.forward_dynamics(x[:5], x[5:], tau)]),
+            (i * h, (i + 1) * h),
+            s,
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-12,
+        )
+        s = sol.y[:, -1]
+    assert np.allclose(s, np.concatenate([res.q[k], res.dq[k]]), atol=1e-9)
+
+
+def test_controller_learns_of_impact_at_next_sample(model):
+    ctrl = RecordingController()
+    h = 0.002
+    res = simulate(model, ctrl, *near_strike_state(model, 0.01), steps=2, t_max=0.5, sample_time=h)
+    assert res.steps >= 1
+    t_imp = res.impact_t[0]
+    flagged = [t for t, f in ctrl.calls if f]
+    assert flagged, "the contact flag was never raised"
+    assert t_imp < flagged[0] <= t_imp + h + 1e-12
+    assert sum(1 for t, f in ctrl.calls if f and t < flagged[0] + h / 2) == 1
+
+
+def test_compiled_and_python_paths_agree(model):
+    """A CasADi controller run through the compiled chunks and the same law in Python."""
+
+    class PythonPD(Controller):
+        name = "python_pd"
+
+        def update(self, t, h, y, impact, z):
+            return 300 * (0.0 - y[1:5]) - 30 * y[6:10], z
+
+    q0 = UPRIGHT + np.array([-0.02, 0.05, 0.02, -0.03, 0.04])
+    a = simulate(model, JointPD(np.zeros(4), 300, 30), q0, np.zeros(5), steps=1, t_max=0.3)
+    b = simulate(model, PythonPD(), q0, np.zeros(5), steps=1, t_max=0.3)
+    assert a.meta["compiled_chunks"] and not b.meta["compiled_chunks"]
+    assert len(a.t) == len(b.t)
+    assert np.abs(a.q - b.q).max() < 1e-12
+    assert np.abs(a.torque - b.torque).max() < 1e-9
+
+
+def test_vm_and_compiled_chunks_agree(model):
+    q0 = UPRIGHT + np.array([-0.02, 0.05, 0.02, -0.03, 0.04])
+    a = simulate(model, JointPD(np.zeros(4), 300, 30), q0, np.zeros(5), steps=1, t_max=0.3)
+    b = simulate(model, JointPD(np.zeros(4), 300, 30), q0, np.zeros(5), steps=1, t_max=0.3, options=SimOptions(compile=False))
+    assert np.abs(a.q - b.q).max() < 1e-12
+
+
+def test_result_save_load_roundtrip(model, tmp_path):
+    res = simulate(model, ZeroTorque(), *near_strike_state(model), steps=1, t_max=0.3)
+    res.save(tmp_path / "run")
+    back = SimResult.load(tmp_path / "run")
+    assert back == res
+    assert back.meta["sample_time"] == res.meta["sample_time"]
+    assert (tmp_path / "run.npz").exists() and (tmp_path / "run.json").exists()
+
+
+def test_bad_inputs_are_named(model):
+    with pytest.raises(ValueError, match="q0"):
+        simulate(model, ZeroTorque(), np.zeros(4), np.zeros(5))
+    with pytest.raises(ValueError, match="dq0"):
+        simulate(model, ZeroTorque(), UPRIGHT, np.array([0, 0, np.nan, 0, 0]))
+    with pytest.raises(ValueError, match="sample_time"):
+        simulate(model, ZeroTorque(), UPRIGHT, np.zeros(5), sample_time=-1e-3)
+    with pytest.raises(ValueError, match="steps"):
+        simulate(model, ZeroTorque(), UPRIGHT, np.zeros(5), steps=-1)
+    with pytest.raises(ValueError, match="options.chunk"):
+        SimOptions(chunk=0)
+    with pytest.raises(ValueError, match="torso_mass"):
+        BipedParameters(torso_mass=-1.0)
+    with pytest.raises(ValueError, match="femur_com"):
+        BipedParameters(femur_com=0.5)
+    with pytest.raises(ValueError, match="q"):
+        model.D(np.zeros(3))
+    with pytest.raises(ValueError, match="finite"):
+        model.H(np.zeros(5), np.array([np.inf, 0, 0, 0, 0]))
+    with pytest.raises(ValueError, match="torque"):
+        ConstantTorque([1.0, 2.0])
+
+
+def test_simulator_rejects_sensor_controller_mismatch(model):
+    from hinfwalk.sim import JointSensor
+
+    with pytest.raises(ValueError, match="expects"):
+        Simulator(model, ZeroTorque(), sensor=JointSensor(velocities=False))
