@@ -16,6 +16,8 @@ app = typer.Typer(
 )
 model_app = typer.Typer(help="The biped model.", no_args_is_help=True)
 app.add_typer(model_app, name="model")
+gait_app = typer.Typer(help="Gait design: virtual constraints and hybrid zero dynamics.", no_args_is_help=True)
+app.add_typer(gait_app, name="gait")
 
 console = Console()
 
@@ -43,6 +45,96 @@ def model_info(
         f"({'added' if p.use_rotor_inertia else 'not added'} to each actuated joint)"
     )
     console.print(f"gravity         {p.gravity:g} m/s^2;  ground friction coefficient {p.friction_coefficient:g}")
+
+
+def _load_gait(path: Path | None):
+    from .gait import Gait, load
+
+    if path is None:
+        return load("rabbit")
+    if not path.exists():
+        console.print(f"[red]error:[/] gait file {path} does not exist")
+        raise typer.Exit(2)
+    try:
+        return Gait.load(path)
+    except (ValueError, KeyError) as exc:
+        console.print(f"[red]error:[/] {path} is not a gait file: {exc}")
+        raise typer.Exit(2)
+
+
+@gait_app.command("optimize")
+def gait_optimize(
+    step_length: float = typer.Option(0.45, help="Step length (m)."),
+    speed: float = typer.Option(0.80, help="Average speed (m/s)."),
+    mu: float = typer.Option(0.6, help="Ground friction coefficient."),
+    impact_mu: float = typer.Option(0.55, help="Bound on |F_x/F_y| of the impact impulse (a margin below mu)."),
+    out: Path = typer.Option(Path("gait.json"), help="Where to write the gait (JSON)."),
+    verbose: bool = typer.Option(False, help="Show IPOPT's log."),
+):
+    """Optimize a gait (IPOPT): minimal sthenic cost for a step length and speed."""
+    from .gait import GaitOptimizationError, GaitSettings, optimize_gait
+
+    try:
+        settings = GaitSettings(step_length=step_length, speed=speed, mu=mu, impact_mu=impact_mu)
+    except ValueError as exc:
+        console.print(f"[red]error:[/] {exc}")
+        raise typer.Exit(2)
+    with console.status("optimizing the gait with IPOPT ..."):
+        try:
+            gait = optimize_gait(settings=settings, verbose=verbose)
+        except GaitOptimizationError as exc:
+            console.print(f"[red]gait optimization failed:[/] {exc}")
+            raise typer.Exit(1)
+    gait.save(out)
+    _print_gait(gait)
+    console.print(f"wrote {out} ({gait.meta['total_time']:.1f} s)")
+
+
+def _print_gait(gait):
+    m = gait.meta.get("margins") or gait.margins()
+    table = Table(title="gait")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    rows = [
+        ("period", f"{gait.period:.5f} s"),
+        ("step length", f"{gait.step_length:.5f} m"),
+        ("speed", f"{gait.speed:.5f} m/s"),
+        ("sthenic cost", f"{gait.cost:.2f} N^2 m s / m"),
+        ("theta+ / theta-", f"{gait.theta_plus:.4f} / {gait.theta_minus:.4f} rad"),
+        ("theta'+ / theta'-", f"{gait.dtheta_plus:.4f} / {gait.dtheta_minus:.4f} rad/s"),
+        ("delta (theta'+ / theta'-)", f"{m['delta']:.4f}"),
+        ("delta^2 Psi (restricted Poincare map)", f"{m['delta2_psi']:.4f}  ({'stable' if m['delta2_psi'] < 1 else 'UNSTABLE'})"),
+        ("min normal force F_y", f"{m['min_normal_force']:.1f} N"),
+        ("max friction ratio |F_x/F_y|", f"{m['max_friction_ratio']:.4f}"),
+        ("impact impulse (F_x, F_y)", f"({m['impact_impulse'][0]:.3f}, {m['impact_impulse'][1]:.3f}) N s"),
+        ("impact friction ratio", f"{m['impact_friction_ratio']:.4f}"),
+        ("lift-off velocity of the new swing foot", f"{m['lift_off_velocity']:.4f} m/s"),
+        ("swing-foot clearance at mid-step", f"{100 * m['min_swing_clearance_mid_step']:.2f} cm"),
+        ("peak torque", f"{m['peak_torque']:.2f} N m"),
+        ("min alpha_bar (virtual inertia)", f"{m['min_alpha_bar']:.3f} kg m^2"),
+        ("min knee angle", f"{m['min_knee_angle']:.4f} rad"),
+    ]
+    for k, v in rows:
+        table.add_row(k, v)
+    console.print(table)
+
+
+@gait_app.command("info")
+def gait_info(path: Path = typer.Argument(None, help="A gait JSON file (default: the shipped RABBIT gait).")):
+    """Period, speed, cost and constraint margins of a gait."""
+    _print_gait(_load_gait(path))
+
+
+@gait_app.command("plot")
+def gait_plot(
+    path: Path = typer.Argument(None, help="A gait JSON file (default: the shipped RABBIT gait)."),
+    out: Path = typer.Option(Path("out/gait.png"), help="PNG file to write."),
+):
+    """Virtual constraints, theta'*(theta), torques, ground forces and stick figures of one step."""
+    gait = _load_gait(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    gait.plot(out)
+    console.print(f"wrote {out}")
 
 
 @app.command("demo")

@@ -14,6 +14,11 @@ A controller gives this update in one or both of two forms:
   into one C function and runs many samples per Python call;
 * :meth:`Controller.update`, plain Python with NumPy arrays (any user code);
   the simulator then calls it once per sample.
+
+For the idealized closed loop of the theory (``mode="continuous"`` in the
+simulator: feedback evaluated continuously, impact known at once), a
+controller also gives :meth:`Controller.casadi_continuous`
+``(t, y, z) -> (torque, dz/dt)`` and :meth:`Controller.casadi_jump` ``z -> z+``.
 """
 
 from __future__ import annotations
@@ -55,6 +60,14 @@ class Controller(ABC):
         """CasADi function ``(t, h, y, impact, z) -> (torque(4), z_next)``, or None."""
         return None
 
+    def casadi_continuous(self) -> ca.Function | None:
+        """Continuous-time form ``(t, y, z) -> (torque(4), dz/dt)`` for ``mode="continuous"``, or None."""
+        return None
+
+    def casadi_jump(self) -> ca.Function | None:
+        """Reset ``z -> z+`` applied at the impact instant in ``mode="continuous"`` (None: unchanged)."""
+        return None
+
     def update(self, t: float, h: float, y: np.ndarray, impact: bool, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One sample: returns ``(torque (4,), z_next (n_state,))``.
 
@@ -89,6 +102,9 @@ class ZeroTorque(Controller):
         t, h, y, impact, z = _sym_inputs(10, 0)
         return ca.Function("zero_torque", [t, h, y, impact, z], [ca.DM.zeros(4), z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
 
+    def casadi_continuous(self) -> ca.Function:
+        return _continuous_from_update(self)
+
 
 class ConstantTorque(Controller):
     """A constant torque vector (N m), e.g. for testing the zero-order hold."""
@@ -102,6 +118,17 @@ class ConstantTorque(Controller):
         t, h, y, impact, z = _sym_inputs(10, 0)
         tau = ca.DM(self.torque)
         return ca.Function("constant_torque", [t, h, y, impact, z], [tau, z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
+
+    def casadi_continuous(self) -> ca.Function:
+        return _continuous_from_update(self)
+
+
+def _continuous_from_update(ctrl: Controller) -> ca.Function:
+    """Continuous form of a static (stateless) CasADi controller."""
+    fn = ctrl.casadi_update()
+    t, y, z = ca.SX.sym("t"), ca.SX.sym("y", fn.size1_in(2)), ca.SX.sym("z", 0)
+    tau, _ = fn(t, 0.0, y, 0.0, z)
+    return ca.Function(f"{fn.name()}_continuous", [t, y, z], [tau, z], ["t", "y", "z"], ["torque", "dz"])
 
 
 class JointPD(Controller):
@@ -123,3 +150,6 @@ class JointPD(Controller):
         qa, dqa = y[1:5], y[6:10]
         tau = ca.DM(self.kp) * (ca.DM(self.q_ref) - qa) - ca.DM(self.kd) * dqa
         return ca.Function("joint_pd", [t, h, y, impact, z], [tau, z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
+
+    def casadi_continuous(self) -> ca.Function:
+        return _continuous_from_update(self)

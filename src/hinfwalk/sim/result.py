@@ -31,6 +31,10 @@ _ARRAYS = (
     "impact_dq_plus",
     "impact_impulse",
     "impact_slope",
+    "section_t",
+    "section_x",
+    "section_z",
+    "section_step",
 )
 
 
@@ -62,6 +66,9 @@ class SimResult:
         Ground impulse on the new stance foot (N s).
     impact_slope : ndarray (K,)
         Virtual slope (rad) of the ground the foot landed on.
+    section_t, section_x, section_z, section_step : ndarray (P,), (P, 10), (P, n_z or 0), (P,)
+        Exact crossings of the Poincaré section theta = ``meta["options"]["section"]``
+        (decreasing theta): time, plant state, controller state (continuous mode), step.
     status : str
         ``"completed"`` (the requested steps), ``"t_max"`` (time limit) or ``"fall"``.
     fall_reason : str or None
@@ -87,6 +94,10 @@ class SimResult:
     impact_dq_plus: np.ndarray
     impact_impulse: np.ndarray
     impact_slope: np.ndarray
+    section_t: np.ndarray
+    section_x: np.ndarray
+    section_z: np.ndarray
+    section_step: np.ndarray
     status: str
     fall_reason: str | None
     end_time: float
@@ -133,6 +144,9 @@ class SimResult:
     def poincare(self, theta_section: float = np.pi / 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Crossings of the section theta = ``theta_section`` (decreasing theta).
 
+        The exact crossings located during the run are returned when the run
+        recorded this section; otherwise they are interpolated between samples.
+
         Returns
         -------
         t_cross : ndarray (P,)
@@ -142,6 +156,9 @@ class SimResult:
         step : ndarray (P,) int
             Step index of each crossing.
         """
+        recorded = self.meta.get("options", {}).get("section")
+        if recorded is not None and abs(recorded - theta_section) < 1e-12:
+            return self.section_t.copy(), self.section_x.copy(), self.section_step.copy()
         th = self.theta
         same_step = self.step[1:] == self.step[:-1]
         idx = np.flatnonzero((th[:-1] > theta_section) & (th[1:] <= theta_section) & same_step)

@@ -86,6 +86,9 @@ class SimOptions:
         Fall if the stance force leaves the friction cone.
     compile : bool
         Generate and compile C code for the sample function (else the CasADi VM).
+    section : float or None
+        Record the exact crossings of the Poincaré section theta = ``section``
+        (decreasing theta), located like impacts; None to skip.
     """
 
     rtol: float = 1e-9
@@ -98,6 +101,7 @@ class SimOptions:
     max_step_time: float = 2.0
     check_friction: bool = True
     compile: bool = True
+    section: float | None = math.pi / 2
 
     def __post_init__(self):
         check_positive(self.rtol, "options.rtol")
@@ -119,9 +123,10 @@ class Simulator:
     model : PlanarBiped
         The plant.
     controller : Controller
-        Sampled-data controller.
+        The controller.
     sample_time : float
-        Controller sample time h (s), in (0, 0.1].
+        Controller sample time h (s), in (0, 0.1]. In ``continuous`` mode it
+        is only the interval at which the run is recorded.
     sensor : Sensor, optional
         Default: joint encoders giving q (and dq if the controller needs them).
     disturbance : Disturbance, optional
@@ -130,6 +135,13 @@ class Simulator:
         Slope per step. Default flat ground.
     options : SimOptions, optional
         Numerical settings.
+    mode : {"sampled", "continuous"}
+        ``"sampled"`` (default): zero-order hold at ``sample_time``, the
+        controller learns of an impact at its next sample. ``"continuous"``:
+        the controller's continuous-time form (``casadi_continuous``) is
+        evaluated inside the integrator and its state is reset (``casadi_jump``)
+        at the impact instant: the idealized closed loop of the theory, used
+        for Poincaré-map certificates. Needs a noise-free, stateless sensor.
     """
 
     def __init__(
@@ -142,6 +154,7 @@ class Simulator:
         disturbance: Disturbance | None = None,
         terrain: Terrain | None = None,
         options: SimOptions | None = None,
+        mode: str = "sampled",
     ):
         if not isinstance(model, PlanarBiped):
             raise TypeError(f"model must be a PlanarBiped, got {type(model).__name__}")
@@ -150,9 +163,12 @@ class Simulator:
         h = check_positive(sample_time, "sample_time")
         if h > 0.1:
             raise ValueError(f"sample_time must be in (0, 0.1] s; got {sample_time!r}")
+        if mode not in ("sampled", "continuous"):
+            raise ValueError(f"mode must be 'sampled' or 'continuous'; got {mode!r}")
         self.model = model
         self.controller = controller
         self.h = h
+        self.mode = mode
         self.sensor = sensor if sensor is not None else JointSensor(velocities=controller.measures_velocities)
         if self.sensor.measures_velocities != controller.measures_velocities:
             raise ValueError(
@@ -169,24 +185,51 @@ class Simulator:
         self.n_s = int(self.sensor.n_state)
         self.n_noise = int(self.sensor.n_noise)
         self.n_acc = 1 + 10 + 4 + self.n_z + self.n_s
+        self.continuous = mode == "continuous"
+        if self.continuous:
+            if self.n_noise or self.n_s:
+                raise ValueError("mode='continuous' needs a noise-free sensor without internal state")
+            if controller.casadi_continuous() is None:
+                raise ValueError(f"controller {controller.name!r} has no continuous-time form (casadi_continuous)")
+        self.n_X = 10 + (self.n_z if self.continuous else 0)  # integrated state
         self._plant_cache: dict[int, FastFunction] = {}
         self._build()
 
     # -- symbolic pieces ------------------------------------------------------------------
     def _rhs(self):
+        """Right-hand side ``f(t, X, tau)`` of the integrated state."""
         m = self.model
         dist = self.disturbance
 
-        def f(t, x, tau):
+        def plant(t, x, tau):
             q, dq = x[:5], x[5:]
             w_e = dist.generalized_force(m, t, q, dq)
             ddq = m.casadi.forward_dynamics(q, dq, tau, w_e[:5])
             return ca.vertcat(dq, ddq)
 
-        return f
+        if not self.continuous:
+            return plant
+        sensor_fn = self.sensor.casadi_function(m)
+        ctrl = self.controller.casadi_continuous()
+        empty = ca.SX.zeros(0)
+
+        def closed_loop(t, X, tau_unused):
+            x, z = X[:10], X[10:]
+            y, _ = sensor_fn(t, x, ca.SX.zeros(4), empty, empty, 0, offset_expr_at(dist, t))
+            tau, dz = ctrl(t, y, z)
+            return ca.vertcat(plant(t, x, tau), dz)
+
+        return closed_loop
+
+    def _torque_expr(self, t, X):
+        """Continuous mode: the torque the controller applies at (t, X)."""
+        x, z = X[:10], X[10:]
+        y, _ = self.sensor.casadi_function(self.model)(t, x, ca.SX.zeros(4), ca.SX.zeros(0), ca.SX.zeros(0), 0, offset_expr_at(self.disturbance, t))
+        tau, _ = self.controller.casadi_continuous()(t, y, z)
+        return tau
 
     def _aux_expr(self, t, x, tau, alpha):
-        """Ground reaction at (t, x) with torque tau, and clearances at x."""
+        """Ground reaction at (t, x) with torque tau, and clearances and phase at x."""
         m = self.model
         q, dq = x[:5], x[5:]
         w_e = self.disturbance.generalized_force(m, t, q, dq)
@@ -206,6 +249,7 @@ class Simulator:
             clearance("stance_knee"),
             clearance("swing_knee"),
             clearance("torso_top"),
+            q[0] + q[1] / 2,
         )
         return grf, quantities
 
@@ -220,32 +264,44 @@ class Simulator:
 
         grf, quant = self._aux_expr(t, x, tau, alpha)
         self._aux = FastFunction(ca.Function("aux", [t, x, tau, alpha], [grf, quant]))
-        offset_expr = self.disturbance.measurement_offset(t)
-        self._offset = FastFunction(ca.Function("offset", [t], [ca.densify(ca.reshape(offset_expr, 5, 1))]))
+        offset_expr = offset_expr_at(self.disturbance, t)
+        self._offset = FastFunction(ca.Function("offset", [t], [offset_expr]))
         self._sensor_fn = self.sensor.casadi_function(self.model)
         self._sensor = FastFunction(self._sensor_fn)
-        self._ctrl_fn = self.controller.casadi_update()
+        if self.continuous:
+            X = ca.SX.sym("X", self.n_X)
+            self._torque = FastFunction(ca.Function("torque_cl", [t, X], [self._torque_expr(t, X)]))
+            jump = self.controller.casadi_jump()
+            self._jump = FastFunction(jump) if jump is not None else None
+            self._ctrl_fn = None
+        else:
+            self._ctrl_fn = self.controller.casadi_update()
         if self._ctrl_fn is not None:
             n_y = self._ctrl_fn.size1_in(2)
             if n_y != self.sensor.n_y:
                 raise ValueError(f"controller {self.controller.name!r} takes y of length {n_y}, sensor gives {self.sensor.n_y}")
-            self._ctrl = FastFunction(self._ctrl_fn)
-        else:
-            self._ctrl = None
 
         self._chunk = None
-        if self._ctrl_fn is not None:
+        if self._ctrl_fn is not None or self.continuous:
             acc = ca.SX.sym("acc", self.n_acc)
             noise = ca.SX.sym("noise", self.n_noise)
             flag = ca.SX.sym("flag")
             ts, xs, taup = acc[0], acc[1:11], acc[11:15]
             z = acc[15 : 15 + self.n_z]
             s = acc[15 + self.n_z :]
-            y, s_next = self._sensor_fn(ts, xs, taup, s, noise, flag, offset_expr_at(self.disturbance, ts))
-            tau_k, z_next = self._ctrl_fn(ts, hh, y, flag, z)
+            if self.continuous:
+                Xs = ca.vertcat(xs, z)
+                tau_k = self._torque_expr(ts, Xs)
+                X_next, err = integrate_fixed(lambda tt, XX: f(tt, XX, tau_k), ts, Xs, hh, self.n_sub, rtol=opts.rtol, atol=opts.atol)
+                x_next, z_next, s_next = X_next[:10], X_next[10:], s
+                tau_end = self._torque_expr(ts + hh, X_next)
+            else:
+                y, s_next = self._sensor_fn(ts, xs, taup, s, noise, flag, offset_expr_at(self.disturbance, ts))
+                tau_k, z_next = self._ctrl_fn(ts, hh, y, flag, z)
+                x_next, err = integrate_fixed(lambda tt, xx: f(tt, xx, tau_k), ts, xs, hh, self.n_sub, rtol=opts.rtol, atol=opts.atol)
+                tau_end = tau_k
             grf_k, _ = self._aux_expr(ts, xs, tau_k, alpha)
-            x_next, err = integrate_fixed(lambda tt, xx: f(tt, xx, tau_k), ts, xs, hh, self.n_sub, rtol=opts.rtol, atol=opts.atol)
-            _, quant_end = self._aux_expr(ts + hh, x_next, tau_k, alpha)
+            _, quant_end = self._aux_expr(ts + hh, x_next, tau_end, alpha)
             acc_next = ca.vertcat(ts + hh, x_next, tau_k, z_next, s_next)
             out = ca.vertcat(tau_k, grf_k, err, quant_end)
             sample = ca.Function("sample", [acc, noise, flag, alpha, hh], [acc_next, out])
@@ -256,27 +312,43 @@ class Simulator:
             self._n_out = int(out.numel())
 
     def _plant(self, n_sub: int) -> FastFunction:
-        """Compiled ``(t, x, tau, h) -> (x_next, err)`` with ``n_sub`` substeps."""
+        """Compiled ``(t, X, tau, h) -> (X_next, err)`` with ``n_sub`` substeps."""
         fast = self._plant_cache.get(n_sub)
         if fast is None:
             f = self._rhs()
             t = ca.SX.sym("t")
-            x = ca.SX.sym("x", 10)
+            X = ca.SX.sym("X", getattr(self, "n_X", 10))
             tau = ca.SX.sym("tau", 4)
             hh = ca.SX.sym("h")
-            x_next, err = integrate_fixed(lambda tt, xx: f(tt, xx, tau), t, x, hh, n_sub, rtol=self.options.rtol, atol=self.options.atol)
-            fast = self._plant_cache[n_sub] = FastFunction(ca.Function(f"plant{n_sub}", [t, x, tau, hh], [x_next, err]))
+            X_next, err = integrate_fixed(lambda tt, XX: f(tt, XX, tau), t, X, hh, n_sub, rtol=self.options.rtol, atol=self.options.atol)
+            fast = self._plant_cache[n_sub] = FastFunction(ca.Function(f"plant{n_sub}", [t, X, tau, hh], [X_next, err]))
         return fast
 
-    def _flow(self, t: float, x: np.ndarray, tau: np.ndarray, h: float) -> tuple[np.ndarray, int]:
-        """Integrate the plant over ``[t, t + h]`` meeting the tolerance; returns (x_next, substeps used)."""
+    def _flow(self, t: float, X: np.ndarray, tau: np.ndarray, h: float) -> tuple[np.ndarray, int]:
+        """Integrate over ``[t, t + h]`` meeting the tolerance; returns (X_next, substeps used)."""
         n = max(1, math.ceil(h / self.options.max_substep - 1e-12))
         for _ in range(self.options.max_refine + 1):
-            x_next, err = self._plant(n)(t, x, tau, h)
+            X_next, err = self._plant(n)(t, X, tau, h)
             if err <= 1.0:
-                return x_next, n
+                return X_next, n
             n *= 2
-        return x_next, -n  # negative: tolerance not met even at the finest level
+        return X_next, -n  # negative: tolerance not met even at the finest level
+
+    def _locate(self, t, X, tau, h, alpha, which: int, level: float) -> tuple[float, np.ndarray]:
+        """First time in (t, t + h] where aux quantity ``which`` crosses ``level`` (Brent, to ``event_tol``)."""
+
+        def g(dt):
+            Xd = X if dt <= 0.0 else self._flow(t, X, tau, dt)[0]
+            return self._aux(t + dt, Xd[:10], self._tau_at(t + dt, Xd, tau), alpha)[1][which] - level
+
+        if g(0.0) * g(h) > 0:  # no sign change: the crossing was at the very start
+            return t, X.copy()
+        dt = brentq(g, 0.0, h, xtol=self.options.event_tol, rtol=4 * np.finfo(float).eps, maxiter=200)
+        Xd = self._flow(t, X, tau, dt)[0] if dt > 0 else X.copy()
+        return t + dt, Xd
+
+    def _tau_at(self, t, X, tau_held):
+        return self._torque(t, X) if self.continuous else tau_held
 
     # -- one run ---------------------------------------------------------------------
     def run(
@@ -317,39 +389,41 @@ class Simulator:
         rng = np.random.default_rng(seed)
         h = self.h
         opts = self.options
+        nz = self.n_z
 
         x = np.concatenate([q0, dq0])
         s = np.asarray(self.sensor.initial_state(self.model, q0, dq0), dtype=float).reshape(self.n_s)
         taup = np.zeros(4)
         if z0 is None:
-            noise0 = np.zeros(self.n_noise)
-            y0, _ = self._sensor(0.0, x, taup, s, noise0, 0.0, self._offset(0.0))
-            z = np.asarray(self.controller.initial_state(0.0, np.atleast_1d(y0)), dtype=float).reshape(self.n_z)
+            y0, _ = self._sensor(0.0, x, taup, s, np.zeros(self.n_noise), 0.0, self._offset(0.0))
+            z = np.asarray(self.controller.initial_state(0.0, np.atleast_1d(y0)), dtype=float).reshape(nz)
         else:
-            z = as_vector(z0, "z0", self.n_z)
+            z = as_vector(z0, "z0", nz)
         t = 0.0
         step = 0
         t_step_start = 0.0
         flag = 0.0
         alpha = self.terrain.slope(0)
         foot_world = np.zeros(2)
-        log = _Log(self.n_z)
+        log = _Log(nz)
         impacts = _ImpactLog()
+        sections = _SectionLog(nz)
+        section = opts.section
         status, reason = "completed", None
         n_refined = 0
         n_tol_fail = 0
 
         if steps == 0:
-            return self._finish(log, impacts, "completed", None, t, wall0, n_refined, n_tol_fail)
+            return self._finish(log, impacts, sections, "completed", None, t, wall0, n_refined, n_tol_fail)
 
         while True:
             # ---- compute a batch of samples ---------------------------------------------------
+            acc0 = np.concatenate([[t], x, taup, z, s])
             if self._chunk is not None:
                 N = int(opts.chunk)
                 noise = rng.standard_normal((self.n_noise, N)) if self.n_noise else np.zeros((0, N))
                 flags = np.zeros(N)
                 flags[0] = flag
-                acc0 = np.concatenate([[t], x, taup, z, s])
                 acc_out, outs = self._chunk(acc0, noise, flags, np.full(N, alpha), np.full(N, h))
                 acc_out = acc_out.reshape(self.n_acc, N) if acc_out.ndim == 1 else acc_out
                 outs = outs.reshape(self._n_out, N) if outs.ndim == 1 else outs
@@ -357,11 +431,10 @@ class Simulator:
             else:
                 N = 1
                 noise = rng.standard_normal((self.n_noise, 1)) if self.n_noise else np.zeros((0, 1))
-                acc0 = np.concatenate([[t], x, taup, z, s])
                 y, s_next = self._sensor(t, x, taup, s, noise[:, 0], flag, self._offset(t))
                 tau_k, z_next = self.controller.update(t, h, np.atleast_1d(y), bool(flag), z)
                 tau_k = as_vector(tau_k, "controller torque", 4)
-                z_next = np.asarray(z_next, dtype=float).reshape(self.n_z)
+                z_next = np.asarray(z_next, dtype=float).reshape(nz)
                 grf_k, _ = self._aux(t, x, tau_k, alpha)
                 x_next, err = self._plant(self.n_sub)(t, x, tau_k, h)
                 _, quant_end = self._aux(t + h, x_next, tau_k, alpha)
@@ -372,9 +445,11 @@ class Simulator:
             tau_all = outs[0:4]
             grf_all = outs[4:6]
             err_all = outs[6]
-            q_end = outs[7:13]
+            q_end = outs[7:14]
             clear_end = q_end[0]
             t_start = acc_start[0]
+            theta_end = q_end[6]
+            theta_start = np.concatenate([[x[0] + x[1] / 2], theta_end[:-1]])
 
             # ---- find the first sample needing attention ------------------------------------
             special = err_all > 1.0
@@ -386,18 +461,18 @@ class Simulator:
                 special |= np.abs(grf_all[0]) > self.mu * grf_all[1]
             special |= t_start + h > t_max + 1e-12
             special |= t_start + h - t_step_start > opts.max_step_time
+            if section is not None:
+                special |= (theta_start > section) & (theta_end <= section)
             hits = np.flatnonzero(special)
             n_ok = int(hits[0]) if len(hits) else N
 
             if n_ok:
                 log.add_block(
-                    t_start[:n_ok], acc_start[1:11, :n_ok], tau_all[:, :n_ok], grf_all[:, :n_ok], step, foot_world,
-                    acc_start[15 : 15 + self.n_z, :n_ok],
+                    t_start[:n_ok], acc_start[1:11, :n_ok], tau_all[:, :n_ok], grf_all[:, :n_ok], step, foot_world, acc_start[15 : 15 + nz, :n_ok]
                 )
-            if n_ok:
                 last = acc_out[:, n_ok - 1]
                 t, x, taup = float(last[0]), last[1:11].copy(), last[11:15].copy()
-                z, s = last[15 : 15 + self.n_z].copy(), last[15 + self.n_z :].copy()
+                z, s = last[15 : 15 + nz].copy(), last[15 + nz :].copy()
                 flag = 0.0
             if progress is not None:
                 progress(t, step)
@@ -408,9 +483,10 @@ class Simulator:
             i = n_ok
             tau_k = tau_all[:, i].copy()
             grf_k = grf_all[:, i].copy()
-            z_next = acc_out[15 : 15 + self.n_z, i].copy()
-            s_next = acc_out[15 + self.n_z :, i].copy()
+            z_next = acc_out[15 : 15 + nz, i].copy()
+            s_next = acc_out[15 + nz :, i].copy()
             log.add(t, x, tau_k, grf_k, step, foot_world, z)
+            X = np.concatenate([x, z]) if self.continuous else x
 
             # Faults visible at the start of the sample.
             if grf_k[1] <= 0.0:
@@ -430,20 +506,24 @@ class Simulator:
                 break
 
             # Integrate the sample accurately (refining if the tolerance failed).
-            x_next, nsub = self._flow(t, x, tau_k, h)
+            X_next, nsub = self._flow(t, X, tau_k, h)
             if nsub != self.n_sub:
                 n_refined += 1
             if nsub < 0:
                 n_tol_fail += 1
-            _, quant = self._aux(t + h, x_next, tau_k, alpha)
+            _, quant = self._aux(t + h, X_next[:10], self._tau_at(t + h, X_next, tau_k), alpha)
+            t_seg, X_seg = t, X  # start of the remaining smooth segment of this sample
             if quant[0] < 0.0:
                 # Impact inside this sample: locate it.
-                t_hit, x_minus = self._locate_impact(t, x, tau_k, h, alpha)
+                t_hit, X_minus = self._locate(t, X, tau_k, h, alpha, 0, 0.0)
+                x_minus = X_minus[:10]
+                if section is not None:
+                    self._maybe_section(sections, t, X, tau_k, t_hit - t, alpha, section, step)
                 q_m, dq_m = x_minus[:5], x_minus[5:]
                 pts = self.model.points(q_m)
                 if pts["swing_foot"][0] <= 0.0:
                     status, reason = "fall", f"swing foot struck the ground behind the stance foot at t = {t_hit:.4f} s"
-                    log.add(t_hit, x_minus, tau_k, grf_k, step, foot_world, z)
+                    log.add(t_hit, x_minus, tau_k, grf_k, step, foot_world, X_minus[10:] if self.continuous else z)
                     break
                 imp = self.model.impact(q_m, dq_m)
                 fn, ft = _impulse_in_slope_frame(imp.impulse, alpha)
@@ -467,21 +547,31 @@ class Simulator:
                 step += 1
                 t_step_start = t_hit
                 alpha = self.terrain.slope(step)
-                tau_held = TORQUE_RELABEL @ tau_k
                 x_plus = np.concatenate([q_p, dq_p])
+                if self.continuous:
+                    z_minus = X_minus[10:]
+                    z_plus = np.asarray(self._jump(z_minus), dtype=float).reshape(nz) if self._jump is not None else z_minus
+                    X_plus = np.concatenate([x_plus, z_plus])
+                    tau_held = tau_k
+                else:
+                    X_plus = x_plus
+                    tau_held = TORQUE_RELABEL @ tau_k
                 if step >= steps:
-                    log.add(t_hit, x_plus, tau_held, grf_k, step, foot_world, z)
+                    log.add(t_hit, x_plus, self._tau_at(t_hit, X_plus, tau_held), grf_k, step, foot_world, X_plus[10:] if self.continuous else z)
                     t = t_hit
                     status, reason = "completed", None
                     break
-                x_next, nsub = self._flow(t_hit, x_plus, tau_held, t + h - t_hit)
+                X_next, nsub = self._flow(t_hit, X_plus, tau_held, t + h - t_hit)
                 if nsub < 0:
                     n_tol_fail += 1
-                _, quant = self._aux(t + h, x_next, tau_held, alpha)
+                _, quant = self._aux(t + h, X_next[:10], self._tau_at(t + h, X_next, tau_held), alpha)
                 tau_k = tau_held
                 flag = 1.0
+                t_seg, X_seg = t_hit, X_plus
             else:
                 flag = 0.0
+            if section is not None:
+                self._maybe_section(sections, t_seg, X_seg, tau_k, t + h - t_seg, alpha, section, step)
             # Falls visible at the end of the sample.
             if quant[0] < 0.0:
                 status, reason = "fall", f"swing foot did not lift off after the impact at t = {t_step_start:.4f} s"
@@ -494,31 +584,31 @@ class Simulator:
                 part = ("stance knee", "swing knee", "torso")[low]
                 status, reason = "fall", f"{part} touched the ground at t = {t + h:.4f} s"
                 break
-            t, x, taup, z, s = t + h, x_next, tau_k, z_next, s_next
-
-        return self._finish(log, impacts, status, reason, t if status != "fall" else log.t[-1], wall0, n_refined, n_tol_fail)
-
-    def _locate_impact(self, t, x, tau, h, alpha) -> tuple[float, np.ndarray]:
-        """Time (to ``event_tol``) and state of the first zero of the swing-foot clearance in (t, t + h]."""
-
-        def clearance(dt):
-            if dt <= 0.0:
-                xd = x
+            t, taup, s = t + h, tau_k, s_next
+            if self.continuous:
+                x, z = X_next[:10], X_next[10:]
             else:
-                xd, _ = self._flow(t, x, tau, dt)
-            return self._aux(t + dt, xd, tau, alpha)[1][0]
+                x, z = X_next, z_next
 
-        c0 = clearance(0.0)
-        if c0 < 0.0:  # already below (cannot happen after a clean step start)
-            return t, x.copy()
-        dt = brentq(clearance, 0.0, h, xtol=self.options.event_tol, rtol=4 * np.finfo(float).eps, maxiter=200)
-        xd, _ = self._flow(t, x, tau, dt) if dt > 0 else (x.copy(), 0)
-        return t + dt, xd
+        return self._finish(log, impacts, sections, status, reason, t if status != "fall" else log.t[-1], wall0, n_refined, n_tol_fail)
 
-    def _finish(self, log, impacts, status, reason, t_end, wall0, n_refined, n_tol_fail) -> SimResult:
+    def _maybe_section(self, sections, t0, X0, tau, dt, alpha, section, step):
+        """Record a crossing of theta = section (decreasing) in [t0, t0 + dt], if any."""
+        if dt <= 0:
+            return
+        th0 = X0[0] + X0[1] / 2
+        X1 = self._flow(t0, X0, tau, dt)[0]
+        th1 = X1[0] + X1[1] / 2
+        if th0 > section >= th1:
+            tc, Xc = self._locate(t0, X0, tau, dt, alpha, 6, section)
+            sections.add(tc, Xc[:10], Xc[10:] if self.continuous else None, step)
+
+    def _finish(self, log, impacts, sections, status, reason, t_end, wall0, n_refined, n_tol_fail) -> SimResult:
         arrays = log.arrays()
         imp = impacts.arrays()
+        sec = sections.arrays()
         meta = {
+            "mode": self.mode,
             "sample_time": self.h,
             "controller": self.controller.name,
             "sensor": type(self.sensor).__name__,
@@ -533,7 +623,26 @@ class Simulator:
             "compiled_chunks": self._chunk is not None,
             "wall_time": time.perf_counter() - wall0,
         }
-        return SimResult(**arrays, **imp, status=status, fall_reason=reason, end_time=float(t_end), meta=meta)
+        return SimResult(**arrays, **imp, **sec, status=status, fall_reason=reason, end_time=float(t_end), meta=meta)
+
+
+class _SectionLog:
+    def __init__(self, n_z: int):
+        self.n_z = n_z
+        self.rows = []
+
+    def add(self, t, x, z, step):
+        self.rows.append((float(t), np.array(x, dtype=float), None if z is None else np.array(z, dtype=float), int(step)))
+
+    def arrays(self) -> dict:
+        k = len(self.rows)
+        has_z = k > 0 and self.rows[0][2] is not None
+        return {
+            "section_t": np.array([r[0] for r in self.rows], dtype=float),
+            "section_x": np.array([r[1] for r in self.rows], dtype=float).reshape(k, 10),
+            "section_z": np.array([r[2] for r in self.rows], dtype=float).reshape(k, self.n_z) if has_z else np.zeros((k, 0)),
+            "section_step": np.array([r[3] for r in self.rows], dtype=int),
+        }
 
 
 def offset_expr_at(disturbance: Disturbance, t):
@@ -640,6 +749,7 @@ def simulate(
     seed: int = 0,
     z0=None,
     progress: Callable[[float, int], None] | None = None,
+    mode: str = "sampled",
 ) -> SimResult:
     """Simulate the hybrid closed loop (see :class:`Simulator` and the module docstring).
 
@@ -649,7 +759,7 @@ def simulate(
         Sampled trajectory, impacts and how the run ended.
     """
     sim = Simulator(
-        model, controller, sample_time=sample_time, sensor=sensor, disturbance=disturbance, terrain=terrain, options=options
+        model, controller, sample_time=sample_time, sensor=sensor, disturbance=disturbance, terrain=terrain, options=options, mode=mode
     )
     return sim.run(q0, dq0, steps=steps, t_max=t_max, seed=seed, z0=z0, progress=progress)
 
@@ -706,6 +816,8 @@ class _PlantOnly(Simulator):
 
     def __init__(self, model, *, rtol, atol, max_substep):
         self.model = model
+        self.continuous = False
+        self.n_X = 10
         self.disturbance = NoDisturbance()
         self.options = SimOptions(rtol=rtol, atol=atol, max_substep=max_substep, max_refine=12, compile=False)
         self._plant_cache = {}

@@ -1,0 +1,220 @@
+"""The ``Gait`` result: virtual constraints q_a = phi_a(theta) and their nominal orbit."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write_json
+from .._validation import as_array
+from ..model.biped import PlanarBiped
+from ..model.parameters import BipedParameters
+from .bezier import bezier, bezier_ds, bezier_dss
+from .orbit import NominalOrbit, compute_orbit
+
+__all__ = ["Gait", "load"]
+
+_MODELS: dict[str, PlanarBiped] = {}
+
+
+def model_for(params: dict) -> PlanarBiped:
+    """A (cached) model built from a parameter dictionary."""
+    key = json.dumps(params, sort_keys=True)
+    m = _MODELS.get(key)
+    if m is None:
+        m = _MODELS[key] = PlanarBiped(BipedParameters(**params))
+    return m
+
+
+@dataclass(frozen=True, eq=False)
+class Gait:
+    """A periodic walking gait defined by virtual constraints (SPEC section 3.2).
+
+    Attributes
+    ----------
+    alpha : ndarray (4, 6)
+        Bézier coefficients: row i is joint q_{i+2}, column k coefficient k;
+        s = (theta - theta+) / (theta- - theta+).
+    theta_plus, theta_minus : float
+        Phase theta = q1 + q2/2 just after and just before the impact (rad).
+    dtheta_plus, dtheta_minus : float
+        theta' just after and just before the impact on the orbit (rad/s, negative).
+    period : float
+        Step duration (s).
+    step_length : float
+        Distance between the feet at the impact (m).
+    speed : float
+        step_length / period (m/s).
+    cost : float
+        Sthenic criterion int Gamma^T Gamma dt / step_length (N^2 m s).
+    model_params : dict
+        The ``BipedParameters`` the gait was designed for.
+    meta : dict
+        How it was obtained (optimizer status, settings, constraint margins).
+    """
+
+    alpha: np.ndarray
+    theta_plus: float
+    theta_minus: float
+    dtheta_plus: float
+    dtheta_minus: float
+    period: float
+    step_length: float
+    speed: float
+    cost: float
+    model_params: dict
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, "alpha", as_array(self.alpha, "alpha", (4, 6)))
+        object.__setattr__(self, "_orbits", {})
+
+    # -- the virtual constraints ----------------------------------------------------------
+    def s_of(self, theta):
+        """Normalized phase s(theta) = (theta - theta+) / (theta- - theta+)."""
+        return (np.asarray(theta, dtype=float) - self.theta_plus) / (self.theta_minus - self.theta_plus)
+
+    def phi(self, theta) -> np.ndarray:
+        """phi_a(theta): desired q2..q5, (4,) or (N, 4) (rad)."""
+        return bezier(self.alpha, self.s_of(theta))
+
+    def dphi(self, theta) -> np.ndarray:
+        """d phi_a / d theta, (4,) or (N, 4)."""
+        return bezier_ds(self.alpha, self.s_of(theta)) / (self.theta_minus - self.theta_plus)
+
+    def ddphi(self, theta) -> np.ndarray:
+        """d^2 phi_a / d theta^2, (4,) or (N, 4)."""
+        return bezier_dss(self.alpha, self.s_of(theta)) / (self.theta_minus - self.theta_plus) ** 2
+
+    def q_star(self, theta) -> np.ndarray:
+        """Full configuration on the zero-dynamics surface, q1 = theta - phi_2/2, (5,) or (N, 5)."""
+        qa = self.phi(theta)
+        q1 = np.asarray(theta) - qa[..., 0] / 2
+        return np.concatenate([np.asarray(q1)[..., None], qa], axis=-1)
+
+    # -- the model and the orbit --------------------------------------------------------------
+    @property
+    def model(self) -> PlanarBiped:
+        """The biped this gait was designed for (built once and cached)."""
+        return model_for(self.model_params)
+
+    def orbit(self, n: int = 2000) -> NominalOrbit:
+        """The nominal orbit by exact quadrature of the zero dynamics (cached per n)."""
+        orb = self._orbits.get(n)
+        if orb is None:
+            orb = self._orbits[n] = compute_orbit(self.model, self.alpha, self.theta_plus, self.theta_minus, n=n)
+        return orb
+
+    def fixed_point(self) -> tuple[np.ndarray, np.ndarray]:
+        """The state (q-, dq-) just before the impact on the periodic orbit."""
+        q = self.q_star(self.theta_minus)
+        dq = np.concatenate([[1 - self.dphi(self.theta_minus)[0] / 2], self.dphi(self.theta_minus)]) * self.dtheta_minus
+        return q, dq
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The state (q+, dq+) just after the impact on the periodic orbit (start of a step)."""
+        q = self.q_star(self.theta_plus)
+        dq = np.concatenate([[1 - self.dphi(self.theta_plus)[0] / 2], self.dphi(self.theta_plus)]) * self.dtheta_plus
+        return q, dq
+
+    def deviated_initial_state(self, fraction: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+        """The start-of-step state scaled by (1 + fraction), or by (1 - fraction) if that is inadmissible.
+
+        "Initial state off the orbit by 5 %" (section 5.4.1) scales every
+        position and velocity of the post-impact state. At the start of a
+        step the swing foot is on the ground, so one of the two signs puts it
+        below the ground; the admissible one (swing foot above the ground) is
+        returned. For RABBIT's gait and 5 % that is the -5 % deviation.
+        """
+        q, dq = self.initial_state()
+        for sign in (1.0, -1.0):
+            qs, dqs = (1 + sign * fraction) * q, (1 + sign * fraction) * dq
+            if self.model.swing_foot_height(qs) >= 0.0:
+                return qs, dqs
+        raise ValueError(f"no admissible {100 * fraction:g} % deviation of the initial state (swing foot below ground both ways)")
+
+    def state_on_section(self, theta: float = np.pi / 2) -> tuple[np.ndarray, np.ndarray]:
+        """The orbit's state where it crosses theta = const (the Poincaré fixed point)."""
+        q = self.q_star(theta)
+        dq_dth = np.concatenate([[1 - self.dphi(theta)[0] / 2], self.dphi(theta)])
+        return q, dq_dth * float(self.orbit().dtheta_at(theta))
+
+    def margins(self) -> dict:
+        """Constraint margins along the step (from the dense orbit)."""
+        orb = self.orbit()
+        st = orb.step
+        grf = orb.grf[st]
+        imp = orb.extra["impulse_per_dtheta"] * self.dtheta_minus
+        lift = orb.extra["lift_per_dtheta"] * self.dtheta_minus
+        inner = slice(orb.i_plus + 1, orb.i_minus)
+        return {
+            "min_normal_force": float(grf[:, 1].min()),
+            "max_friction_ratio": float(np.max(np.abs(grf[:, 0]) / grf[:, 1])),
+            "min_swing_clearance": float(orb.swing_foot[inner, 1].min()),
+            "min_swing_clearance_mid_step": float(orb.swing_foot[orb.i_plus + (orb.i_minus - orb.i_plus) // 2, 1]),
+            "peak_torque": float(np.abs(orb.torque[st]).max()),
+            "impact_impulse": imp.tolist(),
+            "impact_friction_ratio": float(abs(imp[0]) / imp[1]),
+            "lift_off_velocity": float(lift[1]),
+            "min_alpha_bar": float(orb.alpha_bar[st].min()),
+            "min_knee_angle": float(min(orb.q[st, 1].min(), orb.q[st, 4].min())),
+            "delta": float(orb.delta),
+            "delta2_psi": float(orb.stability),
+        }
+
+    # -- persistence ----------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {
+            "alpha": self.alpha.tolist(),
+            "theta_plus": self.theta_plus,
+            "theta_minus": self.theta_minus,
+            "dtheta_plus": self.dtheta_plus,
+            "dtheta_minus": self.dtheta_minus,
+            "period": self.period,
+            "step_length": self.step_length,
+            "speed": self.speed,
+            "cost": self.cost,
+            "model_params": self.model_params,
+            "meta": self.meta,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Gait":
+        required = ("alpha", "theta_plus", "theta_minus", "dtheta_plus", "dtheta_minus", "period", "step_length", "speed", "cost", "model_params")
+        missing = [k for k in required if k not in d]
+        if missing:
+            raise ValueError(f"gait file is missing the fields {missing}")
+        return cls(
+            alpha=np.array(d["alpha"], dtype=float),
+            **{k: float(d[k]) for k in required[1:-1]},
+            model_params=dict(d["model_params"]),
+            meta=dict(d.get("meta", {})),
+        )
+
+    def save(self, path: str | Path) -> Path:
+        """Write the gait as JSON (atomically)."""
+        return atomic_write_json(path, self.to_dict())
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Gait":
+        """Read a gait written by :meth:`save`."""
+        return cls.from_dict(json.loads(Path(path).read_text()))
+
+    def plot(self, path: str | Path | None = None):
+        """Figure of the gait (virtual constraints, theta'*, torques, ground forces, snapshots)."""
+        from .plots import plot_gait
+
+        return plot_gait(self, path)
+
+
+def load(name: str = "rabbit") -> Gait:
+    """A gait shipped with hinfwalk: ``"rabbit"`` (0.45 m, 0.80 m/s, SPEC section 3.2)."""
+    files = resources.files("hinfwalk.gait") / "data"
+    available = sorted(p.name[: -len(".json")] for p in files.iterdir() if p.name.endswith(".json"))
+    if name not in available:
+        raise ValueError(f"no shipped gait named {name!r}; available: {available}")
+    return Gait.from_dict(json.loads((files / f"{name}.json").read_text()))

@@ -1,0 +1,361 @@
+"""Gait optimization (section 5.2): minimal sthenic cost subject to walking constraints.
+
+Decision variables: the last four Bézier columns (4x4) and theta-; the first
+two columns and theta+ follow from the impact map (hybrid zero dynamics
+invariance, :func:`hinfwalk.gait.zero_dynamics.hzd_first_columns`). The zero
+dynamics are integrated exactly in theta (RK4 in s on ``n_grid`` intervals),
+the fixed point zeta- = K / (1 - delta^2 Psi) of the restricted Poincaré map is
+explicit, so the nonlinear program has 17 variables and no dynamics defects.
+IPOPT (through CasADi, exact Hessian) solves it.
+
+Objective: int Gamma^T Gamma dt / step_length. Constraints (SPEC section 3.2):
+swing foot on the ground at the impact at ``step_length`` ahead, period =
+step_length / speed, theta' away from zero, stance force F_y >= ``min_normal_force``
+and |F_x| <= mu F_y along the step, impulse F_y > 0 and |F_x| <= mu F_y at the
+impact, swing-foot clearance >= ``clearance`` sin(pi s) inside the step, swing
+foot moving down at the impact, new swing foot lifting off, knees not
+hyperextended (q2, q5 >= 0), |torque| <= ``max_torque``, alpha_bar >=
+``min_alpha_bar`` (the virtual inertia never crosses zero), delta^2 Psi <=
+``max_stability`` (a stable zero dynamics).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .._validation import check_positive
+from ..model.biped import PlanarBiped, rabbit
+from ..model.symbolic import RELABEL
+from .gait import Gait
+from .orbit import compute_orbit, zero_dynamics_functions
+from .zero_dynamics import hzd_first_columns, integrate_linear_zeta
+
+__all__ = ["optimize_gait", "GaitOptimizationError", "GaitSettings"]
+
+
+class GaitOptimizationError(RuntimeError):
+    """IPOPT did not find a gait meeting the constraints.
+
+    Attributes
+    ----------
+    status : str
+        IPOPT's return status.
+    violations : dict
+        Constraint group -> largest violation at the last iterate.
+    """
+
+    def __init__(self, message: str, status: str, violations: dict):
+        super().__init__(message)
+        self.status = status
+        self.violations = violations
+
+
+@dataclass(frozen=True)
+class GaitSettings:
+    """Constraint settings of :func:`optimize_gait` (SI units).
+
+    ``impact_mu`` bounds |F_x / F_y| of the impact impulse. Without a margin
+    (``impact_mu = mu``) the optimum puts the impulse exactly on the friction
+    cone (ratio 0.6000), so that any perturbation of the impact state slips;
+    the default 0.55 keeps a margin of 0.05 for a 1.5 % higher cost. ``None``
+    means ``mu``.
+    """
+
+    step_length: float = 0.45
+    speed: float = 0.80
+    mu: float = 0.6
+    impact_mu: float | None = 0.55
+    clearance: float = 0.02
+    min_normal_force: float = 50.0
+    max_torque: float = 150.0
+    min_zeta: float = 0.05
+    min_alpha_bar: float = 0.5
+    max_stability: float = 0.95
+    min_strike_velocity: float = 0.05
+    n_grid: int = 30
+
+    def __post_init__(self):
+        check_positive(self.step_length, "step_length")
+        if self.step_length > 1.5:
+            raise ValueError(f"step_length must be in (0, 1.5] m; got {self.step_length!r}")
+        check_positive(self.speed, "speed")
+        if self.speed > 10:
+            raise ValueError(f"speed must be in (0, 10] m/s; got {self.speed!r}")
+        check_positive(self.mu, "mu")
+        if self.impact_mu is not None:
+            check_positive(self.impact_mu, "impact_mu")
+        check_positive(self.clearance, "clearance", strict=False)
+        check_positive(self.max_torque, "max_torque")
+        if int(self.n_grid) != self.n_grid or not 10 <= self.n_grid <= 400 or self.n_grid % 2:
+            raise ValueError(f"n_grid must be an even integer in [10, 400]; got {self.n_grid!r}")
+
+
+def _configuration(theta_st, theta_sw, k_st, k_sw, torso):
+    """q from the stance leg angle, swing leg angle (foot->hip lines), knees and torso angle."""
+    return np.array([theta_st - k_st / 2, k_st, torso - (theta_st + k_st / 2), torso - (theta_sw + k_sw / 2), k_sw])
+
+
+def initial_guesses(settings: GaitSettings, leg_length: float = 0.8):
+    """Heuristic starting points: symmetric legs at the impact, leaning torso, flexed swing knee."""
+    guesses = []
+    for k_imp, lean, k_mid_st, k_mid_sw, sw_mid in ((0.3, 0.2, 0.4, 0.6, 0.2), (0.4, 0.2, 0.4, 0.6, 0.2), (0.2, 0.2, 0.4, 0.6, 0.2), (0.3, 0.1, 0.3, 1.0, 0.0)):
+        l_eff = leg_length * math.cos(k_imp / 2)
+        b = math.asin(min(0.95, settings.step_length / (2 * l_eff)))
+        torso = math.pi / 2 - lean
+        q_minus = _configuration(math.pi / 2 - b, math.pi / 2 + b, k_imp, k_imp, torso)
+        q_mid = _configuration(math.pi / 2, math.pi / 2 + sw_mid, k_mid_st, k_mid_sw, torso)
+        q_plus = RELABEL @ q_minus
+        tail = np.column_stack([0.5 * (q_plus[1:] + q_mid[1:]), q_mid[1:], 0.5 * (q_mid[1:] + q_minus[1:]), q_minus[1:]])
+        guesses.append(np.concatenate([tail.ravel(order="F"), [math.pi / 2 - b]]))
+    return guesses
+
+
+def _smooth_positive(z, eps=1e-8):
+    # max(z, 0) smoothed below ~1e-4: keeps sqrt(2 zeta) defined at infeasible iterates
+    return 0.5 * (z + ca.sqrt(z**2 + eps))
+
+
+def build_nlp(model: PlanarBiped, settings: GaitSettings):
+    """Symbolic NLP: returns (x, objective, groups, aux) with groups = [(name, expr, lo, hi)]."""
+    zd = zero_dynamics_functions(model)
+    N = int(settings.n_grid)
+    L, mu = settings.step_length, settings.mu
+    mu_i = settings.mu if settings.impact_mu is None else settings.impact_mu
+    x = ca.SX.sym("x", 17)
+    tail = ca.reshape(x[:16], 4, 4)
+    thm = x[16]
+    alpha, thp, delta = hzd_first_columns(model, tail, thm)
+    af = ca.vec(alpha)
+    s_nodes = np.linspace(0, 1, N + 1)
+    s_mid = (s_nodes[:-1] + s_nodes[1:]) / 2
+    cols = {name: [] for name in zd.point.name_out()}
+    for s in list(s_nodes) + list(s_mid):
+        for name, val in zip(zd.point.name_out(), zd.point(af, thp, thm, s)):
+            cols[name].append(val)
+    ab, bb, gb = (ca.vertcat(*cols[k]) for k in ("alpha_bar", "beta_bar", "gamma_bar"))
+    a = -2 * bb / ab
+    b = -gb / ab
+    span = thm - thp
+    h = 1.0 / N
+    Psi, K = integrate_linear_zeta(span, [a[j] for j in range(N + 1)], [b[j] for j in range(N + 1)], [a[N + 1 + j] for j in range(N)], [b[N + 1 + j] for j in range(N)], h)
+    stability = delta**2 * Psi[-1]
+    zeta_m = K[-1] / (1 - stability)
+    zeta_p = delta**2 * zeta_m
+    zeta = ca.vertcat(*[Psi[j] * zeta_p + K[j] for j in range(N + 1)])
+    ddth = a[: N + 1] * zeta + b[: N + 1]
+    dth2 = 2 * zeta
+    tau = ca.horzcat(*[cols["torque_a"][j] * ddth[j] + cols["torque_b"][j] * dth2[j] + cols["torque_c"][j] for j in range(N + 1)])
+    grf = ca.horzcat(*[cols["grf_a"][j] * ddth[j] + cols["grf_b"][j] * dth2[j] + cols["grf_c"][j] for j in range(N + 1)])
+    foot = ca.horzcat(*cols["swing_foot"][: N + 1])
+    q = ca.horzcat(*cols["q"][: N + 1])
+    w = np.ones(N + 1)
+    w[1:-1:2], w[2:-1:2] = 4, 2
+    w *= h / 3  # Simpson weights
+    dt_ds = -span / ca.sqrt(2 * _smooth_positive(zeta))
+    period = ca.dot(ca.DM(w), dt_ds)
+    cost = ca.dot(ca.DM(w), ca.sum1(tau**2).T * dt_ds) / L
+    q_m, dq_m = cols["q"][N], cols["dq_dtheta"][N]
+    _, _, imp, lift = model.casadi.impact(q_m, dq_m)
+    dth_m = -ca.sqrt(2 * _smooth_positive(zeta_m))
+    impulse = imp * dth_m
+    lift_v = lift * dth_m
+    foot_v_end = cols["swing_foot_velocity"][N] * dth_m
+    clear = settings.clearance * np.sin(np.pi * s_nodes[1:-1])
+    inf = np.inf
+    groups = [
+        ("swing foot on the ground at the impact", foot[1, N], 0.0, 0.0),
+        ("step length", foot[0, N], L, L),
+        ("period = step_length / speed", period, L / settings.speed, L / settings.speed),
+        ("theta' away from zero (zeta >= min_zeta)", zeta, settings.min_zeta, inf),
+        ("stance normal force F_y >= min_normal_force", grf[1, :].T, settings.min_normal_force, inf),
+        ("friction cone along the step (F_x <= mu F_y)", (grf[0, :] - mu * grf[1, :]).T, -inf, 0.0),
+        ("friction cone along the step (-F_x <= mu F_y)", (-grf[0, :] - mu * grf[1, :]).T, -inf, 0.0),
+        ("swing-foot clearance", foot[1, 1:N].T - ca.DM(clear), 0.0, inf),
+        ("stance knee not hyperextended (q2 >= 0)", q[1, :].T, 0.0, inf),
+        ("swing knee not hyperextended (q5 >= 0)", q[4, :].T, 0.0, inf),
+        ("torque limits", ca.vec(tau), -settings.max_torque, settings.max_torque),
+        ("virtual inertia alpha_bar away from zero", ab[: N + 1], settings.min_alpha_bar, inf),
+        ("zero-dynamics stability delta^2 Psi", stability, 0.0, settings.max_stability),
+        ("impact impulse F_y > 0", impulse[1], 0.0, inf),
+        ("impact friction cone (F_x <= impact_mu F_y)", impulse[0] - mu_i * impulse[1], -inf, 0.0),
+        ("impact friction cone (-F_x <= impact_mu F_y)", -impulse[0] - mu_i * impulse[1], -inf, 0.0),
+        ("new swing foot lifts off", lift_v[1], 0.0, inf),
+        ("swing foot moving down at the impact", foot_v_end[1], -inf, -settings.min_strike_velocity),
+    ]
+    aux = {"alpha": alpha, "theta_plus": thp, "stability": stability, "period": period, "zeta_minus": zeta_m}
+    return x, cost, groups, aux
+
+
+def optimize_gait(
+    model: PlanarBiped | None = None,
+    step_length: float = 0.45,
+    speed: float = 0.80,
+    mu: float = 0.6,
+    *,
+    settings: GaitSettings | None = None,
+    initial: np.ndarray | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 300,
+    hessian: str = "exact",
+    verbose: bool = False,
+) -> Gait:
+    """Optimize a walking gait with IPOPT (see the module docstring).
+
+    Parameters
+    ----------
+    model : PlanarBiped, optional
+        The biped; RABBIT by default.
+    step_length : float
+        Distance between the feet at the impact (m).
+    speed : float
+        Average speed (m/s); the period is step_length / speed.
+    mu : float
+        Ground friction coefficient used in the constraints.
+    settings : GaitSettings, optional
+        All constraint settings (overrides the three above).
+    initial : ndarray (17,), optional
+        Starting point (last four Bézier columns column-major, then theta-);
+        default: a few heuristic guesses tried in turn.
+    tol : float
+        IPOPT tolerance.
+    max_iter : int
+        IPOPT iteration limit.
+    hessian : {"exact", "limited-memory"}
+        Exact Hessian of the Lagrangian by CasADi's automatic differentiation
+        (default), or IPOPT's L-BFGS approximation.
+    verbose : bool
+        Print IPOPT's log.
+
+    Returns
+    -------
+    Gait
+        With ``meta`` recording the settings, IPOPT's status, iterations,
+        solve time and the constraint margins.
+
+    Raises
+    ------
+    GaitOptimizationError
+        If no starting point leads to a solution; the message gives IPOPT's
+        status and the constraint groups that failed.
+    """
+    t_start = time.perf_counter()
+    model = model if model is not None else rabbit()
+    if settings is None:
+        settings = GaitSettings(step_length=step_length, speed=speed, mu=mu)
+    x, cost, groups, aux = build_nlp(model, settings)
+    g = ca.vertcat(*[ca.vec(e) for _, e, _, _ in groups])
+    lbg = np.concatenate([np.full(ca.vec(e).numel(), lo) for _, e, lo, _ in groups])
+    ubg = np.concatenate([np.full(ca.vec(e).numel(), hi) for _, e, _, hi in groups])
+    opts = {
+        "ipopt.print_level": 5 if verbose else 0,
+        "print_time": False,
+        "ipopt.sb": "yes",
+        "ipopt.tol": tol,
+        "ipopt.max_iter": int(max_iter),
+    }
+    if hessian not in ("exact", "limited-memory"):
+        raise ValueError(f"hessian must be 'exact' or 'limited-memory'; got {hessian!r}")
+    if hessian == "limited-memory":
+        opts["ipopt.hessian_approximation"] = "limited-memory"
+    solver = ca.nlpsol("gait", "ipopt", {"x": x, "f": cost, "g": g}, opts)
+    evaluate = ca.Function("evaluate", [x], [g, cost, aux["theta_plus"], ca.vec(aux["alpha"])])
+    t_built = time.perf_counter()
+    starts = [np.asarray(initial, dtype=float)] if initial is not None else initial_guesses(settings, model.params.leg_length)
+    attempts = []
+    for k, x0 in enumerate(starts):
+        t0 = time.perf_counter()
+        sol = solver(x0=x0, lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        xs = np.array(sol["x"]).ravel()
+        gv, fv, thp, af = (np.array(v).ravel() for v in evaluate(xs))
+        violations = _violations(groups, gv, lbg, ubg)
+        attempts.append({"start": k, "status": stats["return_status"], "iterations": stats["iter_count"], "cost": float(fv[0]), "solve_time": time.perf_counter() - t0})
+        if stats["success"] and not violations:
+            break
+    else:
+        worst = ", ".join(f"{name} (violated by {v:.3g})" for name, v in sorted(violations.items(), key=lambda kv: -kv[1]))
+        raise GaitOptimizationError(
+            f"no gait found for step_length = {settings.step_length} m, speed = {settings.speed} m/s: IPOPT status "
+            f"{attempts[-1]['status']!r} after {len(attempts)} starting point(s); constraints that failed: {worst or 'none (no convergence)'}",
+            status=attempts[-1]["status"],
+            violations=violations,
+        )
+    alpha = af.reshape(4, 6, order="F")
+    theta_plus, theta_minus = float(thp[0]), float(xs[16])
+    gait = finalize_gait(
+        model,
+        alpha,
+        theta_plus,
+        theta_minus,
+        meta={
+            "settings": settings.__dict__,
+            "optimizer": "ipopt",
+            "status": attempts[-1]["status"],
+            "iterations": attempts[-1]["iterations"],
+            "attempts": attempts,
+            "nlp_cost": attempts[-1]["cost"],
+            "decision_variables": xs.tolist(),
+            "build_time": t_built - t_start,
+        },
+    )
+    gait.meta["total_time"] = time.perf_counter() - t_start
+    return gait
+
+
+def _violations(groups, gv, lbg, ubg, tol=1e-6) -> dict:
+    out = {}
+    i = 0
+    for name, e, lo, hi in groups:
+        n = ca.vec(e).numel()
+        seg = gv[i : i + n]
+        v = float(np.max(np.maximum(lbg[i : i + n] - seg, seg - ubg[i : i + n]), initial=0.0))
+        scale = 1.0 + max(abs(lo) if np.isfinite(lo) else 0.0, abs(hi) if np.isfinite(hi) else 0.0)
+        if v > tol * scale:
+            out[name] = v
+        i += n
+    return out
+
+
+def finalize_gait(model: PlanarBiped, alpha: np.ndarray, theta_plus: float, theta_minus: float, meta: dict | None = None, n: int = 2000) -> Gait:
+    """Build a :class:`Gait` from its coefficients, with every number from the dense orbit."""
+    orb = compute_orbit(model, alpha, theta_plus, theta_minus, n=n)
+    st = orb.step
+    dth = -np.sqrt(2 * orb.zeta[st])
+    integrand = np.sum(orb.torque[st] ** 2, axis=1) / np.abs(dth)  # Gamma^T Gamma dt/dtheta
+    th = orb.theta[st]
+    q_minus = orb.q[orb.i_minus]
+    L = float(model.points(q_minus)["swing_foot"][0])
+    work = float(_simpson(integrand, np.abs(np.diff(th)).mean()))
+    period = orb.period
+    gait = Gait(
+        alpha=alpha,
+        theta_plus=theta_plus,
+        theta_minus=theta_minus,
+        dtheta_plus=orb.dtheta_plus,
+        dtheta_minus=orb.dtheta_minus,
+        period=period,
+        step_length=L,
+        speed=L / period,
+        cost=work / L,
+        model_params=model.params.as_dict(),
+        meta=dict(meta or {}),
+    )
+    gait._orbits[n] = orb  # reuse the orbit just computed
+    gait.meta["margins"] = gait.margins()
+    gait.meta["delta2_psi"] = orb.stability
+    return gait
+
+
+def _simpson(y: np.ndarray, h: float) -> float:
+    n = len(y) - 1
+    if n % 2:
+        # odd number of intervals: Simpson on the first n-1, trapezoid... use 3/8 rule on the last three
+        return _simpson(y[:-3], h) + 3 * h / 8 * (y[-4] + 3 * y[-3] + 3 * y[-2] + y[-1])
+    w = np.ones(n + 1)
+    w[1:-1:2], w[2:-1:2] = 4, 2
+    return float(h / 3 * w @ y)

@@ -1,0 +1,106 @@
+"""Figures of a gait: virtual constraints, theta'*(theta), torques, ground forces, stick figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["plot_gait", "draw_robot"]
+
+JOINTS = ("q2 stance knee", "q3 stance hip", "q4 swing hip", "q5 swing knee")
+
+
+def draw_robot(ax, model, q, origin=(0.0, 0.0), color="k", alpha=1.0, lw=2.0):
+    """Stick figure of the biped at configuration q with the stance foot at ``origin`` (m)."""
+    p = model.points(q)
+    o = np.asarray(origin, dtype=float)
+    chain = [p["stance_foot"], p["stance_knee"], p["hip"], p["swing_knee"], p["swing_foot"]]
+    xs = [c[0] + o[0] for c in chain]
+    ys = [c[1] + o[1] for c in chain]
+    ax.plot(xs, ys, "-", color=color, alpha=alpha, lw=lw)
+    ax.plot([p["hip"][0] + o[0], p["torso_top"][0] + o[0]], [p["hip"][1] + o[1], p["torso_top"][1] + o[1]], "-", color=color, alpha=alpha, lw=lw + 1)
+    ax.plot(p["hip"][0] + o[0], p["hip"][1] + o[1], "o", color=color, alpha=alpha, ms=4)
+
+
+def plot_gait(gait, path: str | Path | None = None):
+    """Six panels describing one step of ``gait``; saved as PNG if ``path`` is given.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    orb = gait.orbit()
+    st = orb.step
+    th = orb.theta[st]
+    t = orb.time[st]
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5))
+    ax = axes[0, 0]
+    for i, name in enumerate(JOINTS):
+        ax.plot(th, orb.q[st, i + 1], label=name)
+    ax.plot(th, orb.q[st, 0], "k--", label="q1 stance tibia (unactuated)")
+    ax.set_xlabel("theta (rad)")
+    ax.set_ylabel("angle (rad)")
+    ax.set_title("virtual constraints q_a = phi_a(theta)")
+    ax.invert_xaxis()
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+
+    ax = axes[0, 1]
+    ax.plot(th, -np.sqrt(2 * orb.zeta[st]), "b")
+    ax.set_xlabel("theta (rad)")
+    ax.set_ylabel("theta' (rad/s)")
+    ax.set_title(f"nominal theta'*(theta): period {gait.period:.4f} s, delta^2 Psi = {orb.stability:.3f}")
+    ax.invert_xaxis()
+    ax.grid(alpha=0.3)
+
+    ax = axes[0, 2]
+    for i, name in enumerate(JOINTS):
+        ax.plot(t, orb.torque[st, i], label=name.split()[0] + " " + " ".join(name.split()[1:]))
+    ax.set_xlabel("time since impact (s)")
+    ax.set_ylabel("torque (N m)")
+    ax.set_title(f"feedforward torque: cost {gait.cost:.1f} N^2 m s / m")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+
+    ax = axes[1, 0]
+    ax.plot(t, orb.grf[st, 1], "g", label="F_y")
+    ax.plot(t, orb.grf[st, 0], "m", label="F_x")
+    ax.set_xlabel("time since impact (s)")
+    ax.set_ylabel("stance force (N)")
+    ax.set_title("ground reaction")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+
+    ax = axes[1, 1]
+    ratio = np.abs(orb.grf[st, 0]) / orb.grf[st, 1]
+    mu = gait.model.params.friction_coefficient
+    ax.plot(t, ratio, "k", label="|F_x / F_y|")
+    ax.axhline(mu, color="r", ls="--", label=f"mu = {mu}")
+    ax2 = ax.twinx()
+    ax2.plot(t, orb.swing_foot[st, 1] * 100, "c", label="swing-foot height")
+    ax2.set_ylabel("swing-foot height (cm)", color="c")
+    ax.set_xlabel("time since impact (s)")
+    ax.set_ylabel("friction ratio")
+    ax.set_title("friction use and swing-foot clearance")
+    ax.legend(fontsize=8, loc="upper left")
+    ax.grid(alpha=0.3)
+
+    ax = axes[1, 2]
+    m = gait.model
+    idx = np.linspace(orb.i_plus, orb.i_minus, 7).astype(int)
+    for k, j in enumerate(idx):
+        draw_robot(ax, m, orb.q[j], color=plt.cm.viridis(k / (len(idx) - 1)))
+    ax.axhline(0, color="0.4", lw=1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"one step: {gait.step_length:.3f} m at {gait.speed:.3f} m/s")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
