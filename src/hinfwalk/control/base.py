@@ -64,6 +64,18 @@ class Controller(ABC):
         """Continuous-time form ``(t, y, z) -> (torque(4), dz/dt)`` for ``mode="continuous"``, or None."""
         return None
 
+    def casadi_sample_reset(self) -> ca.Function | None:
+        """Optional ``z -> z+`` that the simulator applies at the first sample after an impact.
+
+        A controller whose internal state must be reset when it learns of an
+        impact (an observer's estimate, through the impact map) can give the
+        reset here instead of inside :meth:`casadi_update`: the simulator then
+        evaluates it only at that sample, not at every sample of a compiled
+        chunk. :meth:`casadi_update` still receives the contact flag (= 1) but
+        must not reset again.
+        """
+        return None
+
     def casadi_jump(self) -> ca.Function | None:
         """Reset ``z -> z+`` applied at the impact instant in ``mode="continuous"`` (None: unchanged)."""
         return None

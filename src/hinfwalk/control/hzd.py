@@ -8,9 +8,8 @@ The decoupling matrix A = J D^-1 B (4x4) is invertible near the orbit, and
 
     Gamma = A^-1 (v + J D^-1 H + phi_a'' theta'^2)
 
-gives eta'' = v exactly; here v = -Kp eta - Kd eta'. This module also hosts
-:func:`io_linearization`, the symbolic building block shared with the H-infinity
-controllers of (64).
+gives eta'' = v exactly (:func:`hinfwalk.gait.outputs.io_linearization`);
+here v = -Kp eta - Kd eta'.
 """
 
 from __future__ import annotations
@@ -18,64 +17,12 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..gait.bezier import bezier, bezier_ds, bezier_dss
 from ..gait.gait import Gait
+from ..gait.outputs import io_linearization, outputs
 from ..model.biped import PlanarBiped
-from ..model.symbolic import INPUT_MATRIX
 from .base import Controller
 
-__all__ = ["HZDController", "io_linearization", "outputs"]
-
-_C = ca.DM([[1.0, 0.5, 0.0, 0.0, 0.0]])
-
-
-def outputs(gait: Gait, q, dq):
-    """eta, eta', theta, theta' and the constraint derivatives as CasADi expressions.
-
-    Returns
-    -------
-    dict with ``eta`` (4), ``deta`` (4), ``theta``, ``dtheta``, ``phi``, ``dphi``, ``ddphi`` (4) and ``J`` (4x5).
-    """
-    theta = q[0] + q[1] / 2
-    dtheta = dq[0] + dq[1] / 2
-    span = gait.theta_minus - gait.theta_plus
-    s = (theta - gait.theta_plus) / span
-    alpha = ca.DM(gait.alpha)
-    phi = bezier(alpha, s)
-    dphi = bezier_ds(alpha, s) / span
-    ddphi = bezier_dss(alpha, s) / span**2
-    eta = q[1:5] - phi
-    J = ca.horzcat(ca.DM.zeros(4, 1), ca.DM.eye(4)) - dphi @ _C
-    deta = J @ dq
-    return {"eta": eta, "deta": deta, "theta": theta, "dtheta": dtheta, "phi": phi, "dphi": dphi, "ddphi": ddphi, "J": J}
-
-
-def io_linearization(model: PlanarBiped, gait: Gait, q, dq, v, w_assumed=None):
-    """Torque that makes eta'' = v exactly (the exact form of (64)), as a CasADi expression.
-
-    Parameters
-    ----------
-    model : PlanarBiped
-    gait : Gait
-    q, dq : CasADi (5,)
-        State used by the controller (measured or estimated).
-    v : CasADi (4,)
-        Desired eta''.
-    w_assumed : CasADi (5,), optional
-        A known generalized disturbance to compensate (default none).
-    """
-    o = outputs(gait, q, dq)
-    D = model.casadi.D(q)
-    H = model.casadi.H(q, dq)
-    if w_assumed is not None:
-        H = H - w_assumed
-    B = ca.DM(INPUT_MATRIX)
-    J = o["J"]
-    # J D^-1 [B, H] with one factorization
-    X = ca.solve(D, ca.horzcat(B, H))
-    A = J @ X[:, :4]
-    rhs = v + J @ X[:, 4] + o["ddphi"] * o["dtheta"] ** 2
-    return ca.solve(A, rhs), o
+__all__ = ["HZDController"]
 
 
 class HZDController(Controller):

@@ -63,3 +63,44 @@ class CompositeDisturbance(Disturbance):
         for p in self.parts:
             q_plus, dq_plus = p.impact(step, q_plus, dq_plus)
         return q_plus, dq_plus
+
+
+class RandomGeneralizedForce(Disturbance):
+    """A finite-energy random disturbance w_c(t) on the swing dynamics (for L2-gain checks).
+
+    w_c,i(t) = window(t) sum_k a_ik sin(omega_ik t + phi_ik) for t < ``duration``, 0 after;
+    window(t) = sin^2(pi t / duration) makes it smooth. Frequencies in [1, 20] rad/s.
+
+    Parameters
+    ----------
+    amplitude : float
+        Scale of each component (N m).
+    duration : float
+        Length (s) of the disturbed interval.
+    seed : int
+        Seed of the random coefficients.
+    modes : int
+        Sinusoids per component.
+    """
+
+    def __init__(self, amplitude: float, duration: float, seed: int = 0, modes: int = 4):
+        rng = np.random.default_rng(seed)
+        self.amplitude = float(amplitude)
+        self.duration = float(duration)
+        self.a = rng.normal(size=(5, modes)) / np.sqrt(modes) * self.amplitude
+        self.omega = rng.uniform(1.0, 20.0, size=(5, modes))
+        self.phi = rng.uniform(0, 2 * np.pi, size=(5, modes))
+
+    def signal(self, t):
+        """w_c(t) (5,) as a CasADi expression (or NumPy for a float t)."""
+        lib = np if isinstance(t, (float, int, np.ndarray)) else ca
+        win = lib.sin(np.pi * t / self.duration) ** 2
+        rows = []
+        for i in range(5):
+            rows.append(sum(self.a[i, k] * lib.sin(self.omega[i, k] * t + self.phi[i, k]) for k in range(self.a.shape[1])))
+        w = ca.vertcat(*rows) if lib is ca else np.array(rows)
+        active = (t < self.duration) if lib is np else ca.if_else(t < self.duration, 1, 0)
+        return w * win * active
+
+    def generalized_force(self, model, t, q, dq):
+        return ca.vertcat(self.signal(t), ca.SX.zeros(2))

@@ -276,6 +276,8 @@ class Simulator:
             self._ctrl_fn = None
         else:
             self._ctrl_fn = self.controller.casadi_update()
+        reset = None if self.continuous else self.controller.casadi_sample_reset()
+        self._sample_reset = FastFunction(reset) if reset is not None else None
         if self._ctrl_fn is not None:
             n_y = self._ctrl_fn.size1_in(2)
             if n_y != self.sensor.n_y:
@@ -304,6 +306,8 @@ class Simulator:
             _, quant_end = self._aux_expr(ts + hh, x_next, tau_end, alpha)
             acc_next = ca.vertcat(ts + hh, x_next, tau_k, z_next, s_next)
             out = ca.vertcat(tau_k, grf_k, err, quant_end)
+            both = ca.cse(ca.vertcat(acc_next, out))  # merge repeated subexpressions (D, H, ... of one state)
+            acc_next, out = both[: self.n_acc], both[self.n_acc :]
             sample = ca.Function("sample", [acc, noise, flag, alpha, hh], [acc_next, out])
             chunk = sample.mapaccum("chunk", int(opts.chunk))
             if opts.compile:
@@ -361,6 +365,7 @@ class Simulator:
         seed: int = 0,
         z0=None,
         progress: Callable[[float, int], None] | None = None,
+        stop_after_sections: int | None = None,
     ) -> SimResult:
         """Simulate from ``(q0, dq0)`` until ``steps`` impacts, ``t_max`` or a fall.
 
@@ -378,6 +383,9 @@ class Simulator:
             Initial controller state; default ``controller.initial_state``.
         progress : callable, optional
             Called as ``progress(t, steps_done)`` after each chunk.
+        stop_after_sections : int, optional
+            End the run (as completed) at this many crossings of the Poincaré
+            section (``options.section``); used for Poincaré maps.
         """
         q0 = as_vector(q0, "q0", 5)
         dq0 = as_vector(dq0, "dq0", 5)
@@ -418,6 +426,8 @@ class Simulator:
 
         while True:
             # ---- compute a batch of samples ---------------------------------------------------
+            if flag and self._sample_reset is not None:
+                z = np.asarray(self._sample_reset(z), dtype=float).reshape(nz)
             acc0 = np.concatenate([[t], x, taup, z, s])
             if self._chunk is not None:
                 N = int(opts.chunk)
@@ -519,6 +529,10 @@ class Simulator:
                 x_minus = X_minus[:10]
                 if section is not None:
                     self._maybe_section(sections, t, X, tau_k, t_hit - t, alpha, section, step)
+                    if stop_after_sections is not None and len(sections.rows) >= stop_after_sections:
+                        status, reason = "completed", None
+                        t = sections.rows[-1][0]
+                        break
                 q_m, dq_m = x_minus[:5], x_minus[5:]
                 pts = self.model.points(q_m)
                 if pts["swing_foot"][0] <= 0.0:
@@ -572,6 +586,10 @@ class Simulator:
                 flag = 0.0
             if section is not None:
                 self._maybe_section(sections, t_seg, X_seg, tau_k, t + h - t_seg, alpha, section, step)
+                if stop_after_sections is not None and len(sections.rows) >= stop_after_sections:
+                    status, reason = "completed", None
+                    t = sections.rows[-1][0]
+                    break
             # Falls visible at the end of the sample.
             if quant[0] < 0.0:
                 status, reason = "fall", f"swing foot did not lift off after the impact at t = {t_step_start:.4f} s"

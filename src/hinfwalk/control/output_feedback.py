@@ -1,0 +1,418 @@
+"""H-infinity output feedback from joint positions only (Theorems 1 and 4), and PD + Luenberger (89)-(92).
+
+Synthesis (:func:`design_output_feedback`)
+------------------------------------------
+1. The state feedback of Theorem 3 on the transverse linearization (Gamma*^s, (64), (57)).
+2. The 10-state error system (76) linearized along the nominal period (79)-(85)
+   (:func:`hinfwalk.transverse.error_system.linearize_error_system`), rho3 = 100.
+3. P_eps from (16) with the jump (23) on it, and Z_eps from (17) forward,
+   coupled through A_eps = A + gamma^-2 B1 B1^T P_eps, with the jump (24) in its
+   Z^-1 form (SPEC section 5). Conditions C1-C4 are checked and reported by name.
+
+Controller (:class:`HinfOutputFeedback`)
+----------------------------------------
+The observer state is the estimate x^ = (q^, dq^) of the plant's state (the
+estimate xi of (21) is x^ - x*), reset through the impact map at impacts
+(xi+ = Delta(xi-), (84), i.e. x^+ = mu(x^-)). Between samples it integrates
+
+    dx^/dt = F(x^, Gamma) + Z C2^T (y - q^) + gamma^-2 g1 g1^T P_eps xi          (21)
+
+where F is the model's swing dynamics driven by the applied torque
+Gamma = Gamma*^s(x^) + u, u = -g2(x^)^T P_eps xi (22), (75); y = q + w_y is the
+only measurement (no velocity is ever read). theta' and theta'' come from the estimate.
+
+Reference indexing: the nominal state x* and the gains P_eps, Z_eps are taken
+at the phase index s(theta^) (the nominal time at which theta*(t) equals the
+estimated phase), not at the time since the last impact. A disturbance that
+speeds the robot up (or slows it down) then does not desynchronize the
+reference: the error xi stays transverse to the orbit instead of growing
+with the accumulated time shift. ``reference="time"`` selects the time since
+the last detected impact instead, for comparison.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .._validation import check_positive
+from ..gait.gait import Gait
+from ..model.biped import PlanarBiped
+from ..model.symbolic import INPUT_MATRIX
+from ..riccati import PeriodicRiccatiSolution, RiccatiError, solve_periodic_filter_riccati, solve_periodic_riccati
+from ..transverse.coordinates import TransverseCoordinates
+from ..transverse.error_system import ErrorLinearization, linearize_error_system
+from .base import Controller
+from .state_feedback import HinfStateFeedback, StateFeedbackDesign, design_state_feedback, phase_table
+
+__all__ = ["OutputFeedbackDesign", "design_output_feedback", "HinfOutputFeedback", "PDLuenberger", "pd_luenberger_gains", "DesignConditionError"]
+
+
+class DesignConditionError(RuntimeError):
+    """A condition C1-C4 of Theorem 1 fails; ``conditions`` holds the full report."""
+
+    def __init__(self, message: str, conditions: dict):
+        super().__init__(message)
+        self.conditions = conditions
+
+
+@dataclass(frozen=True)
+class OutputFeedbackDesign:
+    """Everything the output-feedback synthesis produced.
+
+    Attributes
+    ----------
+    state_feedback : StateFeedbackDesign
+        The transverse design of Theorem 3 (Gamma*^s).
+    error : ErrorLinearization
+        The 10-state error system (79)-(85).
+    P, Z : PeriodicRiccatiSolution
+        Solutions of (16) and (17) on the error system.
+    gamma, eps, rho3 : float
+    sigma_y : float
+        Scale (rad) of the measurement disturbance: y = x1 + sigma_y w_y.
+    conditions : dict
+        C1-C4 by name: ``{"C1": {"ok": bool, ...}, ...}``.
+    """
+
+    state_feedback: StateFeedbackDesign
+    error: ErrorLinearization
+    P: PeriodicRiccatiSolution
+    Z: PeriodicRiccatiSolution
+    gamma: float
+    eps: float
+    rho3: float
+    sigma_y: float
+    conditions: dict
+    meta: dict = field(default_factory=dict)
+
+    def tables(self):
+        """P(t) (N, 10, 10), L(t) = Z C2^T (N, 10, 5) and K(t) = B2^T P (N, 4, 10) on the error grid."""
+        t = self.error.t
+        P = np.array([self.P.P_at(tk) for tk in t])
+        Z = np.array([self.Z.P_at(tk) for tk in t])
+        L = Z @ self.error.C2.T / self.sigma_y**2  # Z (C2/sigma)^T applied to (y - q^)/sigma
+        K = np.einsum("kji,kjl->kil", self.error.B2, P)
+        return t, P, L, K
+
+
+def check_conditions(err: ErrorLinearization, P: PeriodicRiccatiSolution, Z: PeriodicRiccatiSolution, gamma: float, omega_norm: float = 1.0) -> dict:
+    """Conditions C1-C4 of Theorem 1 with their figures.
+
+    C1: P_eps bounded, symmetric positive definite (min eigenvalue > 0).
+    C2: Z_eps bounded, symmetric positive definite.
+    C3: ||omega|| <= gamma sqrt(2)/2 (omega = I, (85)).
+    C4: V decreases through the impact, P(T-) - J^T P(0+) J >= 0 (23), and W
+        does, Z(T-)^-1 - J^T Z(0+)^-1 J >= 0 ((20), (24) with Z^-1).
+    """
+    J = err.jump
+    PT, P0 = P.P[-1], P.P[0]
+    ZT, Z0 = Z.P[-1], Z.P[0]
+    c4_v = float(np.linalg.eigvalsh(PT - J.T @ P0 @ J).min())
+    Zi_T, Zi_0 = np.linalg.inv(ZT), np.linalg.inv(Z0)
+    M = Zi_T - J.T @ Zi_0 @ J
+    c4_w = float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
+    scale_v = max(1.0, float(np.abs(PT).max()))
+    scale_w = max(1.0, float(np.abs(Zi_T).max()))
+    out = {
+        "C1": {"ok": bool(P.eigenvalues.min() > 0), "min_eigenvalue": float(P.eigenvalues.min()), "max_eigenvalue": float(P.eigenvalues.max())},
+        "C2": {"ok": bool(Z.eigenvalues.min() > 0), "min_eigenvalue": float(Z.eigenvalues.min()), "max_eigenvalue": float(Z.eigenvalues.max())},
+        "C3": {"ok": bool(omega_norm <= gamma * np.sqrt(2) / 2), "omega_norm": omega_norm, "bound": gamma * np.sqrt(2) / 2},
+        "C4": {
+            "ok": bool(c4_v >= -1e-9 * scale_v and c4_w >= -1e-9 * scale_w),
+            "V_margin": c4_v,
+            "W_margin": c4_w,
+        },
+    }
+    return out
+
+
+def design_output_feedback(
+    model: PlanarBiped,
+    gait: Gait,
+    *,
+    rho=(1.0, 200.0, 10.0),
+    rho3: float = 100.0,
+    eps: float = 1e-3,
+    gamma: float = 1e4,
+    sigma_y: float = 1e-3,
+    n: int = 1000,
+    state_feedback: StateFeedbackDesign | None = None,
+    strict: bool = True,
+) -> OutputFeedbackDesign:
+    """The output-feedback synthesis of section 5.3.2 (defaults: rho3 = 100, eps = 0.001, gamma = 10000).
+
+    ``sigma_y`` is the unit in which the measurement disturbance w_y is
+    counted: y = x1 + sigma_y w_y, i.e. the filter equation (17) is solved with
+    C2 / sigma_y so that (9) holds (k21 k21^T = I). The paper's formulation is
+    sigma_y = 1 rad: the filter then trusts the model far more than the
+    joint encoders, its error dynamics are slower than the step (frozen-time
+    eigenvalues up to +4 1/s), and from the 5.4.1 start (plant 5 % off, observer
+    on the nominal state) the estimation error has not decayed when the robot
+    slips at t = 0.39 s. The default 1e-3 rad (a one-milliradian position
+    sensor) gives an observer that converges within the first step; the
+    observer gains grow like 1/sigma_y, so the sample time must stay below
+    ~2/max|L| (use ``observer_substeps`` for long samples).
+
+    Raises
+    ------
+    DesignConditionError
+        If ``strict`` and a condition C1-C4 fails (the report names which).
+    RiccatiError
+        If (16) or (17) has no bounded positive definite periodic solution.
+    """
+    sf = state_feedback if state_feedback is not None else design_state_feedback(model, gait, rho=rho, eps=eps, gamma=gamma, n=n)
+    sigma_y = check_positive(sigma_y, "sigma_y")
+    err = linearize_error_system(model, gait, rho3=rho3, n=n)
+    P = solve_periodic_riccati(err.sampled("A"), err.sampled("B1"), err.sampled("B2"), err.C1, err.period, err.jump, gamma, eps)
+    Z = solve_periodic_filter_riccati(err.sampled("A"), err.sampled("B1"), err.sampled("B2"), err.C2 / sigma_y, P, err.period, err.jump, gamma, eps)
+    cond = check_conditions(err, P, Z, gamma)
+    failed = [k for k, v in cond.items() if not v["ok"]]
+    if failed and strict:
+        raise DesignConditionError(f"output-feedback design fails condition(s) {', '.join(failed)}: {[cond[k] for k in failed]}", cond)
+    return OutputFeedbackDesign(state_feedback=sf, error=err, P=P, Z=Z, gamma=float(gamma), eps=float(eps), rho3=float(rho3), sigma_y=float(sigma_y), conditions=cond)
+
+
+class _ObserverController(Controller):
+    """Shared structure of the H-infinity output feedback and PD + Luenberger controllers.
+
+    Internal state z = (q^, dq^, tau): the estimate and the time since the
+    last detected impact. Subclasses provide the gains as CasADi functions of
+    the reference index s.
+    """
+
+    measures_velocities = False
+    n_state = 11
+
+    def __init__(self, model: PlanarBiped, gait: Gait, design: OutputFeedbackDesign, *, reference: str = "phase", initial_estimate=None, observer_substeps: int = 1, torque_limit: float | None = None):
+        if reference not in ("phase", "time"):
+            raise ValueError(f"reference must be 'phase' or 'time'; got {reference!r}")
+        if int(observer_substeps) != observer_substeps or observer_substeps < 1:
+            raise ValueError(f"observer_substeps must be a positive integer; got {observer_substeps!r}")
+        self.model = model
+        self.gait = gait
+        self.design = design
+        self.reference = reference
+        self.observer_substeps = int(observer_substeps)
+        self.torque_limit = torque_limit
+        orb = gait.orbit()
+        self._orbit = orb
+        self._time_of_theta = orb.casadi_time()
+        self._zeta = orb.casadi_zeta()
+        if initial_estimate is None:
+            q0, dq0 = gait.initial_state()
+            initial_estimate = np.concatenate([q0, dq0])
+        self.initial_estimate = np.asarray(initial_estimate, dtype=float).reshape(10)
+        self._fns = {}
+
+    # -- pieces ------------------------------------------------------------------------
+    def initial_state(self, t0, y0):
+        return np.concatenate([self.initial_estimate, [0.0]])
+
+    def _index(self, xh, tau):
+        """Reference index s (nominal time) for the estimate xh and time since impact tau."""
+        T = self._orbit.period
+        if self.reference == "time":
+            return ca.fmin(ca.fmax(tau, 0), T)
+        theta = xh[0] + xh[1] / 2
+        th = ca.fmin(ca.fmax(theta, self.gait.theta_minus), self.gait.theta_plus)
+        return ca.fmin(ca.fmax(self._time_of_theta(th), 0), T)
+
+    def _reference(self, xh, s):
+        """Nominal state x*(s) at the reference index (the orbit's state at nominal time s)."""
+        theta = self._theta_of_time(s)
+        q, dq = TransverseCoordinates(self.gait).state_exprs(theta, self._zeta(theta), ca.DM.zeros(9))
+        return ca.vertcat(q, dq)
+
+    def _gains(self, s):
+        """(P (10x10) or None, L (10x5), K (4x10) or None) at index s."""
+        raise NotImplementedError
+
+    def _state_feedback_torque(self, q, dq):
+        raise NotImplementedError
+
+    def _torque(self, xh, s):
+        """Torque Gamma*^s(x^) + u at the estimate, and the pieces the observer reuses."""
+        q, dq = xh[:5], xh[5:]
+        tau_s = self._state_feedback_torque(q, dq)
+        xi = xh - self._reference(xh, s)
+        P, L, K = self._gains(s)
+        D = self.model.casadi.D(q)
+        if K is not None:  # constant PD gain (89)-(90)
+            u = -K @ xi
+            worst = ca.DM.zeros(5)
+        else:  # (22): u = -g2(x^)^T P xi, g2 = [0; D^-1 B]; worst case g1 g1^T P xi, g1 = [0 0; 0 D^-1]
+            Pxi2 = P[5:, :] @ xi
+            Dinv_Pxi2 = ca.solve(D, Pxi2)
+            u = -Dinv_Pxi2[1:5]  # (D^-1 B)^T P xi = B^T D^-1 (P xi)_2, D symmetric
+            worst = ca.solve(D, Dinv_Pxi2) / self.design.gamma**2
+        tau = tau_s + u
+        if self.torque_limit is not None:
+            tau = ca.fmin(ca.fmax(tau, -self.torque_limit), self.torque_limit)
+        return tau, L, worst
+
+    def _observer_rhs(self, xh, y, tau_applied, L, worst):
+        """dx^/dt of (21): the model driven by the applied torque, output injection, worst-case term.
+
+        The gains (L), and the worst-case disturbance estimate gamma^-2 g1 g1^T P xi
+        are held over a sample like the torque and the measurement.
+        """
+        q, dq = xh[:5], xh[5:]
+        ddq = self.model.casadi.forward_dynamics(q, dq, tau_applied, ca.DM.zeros(5))
+        return ca.vertcat(dq, ddq + worst) + L @ (y - q)
+
+    # -- CasADi forms ----------------------------------------------------------------------
+    def casadi_sample_reset(self) -> ca.Function:
+        """xi+ = Delta(xi-) (84): x^+ = mu(x^-), and the time since the impact restarts."""
+        return self.casadi_jump()
+
+    def casadi_update(self) -> ca.Function:
+        if "update" in self._fns:
+            return self._fns["update"]
+        t, h, impact = ca.SX.sym("t"), ca.SX.sym("h"), ca.SX.sym("impact")
+        y = ca.SX.sym("y", 5)
+        z = ca.SX.sym("z", 11)
+        xh, tau_since = z[:10], z[10]  # the reset at impacts is casadi_sample_reset
+        s = self._index(xh, tau_since)
+        tau, L, worst = self._torque(xh, s)
+        n = self.observer_substeps
+        dt = h / n
+        x = xh
+        for _ in range(n):  # RK4 with y, the torque and the gains held over the sample
+            k1 = self._observer_rhs(x, y, tau, L, worst)
+            k2 = self._observer_rhs(x + dt / 2 * k1, y, tau, L, worst)
+            k3 = self._observer_rhs(x + dt / 2 * k2, y, tau, L, worst)
+            k4 = self._observer_rhs(x + dt * k3, y, tau, L, worst)
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        outs = ca.cse(ca.vertcat(tau, x, tau_since + h))
+        fn = ca.Function(f"{self.name}_update", [t, h, y, impact, z], [outs[:4], outs[4:]], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
+        self._fns["update"] = fn
+        return fn
+
+    def casadi_continuous(self) -> ca.Function:
+        if "continuous" in self._fns:
+            return self._fns["continuous"]
+        t = ca.SX.sym("t")
+        y = ca.SX.sym("y", 5)
+        z = ca.SX.sym("z", 11)
+        xh, tau_since = z[:10], z[10]
+        s = self._index(xh, tau_since)
+        tau, L, worst = self._torque(xh, s)
+        dz = ca.vertcat(self._observer_rhs(xh, y, tau, L, worst), 1)
+        fn = ca.Function(f"{self.name}_continuous", [t, y, z], [tau, dz], ["t", "y", "z"], ["torque", "dz"])
+        self._fns["continuous"] = fn
+        return fn
+
+    def casadi_jump(self) -> ca.Function:
+        if "jump" not in self._fns:
+            z = ca.SX.sym("z", 11)
+            qp, dqp, _, _ = self.model.casadi.impact(z[:5], z[5:10])
+            self._fns["jump"] = ca.Function(f"{self.name}_jump", [z], [ca.vertcat(qp, dqp, 0)])
+        return self._fns["jump"]
+
+    def estimate_error(self, q, dq, z) -> np.ndarray:
+        """Estimation error x^ - x (N, 10) for logged states and controller states."""
+        return np.asarray(z)[:, :10] - np.hstack([q, dq])
+
+    @property
+    def _theta_of_time(self):
+        if "theta_of_time" not in self._fns:
+            orb = self._orbit
+            interp = ca.interpolant("theta_star", "bspline", [orb.time[orb.step].copy()], orb.theta[orb.step].copy())
+            s = ca.SX.sym("s")
+            self._fns["theta_of_time"] = ca.Function("theta_of_time", [s], [interp(s)])
+        return self._fns["theta_of_time"]
+
+
+class HinfOutputFeedback(_ObserverController):
+    """Theorem 4: the H-infinity observer (21), u = -g2^T P xi (22), Gamma = Gamma*^s(x^) + u (75).
+
+    Parameters
+    ----------
+    model, gait : the plant and the orbit.
+    design : OutputFeedbackDesign
+        From :func:`design_output_feedback`.
+    reference : {"phase", "time"}
+        How x*, P_eps and Z_eps are indexed (module docstring). Default "phase".
+    initial_estimate : array (10,), optional
+        The observer's initial (q^, dq^); default the orbit's start-of-step state.
+    observer_substeps : int
+        RK4 substeps per sample for the observer (default 1).
+    """
+
+    name = "hinf_output_feedback"
+
+    def __init__(self, model, gait, design: OutputFeedbackDesign, **kw):
+        super().__init__(model, gait, design, **kw)
+        t, P, L, K = design.tables()
+        self._sf = HinfStateFeedback(model, gait, design.state_feedback)
+        # tables indexed by the nominal time s (linear interpolation)
+        self._P_of_s = _time_table(t, P, "P_eps")
+        self._L_of_s = _time_table(t, L, "L_eps")
+
+    def _gains(self, s):
+        return self._P_of_s(s), self._L_of_s(s), None
+
+    def _state_feedback_torque(self, q, dq):
+        tau, _, _ = self._sf.law(q, dq)
+        return tau
+
+
+def pd_luenberger_gains(design: OutputFeedbackDesign) -> dict:
+    """Constant gains (91), (92) and K_perp: averages of the H-infinity gains over one step.
+
+    An undisturbed H-infinity run started on the orbit traverses the nominal
+    period exactly, so the averages over its first step are the time averages
+    of the gains along the nominal period (trapezoidal rule on the design grid).
+    """
+    t, P, L, K = design.tables()
+    sf = design.state_feedback
+    T = t[-1] - t[0]
+    avg = lambda X, tt: np.trapezoid(X, tt, axis=0) / (tt[-1] - tt[0])  # noqa: E731
+    return {"L": avg(L, t), "K": avg(K, t), "K_perp": -avg(sf.gain, sf.gain_t), "period": T}
+
+
+class PDLuenberger(_ObserverController):
+    """PD + Luenberger (89)-(92): the same structure with constant gains L, K and K_perp.
+
+    u = -K xi (90); the observer (89) is dx^/dt = F(x^, Gamma) + L (y - q^);
+    the transverse control of (64) is v = K_perp x_perp with constant K_perp.
+    """
+
+    name = "pd_luenberger"
+
+    def __init__(self, model, gait, design: OutputFeedbackDesign, gains: dict | None = None, **kw):
+        super().__init__(model, gait, design, **kw)
+        self.gains = gains if gains is not None else pd_luenberger_gains(design)
+        sf_const = StateFeedbackDesign(
+            linearization=design.state_feedback.linearization,
+            riccati=design.state_feedback.riccati,
+            gamma=design.gamma,
+            eps=design.eps,
+            gain_t=design.state_feedback.gain_t,
+            gain=np.broadcast_to(-self.gains["K_perp"], design.state_feedback.gain.shape).copy(),
+        )
+        self._sf = HinfStateFeedback(model, gait, sf_const)
+
+    def _gains(self, s):
+        return None, ca.DM(self.gains["L"]), ca.DM(self.gains["K"])
+
+    def _state_feedback_torque(self, q, dq):
+        tau, _, _ = self._sf.law(q, dq)
+        return tau
+
+
+def _time_table(t: np.ndarray, values: np.ndarray, name: str) -> ca.Function:
+    """CasADi function s -> values(s) (matrix) by linear interpolation on the time grid."""
+    vals = np.asarray(values, dtype=float)
+    r, c = vals.shape[1:]
+    flat = vals.transpose(0, 2, 1).ravel()
+    interp = ca.interpolant(name, "linear", [np.asarray(t, dtype=float)], flat)
+    s = ca.SX.sym("s")
+    sc = ca.fmin(ca.fmax(s, float(t[0])), float(t[-1]))
+    return ca.Function(name, [s], [ca.reshape(interp(sc), r, c)])
+
+
+_ = phase_table, RiccatiError

@@ -1,0 +1,185 @@
+"""The 10-state error system of the output-feedback design (76)-(85) and its linearization.
+
+x = [x1; x2] = [q - q*; dq - dq*] along the nominal motion, with the torque
+Gamma = Gamma*^s + u (75), where Gamma*^s keeps the nominal motion (74):
+
+    x1' = x2
+    x2' = D(x1 + q*)^-1 [D(q*) ddq* + H(q*, dq*) - H(x1 + q*, x2 + dq*) + B u + w_c] - ddq*     (76)
+
+Output to be controlled (77): z = [u; rho3 (q_a - q_a*)], i.e. C1 = [0; rho3 K_o 0]
+with K_o = [0 I4] and D12 = [I4; 0] (the paper's (81) names rho1; §5.4 sets rho3 = 100,
+SPEC section 5). Measurement (78), (83): y = x1 + w_y, C2 = [I5 0], D21 = [I5 0]
+with w = [w_y; w_c] (10), B1 = g1 = [0 0; 0 D^-1] (80), B2 = [0; D^-1 B] (81).
+Impact (84): Delta(x) = mu(x1 + q*, x2 + dq*) - mu(q*, dq*), whose Jacobian at the
+nominal pre-impact state is the jump matrix.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .._io import atomic_save_npz, atomic_write_json
+from .._validation import check_positive
+from ..gait.gait import Gait
+from ..gait.orbit import evaluate_points
+from ..model.biped import PlanarBiped
+from ..model.symbolic import INPUT_MATRIX
+
+__all__ = ["ErrorLinearization", "linearize_error_system", "error_output_matrices", "nominal_state_table"]
+
+
+@dataclass(frozen=True)
+class ErrorLinearization:
+    """Linearization of (76) along the nominal period, on a time grid.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Nominal time from 0+ to T-.
+    theta : ndarray (N,)
+    x_star : ndarray (N, 10)
+        The nominal state (q*, dq*) at the grid times.
+    ddq_star : ndarray (N, 5)
+    A : ndarray (N, 10, 10)
+    B1 : ndarray (N, 10, 10)
+        w = [w_y; w_c]: the first five columns are zero (w_y enters y only).
+    B2 : ndarray (N, 10, 4)
+    C1 : ndarray (8, 10), D12 : ndarray (8, 4)
+    C2 : ndarray (5, 10), D21 : ndarray (5, 10)
+    jump : ndarray (10, 10)
+        d mu at the nominal pre-impact state: x+ = jump x- (84).
+    period : float
+    rho3 : float
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    x_star: np.ndarray
+    ddq_star: np.ndarray
+    A: np.ndarray
+    B1: np.ndarray
+    B2: np.ndarray
+    C1: np.ndarray
+    D12: np.ndarray
+    C2: np.ndarray
+    D21: np.ndarray
+    jump: np.ndarray
+    period: float
+    rho3: float
+    meta: dict = field(default_factory=dict)
+
+    def sampled(self, name: str):
+        return self.t, getattr(self, name)
+
+    _ARRAYS = ("t", "theta", "x_star", "ddq_star", "A", "B1", "B2", "C1", "D12", "C2", "D21", "jump")
+
+    def save(self, path: str | Path):
+        path = Path(path)
+        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        atomic_save_npz(stem.with_suffix(".npz"), **{k: getattr(self, k) for k in self._ARRAYS})
+        atomic_write_json(stem.with_suffix(".json"), {"period": self.period, "rho3": self.rho3, "meta": self.meta})
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ErrorLinearization":
+        path = Path(path)
+        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        info = json.loads(stem.with_suffix(".json").read_text())
+        with np.load(stem.with_suffix(".npz")) as d:
+            arrays = {k: d[k] for k in cls._ARRAYS}
+        return cls(**arrays, period=info["period"], rho3=info["rho3"], meta=info["meta"])
+
+
+def error_output_matrices(rho3: float):
+    """C1 (8x10), D12 (8x4), C2 (5x10), D21 (5x10) of (77), (78), (81)-(83)."""
+    C1 = np.zeros((8, 10))
+    C1[4:, 1:5] = rho3 * np.eye(4)
+    D12 = np.zeros((8, 4))
+    D12[:4] = np.eye(4)
+    C2 = np.hstack([np.eye(5), np.zeros((5, 5))])
+    D21 = np.hstack([np.eye(5), np.zeros((5, 5))])
+    return C1, D12, C2, D21
+
+
+def nominal_state_table(model: PlanarBiped, gait: Gait, t: np.ndarray):
+    """Nominal (q*, dq*, ddq*, theta*) at the times t since the impact (exact on the zero dynamics)."""
+    orb = gait.orbit()
+    theta = orb.theta_at(t)
+    zeta = orb.zeta_at(theta)
+    pts = evaluate_points(model, gait.alpha, gait.theta_plus, gait.theta_minus, gait.s_of(theta))
+    dzeta = -(2 * pts["beta_bar"] * zeta + pts["gamma_bar"]) / pts["alpha_bar"]
+    dth = -np.sqrt(2 * zeta)
+    q = pts["q"]
+    dq = pts["dq_dtheta"] * dth[:, None]
+    ddq = pts["dq_dtheta"] * dzeta[:, None] + pts["d2q_dtheta2"] * (dth**2)[:, None]
+    return q, dq, ddq, theta
+
+
+def linearize_error_system(model: PlanarBiped, gait: Gait, rho3: float = 100.0, n: int = 1000) -> ErrorLinearization:
+    """Linearize (76) at x = 0 along the nominal motion (79)-(85).
+
+    Parameters
+    ----------
+    rho3 : float
+        Weight on the actuated position errors in (77); §5.4 uses 100.
+    n : int
+        Grid points over the period.
+    """
+    rho3 = check_positive(rho3, "rho3")
+    if int(n) != n or n < 10:
+        raise ValueError(f"n must be an integer >= 10; got {n!r}")
+    orb = gait.orbit()
+    T = orb.period
+    t = np.linspace(0.0, T, int(n))
+    q_s, dq_s, ddq_s, theta = nominal_state_table(model, gait, t)
+    c = model.casadi
+    x = ca.SX.sym("x", 10)
+    qs, dqs, ddqs = ca.SX.sym("qs", 5), ca.SX.sym("dqs", 5), ca.SX.sym("ddqs", 5)
+    u = ca.SX.sym("u", 4)
+    w = ca.SX.sym("w", 10)
+    B = ca.DM(INPUT_MATRIX)
+    q = x[:5] + qs
+    dq = x[5:] + dqs
+    r = c.D(qs) @ ddqs + c.H(qs, dqs) - c.H(q, dq) + B @ u + w[5:]
+    rhs = ca.vertcat(x[5:], ca.solve(c.D(q), r) - ddqs)
+    zero = ca.DM.zeros(24)
+    vars_ = ca.vertcat(x, u, w)
+    jac = ca.Function(
+        "error_jacobians",
+        [qs, dqs, ddqs],
+        [ca.substitute(J, vars_, zero) for J in (ca.jacobian(rhs, x), ca.jacobian(rhs, w), ca.jacobian(rhs, u), rhs)],
+    )
+    Jm = jac.map(len(t))
+    Aa, B1a, B2a, r0 = (np.array(o) for o in Jm(q_s.T, dq_s.T, ddq_s.T))
+    N = len(t)
+    A = Aa.reshape(10, N, 10).transpose(1, 0, 2)
+    B1 = B1a.reshape(10, N, 10).transpose(1, 0, 2)
+    B2 = B2a.reshape(10, N, 4).transpose(1, 0, 2)
+    # Jacobian of the impact map at the nominal pre-impact state
+    qi, dqi = ca.SX.sym("q", 5), ca.SX.sym("dq", 5)
+    qo, dqo, _, _ = c.impact(qi, dqi)
+    dmu = ca.Function("dmu", [qi, dqi], [ca.jacobian(ca.vertcat(qo, dqo), ca.vertcat(qi, dqi))])
+    q_m, dq_m, _, _ = nominal_state_table(model, gait, np.array([T]))
+    jump = np.array(dmu(q_m[0], dq_m[0]))
+    C1, D12, C2, D21 = error_output_matrices(rho3)
+    return ErrorLinearization(
+        t=t,
+        theta=theta,
+        x_star=np.hstack([q_s, dq_s]),
+        ddq_star=ddq_s,
+        A=A,
+        B1=B1,
+        B2=B2,
+        C1=C1,
+        D12=D12,
+        C2=C2,
+        D21=D21,
+        jump=jump,
+        period=T,
+        rho3=rho3,
+        meta={"n": int(n), "orbit_residual": float(np.abs(r0).max())},
+    )

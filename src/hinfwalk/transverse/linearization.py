@@ -1,0 +1,346 @@
+"""Transverse linearization along the nominal orbit (68)-(73) and the impact jump (51)-(54), (72).
+
+Transverse dynamics
+-------------------
+With the control transformation (64) implemented as the exact input-output
+linearization of eta (:func:`hinfwalk.gait.outputs.io_linearization`), the
+state x_perp = [I, eta, eta'] obeys, between impacts,
+
+    I'    = 2 theta' (theta'' - zeta*'(theta)),
+    eta'  = eta',
+    eta'' = v + J D^-1 w_c,
+
+where theta'' = c D^-1 (B Gamma(v) - H + w_c) comes from the full model.
+``form="exact"`` (default) takes A(t), B1(t), B2(t) as the exact Jacobians of
+this right-hand side at x_perp = 0, v = 0, w_c = 0, theta = theta*(t), by
+automatic differentiation: the I-row then couples to eta and eta' (the g_eta,
+g_eta' terms of (45)), which (68) as printed drops. ``form="printed"`` is
+(68)-(70) as printed, with theta' for the printed theta (SPEC section 5),
+kept for comparison.
+
+Controlled output (73): z = [v; rho0 I; rho1 eta; rho2 eta'] = C1 x_perp + D12 v,
+C1 = [0_{4x9}; diag(rho0, rho1 I4, rho2 I4)], D12 = [I4; 0_{9x4}].
+
+Impact jump
+-----------
+The composite map "pre-impact x_perp -> full state on the guard -> impact
+map -> post-impact x_perp" has Jacobian F (9x9); :func:`impact_jump` gives it
+either by automatic differentiation through a root finder for the guard
+(``method="ad"``) or by the projection formula (52)-(54)
+(``method="projection"``); the two agree to round-off (tests).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .._io import atomic_save_npz, atomic_write_json
+from .._validation import check_positive
+from ..gait.gait import Gait
+from ..gait.orbit import evaluate_points
+from ..gait.outputs import io_linearization
+from ..gait.zero_dynamics import PHASE
+from ..model.biped import PlanarBiped
+from ..model.symbolic import INPUT_MATRIX
+from .coordinates import TransverseCoordinates
+
+__all__ = ["TransverseLinearization", "linearize", "impact_jump", "transverse_dynamics", "output_matrices"]
+
+
+@dataclass(frozen=True)
+class TransverseLinearization:
+    """The linear periodic system of the transverse dynamics, on a time grid.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Nominal time from 0 (just after an impact) to the period (just before the next).
+    theta : ndarray (N,)
+        Nominal phase theta*(t) at the grid times.
+    A : ndarray (N, 9, 9)
+    B1 : ndarray (N, 9, 5)
+        Input matrix of the disturbance w_c of (1) (generalized forces, N m).
+    B2 : ndarray (N, 9, 4)
+        Input matrix of v (the desired eta'').
+    C1 : ndarray (13, 9)
+    D12 : ndarray (13, 4)
+    F : ndarray (9, 9)
+        Impact jump x_perp+ = F x_perp- (51).
+    period : float
+    rho : tuple of float
+        (rho0, rho1, rho2) of (73).
+    form : str
+        ``"exact"`` or ``"printed"``.
+    meta : dict
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    A: np.ndarray
+    B1: np.ndarray
+    B2: np.ndarray
+    C1: np.ndarray
+    D12: np.ndarray
+    F: np.ndarray
+    period: float
+    rho: tuple
+    form: str
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return 9
+
+    def sampled(self, name: str):
+        """``(t, values)`` pair of a time-varying matrix, the sampled form the Riccati solver takes."""
+        return self.t, getattr(self, name)
+
+    def save(self, path: str | Path) -> tuple[Path, Path]:
+        """Write ``<path>.npz`` and ``<path>.json``."""
+        path = Path(path)
+        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        npz = atomic_save_npz(stem.with_suffix(".npz"), t=self.t, theta=self.theta, A=self.A, B1=self.B1, B2=self.B2, C1=self.C1, D12=self.D12, F=self.F)
+        js = atomic_write_json(stem.with_suffix(".json"), {"period": self.period, "rho": list(self.rho), "form": self.form, "meta": self.meta})
+        return npz, js
+
+    @classmethod
+    def load(cls, path: str | Path) -> "TransverseLinearization":
+        path = Path(path)
+        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        info = json.loads(stem.with_suffix(".json").read_text())
+        with np.load(stem.with_suffix(".npz")) as d:
+            arrays = {k: d[k] for k in ("t", "theta", "A", "B1", "B2", "C1", "D12", "F")}
+        return cls(**arrays, period=info["period"], rho=tuple(info["rho"]), form=info["form"], meta=info["meta"])
+
+
+def output_matrices(rho) -> tuple[np.ndarray, np.ndarray]:
+    """C1 (13x9) and D12 (13x4) of the controlled output (73)."""
+    rho0, rho1, rho2 = rho
+    C1 = np.zeros((13, 9))
+    C1[4:, :] = np.diag([rho0] + [rho1] * 4 + [rho2] * 4)
+    D12 = np.zeros((13, 4))
+    D12[:4, :] = np.eye(4)
+    return C1, D12
+
+
+def transverse_dynamics(model: PlanarBiped, gait: Gait) -> ca.Function:
+    """CasADi function ``(theta, zeta*, zeta*', x_perp, v, w) -> dx_perp/dt`` (exact, nonlinear).
+
+    ``zeta*`` and ``zeta*'`` are the values of zeta*(theta) and d zeta*/d theta
+    at ``theta`` (the Jacobians are taken at fixed theta, so only values are needed).
+    """
+    tc = TransverseCoordinates(gait)
+    theta = ca.SX.sym("theta")
+    zs = ca.SX.sym("zeta_star")
+    dzs = ca.SX.sym("dzeta_star")
+    x = ca.SX.sym("x_perp", 9)
+    v = ca.SX.sym("v", 4)
+    w = ca.SX.sym("w", 5)
+    q, dq = tc.state_exprs(theta, zs, x)
+    tau, o = io_linearization(model, gait, q, dq, v)
+    ddq = model.casadi.forward_dynamics(q, dq, tau, w)
+    dtheta = o["dtheta"]
+    ddtheta = ddq[0] + ddq[1] / 2
+    dI = 2 * dtheta * (ddtheta - dzs)
+    ddeta = o["J"] @ ddq - o["ddphi"] * dtheta**2
+    rhs = ca.vertcat(dI, x[5:9], ddeta)
+    return ca.Function("transverse_dynamics", [theta, zs, dzs, x, v, w], [rhs], ["theta", "zeta_star", "dzeta_star", "x_perp", "v", "w"], ["dx_perp"])
+
+
+def _printed_matrices(model: PlanarBiped, gait: Gait, theta: float, zeta: float):
+    """(68)-(70) as printed (theta' for the printed theta, SPEC section 5)."""
+    q = gait.q_star(theta)
+    dq_dth = np.concatenate([[1 - gait.dphi(theta)[0] / 2], gait.dphi(theta)])
+    ddq_dth = np.concatenate([[-gait.ddphi(theta)[0] / 2], gait.ddphi(theta)])
+    D = model.D(q)
+    G = model.G(q)
+    Hq = model.H(q, dq_dth) - G
+    a_bar = D[0] @ dq_dth
+    b_bar = D[0] @ ddq_dth + Hq[0]
+    dtheta = -np.sqrt(2 * zeta)
+    D11, D12 = D[0, 0], D[0, 1:]
+    DT = D[1:, 1:] - np.outer(D[1:, 0], D12) / D11
+    A = np.zeros((9, 9))
+    A[0, 0] = -2 * dtheta * b_bar / a_bar
+    A[1:5, 5:9] = np.eye(4)
+    B1 = np.zeros((9, 5))
+    B1[0, 0] = 2 * dtheta / a_bar
+    B1[5:9, 1:5] = np.linalg.inv(DT)
+    B2 = np.zeros((9, 4))
+    K_perp = np.array([0.5, 0.0, 0.0, 0.0])
+    B2[0, :] = 2 * dtheta / a_bar * (D11 * K_perp - D12)
+    B2[5:9, :] = np.eye(4)
+    return A, B1, B2
+
+
+def linearize(
+    model: PlanarBiped,
+    gait: Gait,
+    rho=(1.0, 200.0, 10.0),
+    n: int = 1000,
+    *,
+    form: str = "exact",
+    jump_method: str = "ad",
+) -> TransverseLinearization:
+    """Transverse linearization of the closed loop (64) along the nominal orbit.
+
+    Parameters
+    ----------
+    model : PlanarBiped
+    gait : Gait
+    rho : (float, float, float)
+        Output weights (rho0, rho1, rho2) of (73); §5.4 uses (1, 200, 10).
+    n : int
+        Number of grid times over the period (uniform in t, endpoints included).
+    form : {"exact", "printed"}
+        Exact Jacobians (default) or (68)-(70) as printed.
+    jump_method : {"ad", "projection"}
+        How the impact jump F is computed (see :func:`impact_jump`).
+
+    Returns
+    -------
+    TransverseLinearization
+    """
+    if form not in ("exact", "printed"):
+        raise ValueError(f"form must be 'exact' or 'printed'; got {form!r}")
+    if int(n) != n or n < 10:
+        raise ValueError(f"n must be an integer >= 10; got {n!r}")
+    rho = tuple(check_positive(r, f"rho[{i}]") for i, r in enumerate(rho))
+    if len(rho) != 3:
+        raise ValueError(f"rho must have three entries (rho0, rho1, rho2); got {rho!r}")
+    orb = gait.orbit()
+    T = orb.period
+    t = np.linspace(0.0, T, int(n))
+    theta = orb.theta_at(t)
+    zeta = orb.zeta_at(theta)
+    # zeta*' exactly from the zero dynamics (32) at the grid phases
+    zd = evaluate_points(model, gait.alpha, gait.theta_plus, gait.theta_minus, gait.s_of(theta))
+    dzeta = -(2 * zd["beta_bar"] * zeta + zd["gamma_bar"]) / zd["alpha_bar"]
+    if form == "exact":
+        f = transverse_dynamics(model, gait)
+        th, zs, dzs = ca.SX.sym("theta"), ca.SX.sym("zs"), ca.SX.sym("dzs")
+        x, v, w = ca.SX.sym("x", 9), ca.SX.sym("v", 4), ca.SX.sym("w", 5)
+        rhs = f(th, zs, dzs, x, v, w)
+        jac = ca.Function(
+            "transverse_jacobians",
+            [th, zs, dzs],
+            [ca.substitute(J, ca.vertcat(x, v, w), ca.DM.zeros(18)) for J in (ca.jacobian(rhs, x), ca.jacobian(rhs, w), ca.jacobian(rhs, v), rhs)],
+        )
+        Jm = jac.map(len(t))
+        Aa, B1a, B2a, r0 = (np.array(o) for o in Jm(theta.reshape(1, -1), zeta.reshape(1, -1), dzeta.reshape(1, -1)))
+        A = Aa.reshape(9, len(t), 9).transpose(1, 0, 2)
+        B1 = B1a.reshape(9, len(t), 5).transpose(1, 0, 2)
+        B2 = B2a.reshape(9, len(t), 4).transpose(1, 0, 2)
+        orbit_residual = float(np.abs(r0).max())  # the orbit is an equilibrium of the transverse dynamics
+    else:
+        mats = [_printed_matrices(model, gait, th_k, z_k) for th_k, z_k in zip(theta, zeta)]
+        A = np.array([m[0] for m in mats])
+        B1 = np.array([m[1] for m in mats])
+        B2 = np.array([m[2] for m in mats])
+        orbit_residual = 0.0
+    C1, D12 = output_matrices(rho)
+    F = impact_jump(model, gait, method=jump_method)
+    return TransverseLinearization(
+        t=t,
+        theta=theta,
+        A=A,
+        B1=B1,
+        B2=B2,
+        C1=C1,
+        D12=D12,
+        F=F,
+        period=T,
+        rho=rho,
+        form=form,
+        meta={"n": int(n), "jump_method": jump_method, "orbit_residual": orbit_residual},
+    )
+
+
+def _zeta_local(orb, theta0: float):
+    """zeta*(theta) near theta0 to second order, as a function of a CasADi expression.
+
+    Only the first two Taylor terms matter for Jacobians at theta0; the second
+    derivative comes from differentiating the zero dynamics numerically.
+    """
+    z0 = float(orb.zeta_at(theta0))
+    z1 = float(orb.ddtheta_at(theta0))
+    e = 1e-5
+    z2 = float((orb.ddtheta_at(theta0 + e) - orb.ddtheta_at(theta0 - e)) / (2 * e))
+    return lambda th: z0 + z1 * (th - theta0) + 0.5 * z2 * (th - theta0) ** 2
+
+
+def impact_jump(model: PlanarBiped, gait: Gait, method: str = "ad") -> np.ndarray:
+    """Jacobian F (9x9) of the impact map in transverse coordinates (51)-(54), (72).
+
+    Parameters
+    ----------
+    method : {"ad", "projection"}
+        ``"ad"``: automatic differentiation of the composite map "x_perp- ->
+        state on the guard (theta found by a Newton root finder) -> impact ->
+        x_perp+". ``"projection"``: F = P+ dmu P- with the projections (53),
+        (54), n(t) = [dq*; ddq*] the orbit's tangent and m the guard's normal.
+    """
+    if method not in ("ad", "projection"):
+        raise ValueError(f"method must be 'ad' or 'projection'; got {method!r}")
+    orb = gait.orbit()
+    tc = TransverseCoordinates(gait)
+    th_m, th_p = gait.theta_minus, gait.theta_plus
+    zeta_m = _zeta_local(orb, th_m)
+    zeta_p = _zeta_local(orb, th_p)
+    c = model.casadi
+    if method == "ad":
+        x = ca.SX.sym("x_perp", 9)
+        th = ca.SX.sym("theta")
+        q, dq = tc.state_exprs(th, zeta_m(th), x)
+        guard = c.swing_foot(q)[1]
+        root = ca.rootfinder("guard", "newton", ca.Function("g", [th, x], [guard]), {"abstol": 1e-14})
+        MX_x = ca.MX.sym("x_perp", 9)
+        th_g = root(th_m, MX_x)
+        q_fn = ca.Function("state", [th, x], [q, dq])
+        qg, dqg = q_fn(th_g, MX_x)
+        qp, dqp, _, _ = c.impact(qg, dqg)
+        theta_p = qp[0] + qp[1] / 2
+        dtheta_p = dqp[0] + dqp[1] / 2
+        _, dphi_p, _ = tc.constraint_exprs(theta_p)
+        phi_p = tc.constraint_exprs(theta_p)[0]
+        x_plus = ca.vertcat(dtheta_p**2 - 2 * zeta_p(theta_p), qp[1:5] - phi_p, dqp[1:5] - dphi_p * dtheta_p)
+        J = ca.Function("F", [MX_x], [ca.jacobian(x_plus, MX_x)])
+        return np.array(J(np.zeros(9)))
+    # projection formula (52)-(54)
+    qs = ca.SX.sym("q", 5)
+    dqs = ca.SX.sym("dq", 5)
+
+    def L_c(zeta_fn, q0, dq0):
+        xp = tc.transverse_exprs(qs, dqs, zeta_fn)
+        return np.array(ca.Function("Lc", [qs, dqs], [ca.jacobian(xp, ca.vertcat(qs, dqs))])(q0, dq0))
+
+    def tangent(theta0):
+        """n = [dq*; ddq*] at theta0 on the orbit, exactly: ddq* = Phi' theta''* + Phi'' theta'*^2."""
+        q0 = gait.q_star(theta0)
+        dphi, ddphi = gait.dphi(theta0), gait.ddphi(theta0)
+        d1 = np.concatenate([[1 - dphi[0] / 2], dphi])
+        d2 = np.concatenate([[-ddphi[0] / 2], ddphi])
+        dth = float(orb.dtheta_at(theta0))
+        ddth = float(orb.ddtheta_at(theta0))
+        return q0, d1 * dth, np.concatenate([d1 * dth, d1 * ddth + d2 * dth**2])
+
+    qm, dqm, n_T = tangent(th_m)
+    qpl, dqpl, n_0 = tangent(th_p)
+    Lc_T = L_c(zeta_m, qm, dqm)
+    Lc_0 = L_c(zeta_p, qpl, dqpl)
+    E = np.array(model.swing_foot_jacobian_e(qm))[1, :5]
+    m_vec = np.concatenate([E, np.zeros(5)])  # normal of the guard F(q) = 0 in (q, dq) space
+    P_minus = (np.eye(10) - np.outer(n_T, m_vec) / (n_T @ m_vec)) @ np.linalg.solve(np.vstack([Lc_T, n_T]), np.vstack([np.eye(9), np.zeros((1, 9))]))
+    P_plus = Lc_0 @ (np.eye(10) - np.outer(n_0, n_0) / (n_0 @ n_0))
+    qi, dqi = ca.SX.sym("q", 5), ca.SX.sym("dq", 5)
+    qo, dqo, _, _ = c.impact(qi, dqi)
+    dmu = np.array(ca.Function("dmu", [qi, dqi], [ca.jacobian(ca.vertcat(qo, dqo), ca.vertcat(qi, dqi))])(qm, dqm))
+    return P_plus @ dmu @ P_minus
+
+
+_ = INPUT_MATRIX, PHASE
