@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/hinfwalk demo --out out/demo
+	$(BIN)/hinfwalk reproduce --out out/paper
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -149,3 +149,30 @@ def dense_function(name: str, inputs, outputs, input_names=None, output_names=No
     if input_names is None:
         return ca.Function(name, list(inputs), outputs)
     return ca.Function(name, list(inputs), outputs, list(input_names), list(output_names))
+
+
+def spd_solve(A, B):
+    """Solve A X = B for a symmetric positive definite CasADi matrix A by an explicit LDL^T.
+
+    Symbolically about half the operations of ``casadi.solve`` (QR) for the
+    5x5 inertia matrix; B may have several columns.
+    """
+    n = A.shape[0]
+    L = [[None] * n for _ in range(n)]
+    d = [None] * n
+    for j in range(n):
+        d[j] = A[j, j] - sum(L[j][k] ** 2 * d[k] for k in range(j))
+        for i in range(j + 1, n):
+            L[i][j] = (A[i, j] - sum(L[i][k] * L[j][k] * d[k] for k in range(j))) / d[j]
+    cols = []
+    for c in range(B.shape[1]):
+        b = B[:, c]
+        y = [None] * n
+        for i in range(n):
+            y[i] = b[i] - sum(L[i][k] * y[k] for k in range(i))
+        z = [y[i] / d[i] for i in range(n)]
+        x = [None] * n
+        for i in reversed(range(n)):
+            x[i] = z[i] - sum(L[k][i] * x[k] for k in range(i + 1, n))
+        cols.append(ca.vertcat(*x))
+    return ca.horzcat(*cols)

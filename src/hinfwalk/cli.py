@@ -18,6 +18,10 @@ model_app = typer.Typer(help="The biped model.", no_args_is_help=True)
 app.add_typer(model_app, name="model")
 gait_app = typer.Typer(help="Gait design: virtual constraints and hybrid zero dynamics.", no_args_is_help=True)
 app.add_typer(gait_app, name="gait")
+scen_app = typer.Typer(help="The numerical tests of section 5.4 as scenario files.", no_args_is_help=True)
+app.add_typer(scen_app, name="scenarios")
+control_app = typer.Typer(help="Controller syntheses (H-infinity state and output feedback, PD + Luenberger).", no_args_is_help=True)
+app.add_typer(control_app, name="control")
 
 console = Console()
 
@@ -66,8 +70,9 @@ def _load_gait(path: Path | None):
 def gait_optimize(
     step_length: float = typer.Option(0.45, help="Step length (m)."),
     speed: float = typer.Option(0.80, help="Average speed (m/s)."),
-    mu: float = typer.Option(0.6, help="Ground friction coefficient."),
-    impact_mu: float = typer.Option(0.55, help="Bound on |F_x/F_y| of the impact impulse (a margin below mu)."),
+    mu: float = typer.Option(0.4, help="Friction ratio allowed along the step (margin below the ground's 0.6)."),
+    impact_mu: float = typer.Option(0.45, help="Bound on |F_x/F_y| of the impact impulse."),
+    strike_window: float = typer.Option(0.1, help="Fraction of the step end where an early strike must be admissible."),
     out: Path = typer.Option(Path("gait.json"), help="Where to write the gait (JSON)."),
     verbose: bool = typer.Option(False, help="Show IPOPT's log."),
 ):
@@ -75,7 +80,7 @@ def gait_optimize(
     from .gait import GaitOptimizationError, GaitSettings, optimize_gait
 
     try:
-        settings = GaitSettings(step_length=step_length, speed=speed, mu=mu, impact_mu=impact_mu)
+        settings = GaitSettings(step_length=step_length, speed=speed, mu=mu, impact_mu=impact_mu, strike_window=strike_window)
     except ValueError as exc:
         console.print(f"[red]error:[/] {exc}")
         raise typer.Exit(2)
@@ -135,6 +140,123 @@ def gait_plot(
     out.parent.mkdir(parents=True, exist_ok=True)
     gait.plot(out)
     console.print(f"wrote {out}")
+
+
+@scen_app.command("list")
+def scenarios_list():
+    """The shipped scenarios (use their names with `hinfwalk simulate`)."""
+    from .experiments.schema import list_scenarios
+
+    table = Table(title="scenarios (section 5.4)")
+    for col in ("name", "steps", "controller", "paper", "title"):
+        table.add_column(col)
+    for sc in list_scenarios():
+        table.add_row(sc.name, str(sc.steps), sc.controller.type, sc.paper, sc.title)
+    console.print(table)
+
+
+@app.command("simulate")
+def simulate_cmd(
+    scenario: str = typer.Argument(..., help="A scenario TOML file, or the name of a shipped scenario."),
+    out: Path = typer.Option(Path("out/runs"), help="Folder for the result (<name>.npz, .json, .metrics.json)."),
+):
+    """Run one scenario and write its result and metrics."""
+    from .experiments.runner import run_scenario
+    from .experiments.schema import ScenarioError, load_scenario
+
+    try:
+        sc = load_scenario(scenario)
+    except ScenarioError as exc:
+        console.print(f"[red]error:[/] {exc}")
+        raise typer.Exit(2)
+    with console.status(f"running {sc.name} ({sc.steps} steps) ..."):
+        run = run_scenario(sc)
+    run.save(out)
+    m = run.metrics
+    console.print(
+        f"[bold]{sc.name}[/]: {m['status']}{' - ' + m['fall_reason'] if m['fall_reason'] else ''}; {m['steps']} steps, "
+        f"max Poincare deviation {m['max_poincare_deviation']}, min F_y {m['min_normal_force']:.1f} N, max friction ratio {m['max_friction_ratio']:.3f}"
+    )
+    console.print(f"wrote {out}/{sc.name}.npz, .json, .metrics.json")
+
+
+@app.command("animate")
+def animate_cmd(
+    result: Path = typer.Argument(..., help="A saved run (<name>.npz with its .json)."),
+    out: Path = typer.Option(None, help="GIF to write (default: next to the result)."),
+    fps: float = typer.Option(30.0, help="Frames per second."),
+):
+    """Animate a saved run as a GIF."""
+    from .experiments.animate import animate
+    from .gait import load as load_gait
+    from .sim import SimResult
+
+    stem = result.with_suffix("") if result.suffix in (".npz", ".json") else result
+    if not stem.with_suffix(".npz").exists():
+        console.print(f"[red]error:[/] no saved run at {stem}.npz")
+        raise typer.Exit(2)
+    res = SimResult.load(stem)
+    target = out if out is not None else stem.with_suffix(".gif")
+    with console.status("rendering ..."):
+        path = animate(res, load_gait("rabbit").model, target, fps=fps)
+    console.print(f"wrote {path}")
+
+
+@control_app.command("gains")
+def control_gains():
+    """The PD + Luenberger gains (91), (92) and K_perp: averages of the H-infinity gains over one step."""
+    from .control.output_feedback import design_output_feedback, pd_luenberger_gains
+    from .gait import load as load_gait
+
+    g = load_gait("rabbit")
+    with console.status("synthesizing (state feedback, then output feedback) ..."):
+        d = design_output_feedback(g.model, g)
+    gains = pd_luenberger_gains(d)
+    np.set_printoptions(precision=3, suppress=True, linewidth=160)
+    for k in ("K_perp", "K", "L"):
+        console.print(f"[bold]{k}[/] {gains[k].shape}:")
+        console.print(str(gains[k]))
+    console.print("conditions: " + ", ".join(f"{k} {'ok' if v['ok'] else 'FAILS'}" for k, v in d.conditions.items()))
+
+
+@app.command("reproduce")
+def reproduce_cmd(
+    out: Path = typer.Option(Path("out/paper"), help="Output folder."),
+    force: bool = typer.Option(False, help="Recompute runs even if saved ones match."),
+    workers: int = typer.Option(2, help="Processes for the scenarios."),
+    animations: bool = typer.Option(True, help="Write the GIF animations."),
+):
+    """Synthesis, every scenario of section 5.4, figures, animations, summary.json and report.md."""
+    import time
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .experiments.reproduce import reproduce
+
+    t0 = time.perf_counter()
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), console=console) as prog:
+        tasks = {}
+
+        def report(stage, done, total):
+            if stage not in tasks:
+                tasks[stage] = prog.add_task(stage, total=total)
+            prog.update(tasks[stage], completed=done, total=total)
+
+        summary = reproduce(out, force=force, workers=workers, animations=animations, progress=report)
+    sc = summary["scenarios"]
+    table = Table(title="section 5.4 scenarios")
+    for col in ("scenario", "status", "steps", "max dev. (rad/s)", "final dev.", "10 steps (s)", "fall reason"):
+        table.add_column(col)
+    for name, r in sc.items():
+        if name == "max_slope":
+            continue
+        table.add_row(
+            name, r["status"], str(r["steps"]), f"{r['max_poincare_deviation']:.4f}" if r["max_poincare_deviation"] is not None else "-",
+            f"{r['final_poincare_deviation']:.4f}" if r["final_poincare_deviation"] is not None else "-",
+            f"{r['time_10_steps']:.3f}" if r["time_10_steps"] else "-", (r["fall_reason"] or "")[:60],
+        )
+    console.print(table)
+    console.print(f"gamma_min = {summary['gamma_min']:.4g} (paper ~8000); report: {out}/report.md ({time.perf_counter() - t0:.0f} s)")
 
 
 @app.command("demo")

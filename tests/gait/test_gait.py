@@ -42,7 +42,8 @@ def test_shipped_gait_meets_the_targets(gait):
     assert m["min_normal_force"] > 0 and m["max_friction_ratio"] <= 0.6
     assert m["delta2_psi"] < 1
     assert m["lift_off_velocity"] >= 0
-    assert m["impact_friction_ratio"] <= 0.55 + 1e-6
+    assert m["impact_friction_ratio"] <= 0.45 + 1e-6
+    assert m["max_friction_ratio"] <= 0.4 + 1e-6
 
 
 def test_impact_invariance_of_the_zero_dynamics(gait):

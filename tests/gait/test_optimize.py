@@ -20,7 +20,7 @@ def test_cold_start_regenerates_the_shipped_gait():
 
 def test_without_impact_margin_the_optimum_matches_the_reference_feasibility_figures():
     """SPEC 3.2: cost <= ~820, peak torque ~32 N m, friction ratio <= 0.43, delta^2 Psi ~ 0.63."""
-    gait = optimize_gait(settings=GaitSettings(impact_mu=0.6))
+    gait = optimize_gait(settings=GaitSettings(mu=0.6, impact_mu=0.6, strike_window=0.0))
     m = gait.margins()
     assert gait.cost < 830
     assert m["peak_torque"] == pytest.approx(32.0, abs=1.0)

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .._casadi import spd_solve
 from .._validation import check_positive
 from ..gait.gait import Gait
 from ..model.biped import PlanarBiped
@@ -71,8 +72,8 @@ class OutputFeedbackDesign:
     P, Z : PeriodicRiccatiSolution
         Solutions of (16) and (17) on the error system.
     gamma, eps, rho3 : float
-    sigma_y : float
-        Scale (rad) of the measurement disturbance: y = x1 + sigma_y w_y.
+    sigma_y : ndarray (5,)
+        Scale (rad) of the measurement disturbance of each joint: y = x1 + diag(sigma_y) w_y.
     conditions : dict
         C1-C4 by name: ``{"C1": {"ok": bool, ...}, ...}``.
     """
@@ -84,7 +85,7 @@ class OutputFeedbackDesign:
     gamma: float
     eps: float
     rho3: float
-    sigma_y: float
+    sigma_y: np.ndarray
     conditions: dict
     meta: dict = field(default_factory=dict)
 
@@ -93,7 +94,8 @@ class OutputFeedbackDesign:
         t = self.error.t
         P = np.array([self.P.P_at(tk) for tk in t])
         Z = np.array([self.Z.P_at(tk) for tk in t])
-        L = Z @ self.error.C2.T / self.sigma_y**2  # Z (C2/sigma)^T applied to (y - q^)/sigma
+        sig = np.broadcast_to(np.asarray(self.sigma_y, dtype=float), (5,))
+        L = Z @ self.error.C2.T / sig**2  # Z (C2/sigma)^T applied to (y - q^)/sigma, per channel
         K = np.einsum("kji,kjl->kil", self.error.B2, P)
         return t, P, L, K
 
@@ -137,16 +139,18 @@ def design_output_feedback(
     rho3: float = 100.0,
     eps: float = 1e-3,
     gamma: float = 1e4,
-    sigma_y: float = 1e-3,
+    sigma_y=1e-3,
     n: int = 1000,
     state_feedback: StateFeedbackDesign | None = None,
     strict: bool = True,
 ) -> OutputFeedbackDesign:
     """The output-feedback synthesis of section 5.3.2 (defaults: rho3 = 100, eps = 0.001, gamma = 10000).
 
-    ``sigma_y`` is the unit in which the measurement disturbance w_y is
-    counted: y = x1 + sigma_y w_y, i.e. the filter equation (17) is solved with
-    C2 / sigma_y so that (9) holds (k21 k21^T = I). The paper's formulation is
+    ``sigma_y`` (a scalar, or one value per joint) is the unit in which the
+    measurement disturbance w_y is counted: y = x1 + diag(sigma_y) w_y, i.e.
+    the filter equation (17) is solved with diag(sigma_y)^-1 C2 so that (9)
+    holds (k21 k21^T = I); it should match the sensors' noise (for q1 read
+    from an IMU, its precision). The paper's formulation is
     sigma_y = 1 rad: the filter then trusts the model far more than the
     joint encoders, its error dynamics are slower than the step (frozen-time
     eigenvalues up to +4 1/s), and from the 5.4.1 start (plant 5 % off, observer
@@ -164,15 +168,17 @@ def design_output_feedback(
         If (16) or (17) has no bounded positive definite periodic solution.
     """
     sf = state_feedback if state_feedback is not None else design_state_feedback(model, gait, rho=rho, eps=eps, gamma=gamma, n=n)
-    sigma_y = check_positive(sigma_y, "sigma_y")
+    sig = np.broadcast_to(np.asarray(sigma_y, dtype=float), (5,)).copy()
+    if not np.all(np.isfinite(sig)) or np.any(sig <= 0):
+        raise ValueError(f"sigma_y must be > 0 (a scalar or one value per joint); got {sigma_y!r}")
     err = linearize_error_system(model, gait, rho3=rho3, n=n)
     P = solve_periodic_riccati(err.sampled("A"), err.sampled("B1"), err.sampled("B2"), err.C1, err.period, err.jump, gamma, eps)
-    Z = solve_periodic_filter_riccati(err.sampled("A"), err.sampled("B1"), err.sampled("B2"), err.C2 / sigma_y, P, err.period, err.jump, gamma, eps)
+    Z = solve_periodic_filter_riccati(err.sampled("A"), err.sampled("B1"), err.sampled("B2"), err.C2 / sig[:, None], P, err.period, err.jump, gamma, eps)
     cond = check_conditions(err, P, Z, gamma)
     failed = [k for k, v in cond.items() if not v["ok"]]
     if failed and strict:
         raise DesignConditionError(f"output-feedback design fails condition(s) {', '.join(failed)}: {[cond[k] for k in failed]}", cond)
-    return OutputFeedbackDesign(state_feedback=sf, error=err, P=P, Z=Z, gamma=float(gamma), eps=float(eps), rho3=float(rho3), sigma_y=float(sigma_y), conditions=cond)
+    return OutputFeedbackDesign(state_feedback=sf, error=err, P=P, Z=Z, gamma=float(gamma), eps=float(eps), rho3=float(rho3), sigma_y=sig, conditions=cond)
 
 
 class _ObserverController(Controller):
@@ -227,7 +233,7 @@ class _ObserverController(Controller):
         return ca.vertcat(q, dq)
 
     def _gains(self, s):
-        """(P (10x10) or None, L (10x5), K (4x10) or None) at index s."""
+        """(velocity rows of P (5x10) or None, L (10x5), K (4x10) or None) at index s."""
         raise NotImplementedError
 
     def _state_feedback_torque(self, q, dq):
@@ -244,10 +250,10 @@ class _ObserverController(Controller):
             u = -K @ xi
             worst = ca.DM.zeros(5)
         else:  # (22): u = -g2(x^)^T P xi, g2 = [0; D^-1 B]; worst case g1 g1^T P xi, g1 = [0 0; 0 D^-1]
-            Pxi2 = P[5:, :] @ xi
-            Dinv_Pxi2 = ca.solve(D, Pxi2)
+            Pxi2 = P @ xi  # P holds the velocity rows of P_eps: (P_eps xi)_2
+            Dinv_Pxi2 = spd_solve(D, Pxi2)
             u = -Dinv_Pxi2[1:5]  # (D^-1 B)^T P xi = B^T D^-1 (P xi)_2, D symmetric
-            worst = ca.solve(D, Dinv_Pxi2) / self.design.gamma**2
+            worst = spd_solve(D, Dinv_Pxi2) / self.design.gamma**2
         tau = tau_s + u
         if self.torque_limit is not None:
             tau = ca.fmin(ca.fmax(tau, -self.torque_limit), self.torque_limit)
@@ -262,6 +268,14 @@ class _ObserverController(Controller):
         q, dq = xh[:5], xh[5:]
         ddq = self.model.casadi.forward_dynamics(q, dq, tau_applied, ca.DM.zeros(5))
         return ca.vertcat(dq, ddq + worst) + L @ (y - q)
+
+    def _rk4(self, x, y, tau, L, worst, dt):
+        """One RK4 step of the observer with y, the torque and the gains held."""
+        k1 = self._observer_rhs(x, y, tau, L, worst)
+        k2 = self._observer_rhs(x + dt / 2 * k1, y, tau, L, worst)
+        k3 = self._observer_rhs(x + dt / 2 * k2, y, tau, L, worst)
+        k4 = self._observer_rhs(x + dt * k3, y, tau, L, worst)
+        return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
     # -- CasADi forms ----------------------------------------------------------------------
     def casadi_sample_reset(self) -> ca.Function:
@@ -278,14 +292,14 @@ class _ObserverController(Controller):
         s = self._index(xh, tau_since)
         tau, L, worst = self._torque(xh, s)
         n = self.observer_substeps
-        dt = h / n
-        x = xh
-        for _ in range(n):  # RK4 with y, the torque and the gains held over the sample
-            k1 = self._observer_rhs(x, y, tau, L, worst)
-            k2 = self._observer_rhs(x + dt / 2 * k1, y, tau, L, worst)
-            k3 = self._observer_rhs(x + dt / 2 * k2, y, tau, L, worst)
-            k4 = self._observer_rhs(x + dt * k3, y, tau, L, worst)
-            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if n == 1:
+            x = self._rk4(xh, y, tau, L, worst, h)
+        else:
+            # RK4 substeps as a loop in the generated code (not unrolled: compile time)
+            xs, ys, ts, Ls, ws, dts = (ca.SX.sym(nm, *shape) for nm, shape in (("x", (10, 1)), ("y", (5, 1)), ("tau", (4, 1)), ("L", (10, 5)), ("w", (5, 1)), ("dt", (1, 1))))
+            step = ca.Function("observer_rk4", [xs, ca.vertcat(ys, ts, ca.vec(Ls), ws, dts)], [self._rk4(xs, ys, ts, Ls, ws, dts)])
+            params = ca.vertcat(y, tau, ca.vec(L), worst, h / n)
+            x = step.mapaccum("observer_substeps", n)(xh, ca.repmat(params, 1, n))[:, -1]
         outs = ca.cse(ca.vertcat(tau, x, tau_since + h))
         fn = ca.Function(f"{self.name}_update", [t, h, y, impact, z], [outs[:4], outs[4:]], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
         self._fns["update"] = fn
@@ -349,7 +363,7 @@ class HinfOutputFeedback(_ObserverController):
         t, P, L, K = design.tables()
         self._sf = HinfStateFeedback(model, gait, design.state_feedback)
         # tables indexed by the nominal time s (linear interpolation)
-        self._P_of_s = _time_table(t, P, "P_eps")
+        self._P_of_s = _time_table(t, P[:, 5:, :], "P_eps_rows")  # only (P xi)_2 is ever used
         self._L_of_s = _time_table(t, L, "L_eps")
 
     def _gains(self, s):
@@ -409,7 +423,10 @@ def _time_table(t: np.ndarray, values: np.ndarray, name: str) -> ca.Function:
     vals = np.asarray(values, dtype=float)
     r, c = vals.shape[1:]
     flat = vals.transpose(0, 2, 1).ravel()
-    interp = ca.interpolant(name, "linear", [np.asarray(t, dtype=float)], flat)
+    t = np.asarray(t, dtype=float)
+    uniform = bool(np.allclose(np.diff(t), t[1] - t[0], rtol=1e-9, atol=0))
+    opts = {"lookup_mode": ["linear"]} if uniform else {}
+    interp = ca.interpolant(name, "linear", [t], flat, opts)
     s = ca.SX.sym("s")
     sc = ca.fmin(ca.fmax(s, float(t[0])), float(t[-1]))
     return ca.Function(name, [s], [ca.reshape(interp(sc), r, c)])

@@ -67,3 +67,42 @@ def bezier_dss(alpha, s):
         return 0 * bezier(alpha, s)
     diff2 = M * (M - 1) * (alpha[:, 2:] - 2 * alpha[:, 1:-1] + alpha[:, :-2])
     return bezier(diff2, s)
+
+
+def constraint_profile(alpha, s):
+    """Virtual-constraint polynomials and their s-derivatives, extended beyond [0, 1].
+
+    Inside [0, 1] this is the Bézier polynomial. Outside, a degree-5
+    polynomial extrapolates wildly (its high derivatives are large), which
+    matters when the ground is lower or higher than planned and the step
+    ends at s > 1 (or starts at s < 0): there the profile continues as the
+    second-order Taylor polynomial at the end point, so that b, b' and b'' are
+    continuous and b'' is constant outside.
+
+    Returns
+    -------
+    (b, b_s, b_ss) with the shapes of :func:`bezier`.
+    """
+    b = bezier(alpha, s)
+    bs = bezier_ds(alpha, s)
+    bss = bezier_dss(alpha, s)
+    numeric = isinstance(alpha, np.ndarray) and not hasattr(s, "is_symbolic") and not _is_casadi(s)
+    ends = []
+    for s0 in (0.0, 1.0):
+        b0, b1, b2 = bezier(alpha, s0), bezier_ds(alpha, s0), bezier_dss(alpha, s0)
+        d = s - s0
+        if numeric and np.ndim(s) > 0:
+            d = np.asarray(d)[:, None]
+        ends.append((b0 + b1 * d + 0.5 * b2 * d**2, b1 + b2 * d, b2 + 0 * d))
+    if numeric:
+        s_arr = np.asarray(s)
+        hi = (s_arr > 1.0)[..., None] if np.ndim(s) > 0 else s_arr > 1.0
+        lo = (s_arr < 0.0)[..., None] if np.ndim(s) > 0 else s_arr < 0.0
+        return tuple(np.where(hi, e1, np.where(lo, e0, inner)) for inner, e0, e1 in zip((b, bs, bss), ends[0], ends[1]))
+    import casadi as ca
+
+    return tuple(ca.if_else(s > 1.0, e1, ca.if_else(s < 0.0, e0, inner)) for inner, e0, e1 in zip((b, bs, bss), ends[0], ends[1]))
+
+
+def _is_casadi(x) -> bool:
+    return type(x).__module__.startswith("casadi")

@@ -13,7 +13,7 @@ from .._io import atomic_write_json
 from .._validation import as_array
 from ..model.biped import PlanarBiped
 from ..model.parameters import BipedParameters
-from .bezier import bezier, bezier_ds, bezier_dss
+from .bezier import constraint_profile
 from .orbit import NominalOrbit, compute_orbit
 
 __all__ = ["Gait", "load"]
@@ -79,16 +79,16 @@ class Gait:
         return (np.asarray(theta, dtype=float) - self.theta_plus) / (self.theta_minus - self.theta_plus)
 
     def phi(self, theta) -> np.ndarray:
-        """phi_a(theta): desired q2..q5, (4,) or (N, 4) (rad)."""
-        return bezier(self.alpha, self.s_of(theta))
+        """phi_a(theta): desired q2..q5, (4,) or (N, 4) (rad); Bézier on the step, quadratic beyond."""
+        return constraint_profile(self.alpha, self.s_of(theta))[0]
 
     def dphi(self, theta) -> np.ndarray:
         """d phi_a / d theta, (4,) or (N, 4)."""
-        return bezier_ds(self.alpha, self.s_of(theta)) / (self.theta_minus - self.theta_plus)
+        return constraint_profile(self.alpha, self.s_of(theta))[1] / (self.theta_minus - self.theta_plus)
 
     def ddphi(self, theta) -> np.ndarray:
         """d^2 phi_a / d theta^2, (4,) or (N, 4)."""
-        return bezier_dss(self.alpha, self.s_of(theta)) / (self.theta_minus - self.theta_plus) ** 2
+        return constraint_profile(self.alpha, self.s_of(theta))[2] / (self.theta_minus - self.theta_plus) ** 2
 
     def q_star(self, theta) -> np.ndarray:
         """Full configuration on the zero-dynamics surface, q1 = theta - phi_2/2, (5,) or (N, 5)."""

@@ -59,6 +59,11 @@ class GaitOptimizationError(RuntimeError):
 class GaitSettings:
     """Constraint settings of :func:`optimize_gait` (SI units).
 
+    ``strike_window`` > 0 asks that a strike anywhere in the last
+    ``strike_window`` fraction of the step (the foot meeting raised ground
+    early, section 5.4.3) would also give an admissible impulse and a
+    lifting foot: robustness of the landing, at some cost.
+
     ``impact_mu`` bounds |F_x / F_y| of the impact impulse. Without a margin
     (``impact_mu = mu``) the optimum puts the impulse exactly on the friction
     cone (ratio 0.6000), so that any perturbation of the impact state slips;
@@ -68,8 +73,8 @@ class GaitSettings:
 
     step_length: float = 0.45
     speed: float = 0.80
-    mu: float = 0.6
-    impact_mu: float | None = 0.55
+    mu: float = 0.4
+    impact_mu: float | None = 0.45
     clearance: float = 0.02
     min_normal_force: float = 50.0
     max_torque: float = 150.0
@@ -77,6 +82,7 @@ class GaitSettings:
     min_alpha_bar: float = 0.5
     max_stability: float = 0.95
     min_strike_velocity: float = 0.05
+    strike_window: float = 0.1
     n_grid: int = 30
 
     def __post_init__(self):
@@ -91,6 +97,8 @@ class GaitSettings:
             check_positive(self.impact_mu, "impact_mu")
         check_positive(self.clearance, "clearance", strict=False)
         check_positive(self.max_torque, "max_torque")
+        if not 0.0 <= self.strike_window <= 0.5:
+            raise ValueError(f"strike_window must be in [0, 0.5]; got {self.strike_window!r}")
         if int(self.n_grid) != self.n_grid or not 10 <= self.n_grid <= 400 or self.n_grid % 2:
             raise ValueError(f"n_grid must be an even integer in [10, 400]; got {self.n_grid!r}")
 
@@ -187,6 +195,18 @@ def build_nlp(model: PlanarBiped, settings: GaitSettings):
         ("new swing foot lifts off", lift_v[1], 0.0, inf),
         ("swing foot moving down at the impact", foot_v_end[1], -inf, -settings.min_strike_velocity),
     ]
+    if settings.strike_window > 0:
+        for j in range(N + 1):
+            if s_nodes[j] < 1.0 - settings.strike_window - 1e-12 or j == N:
+                continue
+            _, _, imp_j, lift_j = model.casadi.impact(cols["q"][j], cols["dq_dtheta"][j])
+            dth_j = -ca.sqrt(2 * _smooth_positive(zeta[j]))
+            F_j, L_j = imp_j * dth_j, lift_j * dth_j
+            groups += [
+                (f"early strike at s = {s_nodes[j]:.3f}: impulse F_y > 0", F_j[1], 0.0, inf),
+                (f"early strike at s = {s_nodes[j]:.3f}: friction cone", ca.vertcat(F_j[0] - mu_i * F_j[1], -F_j[0] - mu_i * F_j[1]), -inf, 0.0),
+                (f"early strike at s = {s_nodes[j]:.3f}: lift-off", L_j[1], 0.0, inf),
+            ]
     aux = {"alpha": alpha, "theta_plus": thp, "stability": stability, "period": period, "zeta_minus": zeta_m}
     return x, cost, groups, aux
 
@@ -195,7 +215,7 @@ def optimize_gait(
     model: PlanarBiped | None = None,
     step_length: float = 0.45,
     speed: float = 0.80,
-    mu: float = 0.6,
+    mu: float = 0.4,
     *,
     settings: GaitSettings | None = None,
     initial: np.ndarray | None = None,
@@ -215,7 +235,7 @@ def optimize_gait(
     speed : float
         Average speed (m/s); the period is step_length / speed.
     mu : float
-        Ground friction coefficient used in the constraints.
+        Friction ratio allowed along the step (a margin below the ground's 0.6).
     settings : GaitSettings, optional
         All constraint settings (overrides the three above).
     initial : ndarray (17,), optional

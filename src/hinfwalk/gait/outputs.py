@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import casadi as ca
 
+from .._casadi import spd_solve
+
 from ..model.biped import PlanarBiped
 from ..model.symbolic import INPUT_MATRIX
-from .bezier import bezier, bezier_ds, bezier_dss
+from .bezier import constraint_profile
 from .gait import Gait
 
 __all__ = ["outputs", "io_linearization"]
@@ -38,9 +40,10 @@ def outputs(gait: Gait, q, dq):
     span = gait.theta_minus - gait.theta_plus
     s = (theta - gait.theta_plus) / span
     alpha = ca.DM(gait.alpha)
-    phi = bezier(alpha, s)
-    dphi = bezier_ds(alpha, s) / span
-    ddphi = bezier_dss(alpha, s) / span**2
+    b, bs, bss = constraint_profile(alpha, s)
+    phi = b
+    dphi = bs / span
+    ddphi = bss / span**2
     eta = q[1:5] - phi
     J = ca.horzcat(ca.DM.zeros(4, 1), ca.DM.eye(4)) - dphi @ _C
     deta = J @ dq
@@ -69,7 +72,7 @@ def io_linearization(model: PlanarBiped, gait: Gait, q, dq, v, w_assumed=None):
     B = ca.DM(INPUT_MATRIX)
     J = o["J"]
     # J D^-1 [B, H] with one factorization
-    X = ca.solve(D, ca.horzcat(B, H))
+    X = spd_solve(D, ca.horzcat(B, H))
     A = J @ X[:, :4]
     rhs = v + J @ X[:, 4] + o["ddphi"] * o["dtheta"] ** 2
     return ca.solve(A, rhs), o

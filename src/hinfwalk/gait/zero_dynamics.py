@@ -26,7 +26,7 @@ import numpy as np
 
 from ..model.biped import PlanarBiped
 from ..model.symbolic import RELABEL
-from .bezier import bezier, bezier_ds, bezier_dss
+from .bezier import constraint_profile
 
 __all__ = ["ZeroDynamicsFunctions", "virtual_constraints", "hzd_first_columns", "PHASE"]
 
@@ -52,9 +52,10 @@ def virtual_constraints(alpha, theta_plus, theta_minus, theta):
     """
     span = theta_minus - theta_plus
     s = (theta - theta_plus) / span
-    qa = bezier(alpha, s)
-    dqa = bezier_ds(alpha, s) / span
-    ddqa = bezier_dss(alpha, s) / span**2
+    b, bs, bss = constraint_profile(alpha, s)
+    qa = b
+    dqa = bs / span
+    ddqa = bss / span**2
     if isinstance(qa, np.ndarray):
         q = np.concatenate([[theta - qa[0] / 2], qa])
         dq = np.concatenate([[1 - dqa[0] / 2], dqa])

@@ -17,7 +17,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .._casadi import FastFunction, dense_function
+from .._casadi import FastFunction, dense_function, spd_solve
 from .._validation import as_array
 from .parameters import BipedParameters, rabbit_parameters
 from .symbolic import INPUT_MATRIX, POINT_NAMES, RELABEL, SymbolicBiped, derive
@@ -102,7 +102,7 @@ def _build_casadi(sym: SymbolicBiped) -> CasadiBiped:
     w = ca.SX.sym("w", 5)
     B = ca.DM(INPUT_MATRIX)
 
-    ddq_expr = ca.solve(sym.D, B @ tau + w - sym.H)
+    ddq_expr = spd_solve(sym.D, B @ tau + w - sym.H)
     pts = ca.horzcat(*[sym.points[k] for k in POINT_NAMES])
     vel = ca.jtimes(pts, q, dq)
 
@@ -111,7 +111,7 @@ def _build_casadi(sym: SymbolicBiped) -> CasadiBiped:
     E = sym.jacobians_e["swing_foot"]
     De = sym.De
     dqe_minus = ca.vertcat(dq, ca.SX.zeros(2))
-    DinvEt = ca.solve(De, E.T)
+    DinvEt = spd_solve(De, E.T)
     lam = E @ DinvEt
     impulse = -ca.solve(lam, E @ dqe_minus)
     dqe_plus = dqe_minus + DinvEt @ impulse

@@ -3,13 +3,24 @@
 Public surface: :func:`simulate`, :class:`Simulator`, :class:`SimOptions`,
 :class:`SimResult`, :func:`integrate_swing`; sensors (:class:`Sensor`,
 :class:`JointSensor`), disturbances (:class:`Disturbance`,
-:class:`CompositeDisturbance`), terrain (:class:`Terrain`, :class:`FlatGround`,
+:class:`CompositeDisturbance`, :class:`HipForce`, :class:`JointFriction`,
+:class:`ImpactPerturbation`, :class:`MeasurementSine`, :class:`RandomGeneralizedForce`),
+:class:`IMUSensor`, terrain (:class:`Terrain`, :class:`FlatGround`,
 :class:`SlopeSequence`).
 """
 
-from .disturbances import CompositeDisturbance, Disturbance, NoDisturbance
+from .disturbances import (
+    CompositeDisturbance,
+    Disturbance,
+    HipForce,
+    ImpactPerturbation,
+    JointFriction,
+    MeasurementSine,
+    NoDisturbance,
+    RandomGeneralizedForce,
+)
 from .result import SimResult
-from .sensors import JointSensor, Sensor
+from .sensors import STANDARD_GRAVITY, IMUSensor, JointSensor, Sensor
 from .simulator import SimOptions, Simulator, integrate_swing, simulate
 from .terrain import FlatGround, SlopeSequence, Terrain
 
@@ -24,6 +35,13 @@ __all__ = [
     "Disturbance",
     "NoDisturbance",
     "CompositeDisturbance",
+    "HipForce",
+    "ImpactPerturbation",
+    "JointFriction",
+    "MeasurementSine",
+    "RandomGeneralizedForce",
+    "IMUSensor",
+    "STANDARD_GRAVITY",
     "Terrain",
     "FlatGround",
     "SlopeSequence",

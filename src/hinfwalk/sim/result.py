@@ -24,6 +24,7 @@ _ARRAYS = (
     "step",
     "stance_foot",
     "controller_state",
+    "measurement",
     "impact_t",
     "impact_q_minus",
     "impact_dq_minus",
@@ -58,6 +59,8 @@ class SimResult:
         World position (m) of the stance foot (for animation and distance).
     controller_state : ndarray (M, n_z)
         The controller's internal state (e.g. an observer's estimate).
+    measurement : ndarray (M, n_y)
+        What the sensor gave the controller at each sample (NaN where not recorded).
     impact_t : ndarray (K,)
         Impact instants (s), located to the event tolerance.
     impact_q_minus, impact_dq_minus, impact_q_plus, impact_dq_plus : ndarray (K, 5)
@@ -87,6 +90,7 @@ class SimResult:
     step: np.ndarray
     stance_foot: np.ndarray
     controller_state: np.ndarray
+    measurement: np.ndarray
     impact_t: np.ndarray
     impact_q_minus: np.ndarray
     impact_dq_minus: np.ndarray
@@ -219,7 +223,7 @@ class SimResult:
         for f in fields(self):
             a, b = getattr(self, f.name), getattr(other, f.name)
             if isinstance(a, np.ndarray):
-                if a.shape != b.shape or not np.array_equal(a, b):
+                if a.shape != b.shape or not np.array_equal(a, b, equal_nan=a.dtype.kind == "f"):
                     return False
             elif f.name != "meta" and a != b:
                 return False

@@ -48,7 +48,7 @@ from ..control.base import Controller
 from ..model.biped import PlanarBiped
 from ..model.symbolic import INPUT_MATRIX, POINT_NAMES
 from .disturbances import Disturbance, NoDisturbance
-from .integrators import integrate_fixed
+from .integrators import dopri5_step, integrate_fixed
 from .result import PHASE_WEIGHTS, SimResult
 from .sensors import JointSensor, Sensor
 from .terrain import FlatGround, Terrain
@@ -178,6 +178,9 @@ class Simulator:
         self.disturbance = disturbance if disturbance is not None else NoDisturbance()
         self.terrain = terrain if terrain is not None else FlatGround()
         self.options = options if options is not None else SimOptions()
+        check = getattr(self.sensor, "check_sample_time", None)
+        if check is not None:
+            check(h)
         self.hip_min = self.options.hip_min if self.options.hip_min is not None else 0.5 * model.params.leg_length
         self.mu = model.params.friction_coefficient
         self.n_sub = max(1, math.ceil(h / self.options.max_substep - 1e-12))
@@ -236,11 +239,12 @@ class Simulator:
         ddq = m.casadi.forward_dynamics(q, dq, tau, w_e[:5])
         grf = m.casadi.ground_reaction(q, dq, ddq, w_e)
         pts = m.casadi.points(q)
-        slope = ca.tan(alpha)
+        ahead, behind = ca.tan(alpha[0]), ca.tan(alpha[1])
 
         def clearance(name):
+            # ground: the line of slope alpha_k ahead of the stance foot, of slope alpha_{k-1} behind it
             p = pts[:, _IDX[name]]
-            return p[1] - slope * ca.fmax(p[0], 0)
+            return p[1] - ahead * ca.fmax(p[0], 0) - behind * ca.fmin(p[0], 0)
 
         quantities = ca.vertcat(
             clearance("swing_foot"),
@@ -260,7 +264,7 @@ class Simulator:
         x = ca.SX.sym("x", 10)
         tau = ca.SX.sym("tau", 4)
         hh = ca.SX.sym("h")
-        alpha = ca.SX.sym("alpha")
+        alpha = ca.SX.sym("alpha", 2)  # virtual slopes (ahead, behind) of the stance foot
 
         grf, quant = self._aux_expr(t, x, tau, alpha)
         self._aux = FastFunction(ca.Function("aux", [t, x, tau, alpha], [grf, quant]))
@@ -294,18 +298,19 @@ class Simulator:
             if self.continuous:
                 Xs = ca.vertcat(xs, z)
                 tau_k = self._torque_expr(ts, Xs)
-                X_next, err = integrate_fixed(lambda tt, XX: f(tt, XX, tau_k), ts, Xs, hh, self.n_sub, rtol=opts.rtol, atol=opts.atol)
+                X_next, err = self._integrate(f, ts, Xs, tau_k, hh)
                 x_next, z_next, s_next = X_next[:10], X_next[10:], s
                 tau_end = self._torque_expr(ts + hh, X_next)
             else:
                 y, s_next = self._sensor_fn(ts, xs, taup, s, noise, flag, offset_expr_at(self.disturbance, ts))
                 tau_k, z_next = self._ctrl_fn(ts, hh, y, flag, z)
-                x_next, err = integrate_fixed(lambda tt, xx: f(tt, xx, tau_k), ts, xs, hh, self.n_sub, rtol=opts.rtol, atol=opts.atol)
+                x_next, err = self._integrate(f, ts, xs, tau_k, hh)
                 tau_end = tau_k
             grf_k, _ = self._aux_expr(ts, xs, tau_k, alpha)
             _, quant_end = self._aux_expr(ts + hh, x_next, tau_end, alpha)
             acc_next = ca.vertcat(ts + hh, x_next, tau_k, z_next, s_next)
-            out = ca.vertcat(tau_k, grf_k, err, quant_end)
+            y_log = y if not self.continuous else self._sensor_fn(ts, xs, taup, s, noise, flag, offset_expr_at(self.disturbance, ts))[0]
+            out = ca.vertcat(tau_k, grf_k, err, quant_end, y_log)
             both = ca.cse(ca.vertcat(acc_next, out))  # merge repeated subexpressions (D, H, ... of one state)
             acc_next, out = both[: self.n_acc], both[self.n_acc :]
             sample = ca.Function("sample", [acc, noise, flag, alpha, hh], [acc_next, out])
@@ -314,6 +319,24 @@ class Simulator:
                 chunk = compile_function(chunk)
             self._chunk = FastFunction(chunk)
             self._n_out = int(out.numel())
+
+    def _integrate(self, f, t, X, tau, h):
+        """The sample's Dormand-Prince substeps: unrolled for 1-2, a loop in the generated code beyond.
+
+        (Unrolling ten substeps of the closed loop makes a 5 MB C file that
+        takes half a minute to compile.)
+        """
+        opts = self.options
+        if self.n_sub <= 2:
+            return integrate_fixed(lambda tt, XX: f(tt, XX, tau), t, X, h, self.n_sub, rtol=opts.rtol, atol=opts.atol)
+        n = X.numel()
+        Xs, ts, taus, dts, es = ca.SX.sym("X", n), ca.SX.sym("t"), ca.SX.sym("tau", 4), ca.SX.sym("dt"), ca.SX.sym("e")
+        X1, e1 = dopri5_step(lambda tt, XX: f(tt, XX, taus), ts, Xs, dts, rtol=opts.rtol, atol=opts.atol)
+        step = ca.Function("dopri5_substep", [ca.vertcat(Xs, es), ca.vertcat(ts, taus, dts)], [ca.vertcat(X1, ca.fmax(es, e1))])
+        dt = h / self.n_sub
+        params = ca.horzcat(*[ca.vertcat(t + i * dt, tau, dt) for i in range(self.n_sub)])
+        out = step.mapaccum("dopri5_substeps", self.n_sub)(ca.vertcat(X, 0), params)[:, -1]
+        return out[:n], out[n]
 
     def _plant(self, n_sub: int) -> FastFunction:
         """Compiled ``(t, X, tau, h) -> (X_next, err)`` with ``n_sub`` substeps."""
@@ -411,9 +434,9 @@ class Simulator:
         step = 0
         t_step_start = 0.0
         flag = 0.0
-        alpha = self.terrain.slope(0)
+        alpha = np.array([self.terrain.slope(0), 0.0])
         foot_world = np.zeros(2)
-        log = _Log(nz)
+        log = _Log(nz, self.sensor.n_y)
         impacts = _ImpactLog()
         sections = _SectionLog(nz)
         section = opts.section
@@ -434,7 +457,7 @@ class Simulator:
                 noise = rng.standard_normal((self.n_noise, N)) if self.n_noise else np.zeros((0, N))
                 flags = np.zeros(N)
                 flags[0] = flag
-                acc_out, outs = self._chunk(acc0, noise, flags, np.full(N, alpha), np.full(N, h))
+                acc_out, outs = self._chunk(acc0, noise, flags, np.tile(alpha[:, None], (1, N)), np.full(N, h))
                 acc_out = acc_out.reshape(self.n_acc, N) if acc_out.ndim == 1 else acc_out
                 outs = outs.reshape(self._n_out, N) if outs.ndim == 1 else outs
                 acc_start = np.hstack([acc0[:, None], acc_out[:, :-1]])
@@ -450,12 +473,13 @@ class Simulator:
                 _, quant_end = self._aux(t + h, x_next, tau_k, alpha)
                 acc_start = acc0[:, None]
                 acc_out = np.concatenate([[t + h], x_next, tau_k, z_next, np.atleast_1d(s_next)])[:, None]
-                outs = np.concatenate([tau_k, grf_k, [err], quant_end])[:, None]
+                outs = np.concatenate([tau_k, grf_k, [err], quant_end, np.atleast_1d(y)])[:, None]
 
             tau_all = outs[0:4]
             grf_all = outs[4:6]
             err_all = outs[6]
             q_end = outs[7:14]
+            y_all = outs[14:]
             clear_end = q_end[0]
             t_start = acc_start[0]
             theta_end = q_end[6]
@@ -471,14 +495,31 @@ class Simulator:
                 special |= np.abs(grf_all[0]) > self.mu * grf_all[1]
             special |= t_start + h > t_max + 1e-12
             special |= t_start + h - t_step_start > opts.max_step_time
-            if section is not None:
-                special |= (theta_start > section) & (theta_end <= section)
             hits = np.flatnonzero(special)
             n_ok = int(hits[0]) if len(hits) else N
+            if section is not None and n_ok:
+                # Section crossings inside accepted samples are located afterwards, from
+                # the sample's start (the chunk need not be cut for them).
+                cross = np.flatnonzero((theta_start[:n_ok] > section) & (theta_end[:n_ok] <= section))
+                stop_here = None
+                for j in cross:
+                    Xj = np.concatenate([acc_start[1:11, j], acc_start[15 : 15 + nz, j]]) if self.continuous else acc_start[1:11, j]
+                    self._maybe_section(sections, t_start[j], Xj, tau_all[:, j], h, alpha, section, step)
+                    if stop_after_sections is not None and len(sections.rows) >= stop_after_sections:
+                        stop_here = int(j)
+                        break
+                if stop_here is not None:
+                    log.add_block(
+                        t_start[: stop_here + 1], acc_start[1:11, : stop_here + 1], tau_all[:, : stop_here + 1], grf_all[:, : stop_here + 1],
+                        step, foot_world, acc_start[15 : 15 + nz, : stop_here + 1], y_all[:, : stop_here + 1],
+                    )
+                    t = sections.rows[-1][0]
+                    status, reason = "completed", None
+                    break
 
             if n_ok:
                 log.add_block(
-                    t_start[:n_ok], acc_start[1:11, :n_ok], tau_all[:, :n_ok], grf_all[:, :n_ok], step, foot_world, acc_start[15 : 15 + nz, :n_ok]
+                    t_start[:n_ok], acc_start[1:11, :n_ok], tau_all[:, :n_ok], grf_all[:, :n_ok], step, foot_world, acc_start[15 : 15 + nz, :n_ok], y_all[:, :n_ok]
                 )
                 last = acc_out[:, n_ok - 1]
                 t, x, taup = float(last[0]), last[1:11].copy(), last[11:15].copy()
@@ -495,7 +536,7 @@ class Simulator:
             grf_k = grf_all[:, i].copy()
             z_next = acc_out[15 : 15 + nz, i].copy()
             s_next = acc_out[15 + nz :, i].copy()
-            log.add(t, x, tau_k, grf_k, step, foot_world, z)
+            log.add(t, x, tau_k, grf_k, step, foot_world, z, y_all[:, i])
             X = np.concatenate([x, z]) if self.continuous else x
 
             # Faults visible at the start of the sample.
@@ -540,7 +581,7 @@ class Simulator:
                     log.add(t_hit, x_minus, tau_k, grf_k, step, foot_world, X_minus[10:] if self.continuous else z)
                     break
                 imp = self.model.impact(q_m, dq_m)
-                fn, ft = _impulse_in_slope_frame(imp.impulse, alpha)
+                fn, ft = float(imp.impulse[1]), float(imp.impulse[0])  # footholds are level patches
                 if fn <= 0 or abs(ft) > self.mu * fn:
                     status, reason = (
                         "fall",
@@ -556,11 +597,15 @@ class Simulator:
                     log.add(t_hit, x_minus, tau_k, grf_k, step, foot_world, z)
                     break
                 q_p, dq_p = self.disturbance.impact(step, imp.q, imp.dq)
-                impacts.add(t_hit, q_m, dq_m, q_p, dq_p, imp.impulse, alpha)
+                impacts.add(t_hit, q_m, dq_m, q_p, dq_p, imp.impulse, alpha[0])
+                if self.n_s:
+                    s_next = np.asarray(
+                        self.sensor.on_impact(self.model, s_next, x_minus, np.concatenate([q_p, dq_p]), dt_after=t + h - t_hit), dtype=float
+                    ).reshape(self.n_s)
                 foot_world = foot_world + pts["swing_foot"]
                 step += 1
                 t_step_start = t_hit
-                alpha = self.terrain.slope(step)
+                alpha = np.array([self.terrain.slope(step), self.terrain.slope(step - 1)])
                 x_plus = np.concatenate([q_p, dq_p])
                 if self.continuous:
                     z_minus = X_minus[10:]
@@ -668,26 +713,21 @@ def offset_expr_at(disturbance: Disturbance, t):
     return ca.densify(ca.reshape(disturbance.measurement_offset(t), 5, 1))
 
 
-def _impulse_in_slope_frame(impulse: np.ndarray, alpha: float) -> tuple[float, float]:
-    """(normal, tangential) components of the impulse on ground of slope ``alpha``."""
-    n = np.array([-math.sin(alpha), math.cos(alpha)])
-    tt = np.array([math.cos(alpha), math.sin(alpha)])
-    return float(impulse @ n), float(impulse @ tt)
-
-
 class _Log:
     """Sample log kept as blocks of rows (one block per chunk), stacked at the end."""
 
-    def __init__(self, n_z: int):
+    def __init__(self, n_z: int, n_y: int):
         self.n_z = n_z
+        self.n_y = n_y
         self.blocks: list[tuple] = []
         self.t: list[float] = []  # last time of each block (cheap access to the latest time)
 
-    def add_block(self, t, x, tau, grf, step, foot, z):
-        """Rows: t (n,), x (10, n), tau (4, n), grf (2, n), z (n_z, n); step and foot are shared."""
+    def add_block(self, t, x, tau, grf, step, foot, z, y=None):
+        """Rows: t (n,), x (10, n), tau (4, n), grf (2, n), z (n_z, n), y (n_y, n) or None; step and foot are shared."""
         n = len(t)
         if n == 0:
             return
+        y = np.full((n, self.n_y), np.nan) if y is None else np.array(y, dtype=float).T.reshape(n, self.n_y)
         self.blocks.append(
             (
                 np.array(t, dtype=float),
@@ -697,11 +737,12 @@ class _Log:
                 np.full(n, int(step)),
                 np.tile(np.asarray(foot, dtype=float), (n, 1)),
                 np.array(z, dtype=float).T.reshape(n, self.n_z),
+                y,
             )
         )
         self.t.append(float(t[-1]))
 
-    def add(self, t, x, tau, grf, step, foot, z):
+    def add(self, t, x, tau, grf, step, foot, z, y=None):
         self.add_block(
             [t],
             np.asarray(x, dtype=float)[:, None],
@@ -710,14 +751,15 @@ class _Log:
             step,
             foot,
             np.asarray(z, dtype=float).reshape(self.n_z, 1),
+            None if y is None else np.asarray(y, dtype=float).reshape(self.n_y, 1),
         )
 
     def arrays(self) -> dict:
         if not self.blocks:
-            cols = [np.zeros(0), np.zeros((0, 10)), np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0, dtype=int), np.zeros((0, 2)), np.zeros((0, self.n_z))]
+            cols = [np.zeros(0), np.zeros((0, 10)), np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0, dtype=int), np.zeros((0, 2)), np.zeros((0, self.n_z)), np.zeros((0, self.n_y))]
         else:
-            cols = [np.concatenate([b[i] for b in self.blocks]) for i in range(7)]
-        t, x, tau, grf, step, foot, z = cols
+            cols = [np.concatenate([b[i] for b in self.blocks]) for i in range(8)]
+        t, x, tau, grf, step, foot, z, y = cols
         return {
             "t": t,
             "q": x[:, :5].copy(),
@@ -727,6 +769,7 @@ class _Log:
             "step": step.astype(int),
             "stance_foot": foot,
             "controller_state": z,
+            "measurement": y,
         }
 
 

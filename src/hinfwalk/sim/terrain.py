@@ -1,9 +1,12 @@
 """Terrain: the ground the swing foot lands on, step by step.
 
 The swing foot of step k lands on the line through the stance foot with the
-virtual slope alpha_k (rad, positive uphill): the ground clearance of a point
-(x, y) in the stance frame is y - tan(alpha_k) max(x, 0) (SPEC section 3,
-item 7; Dai and Tedrake 2013).
+virtual slope alpha_k (rad, positive uphill) (SPEC section 3, item 7; Dai and
+Tedrake 2013): the footholds lie on a polyline, so that in the stance frame the
+ground is y = tan(alpha_k) x ahead of the stance foot and y = tan(alpha_{k-1}) x
+behind it (where the previous stance foot, now the swing foot, stood). Each
+foothold is a level patch at that height ("floor height variation", section
+5.4.3): ground forces and impulses are checked against the vertical.
 """
 
 from __future__ import annotations

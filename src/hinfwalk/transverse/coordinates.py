@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 
 from .._validation import as_array
-from ..gait.bezier import bezier, bezier_ds, bezier_dss
+from ..gait.bezier import constraint_profile
 from ..gait.gait import Gait
 
 __all__ = ["TransverseCoordinates", "PHASE"]
@@ -74,7 +74,8 @@ class TransverseCoordinates:
         span = g.theta_minus - g.theta_plus
         s = (theta - g.theta_plus) / span
         alpha = ca.DM(g.alpha)
-        return bezier(alpha, s), bezier_ds(alpha, s) / span, bezier_dss(alpha, s) / span**2
+        b, bs, bss = constraint_profile(alpha, s)
+        return b, bs / span, bss / span**2
 
     def state_exprs(self, theta, zeta_star, x_perp):
         """(q, dq) as CasADi expressions of theta, the value zeta*(theta) and x_perp."""

@@ -1,0 +1,84 @@
+"""Numbers that summarize a run, as reported in ``summary.json`` and the report.
+
+Definitions
+-----------
+* Poincaré deviation: |theta' - theta'*| (rad/s) at the crossings of the
+  section theta = pi/2 (decreasing theta), theta'* the orbit's value there.
+  ``max_poincare_deviation`` is taken over the crossings after the first
+  impact (the first step is the transient of the initial condition), as in
+  the paper's reading of Figs. 5, 10, 12 and 18.
+* Tracking error: e(t) = ||q_a(t) - phi_a(theta(t))||_2 (rad), the violation of
+  the virtual constraints; the cumulative tracking error is E(t) = int_0^t e dt
+  (rad s, trapezoidal rule on the samples), reported at each impact (Fig. 19).
+* time_10_steps: the time of the tenth impact (s).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..gait.gait import Gait
+from ..sim.result import SimResult
+
+__all__ = ["tracking_error", "cumulative_tracking_error", "cumulative_tracking_error_per_step", "poincare_deviations", "run_metrics"]
+
+
+def tracking_error(res: SimResult, gait: Gait) -> np.ndarray:
+    """e(t) = ||q_a - phi_a(theta)|| at each sample (rad)."""
+    if len(res.t) == 0:
+        return np.zeros(0)
+    return np.linalg.norm(res.q[:, 1:] - gait.phi(res.theta), axis=1)
+
+
+def cumulative_tracking_error(res: SimResult, gait: Gait) -> np.ndarray:
+    """E(t) = int_0^t e dt at each sample (rad s)."""
+    e = tracking_error(res, gait)
+    if len(e) < 2:
+        return np.zeros(len(e))
+    dt = np.diff(res.t)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (e[1:] + e[:-1]) * dt)])
+
+
+def cumulative_tracking_error_per_step(res: SimResult, gait: Gait) -> np.ndarray:
+    """E at each impact (one value per completed step)."""
+    E = cumulative_tracking_error(res, gait)
+    if len(res.impact_t) == 0 or len(E) == 0:
+        return np.zeros(0)
+    return np.interp(res.impact_t, res.t, E)
+
+
+def poincare_deviations(res: SimResult, gait: Gait, section: float = np.pi / 2) -> tuple[np.ndarray, np.ndarray]:
+    """(step index, |theta' - theta'*|) at each crossing of the section."""
+    _, xc, st = res.poincare(section)
+    if len(xc) == 0:
+        return np.zeros(0, dtype=int), np.zeros(0)
+    dth = xc[:, 5] + xc[:, 6] / 2
+    ref = float(gait.orbit().dtheta_at(section))
+    return st, np.abs(dth - ref)
+
+
+def run_metrics(res: SimResult, gait: Gait) -> dict:
+    """The per-run record of ``summary.json`` (plain Python types)."""
+    st, dev = poincare_deviations(res, gait)
+    after = dev[st >= 1]
+    cte = cumulative_tracking_error_per_step(res, gait)
+    grf = res.grf
+    fy = grf[:, 1] if len(grf) else np.array([np.nan])
+    ratio = np.abs(grf[:, 0]) / np.maximum(grf[:, 1], 1e-12) if len(grf) else np.array([np.nan])
+    return {
+        "completed": bool(res.completed),
+        "status": res.status,
+        "steps": int(res.steps),
+        "fall_reason": res.fall_reason,
+        "end_time": float(res.end_time),
+        "max_poincare_deviation": float(after.max()) if len(after) else None,
+        "final_poincare_deviation": float(dev[-1]) if len(dev) else None,
+        "poincare_deviation": dev.tolist(),
+        "time_10_steps": float(res.impact_t[9]) if len(res.impact_t) >= 10 else None,
+        "cumulative_tracking_error": cte.tolist(),
+        "min_normal_force": float(np.min(fy)),
+        "max_friction_ratio": float(np.max(ratio)),
+        "max_torque": float(np.abs(res.torque).max()) if len(res.torque) else None,
+        "mean_step_length": float(np.mean(res.step_lengths())) if res.steps else None,
+        "wall_time": float(res.meta.get("wall_time", np.nan)),
+    }

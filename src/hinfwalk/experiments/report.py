@@ -1,0 +1,251 @@
+"""``report.md``: each claim of the paper (SPEC section 4) beside what hinfwalk measured."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["write_report", "claims_table"]
+
+REPRODUCED = "reproduced"
+NOT = "NOT reproduced"
+PARTLY = "partly reproduced"
+
+
+def _fmt(x, digits=3):
+    if x is None:
+        return "n/a"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    return f"{x:.{digits}g}"
+
+
+def _run(summary, name):
+    return summary["scenarios"].get(name)
+
+
+def _status(rec):
+    if rec is None:
+        return "not run"
+    if rec["completed"]:
+        return f"completed {rec['steps']} steps"
+    return f"FELL after {rec['steps']} steps: {rec['fall_reason']}"
+
+
+def _distinct(eigs: np.ndarray, rtol: float = 0.02) -> int:
+    """Number of distinct values among ``eigs`` (clusters within ``rtol``)."""
+    v = np.sort(np.asarray(eigs))
+    count = 1
+    for a, b in zip(v[:-1], v[1:]):
+        if b - a > rtol * max(abs(b), 1e-12):
+            count += 1
+    return count
+
+
+def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
+    """Rows ``{"where", "claim", "paper", "measured", "verdict"}`` for every claim of SPEC section 4."""
+    rows = []
+    g = summary["gait"]
+    ok = abs(g["period"] - 0.56) < 0.01 and abs(g["step_length"] - 0.45) < 0.005 and abs(g["speed"] - 0.80) < 0.01
+    rows.append(
+        {
+            "where": "§5.4 gait",
+            "claim": "period, step length, speed",
+            "paper": "0.56 s, 0.45 m, 0.80 m/s",
+            "measured": f"{g['period']:.4f} s, {g['step_length']:.4f} m, {g['speed']:.4f} m/s (cost {g['cost']:.0f} N²·m·s/m, δ²Ψ = {_fmt(g.get('delta2_psi'))})",
+            "verdict": REPRODUCED if ok else NOT,
+        }
+    )
+    gm, gp = summary["gamma_min"], summary["gamma_min_printed"]
+    rows.append(
+        {
+            "where": "§5.4 state feedback",
+            "claim": "γ_min at ε = 0.001, ρ = (1, 200, 10); γ = 10000 used",
+            "paper": "γ_min ≈ 8000",
+            "measured": f"γ_min = {gm:.4g} (exact linearization), {gp:.4g} (printed (68)); with C3 (‖ω‖ = 1 ≤ γ√2/2) γ ≥ {summary['gamma_min_with_C3']:.4g}; γ = {summary['gamma']:.0f} used",
+            "verdict": NOT + " (orders of magnitude lower; see the notes)",
+        }
+    )
+    rs = summary["riccati"]["state_feedback"]
+    distinct = rs.get("distinct_eigenvalues_mid_period")
+    rows.append(
+        {
+            "where": "Fig. 3",
+            "claim": "P(t) positive definite along the period, jumps at the impacts, 4 distinct eigenvalues of 9",
+            "paper": "positive definite; 4 distinct",
+            "measured": f"eigenvalues in [{rs['min_eigenvalue']:.3g}, {rs['max_eigenvalue']:.3g}]; jump margin λ_min(P(T⁻) − 𝓕ᵀP(0⁺)𝓕) = {rs['jump_margin']:.3g}; "
+            + (f"{distinct} distinct at mid-period (2 % clusters)" if distinct is not None else "")
+            + f"; closed-loop monodromy spectral radius {rs['spectral_radius']:.4f}",
+            "verdict": (REPRODUCED if rs["min_eigenvalue"] > 0 and rs["jump_margin"] >= 0 else NOT) + (" (positivity, jumps)" if distinct not in (None, 4) else ""),
+        }
+    )
+    r = _run(summary, "undisturbed")
+    if r is not None:
+        dev = r["poincare_deviation"]
+        conv = r["completed"] and len(dev) > 2 and dev[-1] < 0.1 * max(dev[0], 1e-12)
+        rows.append(
+            {
+                "where": "Figs. 4–6",
+                "claim": "from 5 % off the orbit: converges to the limit cycle in 18 steps, joints periodic after step 1",
+                "paper": "converges in 18 steps",
+                "measured": f"{_status(r)}; |Δθ̇| on the section: first {dev[0]:.3g}, after step 1 max {_fmt(r['max_poincare_deviation'])}, last {_fmt(r['final_poincare_deviation'])} rad/s; closed-loop Poincaré map with the observer: spectral radius {_fmt(r.get('spectral_radius'), 4)}",
+                "verdict": REPRODUCED if conv else NOT,
+            }
+        )
+    r1, r10 = _run(summary, "imu_1pct"), _run(summary, "imu_10pct")
+    if r1 is not None and r10 is not None:
+        v = REPRODUCED if r1["completed"] and r10["completed"] else NOT
+        rows.append(
+            {
+                "where": "Figs. 8–10",
+                "claim": "IMU 1 %: stable after 8 steps; 10 %: max deviation 0.23 rad/s on the Poincaré map",
+                "paper": "stable; 0.23 rad/s",
+                "measured": f"1 %: {_status(r1)}, max |Δθ̇| {_fmt(r1['max_poincare_deviation'])} rad/s; 10 %: {_status(r10)}, max |Δθ̇| {_fmt(r10['max_poincare_deviation'])} rad/s",
+                "verdict": v,
+            }
+        )
+    sl = [(n, _run(summary, n)) for n in ("slope_5", "slope_m2_10", "slope_alternating_5")]
+    if all(x[1] is not None for x in sl):
+        parts = [f"{n}: {_status(x)}, last |Δθ̇| {_fmt(x['final_poincare_deviation'])} rad/s" for n, x in sl]
+        n_ok = sum(1 for _, x in sl if x["completed"])
+        ms = summary["scenarios"].get("max_slope", {}).get("hinf_output_feedback", {})
+        extra = f"; largest single-step slope survived (H∞): up {_fmt(ms.get('up', {}).get('max_deg'))}°, down {_fmt(ms.get('down', {}).get('max_deg'))}°" if ms else ""
+        rows.append(
+            {
+                "where": "Fig. 12",
+                "claim": "virtual slopes: 5° once; −2° then 10°; alternating ±5°: stable, back to the cycle when the slope ends",
+                "paper": "all stable",
+                "measured": "; ".join(parts) + extra,
+                "verdict": REPRODUCED if n_ok == 3 else (PARTLY if n_ok else NOT),
+            }
+        )
+    r = _run(summary, "friction")
+    if r is not None:
+        rows.append(
+            {
+                "where": "Fig. 13",
+                "claim": "Coulomb friction: stable, new orbit",
+                "paper": "stable, new orbit",
+                "measured": f"{_status(r)}; settles {_fmt(r['final_poincare_deviation'])} rad/s from the nominal fixed point",
+                "verdict": REPRODUCED if r["completed"] else NOT,
+            }
+        )
+    a, b = _run(summary, "sample_1ms"), _run(summary, "sample_10ms")
+    if a is not None and b is not None:
+        rows.append(
+            {
+                "where": "Figs. 14–15",
+                "claim": "sample time 1 ms: no visible deviation; 10 ms: degraded but bounded",
+                "paper": "1 ms ≈ nominal; 10 ms bounded",
+                "measured": f"1 ms: {_status(a)}, max |Δθ̇| {_fmt(a['max_poincare_deviation'])} rad/s; 10 ms: {_status(b)}, max |Δθ̇| {_fmt(b['max_poincare_deviation'])} rad/s",
+                "verdict": REPRODUCED if a["completed"] and b["completed"] and (b["max_poincare_deviation"] or 0) > (a["max_poincare_deviation"] or 0) else NOT,
+            }
+        )
+    h, p = _run(summary, "persistent_hinf"), _run(summary, "persistent_pd")
+    if h is not None:
+        rows.append(
+            {
+                "where": "Figs. 16–17",
+                "claim": "persistent disturbances: bounded orbit near the nominal, estimation error bounded",
+                "paper": "bounded",
+                "measured": _status(h),
+                "verdict": REPRODUCED if h["completed"] else NOT,
+            }
+        )
+    if h is not None and p is not None:
+        hp, pp = _run(summary, "persistent_hinf_partial"), _run(summary, "persistent_pd_partial")
+        txt = f"full disturbances: H∞ {_status(h)}; PD {_status(p)}"
+        verdict = NOT
+        if h["completed"] and p["completed"]:
+            verdict = REPRODUCED if _hinf_better(h, p) else NOT
+        if hp is not None and pp is not None:
+            txt += (
+                f". Variant with 5 N at the hip and the 5 % velocity-estimate error only: H∞ {_status(hp)}, max |Δθ̇| {_fmt(hp['max_poincare_deviation'])}, "
+                f"E after 3 steps {_fmt(_cte(hp, 3))} rad·s, 10 steps in {_fmt(hp['time_10_steps'])} s; PD {_status(pp)}, max |Δθ̇| {_fmt(pp['max_poincare_deviation'])}, "
+                f"E after 3 steps {_fmt(_cte(pp, 3))} rad·s, 10 steps in {_fmt(pp['time_10_steps'])} s"
+            )
+            if verdict == NOT and hp["completed"] and pp["completed"] and _hinf_better(hp, pp):
+                verdict = PARTLY + " (on the variant only)"
+        rows.append(
+            {
+                "where": "Figs. 18–19",
+                "claim": "H∞ vs PD: H∞ closer to the fixed point; lower cumulative tracking error after 3 steps; 10 steps take 5.6 s nominal, 4.6 s H∞, 3.69 s PD",
+                "paper": "H∞ better; 5.6 / 4.6 / 3.69 s",
+                "measured": txt + f"; nominal 10 steps: {10 * summary['gait']['period']:.3f} s",
+                "verdict": verdict,
+            }
+        )
+    return rows
+
+
+def _cell(text) -> str:
+    """Table-safe Markdown: a '|' inside a cell would start a new column."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _cte(rec, k):
+    c = rec.get("cumulative_tracking_error") or []
+    return c[k - 1] if len(c) >= k else None
+
+
+def _hinf_better(h, p) -> bool:
+    ch, cp = _cte(h, 3), _cte(p, 3)
+    closer = (h["max_poincare_deviation"] or 0) < (p["max_poincare_deviation"] or np.inf)
+    return bool(closer and ch is not None and cp is not None and ch < cp)
+
+
+def write_report(summary: dict, runs: dict | None = None) -> str:
+    """The Markdown report."""
+    rows = claims_table(summary, runs)
+    lines = [
+        "# hinfwalk: reproduction of Montano et al. (2016), section 5.4",
+        "",
+        "Every number below was measured by `hinfwalk reproduce` on this machine; `summary.json` holds them all.",
+        f"Total time: {summary.get('total_time', float('nan')):.0f} s.",
+        "",
+        "## The paper's claims beside hinfwalk's measurements",
+        "",
+        "| where | claim | paper | hinfwalk measured | verdict |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        cells = [_cell(r[k]) for k in ("where", "claim", "paper", "measured")]
+        lines.append(f"| {cells[0]} | {cells[1]} | {cells[2]} | {cells[3]} | **{_cell(r['verdict'])}** |")
+    c = summary["conditions"]
+    lines += [
+        "",
+        "## Synthesis",
+        "",
+        f"- γ = {summary['gamma']:.0f}, ε = {summary['eps']}, ρ = {tuple(summary['rho'])}, ρ3 = {summary['rho3']}, σ_y = {summary['sigma_y']} rad (unit of the measurement disturbance).",
+        f"- Conditions of Theorem 1: " + ", ".join(f"{k} {'holds' if v['ok'] else 'FAILS'}" for k, v in c.items()) + f" (C4 margins: V {c['C4']['V_margin']:.3g}, W {c['C4']['W_margin']:.3g}).",
+        "- Closed-loop Poincaré maps at θ = π/2 (finite differences, idealized continuous loop): "
+        + ", ".join(f"{k} spectral radius {v['spectral_radius']:.4f}" for k, v in summary["certificates"].items())
+        + ".",
+        "- Largest single-step virtual slope survived (degrees, first step only): "
+        + "; ".join(
+            f"{k}: up {_fmt(v['up'].get('max_deg'))}, down {_fmt(v['down'].get('max_deg'))}" for k, v in summary["scenarios"].get("max_slope", {}).items()
+        )
+        + ".",
+        "",
+        "## Notes on what is not reproduced",
+        "",
+        "- **γ_min.** The periodic Riccati equation (16) with the jump (23) has a bounded, positive definite, stabilizing solution down to "
+        f"γ = {summary['gamma_min']:.3g} (exact transverse linearization; {summary['gamma_min_printed']:.3g} with (68)-(70) as printed, whose I-row drops the coupling to η, η̇). "
+        "With w_c in N·m and z as in (73), the attenuation is bounded below by the gain from w_c to the control (η'' = v + J D⁻¹ w_c must be cancelled by v, "
+        "whose weight in z is 1), which is of order ‖D_T⁻¹‖ ≈ 1, not 10⁴: nothing in the units of (69), (73) or in the jump condition produces 8000. "
+        "γ = 10⁴ is used as in the paper; with γ ≫ γ_min the design is essentially the LQ one (γ⁻² B1 B1ᵀ ≈ 10⁻⁸).",
+        "- **Falls.** A run ends as a fall when the stance foot's force leaves the friction cone (μ = 0.6) or pulls, when an impact impulse leaves the cone, "
+        "when the new swing foot does not lift off, or when the hip drops; the paper says the forces were checked but gives no margins. The reasons are in the table.",
+        "",
+        "## Figures",
+        "",
+    ]
+    for key, name in summary.get("figures", {}).items():
+        if str(name).startswith("FAILED"):
+            lines.append(f"- {key}: {name}")
+        else:
+            lines.append(f"![{key}]({name})")
+            lines.append("")
+    for key, name in summary.get("animations", {}).items():
+        lines.append(f"![{key} animation]({name})")
+        lines.append("")
+    return "\n".join(lines) + "\n"
