@@ -99,7 +99,6 @@ def test_zero_dynamics_agree_with_the_full_model(gait):
     orb = gait.orbit()
     model = gait.model
     for j in np.linspace(orb.i_plus, orb.i_minus, 9).astype(int):
-        th = orb.theta[j]
         dth = -np.sqrt(2 * orb.zeta[j])
         q = orb.q[j]
         dq = orb.dq_dtheta[j] * dth

@@ -3,8 +3,6 @@
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from hinfwalk.model import RELABEL, rabbit
 

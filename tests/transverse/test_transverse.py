@@ -1,6 +1,5 @@
 """Transverse coordinates, linearization (68)-(73) and the impact jump (51)-(54)."""
 
-import casadi as ca
 import numpy as np
 import pytest
 

@@ -38,10 +38,8 @@ import casadi as ca
 import numpy as np
 
 from .._casadi import spd_solve
-from .._validation import check_positive
 from ..gait.gait import Gait
 from ..model.biped import PlanarBiped
-from ..model.symbolic import INPUT_MATRIX
 from ..riccati import PeriodicRiccatiSolution, RiccatiError, solve_periodic_filter_riccati, solve_periodic_riccati
 from ..transverse.coordinates import TransverseCoordinates
 from ..transverse.error_system import ErrorLinearization, linearize_error_system

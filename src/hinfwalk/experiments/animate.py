@@ -19,8 +19,6 @@ target folder, then moved into place with :func:`os.replace`.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +28,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from PIL import Image
 
+from .._io import atomic_output
 from ..sim.result import SimResult
 
 __all__ = ["animate", "frame_times", "STANCE_COLOR", "SWING_COLOR"]
@@ -210,10 +209,7 @@ def animate(
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp.gif")
-    os.close(fd)
-    try:
+    with atomic_output(path, suffix=".tmp.gif") as tmp:
         writer = _BlitPillowWriter(fps=fps)
         with writer.saving(fig, tmp, dpi):
             for f in range(n):
@@ -246,10 +242,4 @@ def animate(
                         ax.draw_artist(lab)
                 ax.draw_artist(info)
                 writer.grab_frame()
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path

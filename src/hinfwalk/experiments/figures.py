@@ -37,7 +37,6 @@ same O(sample time) effect).
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 import matplotlib
 import numpy as np
@@ -48,6 +47,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.ticker import MaxNLocator
 
+from .._io import atomic_output
 from . import metrics as _metrics
 from ..gait.plots import draw_robot
 from ..sim.result import PHASE_WEIGHTS, SimResult
@@ -88,17 +88,8 @@ def _new_figure(figsize) -> Figure:
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = _DPI) -> Path:
     """Write ``fig`` as a PNG at ``path`` atomically (temporary file in the same folder, then ``os.replace``)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png.tmp")
-    os.close(fd)
-    try:
+    with atomic_output(path, suffix=".png.tmp") as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 

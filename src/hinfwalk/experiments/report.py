@@ -216,7 +216,7 @@ def write_report(summary: dict, runs: dict | None = None) -> str:
         "## Synthesis",
         "",
         f"- γ = {summary['gamma']:.0f}, ε = {summary['eps']}, ρ = {tuple(summary['rho'])}, ρ3 = {summary['rho3']}, σ_y = {summary['sigma_y']} rad (unit of the measurement disturbance).",
-        f"- Conditions of Theorem 1: " + ", ".join(f"{k} {'holds' if v['ok'] else 'FAILS'}" for k, v in c.items()) + f" (C4 margins: V {c['C4']['V_margin']:.3g}, W {c['C4']['W_margin']:.3g}).",
+        "- Conditions of Theorem 1: " + ", ".join(f"{k} {'holds' if v['ok'] else 'FAILS'}" for k, v in c.items()) + f" (C4 margins: V {c['C4']['V_margin']:.3g}, W {c['C4']['W_margin']:.3g}).",
         "- Closed-loop Poincaré maps at θ = π/2 (finite differences, idealized continuous loop): "
         + ", ".join(f"{k} spectral radius {v['spectral_radius']:.4f}" for k, v in summary["certificates"].items())
         + ".",

@@ -40,7 +40,6 @@ from typing import Callable
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
 
 from .._casadi import FastFunction, compile_function
 from .._validation import as_vector, check_positive
@@ -268,6 +267,11 @@ class Simulator:
 
         grf, quant = self._aux_expr(t, x, tau, alpha)
         self._aux = FastFunction(ca.Function("aux", [t, x, tau, alpha], [grf, quant]))
+        # time derivatives of the swing-foot clearance and of theta, for event location
+        v_sw = self.model.casadi.point_velocities(x[:5], x[5:])[:, _IDX["swing_foot"]]
+        x_sw = self.model.casadi.points(x[:5])[0, _IDX["swing_foot"]]
+        slope = ca.if_else(x_sw > 0, ca.tan(alpha[0]), ca.tan(alpha[1]))
+        self._rates = FastFunction(ca.Function("rates", [x, alpha], [ca.vertcat(v_sw[1] - slope * v_sw[0], x[5] + x[6] / 2)]))
         offset_expr = offset_expr_at(self.disturbance, t)
         self._offset = FastFunction(ca.Function("offset", [t], [offset_expr]))
         self._sensor_fn = self.sensor.casadi_function(self.model)
@@ -362,16 +366,44 @@ class Simulator:
         return X_next, -n  # negative: tolerance not met even at the finest level
 
     def _locate(self, t, X, tau, h, alpha, which: int, level: float) -> tuple[float, np.ndarray]:
-        """First time in (t, t + h] where aux quantity ``which`` crosses ``level`` (Brent, to ``event_tol``)."""
+        """First time in (t, t + h] where aux quantity ``which`` crosses ``level``, to ``event_tol``.
+
+        Safeguarded Newton on the integrated flow (the time derivative of the
+        swing-foot clearance or of theta is known from the state), falling back
+        to bisection whenever a Newton step leaves the bracket: three to four
+        flow evaluations instead of Brent's ten to fifteen.
+        """
 
         def g(dt):
             Xd = X if dt <= 0.0 else self._flow(t, X, tau, dt)[0]
-            return self._aux(t + dt, Xd[:10], self._tau_at(t + dt, Xd, tau), alpha)[1][which] - level
+            val = self._aux(t + dt, Xd[:10], self._tau_at(t + dt, Xd, tau), alpha)[1][which] - level
+            return val, Xd
 
-        if g(0.0) * g(h) > 0:  # no sign change: the crossing was at the very start
+        g0, _ = g(0.0)
+        g1, X1 = g(h)
+        if g0 * g1 > 0:  # no sign change: the crossing was at the very start
             return t, X.copy()
-        dt = brentq(g, 0.0, h, xtol=self.options.event_tol, rtol=4 * np.finfo(float).eps, maxiter=200)
-        Xd = self._flow(t, X, tau, dt)[0] if dt > 0 else X.copy()
+        lo, hi, glo = 0.0, h, g0
+        dt = h * g0 / (g0 - g1)  # secant start
+        Xd = X
+        for _ in range(60):
+            gd, Xd = g(dt)
+            if gd == 0.0:
+                break
+            if (gd < 0) == (glo < 0):
+                lo, glo = dt, gd
+            else:
+                hi = dt
+            rate = float(self._rates(Xd[:10], alpha)[0 if which == 0 else 1])
+            step = gd / rate if rate != 0.0 else np.inf
+            new = dt - step
+            if not (lo < new < hi):
+                new = 0.5 * (lo + hi)
+            if abs(new - dt) <= self.options.event_tol or hi - lo <= self.options.event_tol:
+                dt = new
+                gd, Xd = g(dt)
+                break
+            dt = new
         return t + dt, Xd
 
     def _tau_at(self, t, X, tau_held):
@@ -504,7 +536,7 @@ class Simulator:
                 stop_here = None
                 for j in cross:
                     Xj = np.concatenate([acc_start[1:11, j], acc_start[15 : 15 + nz, j]]) if self.continuous else acc_start[1:11, j]
-                    self._maybe_section(sections, t_start[j], Xj, tau_all[:, j], h, alpha, section, step)
+                    self._maybe_section(sections, t_start[j], Xj, tau_all[:, j], h, alpha, section, step, th1=theta_end[j])
                     if stop_after_sections is not None and len(sections.rows) >= stop_after_sections:
                         stop_here = int(j)
                         break
@@ -655,13 +687,14 @@ class Simulator:
 
         return self._finish(log, impacts, sections, status, reason, t if status != "fall" else log.t[-1], wall0, n_refined, n_tol_fail)
 
-    def _maybe_section(self, sections, t0, X0, tau, dt, alpha, section, step):
-        """Record a crossing of theta = section (decreasing) in [t0, t0 + dt], if any."""
+    def _maybe_section(self, sections, t0, X0, tau, dt, alpha, section, step, th1=None):
+        """Record a crossing of theta = section (decreasing) in [t0, t0 + dt], if any (``th1``: theta at the end, if known)."""
         if dt <= 0:
             return
         th0 = X0[0] + X0[1] / 2
-        X1 = self._flow(t0, X0, tau, dt)[0]
-        th1 = X1[0] + X1[1] / 2
+        if th1 is None:
+            X1 = self._flow(t0, X0, tau, dt)[0]
+            th1 = X1[0] + X1[1] / 2
         if th0 > section >= th1:
             tc, Xc = self._locate(t0, X0, tau, dt, alpha, 6, section)
             sections.add(tc, Xc[:10], Xc[10:] if self.continuous else None, step)
