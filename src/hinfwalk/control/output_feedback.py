@@ -224,25 +224,64 @@ class _ObserverController(Controller):
         th = ca.fmin(ca.fmax(theta, self.gait.theta_minus), self.gait.theta_plus)
         return ca.fmin(ca.fmax(self._time_of_theta(th), 0), T)
 
-    def _reference(self, xh, s):
-        """Nominal state x*(s) at the reference index (the orbit's state at nominal time s)."""
-        theta = self._theta_of_time(s)
-        q, dq = TransverseCoordinates(self.gait).state_exprs(theta, self._zeta(theta), ca.DM.zeros(9))
-        return ca.vertcat(q, dq)
+    def _set_tables(self, t: np.ndarray, tables: dict):
+        """Time-varying gains, as one interpolation table over the reference index.
 
-    def _gains(self, s):
-        """(velocity rows of P (5x10) or None, L (10x5), K (4x10) or None) at index s."""
+        With ``reference="phase"`` the table is over theta (theta*(t) on the
+        grid), so that one lookup at the estimated phase gives every gain;
+        with ``reference="time"`` it is over the time since the impact.
+        """
+        self._table_layout = []
+        cols = []
+        off = 0
+        for name, vals in tables.items():
+            vals = np.asarray(vals, dtype=float)
+            r, c = vals.shape[1:]
+            self._table_layout.append((name, off, r, c))
+            cols.append(vals.transpose(0, 2, 1).reshape(len(t), r * c))  # column-major per matrix
+            off += r * c
+        if not cols:
+            self._table = None
+            return
+        flat = np.hstack(cols)[:, :, None]
+        if self.reference == "phase":
+            self._table = phase_table(self._orbit, t, flat, f"{self.name}_gains")
+        else:
+            self._table = _time_table(t, flat, f"{self.name}_gains")
+
+    def _lookup(self, xh, tau):
+        """Gains and the nominal state at the reference index of the estimate (``x_star`` included)."""
+        out = {}
+        if self._table is not None:
+            if self.reference == "phase":
+                vec = self._table(xh[0] + xh[1] / 2)  # phase_table clamps theta to the step
+            else:
+                vec = self._table(self._index(xh, tau))
+            for name, off, r, c in self._table_layout:
+                out[name] = ca.reshape(vec[off : off + r * c], r, c)
+        if self.reference == "phase":
+            # x*(s(theta^)) is the orbit's state at the estimated phase: no table needed
+            th = ca.fmin(ca.fmax(xh[0] + xh[1] / 2, self.gait.theta_minus), self.gait.theta_plus)
+        else:
+            th = self._theta_of_time(self._index(xh, tau))
+        q, dq = TransverseCoordinates(self.gait).state_exprs(th, self._zeta(th), ca.DM.zeros(9))
+        out["x_star"] = ca.vertcat(q, dq)
+        return out
+
+    def _gains(self, g):
+        """(velocity rows of P (5x10) or None, L (10x5), K (4x10) or None) from the lookup ``g``."""
         raise NotImplementedError
 
-    def _state_feedback_torque(self, q, dq):
+    def _state_feedback_torque(self, q, dq, g):
         raise NotImplementedError
 
-    def _torque(self, xh, s):
+    def _torque(self, xh, tau_since):
         """Torque Gamma*^s(x^) + u at the estimate, and the pieces the observer reuses."""
         q, dq = xh[:5], xh[5:]
-        tau_s = self._state_feedback_torque(q, dq)
-        xi = xh - self._reference(xh, s)
-        P, L, K = self._gains(s)
+        g = self._lookup(xh, tau_since)
+        tau_s = self._state_feedback_torque(q, dq, g)
+        xi = xh - g["x_star"]
+        P, L, K = self._gains(g)
         D = self.model.casadi.D(q)
         if K is not None:  # constant PD gain (89)-(90)
             u = -K @ xi
@@ -287,8 +326,7 @@ class _ObserverController(Controller):
         y = ca.SX.sym("y", 5)
         z = ca.SX.sym("z", 11)
         xh, tau_since = z[:10], z[10]  # the reset at impacts is casadi_sample_reset
-        s = self._index(xh, tau_since)
-        tau, L, worst = self._torque(xh, s)
+        tau, L, worst = self._torque(xh, tau_since)
         n = self.observer_substeps
         if n == 1:
             x = self._rk4(xh, y, tau, L, worst, h)
@@ -310,8 +348,7 @@ class _ObserverController(Controller):
         y = ca.SX.sym("y", 5)
         z = ca.SX.sym("z", 11)
         xh, tau_since = z[:10], z[10]
-        s = self._index(xh, tau_since)
-        tau, L, worst = self._torque(xh, s)
+        tau, L, worst = self._torque(xh, tau_since)
         dz = ca.vertcat(self._observer_rhs(xh, y, tau, L, worst), 1)
         fn = ca.Function(f"{self.name}_continuous", [t, y, z], [tau, dz], ["t", "y", "z"], ["torque", "dz"])
         self._fns["continuous"] = fn
@@ -359,16 +396,17 @@ class HinfOutputFeedback(_ObserverController):
     def __init__(self, model, gait, design: OutputFeedbackDesign, **kw):
         super().__init__(model, gait, design, **kw)
         t, P, L, K = design.tables()
-        self._sf = HinfStateFeedback(model, gait, design.state_feedback)
-        # tables indexed by the nominal time s (linear interpolation)
-        self._P_of_s = _time_table(t, P[:, 5:, :], "P_eps_rows")  # only (P xi)_2 is ever used
-        self._L_of_s = _time_table(t, L, "L_eps")
+        sf = design.state_feedback
+        self._sf = HinfStateFeedback(model, gait, sf)
+        K_sf = np.array([np.interp(t, sf.gain_t, sf.gain[:, i, j]) for i in range(4) for j in range(9)]).T.reshape(len(t), 4, 9)
+        # only (P xi)_2 is ever used: the velocity rows of P
+        self._set_tables(t, {"P": P[:, 5:, :], "L": L, "K_sf": K_sf})
 
-    def _gains(self, s):
-        return self._P_of_s(s), self._L_of_s(s), None
+    def _gains(self, g):
+        return g["P"], g["L"], None
 
-    def _state_feedback_torque(self, q, dq):
-        tau, _, _ = self._sf.law(q, dq)
+    def _state_feedback_torque(self, q, dq, g):
+        tau, _, _ = self._sf.law(q, dq, gain=g["K_sf"])
         return tau
 
 
@@ -407,12 +445,13 @@ class PDLuenberger(_ObserverController):
             gain=np.broadcast_to(-self.gains["K_perp"], design.state_feedback.gain.shape).copy(),
         )
         self._sf = HinfStateFeedback(model, gait, sf_const)
+        self._set_tables(design.error.t, {})
 
-    def _gains(self, s):
+    def _gains(self, g):
         return None, ca.DM(self.gains["L"]), ca.DM(self.gains["K"])
 
-    def _state_feedback_torque(self, q, dq):
-        tau, _, _ = self._sf.law(q, dq)
+    def _state_feedback_torque(self, q, dq, g):
+        tau, _, _ = self._sf.law(q, dq, gain=ca.DM(-self.gains["K_perp"]))
         return tau
 
 

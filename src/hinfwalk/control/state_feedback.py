@@ -146,14 +146,19 @@ class HinfStateFeedback(Controller):
         self._fn = None
         self._cont = None
 
-    def law(self, q, dq):
-        """Symbolic torque for the state (q, dq); returns (torque, x_perp, v)."""
+    def law(self, q, dq, gain=None):
+        """Symbolic torque for the state (q, dq); returns (torque, x_perp, v).
+
+        ``gain`` (4x9 expression) replaces the phase-indexed table lookup when
+        the caller has already looked it up (the output feedback does, together
+        with its own gains, in one table).
+        """
         theta = q[0] + q[1] / 2
         dtheta = dq[0] + dq[1] / 2
         o = outputs(self.gait, q, dq)
         I = dtheta**2 - 2 * self._zeta_star(theta)
         x_perp = ca.vertcat(I, o["eta"], o["deta"])
-        K = self._gain_of_theta(theta)
+        K = self._gain_of_theta(theta) if gain is None else gain
         v = -K @ x_perp
         tau, _ = io_linearization(self.model, self.gait, q, dq, v)
         if self.torque_limit is not None:
