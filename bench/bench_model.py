@@ -46,6 +46,23 @@ def main():
         r_naive = rate(naive, 3000)
         print(f"{name:<10}{r_fast:>14,.0f}{r_batch:>14,.0f}{r_naive:>16,.0f}{r_fast / r_naive:>8.1f}")
 
+    # Real-time factor of a passive swing (zero torque, 0.6 s, until just before the collapse)
+    from hinfwalk.control import ZeroTorque
+
+    one_leg = np.array([np.pi / 2 + 0.01, 0.0, 0.0, -0.4, 0.8])
+    passive = Simulator(m, ZeroTorque(), options=SimOptions(max_step_time=5.0))
+    passive.run(one_leg, np.zeros(5), steps=1, t_max=0.6)
+    wall_p = min(passive.run(one_leg, np.zeros(5), steps=1, t_max=0.6).meta["wall_time"] for _ in range(5))
+    x = np.concatenate([one_leg, np.zeros(5)])
+    t0 = time.perf_counter()
+    ref = solve_ivp(lambda _, s: np.concatenate([s[5:], m.forward_dynamics(s[:5], s[5:])]), (0, 0.6), x, method="DOP853", rtol=1e-9, atol=1e-9)
+    wall_p_naive = time.perf_counter() - t0
+    print()
+    print("passive swing, 0.6 s simulated")
+    print(f"  hinfwalk (compiled chunks, 1 ms samples) {wall_p * 1e3:8.1f} ms   {0.6 / wall_p:7.0f}x real time")
+    print(f"  solve_ivp DOP853, Python callbacks        {wall_p_naive * 1e3:8.1f} ms   {0.6 / wall_p_naive:7.0f}x real time  ({ref.nfev} evaluations)")
+    print(f"  speed-up                                  {wall_p_naive / wall_p:8.1f}x")
+
     # Real-time factor of a 1 s one-leg stance (joint PD at 1 kHz) vs solve_ivp with Python callbacks.
     one_leg = np.array([np.pi / 2 + 0.01, 0.0, 0.0, -0.4, 0.8])
     ctrl = JointPD(one_leg[1:], 300.0, 30.0)

@@ -11,7 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_output", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_save_npz", "to_jsonable"]
+__all__ = ["result_stem", "atomic_output", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_save_npz", "to_jsonable"]
+
+
+def result_stem(path: str | os.PathLike) -> Path:
+    """``run`` for ``run``, ``run.npz`` or ``run.json``: results are saved as a stem's .npz + .json pair."""
+    p = Path(path)
+    return p.with_suffix("") if p.suffix in (".npz", ".json") else p
 
 
 @contextlib.contextmanager

@@ -191,7 +191,9 @@ def animate_cmd(
     from .gait import load as load_gait
     from .sim import SimResult
 
-    stem = result.with_suffix("") if result.suffix in (".npz", ".json") else result
+    from ._io import result_stem
+
+    stem = result_stem(result)
     if not stem.with_suffix(".npz").exists():
         console.print(f"[red]error:[/] no saved run at {stem}.npz")
         raise typer.Exit(2)

@@ -86,8 +86,8 @@ def test_zero_dynamics_fixed_point_residual_below_1e_9(gait):
 def _abg(model, gait, theta):
     """alpha_bar, beta_bar, gamma_bar by direct evaluation of the model on the surface."""
     q = gait.q_star(theta)
-    dq_dth = np.concatenate([[1 - gait.dphi(theta)[0] / 2], gait.dphi(theta)])
-    ddq_dth = np.concatenate([[-gait.ddphi(theta)[0] / 2], gait.ddphi(theta)])
+    dq_dth = gait.dq_dtheta(theta)
+    ddq_dth = gait.d2q_dtheta2(theta)
     D = model.D(q)
     G = model.G(q)
     Hq = model.H(q, dq_dth) - G

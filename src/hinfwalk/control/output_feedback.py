@@ -40,11 +40,11 @@ import numpy as np
 from .._casadi import spd_solve
 from ..gait.gait import Gait
 from ..model.biped import PlanarBiped
-from ..riccati import PeriodicRiccatiSolution, RiccatiError, solve_periodic_filter_riccati, solve_periodic_riccati
+from ..riccati import PeriodicRiccatiSolution, solve_periodic_filter_riccati, solve_periodic_riccati
 from ..transverse.coordinates import TransverseCoordinates
 from ..transverse.error_system import ErrorLinearization, linearize_error_system
 from .base import Controller
-from .state_feedback import HinfStateFeedback, StateFeedbackDesign, design_state_feedback, phase_table
+from .state_feedback import HinfStateFeedback, StateFeedbackDesign, design_state_feedback, grid_table, phase_table
 
 __all__ = ["OutputFeedbackDesign", "design_output_feedback", "HinfOutputFeedback", "PDLuenberger", "pd_luenberger_gains", "DesignConditionError"]
 
@@ -203,7 +203,6 @@ class _ObserverController(Controller):
         self.torque_limit = torque_limit
         orb = gait.orbit()
         self._orbit = orb
-        self._time_of_theta = orb.casadi_time()
         self._zeta = orb.casadi_zeta()
         if initial_estimate is None:
             q0, dq0 = gait.initial_state()
@@ -215,14 +214,9 @@ class _ObserverController(Controller):
     def initial_state(self, t0, y0):
         return np.concatenate([self.initial_estimate, [0.0]])
 
-    def _index(self, xh, tau):
-        """Reference index s (nominal time) for the estimate xh and time since impact tau."""
-        T = self._orbit.period
-        if self.reference == "time":
-            return ca.fmin(ca.fmax(tau, 0), T)
-        theta = xh[0] + xh[1] / 2
-        th = ca.fmin(ca.fmax(theta, self.gait.theta_minus), self.gait.theta_plus)
-        return ca.fmin(ca.fmax(self._time_of_theta(th), 0), T)
+    def _time_index(self, tau):
+        """Reference index for ``reference="time"``: the time since the detected impact, within the period."""
+        return ca.fmin(ca.fmax(tau, 0), self._orbit.period)
 
     def _set_tables(self, t: np.ndarray, tables: dict):
         """Time-varying gains, as one interpolation table over the reference index.
@@ -247,7 +241,7 @@ class _ObserverController(Controller):
         if self.reference == "phase":
             self._table = phase_table(self._orbit, t, flat, f"{self.name}_gains")
         else:
-            self._table = _time_table(t, flat, f"{self.name}_gains")
+            self._table = grid_table(t, flat, f"{self.name}_gains")
 
     def _lookup(self, xh, tau):
         """Gains and the nominal state at the reference index of the estimate (``x_star`` included)."""
@@ -256,14 +250,14 @@ class _ObserverController(Controller):
             if self.reference == "phase":
                 vec = self._table(xh[0] + xh[1] / 2)  # phase_table clamps theta to the step
             else:
-                vec = self._table(self._index(xh, tau))
+                vec = self._table(self._time_index(tau))
             for name, off, r, c in self._table_layout:
                 out[name] = ca.reshape(vec[off : off + r * c], r, c)
         if self.reference == "phase":
             # x*(s(theta^)) is the orbit's state at the estimated phase: no table needed
             th = ca.fmin(ca.fmax(xh[0] + xh[1] / 2, self.gait.theta_minus), self.gait.theta_plus)
         else:
-            th = self._theta_of_time(self._index(xh, tau))
+            th = self._theta_of_time(self._time_index(tau))
         q, dq = TransverseCoordinates(self.gait).state_exprs(th, self._zeta(th), ca.DM.zeros(9))
         out["x_star"] = ca.vertcat(q, dq)
         return out
@@ -453,20 +447,3 @@ class PDLuenberger(_ObserverController):
     def _state_feedback_torque(self, q, dq, g):
         tau, _, _ = self._sf.law(q, dq, gain=ca.DM(-self.gains["K_perp"]))
         return tau
-
-
-def _time_table(t: np.ndarray, values: np.ndarray, name: str) -> ca.Function:
-    """CasADi function s -> values(s) (matrix) by linear interpolation on the time grid."""
-    vals = np.asarray(values, dtype=float)
-    r, c = vals.shape[1:]
-    flat = vals.transpose(0, 2, 1).ravel()
-    t = np.asarray(t, dtype=float)
-    uniform = bool(np.allclose(np.diff(t), t[1] - t[0], rtol=1e-9, atol=0))
-    opts = {"lookup_mode": ["linear"]} if uniform else {}
-    interp = ca.interpolant(name, "linear", [t], flat, opts)
-    s = ca.SX.sym("s")
-    sc = ca.fmin(ca.fmax(s, float(t[0])), float(t[-1]))
-    return ca.Function(name, [s], [ca.reshape(interp(sc), r, c)])
-
-
-_ = phase_table, RiccatiError

@@ -32,6 +32,24 @@ from .base import Controller
 __all__ = ["HinfStateFeedback", "StateFeedbackDesign", "design_state_feedback", "phase_table"]
 
 
+def grid_table(grid: np.ndarray, values: np.ndarray, name: str) -> ca.Function:
+    """CasADi function x -> values(x) (a matrix) by linear interpolation on an increasing grid.
+
+    ``values`` is (N,), (N, r) or (N, r, c) at the N grid points; x is clamped
+    to the grid's range. A uniform grid is looked up in O(1).
+    """
+    grid = np.asarray(grid, dtype=float)
+    vals = np.asarray(values, dtype=float)
+    r, c = (vals.shape[1:] + (1, 1))[:2]
+    # per grid point, the matrix in column-major order (CasADi's), grid points outermost
+    flat = vals.reshape(len(grid), r, c).transpose(0, 2, 1).ravel()
+    uniform = bool(np.allclose(np.diff(grid), grid[1] - grid[0], rtol=1e-9, atol=0))
+    interp = ca.interpolant(name, "linear", [grid], flat, {"lookup_mode": ["linear"]} if uniform else {})
+    x = ca.SX.sym("x")
+    xc = ca.fmin(ca.fmax(x, float(grid[0])), float(grid[-1]))
+    return ca.Function(name, [x], [ca.reshape(interp(xc), r, c)])
+
+
 def phase_table(orbit, t: np.ndarray, values: np.ndarray, name: str) -> ca.Function:
     """CasADi function theta -> values(s(theta)) by linear interpolation in theta.
 
@@ -40,16 +58,7 @@ def phase_table(orbit, t: np.ndarray, values: np.ndarray, name: str) -> ca.Funct
     """
     theta = orbit.theta_at(t)
     order = np.argsort(theta)
-    th_sorted = theta[order]
-    vals = np.asarray(values, dtype=float)[order]
-    shape = vals.shape[1:] if vals.ndim > 1 else ()
-    r, c = (shape + (1, 1))[:2] if len(shape) < 2 else shape
-    # per grid point, the matrix in column-major order (CasADi's), grid points outermost
-    flat = vals.reshape(len(t), r, c).transpose(0, 2, 1).ravel()
-    interp = ca.interpolant(name, "linear", [th_sorted], flat)
-    th = ca.SX.sym("theta")
-    thc = ca.fmin(ca.fmax(th, float(th_sorted[0])), float(th_sorted[-1]))
-    return ca.Function(name, [th], [ca.reshape(interp(thc), r, c)])
+    return grid_table(theta[order], np.asarray(values, dtype=float)[order], name)
 
 
 @dataclass(frozen=True)

@@ -27,10 +27,9 @@ import numpy as np
 from .._io import atomic_write_json, atomic_write_text
 from ..control.hzd import HZDController
 from ..control.output_feedback import HinfOutputFeedback, PDLuenberger, pd_luenberger_gains
-from ..control.state_feedback import gamma_min_state_feedback
+from ..control.state_feedback import HinfStateFeedback, gamma_min_state_feedback
 from ..sim import SimOptions, Simulator, SlopeSequence
 from ..sim.poincare import poincare_jacobian
-from .metrics import cumulative_tracking_error_per_step, run_metrics
 from .runner import DesignCache, ScenarioRun, load_gait, run_scenario
 from .schema import ControllerSpec, Scenario, list_scenarios
 
@@ -172,8 +171,6 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
     z_star = np.concatenate([q_s, dq_s, [float(gait.orbit().time_at(np.pi / 2))]])
     cert_of = poincare_jacobian(Simulator(gait.model, hinf_of, mode="continuous", options=SimOptions(max_substep=2.5e-4)), gait, z_star=z_star)
     report("certificates", 1, 2)
-    from ..control.state_feedback import HinfStateFeedback
-
     cert_sf = poincare_jacobian(Simulator(gait.model, HinfStateFeedback(gait.model, gait, sf), mode="continuous"), gait)
     cert_hzd = poincare_jacobian(Simulator(gait.model, HZDController(gait.model, gait), mode="continuous"), gait)
     report("certificates", 2, 2)
@@ -336,5 +333,3 @@ def _figures(out: Path, gait, sf, runs: dict) -> dict:
         save("fig19b_cumulative_tracking_error_partial", F.cumulative_tracking_error, extra, gait, title="Fig. 19 variant (5 N at the hip, 5 % velocity-estimate error): H-inf vs PD")
     return files
 
-
-_ = cumulative_tracking_error_per_step, run_metrics

@@ -96,6 +96,16 @@ class Gait:
         q1 = np.asarray(theta) - qa[..., 0] / 2
         return np.concatenate([np.asarray(q1)[..., None], qa], axis=-1)
 
+    def dq_dtheta(self, theta) -> np.ndarray:
+        """dq/dtheta on the zero-dynamics surface (5,): (1 - phi_2'/2, phi_a'); dq = dq_dtheta theta'."""
+        dphi = self.dphi(theta)
+        return np.concatenate([1 - dphi[..., :1] / 2, dphi], axis=-1)
+
+    def d2q_dtheta2(self, theta) -> np.ndarray:
+        """d^2q/dtheta^2 on the zero-dynamics surface (5,): (-phi_2''/2, phi_a'')."""
+        ddphi = self.ddphi(theta)
+        return np.concatenate([-ddphi[..., :1] / 2, ddphi], axis=-1)
+
     # -- the model and the orbit --------------------------------------------------------------
     @property
     def model(self) -> PlanarBiped:
@@ -112,14 +122,12 @@ class Gait:
     def fixed_point(self) -> tuple[np.ndarray, np.ndarray]:
         """The state (q-, dq-) just before the impact on the periodic orbit."""
         q = self.q_star(self.theta_minus)
-        dq = np.concatenate([[1 - self.dphi(self.theta_minus)[0] / 2], self.dphi(self.theta_minus)]) * self.dtheta_minus
-        return q, dq
+        return q, self.dq_dtheta(self.theta_minus) * self.dtheta_minus
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """The state (q+, dq+) just after the impact on the periodic orbit (start of a step)."""
         q = self.q_star(self.theta_plus)
-        dq = np.concatenate([[1 - self.dphi(self.theta_plus)[0] / 2], self.dphi(self.theta_plus)]) * self.dtheta_plus
-        return q, dq
+        return q, self.dq_dtheta(self.theta_plus) * self.dtheta_plus
 
     def deviated_initial_state(self, fraction: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
         """The start-of-step state scaled by (1 + fraction), or by (1 - fraction) if that is inadmissible.
@@ -140,8 +148,7 @@ class Gait:
     def state_on_section(self, theta: float = np.pi / 2) -> tuple[np.ndarray, np.ndarray]:
         """The orbit's state where it crosses theta = const (the Poincaré fixed point)."""
         q = self.q_star(theta)
-        dq_dth = np.concatenate([[1 - self.dphi(theta)[0] / 2], self.dphi(theta)])
-        return q, dq_dth * float(self.orbit().dtheta_at(theta))
+        return q, self.dq_dtheta(theta) * float(self.orbit().dtheta_at(theta))
 
     def margins(self) -> dict:
         """Constraint margins along the step (from the dense orbit)."""

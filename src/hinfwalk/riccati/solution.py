@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from hinfwalk._io import atomic_save_npz, atomic_write_json
+from hinfwalk._io import atomic_save_npz, atomic_write_json, result_stem
 
 __all__ = ["PeriodicRiccatiSolution", "RiccatiError"]
 
@@ -309,6 +309,4 @@ class PeriodicRiccatiSolution:
         return fig, ax
 
 
-def _base(path) -> Path:
-    p = Path(path)
-    return p.with_suffix("") if p.suffix in (".npz", ".json") else p
+_base = result_stem

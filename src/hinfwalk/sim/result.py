@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_save_npz, atomic_write_json
+from .._io import atomic_save_npz, atomic_write_json, result_stem
 
 __all__ = ["SimResult", "PHASE_WEIGHTS"]
 
@@ -191,8 +191,7 @@ class SimResult:
     # -- persistence ---------------------------------------------------------------------
     def save(self, path: str | Path) -> tuple[Path, Path]:
         """Write ``<path>.npz`` (arrays) and ``<path>.json`` (status, meta), each atomically."""
-        path = Path(path)
-        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        stem = result_stem(path)
         arrays = {name: getattr(self, name) for name in _ARRAYS}
         npz = atomic_save_npz(stem.with_suffix(".npz"), **arrays)
         js = atomic_write_json(
@@ -210,8 +209,7 @@ class SimResult:
     @classmethod
     def load(cls, path: str | Path) -> "SimResult":
         """Read a result written by :meth:`save`."""
-        path = Path(path)
-        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        stem = result_stem(path)
         with np.load(stem.with_suffix(".npz")) as data:
             arrays = {name: data[name] for name in _ARRAYS}
         info = json.loads(stem.with_suffix(".json").read_text())

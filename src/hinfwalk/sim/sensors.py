@@ -87,6 +87,11 @@ def _inputs(n_s: int, n_noise: int):
     )
 
 
+def _sensor_function(name: str, inputs, y, s_next) -> ca.Function:
+    """The sensor interface's CasADi signature (see the module docstring)."""
+    return ca.Function(name, list(inputs), [y, s_next], ["t", "x", "torque_prev", "s", "noise", "impact", "offset"], ["y", "s_next"])
+
+
 class JointSensor(Sensor):
     """Joint encoders: ``y = q + offset + noise`` and, optionally, ``dq (+ noise)``.
 
@@ -118,13 +123,7 @@ class JointSensor(Sensor):
             y = ca.vertcat(yq, ydq)
         else:
             y = yq
-        return ca.Function(
-            "joint_sensor",
-            [t, x, tau, s, noise, impact, offset],
-            [y, s],
-            ["t", "x", "torque_prev", "s", "noise", "impact", "offset"],
-            ["y", "s_next"],
-        )
+        return _sensor_function("joint_sensor", (t, x, tau, s, noise, impact, offset), y, s)
 
 
 def _numeric(expr) -> np.ndarray:
@@ -359,13 +358,7 @@ class IMUSensor(Sensor):
             s_next = ca.vertcat(p + h * v_next, v_next)
         else:
             s_next = ca.vertcat(p + h * v + (0.5 * h * h) * a_meas, v + h * a_meas)
-        return ca.Function(
-            "imu_sensor",
-            [t, x, tau, s, noise, impact, offset],
-            [y, s_next],
-            ["t", "x", "torque_prev", "s", "noise", "impact", "offset"],
-            ["y", "s_next"],
-        )
+        return _sensor_function("imu_sensor", (t, x, tau, s, noise, impact, offset), y, s_next)
 
     def on_impact(self, model, s, x_minus, x_plus, dt_after: float | None = None) -> np.ndarray:
         """Move the sensor state to the new stance foot and add the impulsive velocity change.

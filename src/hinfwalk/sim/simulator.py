@@ -45,10 +45,10 @@ from .._casadi import FastFunction, compile_function
 from .._validation import as_vector, check_positive
 from ..control.base import Controller
 from ..model.biped import PlanarBiped
-from ..model.symbolic import INPUT_MATRIX, POINT_NAMES
+from ..model.symbolic import POINT_NAMES
 from .disturbances import Disturbance, NoDisturbance
 from .integrators import dopri5_step, integrate_fixed
-from .result import PHASE_WEIGHTS, SimResult
+from .result import SimResult
 from .sensors import JointSensor, Sensor
 from .terrain import FlatGround, Terrain
 
@@ -916,5 +916,3 @@ class _PlantOnly(Simulator):
         self.options = SimOptions(rtol=rtol, atol=atol, max_substep=max_substep, max_refine=12, compile=False)
         self._plant_cache = {}
 
-
-_ = INPUT_MATRIX, PHASE_WEIGHTS  # re-exported for users of this module

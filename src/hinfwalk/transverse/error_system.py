@@ -23,7 +23,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .._io import atomic_save_npz, atomic_write_json
+from .._io import atomic_save_npz, atomic_write_json, result_stem
 from .._validation import check_positive
 from ..gait.gait import Gait
 from ..gait.orbit import evaluate_points
@@ -79,15 +79,13 @@ class ErrorLinearization:
     _ARRAYS = ("t", "theta", "x_star", "ddq_star", "A", "B1", "B2", "C1", "D12", "C2", "D21", "jump")
 
     def save(self, path: str | Path):
-        path = Path(path)
-        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        stem = result_stem(path)
         atomic_save_npz(stem.with_suffix(".npz"), **{k: getattr(self, k) for k in self._ARRAYS})
         atomic_write_json(stem.with_suffix(".json"), {"period": self.period, "rho3": self.rho3, "meta": self.meta})
 
     @classmethod
     def load(cls, path: str | Path) -> "ErrorLinearization":
-        path = Path(path)
-        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        stem = result_stem(path)
         info = json.loads(stem.with_suffix(".json").read_text())
         with np.load(stem.with_suffix(".npz")) as d:
             arrays = {k: d[k] for k in cls._ARRAYS}

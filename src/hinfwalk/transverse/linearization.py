@@ -39,14 +39,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .._io import atomic_save_npz, atomic_write_json
+from .._io import atomic_save_npz, atomic_write_json, result_stem
 from .._validation import check_positive
 from ..gait.gait import Gait
 from ..gait.orbit import evaluate_points
 from ..gait.outputs import io_linearization
-from ..gait.zero_dynamics import PHASE
 from ..model.biped import PlanarBiped
-from ..model.symbolic import INPUT_MATRIX
 from .coordinates import TransverseCoordinates
 
 __all__ = ["TransverseLinearization", "linearize", "impact_jump", "transverse_dynamics", "output_matrices"]
@@ -102,16 +100,14 @@ class TransverseLinearization:
 
     def save(self, path: str | Path) -> tuple[Path, Path]:
         """Write ``<path>.npz`` and ``<path>.json``."""
-        path = Path(path)
-        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        stem = result_stem(path)
         npz = atomic_save_npz(stem.with_suffix(".npz"), t=self.t, theta=self.theta, A=self.A, B1=self.B1, B2=self.B2, C1=self.C1, D12=self.D12, F=self.F)
         js = atomic_write_json(stem.with_suffix(".json"), {"period": self.period, "rho": list(self.rho), "form": self.form, "meta": self.meta})
         return npz, js
 
     @classmethod
     def load(cls, path: str | Path) -> "TransverseLinearization":
-        path = Path(path)
-        stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
+        stem = result_stem(path)
         info = json.loads(stem.with_suffix(".json").read_text())
         with np.load(stem.with_suffix(".npz")) as d:
             arrays = {k: d[k] for k in ("t", "theta", "A", "B1", "B2", "C1", "D12", "F")}
@@ -152,29 +148,28 @@ def transverse_dynamics(model: PlanarBiped, gait: Gait) -> ca.Function:
     return ca.Function("transverse_dynamics", [theta, zs, dzs, x, v, w], [rhs], ["theta", "zeta_star", "dzeta_star", "x_perp", "v", "w"], ["dx_perp"])
 
 
-def _printed_matrices(model: PlanarBiped, gait: Gait, theta: float, zeta: float):
-    """(68)-(70) as printed (theta' for the printed theta, SPEC section 5)."""
-    q = gait.q_star(theta)
-    dq_dth = np.concatenate([[1 - gait.dphi(theta)[0] / 2], gait.dphi(theta)])
-    ddq_dth = np.concatenate([[-gait.ddphi(theta)[0] / 2], gait.ddphi(theta)])
-    D = model.D(q)
-    G = model.G(q)
-    Hq = model.H(q, dq_dth) - G
-    a_bar = D[0] @ dq_dth
-    b_bar = D[0] @ ddq_dth + Hq[0]
+def _printed_matrices(model: PlanarBiped, zd: dict, zeta: np.ndarray):
+    """(68)-(70) as printed (theta' for the printed theta, SPEC section 5), on the whole grid at once.
+
+    ``zd`` holds the zero-dynamics quantities at the grid phases
+    (:func:`hinfwalk.gait.orbit.evaluate_points`): q, alpha_bar, beta_bar.
+    """
+    N = len(zeta)
+    D = model.D(zd["q"])  # (N, 5, 5)
+    a_bar, b_bar = zd["alpha_bar"], zd["beta_bar"]
     dtheta = -np.sqrt(2 * zeta)
-    D11, D12 = D[0, 0], D[0, 1:]
-    DT = D[1:, 1:] - np.outer(D[1:, 0], D12) / D11
-    A = np.zeros((9, 9))
-    A[0, 0] = -2 * dtheta * b_bar / a_bar
-    A[1:5, 5:9] = np.eye(4)
-    B1 = np.zeros((9, 5))
-    B1[0, 0] = 2 * dtheta / a_bar
-    B1[5:9, 1:5] = np.linalg.inv(DT)
-    B2 = np.zeros((9, 4))
+    D11, D12 = D[:, 0, 0], D[:, 0, 1:]
+    DT = D[:, 1:, 1:] - np.einsum("ki,kj->kij", D[:, 1:, 0], D12) / D11[:, None, None]
+    A = np.zeros((N, 9, 9))
+    A[:, 0, 0] = -2 * dtheta * b_bar / a_bar
+    A[:, 1:5, 5:9] = np.eye(4)
+    B1 = np.zeros((N, 9, 5))
+    B1[:, 0, 0] = 2 * dtheta / a_bar
+    B1[:, 5:9, 1:5] = np.linalg.inv(DT)
+    B2 = np.zeros((N, 9, 4))
     K_perp = np.array([0.5, 0.0, 0.0, 0.0])
-    B2[0, :] = 2 * dtheta / a_bar * (D11 * K_perp - D12)
-    B2[5:9, :] = np.eye(4)
+    B2[:, 0, :] = (2 * dtheta / a_bar)[:, None] * (D11[:, None] * K_perp - D12)
+    B2[:, 5:9, :] = np.eye(4)
     return A, B1, B2
 
 
@@ -238,10 +233,7 @@ def linearize(
         B2 = B2a.reshape(9, len(t), 4).transpose(1, 0, 2)
         orbit_residual = float(np.abs(r0).max())  # the orbit is an equilibrium of the transverse dynamics
     else:
-        mats = [_printed_matrices(model, gait, th_k, z_k) for th_k, z_k in zip(theta, zeta)]
-        A = np.array([m[0] for m in mats])
-        B1 = np.array([m[1] for m in mats])
-        B2 = np.array([m[2] for m in mats])
+        A, B1, B2 = _printed_matrices(model, zd, zeta)
         orbit_residual = 0.0
     C1, D12 = output_matrices(rho)
     F = impact_jump(model, gait, method=jump_method)
@@ -322,9 +314,7 @@ def impact_jump(model: PlanarBiped, gait: Gait, method: str = "ad") -> np.ndarra
     def tangent(theta0):
         """n = [dq*; ddq*] at theta0 on the orbit, exactly: ddq* = Phi' theta''* + Phi'' theta'*^2."""
         q0 = gait.q_star(theta0)
-        dphi, ddphi = gait.dphi(theta0), gait.ddphi(theta0)
-        d1 = np.concatenate([[1 - dphi[0] / 2], dphi])
-        d2 = np.concatenate([[-ddphi[0] / 2], ddphi])
+        d1, d2 = gait.dq_dtheta(theta0), gait.d2q_dtheta2(theta0)
         dth = float(orb.dtheta_at(theta0))
         ddth = float(orb.ddtheta_at(theta0))
         return q0, d1 * dth, np.concatenate([d1 * dth, d1 * ddth + d2 * dth**2])
@@ -342,5 +332,3 @@ def impact_jump(model: PlanarBiped, gait: Gait, method: str = "ad") -> np.ndarra
     dmu = np.array(ca.Function("dmu", [qi, dqi], [ca.jacobian(ca.vertcat(qo, dqo), ca.vertcat(qi, dqi))])(qm, dqm))
     return P_plus @ dmu @ P_minus
 
-
-_ = INPUT_MATRIX, PHASE
