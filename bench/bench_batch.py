@@ -24,7 +24,8 @@ import time
 
 import numpy as np
 
-from hinfwalk.experiments.runner import DesignCache, build, plant_model, scenario_options
+from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.experiments.runner import build, plant_model, scenario_options
 from hinfwalk.experiments.schema import load_scenario, scenario_from_dict
 from hinfwalk.gait import load
 from hinfwalk.sim import HipForce, Simulator
@@ -48,7 +49,7 @@ def _cpu(fn):
 def main():
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores, shared)")
     gait = load("rabbit")
-    designs = DesignCache(gait)
+    designs = Syntheses(gait)
     sc = _scenario()
     ctrl, sensor, dist, terrain, q0, dq0 = build(sc, designs)
     assert sc.initial.deviation == 0.05 and sc.controller.type == "hinf_output_feedback" and sc.controller.variant == "robust"

@@ -12,8 +12,7 @@ the best of five runs is reported.
 
 from __future__ import annotations
 
-from hinfwalk.experiments.runner import DesignCache, build_controller
-from hinfwalk.experiments.schema import ControllerSpec
+from hinfwalk.control import Syntheses, controller
 from hinfwalk.gait import load
 from hinfwalk.sim import Simulator
 
@@ -21,12 +20,12 @@ from hinfwalk.sim import Simulator
 def main():
     g = load("rabbit")
     m = g.model
-    designs = DesignCache(g)
+    designs = Syntheses(g)
     q0, dq0 = g.initial_state()
     rows = []
     for variant in ("paper", "robust"):
         for t in ("hinf_output_feedback", "pd_luenberger", "hinf_state_feedback", "hzd"):
-            ctrl = build_controller(ControllerSpec(type=t, variant=variant), g, designs)
+            ctrl = controller(g, t, variant, designs=designs)
             sim = Simulator(m, ctrl)
             sim.run(q0, dq0, steps=10)
             best = min(sim.run(q0, dq0, steps=10).meta["wall_time"] for _ in range(5))

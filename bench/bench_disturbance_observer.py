@@ -19,7 +19,8 @@ import os
 import statistics
 import time
 
-from hinfwalk.experiments.runner import DesignCache, build, plant_model, scenario_options
+from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.experiments.runner import build, plant_model, scenario_options
 from hinfwalk.experiments.schema import load_scenario, scenario_from_dict
 from hinfwalk.gait import load
 from hinfwalk.sim import Simulator
@@ -40,7 +41,7 @@ def _simulator(designs, controller: dict):
 
 def main():
     print(f"load average before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores, shared)")
-    designs = DesignCache(load("rabbit"))
+    designs = Syntheses(load("rabbit"))
     cases = {
         "robust (disturbance observer)": _simulator(designs, {}),
         "robust, plain filter (before)": _simulator(designs, {"disturbance_observer": False, "reference": "phase"}),

@@ -33,7 +33,8 @@ from hinfwalk._io import atomic_write_json
 from hinfwalk.deploy import ExportedLibrary, export, replay
 from hinfwalk.deploy.library import C_WARNINGS, find_compiler
 from hinfwalk.deploy.replay import sample_rows
-from hinfwalk.experiments.runner import DesignCache, run_scenario, scenario_gait, scenario_options
+from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.experiments.runner import run_scenario, scenario_gait, scenario_options
 from hinfwalk.experiments.schema import scenario_from_dict
 
 HERE = Path(__file__).resolve().parent
@@ -59,7 +60,7 @@ def _stack(su: Path) -> tuple[int, int]:
 def bench_case(robot, controller, variant, designs, n_calls, repeat):
     sc = scenario_from_dict({"name": f"bench_{robot}_{controller}_{variant}", "robot": robot, "steps": 3, "initial": {"deviation": 0.05},
                              "controller": {"type": controller, "variant": variant}, "disturbances": {"hip_force": [5.0, 0.0]}})  # fmt: skip
-    designs = designs.setdefault(robot, DesignCache(scenario_gait(sc)))
+    designs = designs.setdefault(robot, Syntheses(scenario_gait(sc)))
     res = run_scenario(sc, designs, options=scenario_options(sc, compile=False)).result
     folder = OUT / sc.name
     if folder.exists():

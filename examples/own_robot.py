@@ -11,8 +11,9 @@ It writes out/examples/my_biped_gait.json and my_biped_walk.png, and prints what
 import argparse
 from pathlib import Path
 
-from hinfwalk.experiments.runner import DesignCache, build_controller, run_scenario
-from hinfwalk.experiments.schema import ControllerSpec, scenario_from_dict
+from hinfwalk.control import Syntheses, controller
+from hinfwalk.experiments.runner import run_scenario
+from hinfwalk.experiments.schema import scenario_from_dict
 from hinfwalk.gait import GaitSettings, optimize_gait
 from hinfwalk.model import load
 from hinfwalk.sim import SimOptions, Simulator
@@ -39,7 +40,7 @@ def main(certificate: bool = True, out: Path = Path("out/examples")) -> dict:
         "name": "my_biped_undisturbed", "robot": str(ROBOT), "gait": str(gait_file), "steps": 15,
         "controller": {"type": "hinf_output_feedback"}, "initial": {"deviation": 0.05},
     })
-    designs = DesignCache(gait)
+    designs = Syntheses(gait)
     run = run_scenario(scenario, designs)
     r = run.metrics
     print(f"walk: {r['status']}, {r['steps']} steps, Poincare deviation {r['max_poincare_deviation']:.4f} -> {r['final_poincare_deviation']:.2e} rad/s")
@@ -49,7 +50,7 @@ def main(certificate: bool = True, out: Path = Path("out/examples")) -> dict:
     # 3. the closed loop's Poincare-map certificate (the contact QP and torque limit are inactive near the orbit)
     rho = None
     if certificate:
-        ctrl = build_controller(ControllerSpec(type="hinf_output_feedback", contact_aware=False, torque_limit=False), gait, designs)
+        ctrl = controller(gait, "hinf_output_feedback", designs=designs, contact_aware=False, torque_limit=False)
         section = 0.5 * (gait.theta_plus + gait.theta_minus)
         cert = poincare_jacobian(Simulator(model, ctrl, mode="continuous", options=SimOptions(max_substep=2.5e-4)), gait,
                                  z_star=ctrl.nominal_state(section), section=section)

@@ -29,7 +29,7 @@ def test_readme_python_snippets_run(tmp_path, monkeypatch):
             exec(compile(code, f"README.md python block {i + 1}", "exec"), ns)
         except Exception as exc:  # pragma: no cover - the failure message is the point
             pytest.fail(f"README python block {i + 1} failed: {type(exc).__name__}: {exc}\n{code}")
-    assert ns["walk"].metrics["status"] == "completed"
+    assert ns["walk"].status == "completed" and ns["walk"].steps == 6
 
 
 def test_readme_commands_are_real_commands():

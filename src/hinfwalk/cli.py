@@ -703,27 +703,27 @@ def control_gains(
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
     """The H-infinity gains over a step (with --out: saved and plotted) and the PD + Luenberger averages (91), (92)."""
-    from .control.config import VARIANTS
+    from .control.config import VARIANT_NAMES, controller_config
     from .control.output_feedback import pd_luenberger_gains
-    from .control.registry import Syntheses
+    from .control.synthesis import Syntheses
 
     if controller not in ("hinf_output_feedback", "hinf_state_feedback"):
         _fail(f"--controller must be hinf_output_feedback or hinf_state_feedback (the Riccati designs); got {controller!r}")
-    if variant not in VARIANTS:
-        _fail(f"--variant must be one of {', '.join(VARIANTS)}; got {variant!r}")
+    if variant not in VARIANT_NAMES:
+        _fail(f"--variant must be one of {', '.join(VARIANT_NAMES)}; got {variant!r}")
     if out is not None:
         _check_folder(out)
         _refuse_existing([out / "gains.npz", out / "gains.png"], force)  # before the synthesis
     g = _load_gait(None, robot)
-    cfg = VARIANTS[variant]
+    cfg = controller_config(controller, g, variant)
     syn = Syntheses(g)
     with console.status("synthesizing (state feedback, then output feedback) ..."):
         if controller == "hinf_state_feedback":
-            sf = syn.sf(cfg)
+            sf = syn.state_feedback(cfg)
             tables = {"t": sf.gain_t, "K": sf.gain, "P": np.array([sf.riccati.P_at(tk) for tk in sf.gain_t])}
             d = None
         else:
-            d = syn.of(cfg)
+            d = syn.output_feedback(cfg)
             t, P, L, K = d.tables()
             tables = {"t": t, "K": K, "L": L, "P": P}
     if out is not None:

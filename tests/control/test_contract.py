@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 from hinfwalk.control import ConstantTorque, JointPD, ZeroTorque
-from hinfwalk.control.config import PAPER, ROBUST
-from hinfwalk.control.registry import CONTROLLERS, Syntheses, build_controller, controller_entry, controller_names, register_controller
+from hinfwalk.control import Controller, HZDController
+from hinfwalk.control.config import HZDConfig, controller_config
+from hinfwalk.control.registry import CONTROLLERS, build_controller, controller_entry, controller_names, register_controller, unregister_controller
+from hinfwalk.control.synthesis import Syntheses
 from hinfwalk.gait import load
 
 ROBOTS = ["rabbit", "three_link"]
@@ -24,8 +26,8 @@ def robot(request):
     return gait, Syntheses(gait)
 
 
-def _config(variant, robot_gait):
-    return {"paper": PAPER, "robust": ROBUST}[variant]  # ROBUST: the robot's torque limit
+def _config(name, variant, gait):
+    return controller_config(name, gait, variant)  # robust: the robot's torque limit
 
 
 def _orbit_point(gait, share=0.4):
@@ -43,7 +45,7 @@ def _measure(ctrl, q, dq):
 def test_registered_controller_contract(robot, name, variant):
     gait, syntheses = robot
     m = gait.model
-    ctrl = build_controller(name, gait, _config(variant, gait), syntheses).bind(m)
+    ctrl = build_controller(gait, _config(name, variant, gait), syntheses).bind(m)
     entry = controller_entry(name)
     assert ctrl.measures_velocities == entry.measures_velocities
     n_z = int(ctrl.n_state)
@@ -62,7 +64,7 @@ def test_registered_controller_contract(robot, name, variant):
     np.testing.assert_array_equal(tau, np.asarray(out[0]).ravel())
     np.testing.assert_array_equal(z_next, np.asarray(out[1]).ravel())
     # on the orbit, every controller commands the zero-dynamics torque (that of the HZD controller)
-    hzd = build_controller("hzd", gait, _config(variant, gait), syntheses).bind(m)
+    hzd = build_controller(gait, _config("hzd", variant, gait), syntheses).bind(m)
     tau_star, _ = hzd.update(t, h, np.concatenate([q, dq]), False, hzd.nominal_state(theta))
     scale = max(1.0, float(np.abs(tau_star).max()))
     assert np.abs(tau - tau_star).max() <= 1e-6 * scale, (tau, tau_star)
@@ -106,14 +108,40 @@ def test_register_a_controller_and_use_it_in_a_scenario():
     from hinfwalk.experiments.schema import scenario_from_dict
 
     def build(gait, config, designs, initial_estimate=None):
-        return CONTROLLERS["hzd"].build(gait, config, designs).__class__(gait.model, gait, kp=config.kp, kd=config.kd)
+        return HZDController(gait.model, gait, kp=config.kp, kd=config.kd)
 
-    register_controller("test_plain_hzd", build, summary="HZD without shaping", measures_velocities=True, replace=True)
+    register_controller("test_plain_hzd", build, summary="HZD without shaping", measures_velocities=True, config=HZDConfig, controller_class=HZDController, replace=True)
     try:
         with pytest.raises(ValueError, match="already registered"):
             register_controller("test_plain_hzd", build, summary="again", measures_velocities=True)
-        sc = scenario_from_dict({"name": "mine", "robot": "three_link", "steps": 3, "controller": {"type": "test_plain_hzd"}})
+        sc = scenario_from_dict({"name": "mine", "robot": "three_link", "steps": 3, "controller": {"type": "test_plain_hzd", "kp": 300.0}})
+        assert isinstance(sc.controller, HZDConfig) and sc.controller.kp == 300.0
         run = run_scenario(sc)
         assert run.metrics["status"] == "completed" and run.metrics["steps"] == 3
     finally:
-        CONTROLLERS.pop("test_plain_hzd", None)
+        unregister_controller("test_plain_hzd")
+    with pytest.raises(Exception, match="test_plain_hzd"):
+        scenario_from_dict({"name": "mine", "controller": {"type": "test_plain_hzd"}})
+
+
+def test_an_incomplete_controller_fails_at_definition_and_at_registration():
+    with pytest.raises(TypeError, match="neither casadi_update"):
+
+        class NoUpdate(Controller):
+            name = "no_update"
+
+    class Base(Controller, abstract=True):  # an intermediate base may leave the update to its subclasses
+        pass
+
+    with pytest.raises(TypeError, match="neither casadi_update"):
+        register_controller("test_incomplete", lambda *a, **k: None, summary="x", measures_velocities=True, controller_class=Base)
+    assert "test_incomplete" not in CONTROLLERS
+
+
+def test_a_field_of_another_family_is_an_error_naming_it():
+    from hinfwalk.experiments.schema import ScenarioError, scenario_from_dict
+
+    with pytest.raises(ScenarioError, match=r"controller\.rho3"):
+        scenario_from_dict({"name": "x", "controller": {"type": "hzd", "rho3": 10.0}})
+    with pytest.raises(ScenarioError, match=r"controller\.kp"):
+        scenario_from_dict({"name": "x", "controller": {"type": "hinf_output_feedback", "kp": 10.0}})

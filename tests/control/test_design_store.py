@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from hinfwalk.control import design_store
-from hinfwalk.control.config import ROBUST
-from hinfwalk.control.registry import Syntheses, build_controller
+from hinfwalk.control.config import StateFeedbackConfig
+from hinfwalk.control.registry import build_controller
+from hinfwalk.control.synthesis import Syntheses
 from hinfwalk.gait import load
 from hinfwalk.sim import Simulator
 
@@ -26,17 +27,21 @@ def gait():
     return load("three_link")
 
 
+def _robust(gait):
+    return StateFeedbackConfig.robust(gait)
+
+
 def _run(gait, designs):
-    ctrl = build_controller("hinf_state_feedback", gait, ROBUST, designs)
+    ctrl = build_controller(gait, _robust(gait), designs)
     q0, dq0 = gait.deviated_initial_state(0.05)
     return Simulator(gait.model, ctrl, sample_time=1e-3).run(q0, dq0, steps=2)
 
 
 def test_a_stored_design_is_the_synthesized_one(store, gait):
-    first = Syntheses(gait).sf(ROBUST)
+    first = Syntheses(gait).state_feedback(_robust(gait))
     files = sorted(store.glob("state_feedback-*.pkl"))
     assert len(files) == 1
-    again = Syntheses(gait).sf(ROBUST)  # a new cache: read from the store
+    again = Syntheses(gait).state_feedback(_robust(gait))  # a new cache: read from the store
     assert again is not first
     assert pickle.dumps(again, protocol=pickle.HIGHEST_PROTOCOL) == pickle.dumps(first, protocol=pickle.HIGHEST_PROTOCOL)
     stored = _run(gait, Syntheses(gait))
@@ -50,13 +55,13 @@ def test_a_stored_design_is_the_synthesized_one(store, gait):
 
 def test_off_writes_nothing_and_a_broken_file_is_replaced(store, gait, monkeypatch):
     monkeypatch.setenv("HINFWALK_DESIGN_CACHE", "0")
-    Syntheses(gait).sf(ROBUST)
+    Syntheses(gait).state_feedback(_robust(gait))
     assert not list(store.glob("*.pkl"))
     monkeypatch.delenv("HINFWALK_DESIGN_CACHE")
-    Syntheses(gait).sf(ROBUST)
+    Syntheses(gait).state_feedback(_robust(gait))
     (path,) = store.glob("state_feedback-*.pkl")
     path.write_bytes(b"not a pickle")
-    d = Syntheses(gait).sf(ROBUST)
+    d = Syntheses(gait).state_feedback(_robust(gait))
     assert pickle.loads(path.read_bytes()).__class__ is d.__class__
 
 

@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from hinfwalk.deploy import ExportedController, ExportedLibrary, export
-from hinfwalk.experiments.runner import DesignCache, run_scenario, scenario_gait, scenario_options
+from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.experiments.runner import run_scenario, scenario_gait, scenario_options
 from hinfwalk.experiments.schema import Scenario, scenario_from_dict
 from hinfwalk.sim import SimResult
 
@@ -33,7 +34,7 @@ def disturbed_scenario(robot: str, controller: str, variant: str, steps: int = 3
 @dataclass
 class Case:
     scenario: Scenario
-    designs: DesignCache
+    designs: Syntheses
     result: SimResult
     exported: ExportedController
     library: ExportedLibrary
@@ -45,9 +46,9 @@ class Cases:
         self._designs: dict = {}
         self._cases: dict = {}
 
-    def designs(self, scenario: Scenario) -> DesignCache:
+    def designs(self, scenario: Scenario) -> Syntheses:
         if scenario.robot not in self._designs:
-            self._designs[scenario.robot] = DesignCache(scenario_gait(scenario))
+            self._designs[scenario.robot] = Syntheses(scenario_gait(scenario))
         return self._designs[scenario.robot]
 
     def get(self, robot: str, controller: str, variant: str) -> Case:

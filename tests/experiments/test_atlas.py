@@ -59,9 +59,9 @@ def test_design_space_spec_is_two_heatmaps_of_the_robust_design():
     assert [(g.name, g.x.key, g.y.key) for g in spec.grids] == [("gamma_rho2", "controller.gamma", "controller.rho.2"), ("rho0_rho2", "controller.rho.0", "controller.rho.2")]
     assert {s.family.name for s in plan.searches} == {"slope_down"} and sum(1 for s in plan.searches if s.design.grid) == 32
     robust = plan.baselines["hinf_robust"].scenario["controller"]
-    from hinfwalk.experiments.schema import ControllerSpec
+    from hinfwalk.control.config import ControllerConfig, controller_config
 
-    assert ControllerSpec.model_validate(robust).resolved() == ControllerSpec(type="hinf_output_feedback").resolved()  # the robust default, written out
+    assert ControllerConfig.from_table(robust, "rabbit") == controller_config("hinf_output_feedback", "rabbit")  # the robust default, written out
     # the design, the column gamma = 1e4 and the column rho0 = 10 are the same scenarios: 4 x 4 + 4 x 4 - 4 distinct designs
     assert len({plan.search_case(s, "search", s.far).digest for s in plan.searches}) == 28
 
@@ -182,7 +182,9 @@ def test_family_overrides_are_what_the_issue_says():
 
     assert scenario_from_dict({"name": "f", "disturbances": fr}).joint_friction() == pytest.approx((0.0, 4.2, 2.04, 2.04, 4.2))
     st = sc("sample_time", 10.0)
-    assert st["sample_time"] == pytest.approx(0.01) and st["controller"]["observer_substeps"] == 5
+    assert st["sample_time"] == pytest.approx(0.01) and "observer_substeps" not in st["controller"]  # HZD has no observer
+    obs = _plan(_spec(designs=[{"name": "pd", "controller": {"type": "pd_luenberger"}}], families={"sample_time": {}}))
+    assert obs.search_case(obs.searches[0], "search", 10.0).scenario["controller"]["observer_substeps"] == 5
 
 
 def test_imu_family_skips_designs_that_need_velocities():
@@ -210,10 +212,6 @@ def test_engine_auto_avoids_compiling_per_magnitude():
 
 
 def test_mu_search_stays_above_a_contact_aware_design_s_mu_c():
-    from hinfwalk.experiments.schema import ControllerSpec
-
-    if not hasattr(ControllerSpec(), "resolved") or "mu" not in FAMILIES:
-        pytest.skip("needs the contact-aware controller options")
     plan = _plan(_spec(designs=[{"name": "robust", "controller": {"type": "hinf_output_feedback", "variant": "robust"}},
                                 {"name": "paper", "controller": {"type": "hinf_output_feedback", "variant": "paper"}}], families={"mu": {}}))
     by = {s.design.name: s for s in plan.searches}

@@ -208,21 +208,22 @@ def test_figures_are_drawn_again_only_when_their_inputs_change(tmp_path):
 
 
 def test_the_syntheses_are_pickled_and_reused(tmp_path, monkeypatch):
-    from hinfwalk.experiments.runner import DesignCache, load_gait
+    from hinfwalk.control.synthesis import Syntheses
+    from hinfwalk.experiments.runner import load_gait
 
-    one = R._design_specs()[:1]
-    monkeypatch.setattr(R, "_design_specs", lambda: one)
     gait = load_gait(R.GAIT)
+    one = R._design_specs(gait)[:1]
+    monkeypatch.setattr(R, "_design_specs", lambda gait: one)
     events = []
     s = R._Syntheses(gait, tmp_path, False, R._Progress(lambda *a: events.append(a[3])))
     d = s.get()
-    assert isinstance(d, DesignCache) and s.pickle_path.exists()
+    assert isinstance(d, Syntheses) and s.pickle_path.exists()
     assert [e.event for e in events] == ["start", "item", "end"] and events[-1].done == events[-1].total == 1
     events.clear()
     again = R._Syntheses(gait, tmp_path, False, R._Progress(lambda *a: events.append(a[3]))).get()
     assert [(e.event, e.cached) for e in events] == [("start", True), ("end", True)]
     (label, spec, _), = one
-    assert again.of(spec).P.eigenvalues.tolist() == d.of(spec).P.eigenvalues.tolist()
+    assert again.output_feedback(spec).P.eigenvalues.tolist() == d.output_feedback(spec).P.eigenvalues.tolist()
     # force: synthesized again
     events.clear()
     R._Syntheses(gait, tmp_path, True, R._Progress(lambda *a: events.append(a[3]))).get()

@@ -3,8 +3,11 @@ H-inf output feedback, and the closed loop has a Poincaré certificate rho < 1 (
 
 import pytest
 
-from hinfwalk.experiments.runner import DesignCache, build_controller, run_scenario, scenario_gait
-from hinfwalk.experiments.schema import ControllerSpec, load_scenario
+from hinfwalk.control.config import controller_config
+from hinfwalk.control.registry import build_controller
+from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.experiments.runner import run_scenario, scenario_gait
+from hinfwalk.experiments.schema import load_scenario
 from hinfwalk.sim import SimOptions, Simulator
 from hinfwalk.sim.poincare import poincare_jacobian
 
@@ -29,9 +32,9 @@ def test_undisturbed_scenario_converges_under_output_feedback(robot):
 def _certificate(robot, ctype):
     sc = load_scenario(f"{robot}_undisturbed")
     gait = scenario_gait(sc)
-    designs = DesignCache(gait)
+    designs = Syntheses(gait)
     # the contact QP and the torque limit are inactive near the orbit: the Jacobian is the same without them
-    ctrl = build_controller(ControllerSpec(type=ctype, contact_aware=False, torque_limit=False), gait, designs)
+    ctrl = build_controller(gait, controller_config(ctype, gait, contact_aware=False, torque_limit=False), designs)
     section = 0.5 * (gait.theta_plus + gait.theta_minus)
     sim = Simulator(gait.model, ctrl, mode="continuous", options=SimOptions(max_substep=2.5e-4))
     return gait, poincare_jacobian(sim, gait, z_star=ctrl.nominal_state(section), section=section)

@@ -21,7 +21,7 @@ def test_steps_must_be_an_integer(steps):
 
 def test_a_20_ms_sample_runs_in_the_vm_and_walks_with_observer_substeps():
     sc = scenario_from_dict({**load_scenario("undisturbed").model_dump(), "sample_time": 0.02, "steps": 4})
-    assert sc.resolved_controller().observer_substeps == 10  # one per 2 ms
+    assert sc.controller.observer_substeps == 10  # one per 2 ms
     run = run_scenario(sc)
     assert run.result.meta["plant_substeps_per_sample"] == 20 > COMPILE_MAX_SUBSTEPS
     assert run.result.meta["compiled"] is False
@@ -30,5 +30,5 @@ def test_a_20_ms_sample_runs_in_the_vm_and_walks_with_observer_substeps():
 
 
 def test_up_to_10_ms_the_observer_default_stays_one_step():
-    assert scenario_from_dict({"name": "x", "sample_time": 0.01}).resolved_controller().observer_substeps == 1
-    assert scenario_from_dict({"name": "x", "sample_time": 0.02, "controller": {"observer_substeps": 3}}).resolved_controller().observer_substeps == 3
+    assert scenario_from_dict({"name": "x", "sample_time": 0.01}).controller.observer_substeps == 1
+    assert scenario_from_dict({"name": "x", "sample_time": 0.02, "controller": {"observer_substeps": 3}}).controller.observer_substeps == 3

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from hinfwalk.experiments.report import claims_table, write_report
-from hinfwalk.experiments.runner import DesignCache, ScenarioRun, load_gait, run_scenario
+from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.experiments.runner import ScenarioRun, load_gait, run_scenario
 from hinfwalk.experiments.schema import ScenarioError, list_scenarios, load_scenario, scenario_from_dict
 
 EXPECTED = {
@@ -15,7 +16,7 @@ EXPECTED = {
 
 @pytest.fixture(scope="module")
 def designs():
-    return DesignCache(load_gait("rabbit"))
+    return Syntheses(load_gait("rabbit"))
 
 
 def reduced(name, steps, **updates):

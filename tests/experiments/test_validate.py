@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from hinfwalk.experiments.runner import DesignCache, ScenarioRun
+from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.experiments.runner import ScenarioRun
 from hinfwalk.experiments.schema import load_scenario, scenario_from_dict
 from hinfwalk.experiments.validate import run_record, run_scenario_mujoco, validate
 from hinfwalk.gait import load
@@ -15,7 +16,7 @@ RECORD_KEYS = {"controller", "engine", "status", "steps", "period", "step_length
 
 @pytest.fixture(scope="module")
 def designs():
-    return DesignCache(load("rabbit"))
+    return Syntheses(load("rabbit"))
 
 
 def test_validate_writes_its_files(tmp_path, designs):
@@ -69,11 +70,12 @@ def test_validate_checks_its_arguments(tmp_path):
 
 def test_engine_key_runs_a_scenario_on_mujoco():
     """`engine = "mujoco"` in a scenario: the runner gives the same ScenarioRun, from MuJoCo."""
-    from hinfwalk.experiments.runner import DesignCache, load_gait, run_scenario
+    from hinfwalk.control.synthesis import Syntheses
+    from hinfwalk.experiments.runner import load_gait, run_scenario
     from hinfwalk.experiments.schema import ScenarioError, scenario_from_dict
 
     sc = scenario_from_dict({"name": "mj", "steps": 2, "engine": "mujoco", "controller": {"type": "hzd"}})
-    run = run_scenario(sc, DesignCache(load_gait("rabbit")))
+    run = run_scenario(sc, Syntheses(load_gait("rabbit")))
     assert run.result.completed and run.result.steps == 2 and "contact" in run.result.meta
     with pytest.raises(ScenarioError, match="engine"):
         scenario_from_dict({"name": "mj", "engine": "mujoco", "contact": "pinned"})

@@ -3,25 +3,30 @@
 import numpy as np
 import pytest
 
-from hinfwalk.experiments.runner import DesignCache, build_controller, load_gait, run_scenario
-from hinfwalk.experiments.schema import VARIANTS, ControllerSpec, ScenarioError, scenario_from_dict
+from hinfwalk.control.config import VARIANT_VALUES, controller_config
+from hinfwalk.control.registry import build_controller
+from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.experiments.runner import load_gait, run_scenario
+from hinfwalk.experiments.schema import ScenarioError, scenario_from_dict
 
 
 @pytest.fixture(scope="module")
 def designs():
-    return DesignCache(load_gait("rabbit"))
+    return Syntheses(load_gait("rabbit"))
 
 
 def test_variants_resolve_their_defaults():
-    paper = ControllerSpec(variant="paper").resolved()
+    paper = controller_config("hinf_output_feedback", "rabbit", "paper")
     assert paper.blend is None and not paper.contact_aware and paper.torque_limit is None and paper.jump == "impact"
     assert paper.gamma == 1e4 and paper.rho == (1.0, 200.0, 10.0)
-    robust = ControllerSpec().resolved()
-    assert robust.variant == "robust" and robust.blend == VARIANTS["robust"]["blend"] and robust.contact_aware
+    robust = controller_config("hinf_output_feedback", "rabbit")
+    assert robust.variant == "robust" and robust.blend == VARIANT_VALUES["robust"]["blend"] and robust.contact_aware
     assert robust.torque_limit == 150.0 and robust.jump == "blended"
     # explicit fields override the variant; false switches a part off
-    mixed = ControllerSpec(variant="robust", blend=False, torque_limit=False, gamma=50.0).resolved()
+    mixed = controller_config("hinf_output_feedback", "rabbit", "robust", blend=False, torque_limit=False, gamma=50.0)
     assert mixed.blend is None and mixed.torque_limit is None and mixed.gamma == 50.0 and mixed.contact_aware
+    # the scenario's table resolves to the same configuration
+    assert scenario_from_dict({"name": "x", "controller": {"blend": False, "torque_limit": False, "gamma": 50.0}}).controller == mixed
 
 
 @pytest.mark.parametrize(
@@ -73,17 +78,13 @@ def test_bad_scenario_fields(change, field):
 def test_paper_variant_builds_the_plain_controllers(designs):
     gait = designs.gait
     for t in ("hzd", "hinf_state_feedback", "hinf_output_feedback", "pd_luenberger"):
-        plain = build_controller(ControllerSpec(type=t, variant="paper"), gait, designs)
-        robust = build_controller(ControllerSpec(type=t), gait, designs)
+        plain = build_controller(gait, controller_config(t, gait, "paper"), designs)
+        robust = build_controller(gait, controller_config(t, gait), designs)
         assert plain.blend is None and plain.contact is None and plain.diagnostic_names == ()
         assert robust.blend is not None and robust.contact is not None and len(robust.diagnostic_names) == 3
         # the blend state, and: the last measurement (full-state controllers: the blend restarts from the impact map's
-        # prediction), or the disturbance estimate and the started flag of the measured start (observer-based ones)
-        if robust.measures_velocities:
-            extra = 2 * gait.model.n
-        else:
-            assert robust.initial_positions == "measured"
-            extra = robust.disturbance.size + 1
+        # prediction), or the disturbance estimate and the "started" flag of the measured initial positions (observer-based ones)
+        extra = 2 * gait.model.n if robust.measures_velocities else robust.disturbance.size + 1
         assert robust.n_state == plain.n_state + 9 + extra
 
 

@@ -93,11 +93,11 @@ def test_batch_equals_single_runs_bit_for_bit(gait, hzd):
 
 def test_batch_with_noise_seeds_and_a_stateful_sensor(gait):
     """Seeds give each run its own noise; the IMU's state and its impact correction follow each run."""
-    from hinfwalk.experiments.runner import DesignCache, build_controller
-    from hinfwalk.experiments.schema import ControllerSpec
+    from hinfwalk.control.config import controller_config
+    from hinfwalk.control.registry import build_controller
 
     m = gait.model
-    ctrl = build_controller(ControllerSpec(type="pd_luenberger", variant="paper"), gait, DesignCache(gait))
+    ctrl = build_controller(gait, controller_config("pd_luenberger", gait, "paper"))
     q0, dq0 = gait.initial_state()
     sensors = [IMUSensor(q1_noise=a) for a in (0.001, 0.01, 0.02)]
     sim = Simulator(m, ctrl, sensor=sensors[0], options=SimOptions(chunk=16))

@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 from hinfwalk.control.output_feedback import design_output_feedback
 from hinfwalk.gait import load
 from hinfwalk.sim.l2gain import ClosedLoopLinearization, check_nonlinear, design_l2_gain, gain_operator, l2_gain, linearize_closed_loop
-from hinfwalk.control.registry import Syntheses, build_controller
-from hinfwalk.control.config import PAPER
+from hinfwalk.control.config import controller_config
+from hinfwalk.control.registry import build_controller
 
 
 def _lti(a: float, period: float = 1.0, M: int = 400, S: float = 1.0, E: float = 0.0):
@@ -92,7 +92,7 @@ def test_the_paper_design_attenuates_below_its_gamma(gait, paper_design):
 @pytest.mark.slow
 def test_the_linear_gain_is_the_nonlinear_loop_for_small_inputs(gait):
     """The worst-case hip force at 0.5 N peak drives the nonlinear closed loop to within 5 % of the linear gain."""
-    ctrl = build_controller("hinf_output_feedback", gait, PAPER, Syntheses(gait))
+    ctrl = build_controller(gait, controller_config("hinf_output_feedback", gait, "paper"))
     lin = linearize_closed_loop(ctrl, gait, ["hip_force_x"], "speed", grid=300)
     assert lin.meta["orbit_output_residual"] < 1e-9
     g = l2_gain(lin, "hip_force_x", steps=4)

@@ -8,19 +8,23 @@ model-free :class:`ZeroTorque`, :class:`ConstantTorque`, :class:`JointPD`;
 :func:`design_output_feedback` (:class:`OutputFeedbackDesign`) and
 :func:`pd_luenberger_gains`, composed from :class:`ObserverBasedController`,
 :class:`TableSchedule` / :class:`ConstantSchedule`; :class:`ContactLimits`
-(the contact-aware torque); the configurations :class:`ControllerConfig`,
-:data:`PAPER`, :data:`ROBUST`; and the registry of controllers by name
-(:data:`CONTROLLERS`, :func:`register_controller`, :func:`build_controller`).
+(the contact-aware torque); one configuration per family
+(:class:`ControllerConfig`, :class:`HZDConfig`, :class:`StateFeedbackConfig`,
+:class:`OutputFeedbackConfig`, :func:`controller_config`: the precedence rule);
+the one synthesis cache :class:`Syntheses`; and the registry of controllers by
+name (:data:`CONTROLLERS`, :func:`register_controller`, :func:`build_controller`,
+:func:`controller`).
 """
 
 from .base import ConstantTorque, Controller, JointPD, ZeroTorque
-from .config import PAPER, ROBUST, ControllerConfig
+from .config import ControllerConfig, DisturbanceObserverConfig, HZDConfig, OutputFeedbackConfig, StateFeedbackConfig, controller_config
 from .contact import ContactLimits
 from .hzd import HZDController
 from .observer import ConstantSchedule, ObserverBasedController, TableSchedule
 from .output_feedback import HinfOutputFeedback, OutputFeedbackDesign, PDLuenberger, design_output_feedback, pd_luenberger_gains
-from .registry import CONTROLLERS, build_controller, register_controller
+from .registry import CONTROLLERS, build_controller, controller, register_controller
 from .state_feedback import HinfStateFeedback, StateFeedbackDesign, design_state_feedback
+from .synthesis import Syntheses
 
 __all__ = [
     "Controller",
@@ -41,9 +45,14 @@ __all__ = [
     "ConstantSchedule",
     "ContactLimits",
     "ControllerConfig",
-    "PAPER",
-    "ROBUST",
+    "HZDConfig",
+    "StateFeedbackConfig",
+    "OutputFeedbackConfig",
+    "DisturbanceObserverConfig",
+    "controller_config",
+    "Syntheses",
     "CONTROLLERS",
     "register_controller",
     "build_controller",
+    "controller",
 ]

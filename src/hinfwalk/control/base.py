@@ -35,11 +35,52 @@ import numpy as np
 
 from .._validation import as_vector
 
-__all__ = ["Controller", "ZeroTorque", "ConstantTorque", "JointPD"]
+__all__ = ["Controller", "ZeroTorque", "ConstantTorque", "JointPD", "check_controller_class"]
+
+
+def check_controller_class(cls: type) -> type:
+    """Raise if ``cls`` does not implement the controller interface (a sample update in either form).
+
+    Called for every subclass of :class:`Controller` when it is defined
+    (unless it is declared ``abstract=True``) and by
+    :func:`~hinfwalk.control.registry.register_controller`.
+
+    Parameters
+    ----------
+    cls : type
+
+    Returns
+    -------
+    type
+        ``cls``.
+
+    Raises
+    ------
+    TypeError
+        If ``cls`` is not a :class:`Controller`, or overrides neither
+        :meth:`Controller.casadi_update` nor :meth:`Controller.update`.
+    """
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise TypeError(f"a controller class must subclass hinfwalk.control.Controller; got {cls!r}")
+    if cls.casadi_update is Controller.casadi_update and cls.update is Controller.update:
+        raise TypeError(
+            f"controller class {cls.__name__} implements neither casadi_update() (a CasADi function of one sample) nor update() "
+            "(plain Python): a controller must give its sample update in one of the two forms"
+        )
+    return cls
 
 
 class Controller(ABC):
     """Base class of sampled-data controllers (see the module docstring).
+
+    What a subclass must do: give the sample update as :meth:`casadi_update`
+    (compiled with the simulator's sample) or as :meth:`update` (plain
+    Python), and set :attr:`n_state`, :attr:`measures_velocities`,
+    :attr:`name`. A class that defines neither update is refused when it is
+    defined (``class Mine(Controller)`` raises TypeError), unless it declares
+    itself an intermediate base: ``class Base(Controller, abstract=True)``.
+    A controller is a design: it holds no run-time data (the initial estimate
+    of an observer is an argument of :meth:`initial_state`, given by the run).
 
     Attributes
     ----------
@@ -60,6 +101,11 @@ class Controller(ABC):
     measures_velocities: bool = True
     name: str = "controller"
     diagnostic_names: tuple = ()
+
+    def __init_subclass__(cls, abstract: bool = False, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if not abstract:
+            check_controller_class(cls)
 
     def bind(self, model) -> "Controller":
         """Make the controller ready for ``model`` (the simulator calls this; default: nothing to do)."""
@@ -127,7 +173,7 @@ def _sym_inputs(n_y: int, n_z: int):
     return t, h, y, impact, z
 
 
-class _ModelFree(Controller):
+class _ModelFree(Controller, abstract=True):
     """A static controller that needs only the model's sizes: given at construction or by :meth:`bind`."""
 
     def __init__(self, model=None):

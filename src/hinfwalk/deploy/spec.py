@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from pathlib import Path
 
 from .export import ExportedController, ExportError, default_c_name, export_controller
@@ -47,9 +46,8 @@ def export(
         The C prefix (default ``<robot>_<type>_<variant>``, or ``<scenario>_<type>``).
     sample_time : float, optional
         Default sample time (s); default the scenario's, else 1 ms.
-    designs : optional
-        A design source to share syntheses (:class:`hinfwalk.control.registry.Syntheses`
-        for a robot, :class:`hinfwalk.experiments.runner.DesignCache` for a scenario).
+    designs : Syntheses, optional
+        The synthesis cache of the gait, to share syntheses (:class:`hinfwalk.control.synthesis.Syntheses`).
     **options
         Passed to :func:`~hinfwalk.deploy.export.export_controller`
         (``torque_limit``, ``position_margin``, ...).
@@ -80,8 +78,8 @@ def export(
 
 
 def _export_robot(robot, controller, variant, *, out, name, sample_time, designs, **options):
-    from ..control.config import VARIANTS
-    from ..control.registry import Syntheses, build_controller, controller_entry
+    from ..control.config import controller_config
+    from ..control.registry import build_controller, controller_entry
     from ..gait import load as load_gait
     from ..gait import shipped_gaits
     from ..model import load as load_model
@@ -94,11 +92,9 @@ def _export_robot(robot, controller, variant, *, out, name, sample_time, designs
     if robot_name not in shipped_gaits():
         raise ExportError(f"robot {robot!r} has no shipped gait (shipped: {', '.join(shipped_gaits())}); export a scenario that names a gait file")
     gait = load_gait(robot_name)
-    config = VARIANTS[variant]
-    if config.torque_limit == "robot":
-        config = config.with_(torque_limit=gait.model.torque_limit)
-    ctrl = build_controller(controller, gait, config, designs if designs is not None else Syntheses(gait))
-    design = {**asdict(config), "type": controller, "variant": variant, "summary": controller_entry(controller).summary}
+    config = controller_config(controller, gait, variant)
+    ctrl = build_controller(gait, config, designs)
+    design = {**config.to_table(), "summary": controller_entry(controller).summary}
     return export_controller(
         ctrl, gait, out, name=name or default_c_name(robot_name, controller, variant), sample_time=sample_time if sample_time is not None else 1e-3, design=design, **options
     )
@@ -106,20 +102,26 @@ def _export_robot(robot, controller, variant, *, out, name, sample_time, designs
 
 def _export_scenario(scenario, controller, variant, *, out, name, sample_time, designs, **options):
     from ..control.registry import controller_entry
-    from ..experiments.runner import DesignCache, build, scenario_gait
+    from ..control.config import retype_table
+    from ..control.synthesis import Syntheses
+    from ..experiments.runner import build, scenario_gait
     from ..experiments.schema import Scenario, ScenarioError, load_scenario, scenario_from_dict
 
     try:
         sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         changes = {k: v for k, v in (("type", controller), ("variant", variant)) if v is not None}
         if changes:
-            sc = scenario_from_dict({**sc.model_dump(), "controller": {**sc.controller.model_dump(), **changes}}, f"{sc.name} with {changes}")
-        designs = designs if designs is not None else DesignCache(scenario_gait(sc))
+            cfg = sc.controller
+            if variant is not None and variant != cfg.variant:
+                cfg = cfg.with_variant(variant, sc.robot_description())
+            table = retype_table(cfg.model_dump(), controller) if controller is not None else cfg.model_dump()
+            sc = scenario_from_dict({**sc.model_dump(), "controller": table}, f"{sc.name} with {changes}")
+        designs = designs if designs is not None else Syntheses(scenario_gait(sc))
         ctrl, *_ = build(sc, designs)
     except (ScenarioError, ValueError, OSError) as exc:
         raise ExportError(f"scenario: {exc}") from None
-    resolved = sc.resolved_controller()
-    design = {**resolved.model_dump(), "scenario": sc.name, "summary": controller_entry(resolved.type).summary}
+    resolved = sc.controller
+    design = {**resolved.to_table(), "scenario": sc.name, "summary": controller_entry(resolved.type).summary}
     return export_controller(
         ctrl, designs.gait, out, name=name or default_c_name(sc.name, resolved.type), sample_time=sample_time if sample_time is not None else sc.sample_time, design=design, **options
     )

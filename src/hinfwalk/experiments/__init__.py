@@ -2,7 +2,7 @@
 
 Public surface: scenario files (:class:`Scenario`, :func:`load_scenario`,
 :func:`list_scenarios`, :func:`scenario_from_dict`, :class:`ScenarioError`),
-:func:`run_scenario` and :class:`ScenarioRun`, :class:`DesignCache`,
+:func:`run_scenario` and :class:`ScenarioRun`,
 :func:`reproduce`, :func:`validate` (MuJoCo beside the rigid simulator),
 :func:`run_atlas` (robustness sweeps on Dask), the figures
 (:mod:`hinfwalk.experiments.figures`) and :func:`animate`.
@@ -20,7 +20,6 @@ __all__ = [
     "scenario_from_dict",
     "run_scenario",
     "ScenarioRun",
-    "DesignCache",
     "reproduce",
     "validate",
     "run_atlas",
@@ -29,7 +28,7 @@ __all__ = [
 
 _LAZY = {
     "Scenario": ".schema", "ScenarioError": ".schema", "load_scenario": ".schema", "list_scenarios": ".schema", "scenario_from_dict": ".schema",
-    "run_scenario": ".runner", "ScenarioRun": ".runner", "DesignCache": ".runner",
+    "run_scenario": ".runner", "ScenarioRun": ".runner",
     "reproduce": ".reproduce", "validate": ".validate", "run_atlas": ".atlas", "animate": ".animate",
 }
 

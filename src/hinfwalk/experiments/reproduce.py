@@ -74,8 +74,11 @@ from ..sim import SimOptions, Simulator
 from ..sim.poincare import poincare_jacobian
 from .diagnosis import diagnosis_scenarios, estimation_table, figure_estimation
 from .robustness import contact_torque_activity, gain_profile, max_measurement_sine, max_slope, recovery_steps, speed_per_step, speed_recovery_scenarios
-from .runner import DesignCache, ScenarioRun, build_controller, load_gait, run_scenario, scenario_gait
-from .schema import VARIANTS, ControllerSpec, Scenario, list_scenarios, scenario_from_dict
+from ..control.config import DEFAULT_SIGMA_Y, ControllerConfig, controller_config, retype_table
+from ..control.registry import build_controller
+from ..control.synthesis import Syntheses
+from .runner import ScenarioRun, load_gait, run_scenario, scenario_gait
+from .schema import Scenario, list_scenarios, scenario_from_dict
 
 __all__ = ["reproduce", "max_slope", "variant_scenario", "ProgressEvent", "STAGES", "SUMMARY_NAMES", "CONTROLLER_TYPES"]
 
@@ -198,23 +201,22 @@ class _Progress:
 def variant_scenario(sc: Scenario, variant: str = "robust", contact: str = "unilateral") -> Scenario:
     """A copy of ``sc`` in another configuration and contact model, named ``<name>[-paper][-pinned]``.
 
-    The paper copy takes every configuration knob of :data:`~hinfwalk.experiments.schema.VARIANTS`
-    from the paper (a scenario's own ``sigma_c = 100`` for the robust design is dropped); the
-    sensor-related settings (``sigma_y``, ``observer_substeps``, ``reference``) are kept.
+    The paper copy takes every field a variant governs from the paper's
+    (:meth:`~hinfwalk.control.config.ControllerConfig.with_variant`: a scenario's own
+    ``sigma_c = 100`` for the robust design is dropped); the others (``sigma_y``,
+    ``observer_substeps``, ``eps``, ...) are kept.
     """
     d = sc.model_dump()
     d["name"] = sc.name + ("" if variant == "robust" else f"-{variant}") + ("" if contact == "unilateral" else f"-{contact}")
-    d["controller"]["variant"] = variant
-    if variant == "paper":
-        for key in VARIANTS["paper"]:
-            d["controller"][key] = None
+    if variant != sc.controller.variant:
+        d["controller"] = sc.controller.with_variant(variant, sc.robot_description()).model_dump()
     d["contact"] = contact
     return scenario_from_dict(d, d["name"])
 
 
 # -- the pool's workers ------------------------------------------------------------------------------
-_WORKER_DESIGNS: DesignCache | None = None
-_OTHER_DESIGNS: dict[str, DesignCache] = {}  # designs of the scenarios of other robots, per gait (one set per process)
+_WORKER_DESIGNS: Syntheses | None = None
+_OTHER_DESIGNS: dict[str, Syntheses] = {}  # designs of the scenarios of other robots, per gait (one set per process)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
@@ -249,7 +251,7 @@ def _die_with_parent(parent_pid: int | None, poll: float = 1.0) -> str:
     return how
 
 
-def _init_worker(designs: DesignCache | None, parent_pid: int | None = None) -> None:
+def _init_worker(designs: Syntheses | None, parent_pid: int | None = None) -> None:
     """Pool initializer: die with the parent, leave SIGINT to the parent (it stops the pool), keep the designs."""
     global _WORKER_DESIGNS
     _die_with_parent(parent_pid)
@@ -257,7 +259,7 @@ def _init_worker(designs: DesignCache | None, parent_pid: int | None = None) -> 
     _WORKER_DESIGNS = designs
 
 
-def make_pool(n_workers: int, designs: DesignCache | None = None) -> ProcessPoolExecutor:
+def make_pool(n_workers: int, designs: Syntheses | None = None) -> ProcessPoolExecutor:
     """The process pool of :func:`reproduce`: ``n_workers`` processes that die with this one and hold ``designs``."""
     return ProcessPoolExecutor(max_workers=n_workers, initializer=_init_worker, initargs=(designs, os.getpid()))
 
@@ -277,20 +279,24 @@ def stop_pool(pool: ProcessPoolExecutor, timeout: float = 5.0) -> None:
             p.join(1.0)
 
 
-def _designs_for(sc: Scenario, designs: DesignCache) -> DesignCache:
+def _designs_for(sc: Scenario, designs: Syntheses) -> Syntheses:
     """``designs`` for a scenario of the reproduction's gait; a (per-process) design cache of the scenario's own gait otherwise."""
     if sc.gait == GAIT:
         return designs
     if sc.gait not in _OTHER_DESIGNS:
-        _OTHER_DESIGNS[sc.gait] = DesignCache(scenario_gait(sc))
+        _OTHER_DESIGNS[sc.gait] = Syntheses(scenario_gait(sc))
     return _OTHER_DESIGNS[sc.gait]
 
 
-def _controller(designs: DesignCache, ctype: str, variant: str):
-    return build_controller(ControllerSpec(type=ctype, variant=variant), designs.gait, designs)
+def _config(designs: Syntheses, ctype: str, variant: str, **overrides) -> ControllerConfig:
+    return controller_config(ctype, designs.gait, variant, **overrides)
 
 
-def _task(kind: str, payload: dict, folder: str, designs: DesignCache | None = None):
+def _controller(designs: Syntheses, ctype: str, variant: str, **overrides):
+    return build_controller(designs.gait, _config(designs, ctype, variant, **overrides), designs)
+
+
+def _task(kind: str, payload: dict, folder: str, designs: Syntheses | None = None):
     """One unit of work; returns a JSON-able result (scenario runs are also saved under ``folder``)."""
     designs = designs if designs is not None else _WORKER_DESIGNS
     gait = designs.gait
@@ -309,8 +315,7 @@ def _task(kind: str, payload: dict, folder: str, designs: DesignCache | None = N
         # without the contact-aware torque and the torque limit: both are inactive in a neighbourhood of
         # the orbit (nominal F_y >= 153 N > F_min, |F_x/F_y| <= 0.40 < mu_c, |tau| <= 36 N m), so the
         # Jacobian is the same, and the continuous closed loop compiles 30x faster without the QP
-        spec = ControllerSpec(type=payload["controller"], variant=payload["variant"], contact_aware=False, torque_limit=False)
-        ctrl = build_controller(spec, gait, designs)
+        ctrl = _controller(designs, payload["controller"], payload["variant"], contact_aware=False, torque_limit=False)
         z_star = _nominal_controller_state(ctrl, gait)
         opts = SimOptions(max_substep=2.5e-4) if payload["controller"] in ("hinf_output_feedback", "pd_luenberger") else SimOptions()
         cert = poincare_jacobian(Simulator(gait.model, ctrl, mode="continuous", options=opts), gait, z_star=z_star)
@@ -325,11 +330,10 @@ def _task(kind: str, payload: dict, folder: str, designs: DesignCache | None = N
         from ..sim.l2gain import closed_loop_gains, design_l2_gain
 
         # as for the certificates: the contact-aware torque and the torque limit are inactive near the orbit
-        spec = ControllerSpec(type=payload["controller"], variant=payload["variant"], contact_aware=False, torque_limit=False)
-        ctrl = build_controller(spec, gait, designs)
+        ctrl = _controller(designs, payload["controller"], payload["variant"], contact_aware=False, torque_limit=False)
         out = closed_loop_gains(ctrl, gait, steps=payload["steps"])
         if payload["controller"] == "hinf_output_feedback":
-            d = designs.of(ControllerSpec(variant=payload["variant"]))
+            d = designs.output_feedback(_config(designs, "hinf_output_feedback", payload["variant"]))
             out["design"] = design_l2_gain(d, gait, steps=3)
         return out
     if kind == "gamma_min_of":
@@ -352,7 +356,7 @@ TASK_COMPILE = {"scenario": "cached", "certificate": "cached", "sine": "cached",
                 "max_slope": "always", "validation": "always", "l2_gain": "cached"}
 
 
-def _timed_task(kind: str, payload: dict, folder: str, designs: DesignCache | None = None):
+def _timed_task(kind: str, payload: dict, folder: str, designs: Syntheses | None = None):
     """``(_task(...), seconds)``, compiled as :data:`TASK_COMPILE` says; the compile log (``$HINFWALK_COMPILE_LOG``) names the task."""
     t = time.perf_counter()
     env = {"HINFWALK_COMPILE_CONTEXT": f"{kind}:{_task_name(kind, payload)}"}
@@ -542,11 +546,12 @@ def _json_digest(obj) -> str:
 IMU_SIGMA = (0.15, 1e-3, 1e-3, 1e-3, 1e-3)
 
 
-def _design_specs() -> list[tuple[str, ControllerSpec, str]]:
-    """The syntheses of the parent: (label, spec, "of" or "sf")."""
-    out = [(v, ControllerSpec(variant=v), "of") for v in VARIANTS_RUN]
-    out += [(f"{v}, IMU sigma_y", ControllerSpec(variant=v, sigma_y=IMU_SIGMA), "of") for v in VARIANTS_RUN]
-    out.append(("paper, blended jump (gain profile)", ControllerSpec(variant="paper", jump="blended"), "sf"))
+def _design_specs(gait) -> list[tuple[str, ControllerConfig, str]]:
+    """The syntheses of the parent: (label, configuration, "of" or "sf")."""
+    of = lambda v, **kw: controller_config("hinf_output_feedback", gait, v, **kw)  # noqa: E731
+    out = [(v, of(v), "of") for v in VARIANTS_RUN]
+    out += [(f"{v}, IMU sigma_y", of(v, sigma_y=IMU_SIGMA), "of") for v in VARIANTS_RUN]
+    out.append(("paper, blended jump (gain profile)", controller_config("hinf_state_feedback", gait, "paper", jump="blended"), "sf"))
     return out
 
 
@@ -562,10 +567,10 @@ class _Syntheses:
         self.folder = folder
         self.force = force
         self.progress = progress
-        self.specs = _design_specs()
-        self.digest = _json_digest({"gait": gait.to_dict(), "specs": [(lab, s.resolved().model_dump(), k) for lab, s, k in self.specs],
+        self.specs = _design_specs(gait)
+        self.digest = _json_digest({"gait": gait.to_dict(), "specs": [(lab, s.to_table(), k) for lab, s, k in self.specs],
                                     "versions": _versions(), "source": source_digest(_SYNTHESIS_SOURCES)})
-        self._designs: DesignCache | None = None
+        self._designs: Syntheses | None = None
         self.seconds = 0.0
         self.reported = False
 
@@ -585,7 +590,7 @@ class _Syntheses:
         except (OSError, ValueError, KeyError):
             return None
 
-    def get(self) -> DesignCache:
+    def get(self) -> Syntheses:
         """The designs (from the pickle, or synthesized now)."""
         if self._designs is not None:
             return self._designs
@@ -595,7 +600,7 @@ class _Syntheses:
         if not self.force and self.pickle_path.exists():
             try:
                 designs = pickle.loads(self.pickle_path.read_bytes())
-                if not isinstance(designs, DesignCache):
+                if not isinstance(designs, Syntheses):
                     designs = None
             except Exception:  # an unreadable or stale pickle: synthesize again
                 designs = None
@@ -603,10 +608,10 @@ class _Syntheses:
             self.progress.start(stage, total, total, detail="designs reused from cache/synthesis")
             self.progress.end(stage, total, detail="reused", cached=True)
         else:
-            designs = DesignCache(self.gait)
+            designs = Syntheses(self.gait)
             self.progress.start(stage, total, 0, detail=f"{total} designs to synthesize")
             for k, (label, spec, which) in enumerate(self.specs):
-                (designs.of if which == "of" else designs.sf)(spec)
+                (designs.output_feedback if which == "of" else designs.state_feedback)(spec)
                 self.progress.item(stage, k + 1, total, label, "design")
             self.progress.end(stage, total, detail=f"{total} designs synthesized")
             try:
@@ -635,11 +640,11 @@ class _Syntheses:
         if hit is not None:
             return hit
         designs = self.get()
-        specs = {v: ControllerSpec(variant=v) for v in VARIANTS_RUN}
-        of = {v: designs.of(specs[v]) for v in VARIANTS_RUN}
-        sf = {v: designs.sf(specs[v]) for v in VARIANTS_RUN}
+        specs = {v: _config(designs, "hinf_output_feedback", v) for v in VARIANTS_RUN}
+        of = {v: designs.output_feedback(specs[v]) for v in VARIANTS_RUN}
+        sf = {v: designs.state_feedback(specs[v]) for v in VARIANTS_RUN}
         profiles = {"paper": gain_profile(sf["paper"]), "robust": gain_profile(sf["robust"]),
-                    "paper_design_blended_jump": gain_profile(designs.sf(ControllerSpec(variant="paper", jump="blended")))}
+                    "paper_design_blended_jump": gain_profile(designs.state_feedback(_config(designs, "hinf_state_feedback", "paper", jump="blended")))}
         out = {
             "riccati": {
                 "state_feedback": {
@@ -751,8 +756,8 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
     # ---- synthesis (parent; only if something needs it) --------------------------------------------
     gait = load_gait(GAIT)
     synth = _Syntheses(gait, out / "cache" / "synthesis", force, prog)
-    specs = {v: ControllerSpec(variant=v) for v in VARIANTS_RUN}
-    paper_spec, robust_spec = specs["paper"].resolved(), specs["robust"].resolved()
+    specs = {v: controller_config("hinf_output_feedback", gait, v) for v in VARIANTS_RUN}
+    paper_spec, robust_spec = specs["paper"], specs["robust"]
 
     # ---- every task: runs, robustness measurements, certificates, gamma searches --------------
     # The pool takes them in this order: the longest first (validation, then the certificates, whose
@@ -784,7 +789,7 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
         for ctype in CONTROLLER_TYPES:  # the persistent disturbances of 5.4.6, the sine amplitude searched
             d = base.model_dump()
             d["name"] = f"sine_{ctype}_{v}"
-            d["controller"]["type"] = ctype
+            d["controller"] = retype_table(d["controller"], ctype)
             if ctype in ("hzd", "hinf_state_feedback"):
                 d["initial"]["velocity_estimate_error"] = 0.0  # no observer: velocities measured (with the disturbance's rate)
             measurements.append((f"sine/{v}/{ctype}", "sine", {"scenario": scenario_from_dict(d).model_dump(), "high": 0.1, "resolution": 0.0025, "scan": 0.01}))
@@ -928,9 +933,9 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
         "eps": paper_spec.eps,
         "rho": list(paper_spec.rho),
         "rho3": paper_spec.rho3,
-        "sigma_y": specs["paper"].sigma_y,
+        "sigma_y": DEFAULT_SIGMA_Y,
         "robust_design": {
-            **{k: (list(v) if isinstance(v, tuple) else v) for k, v in robust_spec.model_dump().items() if k not in ("type", "reference", "observer_substeps", "kp", "kd")},
+            **_design_summary(robust_spec, controller_config("hinf_state_feedback", gait, "robust")),
             "gamma_min_state_feedback": results["gamma_sf/robust"]["gamma_min"],
             "gamma_min_output_feedback": results["gamma_of/robust"]["gamma_min"],
             "conditions": synthesis_summary["robust_conditions"],
@@ -1002,8 +1007,19 @@ def bias_scenarios(biases=BIASES, controller_types=("hinf_output_feedback", "hin
     return out
 
 
-def _design_key(spec: ControllerSpec) -> dict:
-    return spec.resolved().model_dump()
+def _design_key(config: ControllerConfig) -> dict:
+    return config.to_table()
+
+
+#: The fields of summary.json's ``robust_design``, in their order.
+_DESIGN_FIELDS = ("variant", "gamma", "eps", "rho", "rho3", "sigma_y", "sigma_c", "jump", "terminal", "blend", "contact_aware", "mu_c", "f_min",
+                  "torque_limit", "blend_from", "initial_positions", "disturbance_observer", "channels")
+
+
+def _design_summary(output_feedback: ControllerConfig, state_feedback: ControllerConfig) -> dict:
+    """The robust design as summary.json states it: the output feedback's fields and the full-state controllers' ``blend_from``."""
+    values = {**output_feedback.model_dump(), "blend_from": state_feedback.blend_from}
+    return {k: (list(values[k]) if isinstance(values[k], tuple) else values[k]) for k in _DESIGN_FIELDS}
 
 
 def acceptance(summary: dict) -> dict:
@@ -1082,8 +1098,9 @@ def _figure_jobs(gait, synth: _Syntheses, runs: dict, paper_runs: dict, recovery
     def ins(*pairs):
         return [_run_inputs(which.get(name), runs_dir) for name, which in pairs]
 
-    paper_ric = lazy(lambda: synth.get().sf(ControllerSpec(variant="paper")).riccati)
-    robust_ric = lazy(lambda: synth.get().sf(ControllerSpec(variant="robust")).riccati)
+    sf = lambda v: synth.get().state_feedback(controller_config("hinf_output_feedback", gait, v))  # noqa: E731
+    paper_ric = lazy(lambda: sf("paper").riccati)
+    robust_ric = lazy(lambda: sf("robust").riccati)
     job("fig03_riccati_eigenvalues", synth.digest, F.riccati_eigenvalues, paper_ric, steps=2, title="Fig. 3: eigenvalues of P(t) over two steps (paper design)")
     job("fig03b_riccati_eigenvalues_robust", synth.digest, F.riccati_eigenvalues, robust_ric, steps=2, title="Fig. 3, robust design (blended jump): eigenvalues of P(t) over two steps")
     if res("undisturbed") is not None:
@@ -1133,7 +1150,7 @@ def _figure_jobs(gait, synth: _Syntheses, runs: dict, paper_runs: dict, recovery
             panels.append((ptitle, rr))
     if panels:
         job("fig_speed_recovery", ins(*used), F.speed_recovery, panels, float(gait.speed), title="Speed recovery (robust default configuration of each controller)")
-    profiles = lazy(lambda: [("paper design (jump F)", _profile(synth.get().sf(ControllerSpec(variant="paper")))), ("robust design (jump Pi F)", _profile(synth.get().sf(ControllerSpec(variant="robust"))))])
+    profiles = lazy(lambda: [("paper design (jump F)", _profile(sf("paper"))), ("robust design (jump Pi F)", _profile(sf("robust")))])
     job("fig_gains_near_impact", synth.digest, F.gain_profiles, profiles)
     if diagnosis:
         names = sorted(diagnosis)

@@ -1,8 +1,8 @@
 """Turn a :class:`~hinfwalk.experiments.schema.Scenario` into a simulated run.
 
-Syntheses (state feedback, output feedback, PD + Luenberger gains) are cached
-per set of parameters in a :class:`DesignCache`, so that the scenarios of one
-reproduction share them.
+Syntheses (state feedback, output feedback) come from the one synthesis
+cache, :class:`hinfwalk.control.synthesis.Syntheses`, so that the scenarios of
+one reproduction share them.
 """
 
 from __future__ import annotations
@@ -15,28 +15,30 @@ import numpy as np
 
 from .._io import atomic_write_json
 from ..control.base import Controller
-from ..control.design_store import load_or_design
-from ..control.output_feedback import OutputFeedbackDesign, design_output_feedback
-from ..control.registry import build_controller as registry_build
-from ..control.state_feedback import StateFeedbackDesign, design_state_feedback
+from ..control.registry import build_controller
+from ..control.synthesis import Syntheses
 from ..gait.gait import Gait, load
 from ..sim import SimOptions, Simulator, SimResult
 from ..sim.disturbances import CompositeDisturbance, HipForce, HipPush, ImpactPerturbation, JointFriction, MeasurementBias, MeasurementSine
 from ..sim.sensors import IMUSensor, JointSensor
 from ..sim.terrain import FlatGround, SlopeSequence
 from .metrics import run_metrics
-from .schema import ControllerSpec, ResolvedController, Scenario
+from .schema import Scenario
 
-__all__ = ["DesignCache", "build", "build_controller", "plant_model", "scenario_options", "run_scenario", "ScenarioRun", "load_gait", "scenario_gait"]
+__all__ = ["build", "plant_model", "scenario_options", "run_scenario", "ScenarioRun", "load_gait", "scenario_gait"]
 
 
 def load_gait(spec: str) -> Gait:
-    """A shipped gait by name, or a gait JSON file."""
-    p = Path(spec)
-    if p.suffix == ".json" or p.exists():
-        if not p.is_file():
-            raise ValueError(f"gait: no gait file at {str(p)!r} (a shipped gait name or a gait JSON file)")
-        return Gait.load(p)
+    """A shipped gait by name, or a gait JSON file (:func:`hinfwalk.gait.load`).
+
+    Parameters
+    ----------
+    spec : str or path
+
+    Returns
+    -------
+    Gait
+    """
     return load(spec)
 
 
@@ -59,53 +61,6 @@ def scenario_gait(scenario: Scenario) -> Gait:
     return gait
 
 
-@dataclass
-class DesignCache:
-    """Synthesized designs by parameters (one gait)."""
-
-    gait: Gait
-    state_feedback: dict = field(default_factory=dict)
-    output_feedback: dict = field(default_factory=dict)
-
-    def _resolve(self, spec: ControllerSpec | ResolvedController) -> ResolvedController:
-        return spec.resolved(self.gait.model.description) if isinstance(spec, ControllerSpec) else spec
-
-    def sf(self, spec: ControllerSpec | ResolvedController) -> StateFeedbackDesign:
-        r = self._resolve(spec)
-        ch = r.channel_spec
-        key = (r.gamma, r.eps, tuple(r.rho), r.jump, r.terminal, None if ch is None else tuple(ch.items()))
-        if key not in self.state_feedback:
-            self.state_feedback[key] = load_or_design("state_feedback", self.gait, key, lambda: design_state_feedback(
-                self.gait.model, self.gait, rho=r.rho, eps=r.eps, gamma=r.gamma, jump=r.jump, terminal=r.terminal, channels=ch
-            ))
-        return self.state_feedback[key]
-
-    def of(self, spec: ControllerSpec | ResolvedController) -> OutputFeedbackDesign:
-        r = self._resolve(spec)
-        dist = r.disturbance
-        ch = r.channel_spec
-        key = (r.gamma, r.eps, tuple(r.rho), r.rho3, tuple(r.sigma_y), r.sigma_c, r.jump, r.terminal, None if dist is None else dist.key(),
-               None if ch is None else tuple(ch.items()))
-        if key not in self.output_feedback:
-            self.output_feedback[key] = load_or_design("output_feedback", self.gait, key, lambda: design_output_feedback(
-                self.gait.model, self.gait, rho=r.rho, rho3=r.rho3, eps=r.eps, gamma=r.gamma, sigma_y=r.sigma_y, sigma_c=r.sigma_c, state_feedback=self.sf(r),
-                jump=r.jump, terminal=r.terminal, disturbance=dist, channels=ch,
-            ))
-        return self.output_feedback[key]
-
-
-def build_controller(spec: ControllerSpec | ResolvedController, gait: Gait, designs: DesignCache, initial_estimate=None) -> Controller:
-    """The controller a scenario's ``[controller]`` table describes (variant defaults filled in), from the registry.
-
-    Raises
-    ------
-    ValueError
-        If the type is not registered (:mod:`hinfwalk.control.registry`).
-    """
-    r = spec.resolved(gait.model.description) if isinstance(spec, ControllerSpec) else spec
-    return registry_build(r.type, gait, r, designs, initial_estimate=initial_estimate)
-
-
 def plant_model(scenario: Scenario, gait: Gait):
     """The simulated robot: the gait's model, or a mismatched one (``[plant]``)."""
     p = scenario.plant
@@ -119,11 +74,22 @@ def plant_model(scenario: Scenario, gait: Gait):
     return load_model(desc)
 
 
-def build(scenario: Scenario, designs: DesignCache, *, controller_builder=None):
+def build(scenario: Scenario, designs: Syntheses, *, controller_builder=None):
     """(controller, sensor, disturbance, terrain, q0, dq0) of a scenario.
 
-    ``controller_builder`` (default :func:`build_controller`, same signature)
-    lets a caller share controllers between scenarios (the atlas's workers).
+    Parameters
+    ----------
+    scenario : Scenario
+    designs : Syntheses
+        The synthesis cache of the scenario's gait.
+    controller_builder : callable, optional
+        ``controller_builder(gait, config, designs, initial_estimate=None)``
+        (default :func:`hinfwalk.control.registry.build_controller`): lets a
+        caller share controllers between scenarios (the atlas's workers).
+
+    Returns
+    -------
+    tuple
     """
     gait = designs.gait
     q0, dq0 = gait.initial_state()
@@ -131,7 +97,7 @@ def build(scenario: Scenario, designs: DesignCache, *, controller_builder=None):
         q0, dq0 = gait.deviated_initial_state(scenario.initial.deviation)
     qn, dqn = gait.initial_state()
     estimate = np.concatenate([qn, dqn * (1 + scenario.initial.velocity_estimate_error)])
-    ctrl = (controller_builder or build_controller)(scenario.resolved_controller(), gait, designs, initial_estimate=estimate)
+    ctrl = (controller_builder or build_controller)(gait, scenario.controller, designs, initial_estimate=estimate)
     d = scenario.disturbances
     parts = []
     if any(f != 0 for f in d.hip_force):
@@ -214,10 +180,25 @@ def scenario_options(scenario: Scenario, **overrides) -> SimOptions:
     return SimOptions(**kw)
 
 
-def run_scenario(scenario: Scenario, designs: DesignCache | None = None, *, progress=None, options: SimOptions | None = None) -> ScenarioRun:
-    """Simulate one scenario (designs synthesized on demand and cached), on the engine it names."""
+def run_scenario(scenario: Scenario, designs: Syntheses | None = None, *, progress=None, options: SimOptions | None = None) -> ScenarioRun:
+    """Simulate one scenario (designs synthesized on demand and cached), on the engine it names.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    designs : Syntheses, optional
+        The synthesis cache of the scenario's gait (default: a new one).
+    progress : callable, optional
+        ``progress(t, steps_done)``.
+    options : SimOptions, optional
+        The rigid simulator's options (default :func:`scenario_options`).
+
+    Returns
+    -------
+    ScenarioRun
+    """
     if designs is None:
-        designs = DesignCache(scenario_gait(scenario))
+        designs = Syntheses(scenario_gait(scenario))
     if scenario.engine == "mujoco":
         from .validate import run_scenario_mujoco  # MuJoCo is imported only when asked for
 

@@ -36,29 +36,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_serializer, field_validator, model_validator
 
-from ..control.config import PAPER as _PAPER
-from ..control.config import VARIANTS as CONFIGS
+from ..control.config import RHO_MAX, ControllerConfig, resolve_table
 
-__all__ = ["Scenario", "ControllerSpec", "ResolvedController", "DisturbanceObserverSpec", "VARIANTS", "load_scenario", "list_scenarios", "ScenarioError", "scenario_from_dict", "robot_description"]
-
-def _variant_defaults(cfg) -> dict:
-    """The fields a variant fills in, as a scenario writes them (``False``: switched off)."""
-    dist = cfg.disturbance
-    return {
-        "gamma": cfg.gamma, "rho": tuple(cfg.rho), "rho3": cfg.rho3, "sigma_c": cfg.sigma_c, "jump": cfg.jump, "terminal": cfg.terminal,
-        "blend": False if cfg.blend is None else cfg.blend, "contact_aware": cfg.contact_aware,
-        "torque_limit": False if cfg.torque_limit is None else cfg.torque_limit,
-        "reference": cfg.reference,
-        "blend_from": cfg.blend_from,
-        "initial_positions": cfg.initial_positions,
-        "disturbance_observer": False if dist is None else DisturbanceObserverSpec(
-            channels=dict(zip(dist.channels, dist.rates)), time_constant=dist.time_constant, at_impact=dist.at_impact
-        ),
-    }
-
-
+__all__ = ["Scenario", "load_scenario", "list_scenarios", "ScenarioError", "scenario_from_dict", "robot_description", "RHO_MAX", "MAX_SLOPES"]
 
 
 @functools.lru_cache(maxsize=64)
@@ -69,288 +51,28 @@ def _description_cached(robot: str, stamp: float):
 
 
 def robot_description(robot: str = "rabbit"):
-    """The validated description of a shipped robot name or a ``.toml``/``.urdf`` file (cached per file version)."""
+    """The validated description of a shipped robot name or a ``.toml``/``.urdf`` file (cached per file version).
+
+    Parameters
+    ----------
+    robot : str
+        A shipped robot's name or a description file.
+
+    Returns
+    -------
+    RobotDescription
+    """
     p = Path(robot)
     stamp = p.stat().st_mtime if p.is_file() else 0.0
     return _description_cached(str(robot), stamp)
 
 
-def _false_or_number(v, name: str, low: float, high: float, allowed: str):
-    """``false`` (switched off), None (the variant's value) or a number in (low, high]."""
-    if v is None or v is False:
-        return v
-    if v is True or not isinstance(v, (int, float)) or not math.isfinite(v) or not (low < v <= high):
-        raise ValueError(f"{name} must be {allowed}; got {v!r}")
-    return float(v)
-
-
-#: Largest weight rho_i of (73) a scenario accepts (see ControllerSpec's rho check).
-RHO_MAX = 1e4
 #: Longest slope list: one entry per step, at most the largest ``steps`` (500), and a margin.
 MAX_SLOPES = 1000
 
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class DisturbanceObserverSpec(_Strict):
-    """``[controller.disturbance_observer]``: estimate a persistent disturbance (:mod:`hinfwalk.control.disturbance_observer`).
-
-    ``channels`` maps a channel (``hinfwalk.model.channels``: hip_force_x,
-    hip_force_y, torso_moment, ankle_moment, torque:<joint>, generalized:<i>;
-    and ``impact_map``, the restitution error) to its rate, the random-walk
-    intensity the observer assumes (N/sqrt(s) for a force, N m/sqrt(s) for a
-    moment or torque, a fraction per impact for ``impact_map``): larger is
-    faster and noisier. Observer-based controllers only (hinf_output_feedback,
-    pd_luenberger); the others ignore it.
-    """
-
-    channels: dict[str, float] = Field(min_length=1, description="channel -> rate (unit/sqrt(s)), e.g. {hip_force_x = 300.0}")
-    time_constant: float = Field(math.inf, gt=0.0, description="s; the disturbance's correlation time (inf: a random walk, constant forces)")
-    at_impact: Literal["keep", "reset"] = Field("keep", description="the estimate across an impact: kept (mapped through the channels' impact map) or reset to 0")
-
-    @field_validator("channels")
-    @classmethod
-    def _rates(cls, v):
-        for name, r in v.items():
-            if not (math.isfinite(r) and 0 < r <= 1e7):
-                raise ValueError(f"the rate of channel {name!r} must be in (0, 1e7] (unit/sqrt(s)); got {r!r}")
-        return v
-
-    def model(self):
-        """The :class:`~hinfwalk.control.disturbance_observer.DisturbanceModel` this describes."""
-        from ..control.disturbance_observer import IMPACT_CHANNEL, DisturbanceModel
-
-        items = sorted(self.channels.items(), key=lambda kv: kv[0] == IMPACT_CHANNEL)  # the impact-map state last
-        return DisturbanceModel(tuple(k for k, _ in items), tuple(float(v) for _, v in items), float(self.time_constant), self.at_impact)
-
-
-#: What each named configuration sets when a field is left out (None), from
-#: :mod:`hinfwalk.control.config` (where every default is defined once). ``paper`` is
-#: the paper's section 5.4 design exactly; ``robust`` is hinfwalk's robust default
-#: (chosen from the design-space measurements in report.md: impact-aware
-#: reference over half the step, the jump of (16) for that reference,
-#: contact-aware torque with RABBIT's 150 N m motors, and the weights below).
-VARIANTS = {name: _variant_defaults(cfg) for name, cfg in CONFIGS.items()}
-
-
-class ControllerSpec(_Strict):
-    """Which controller, in which configuration (``variant``), with its synthesis parameters.
-
-    Fields left out (None) take the variant's value (:data:`VARIANTS`):
-    ``variant = "paper"`` is the paper's design of section 5.4 exactly;
-    ``variant = "robust"`` (the default) adds the impact-aware reference,
-    the contact-aware torque and the robot's actuator limit (its description's
-    ``actuators.torque_limit``; none if it gives none), and designs (16)
-    for the blended jump. ``blend = false``, ``contact_aware = false`` and
-    ``torque_limit = false`` switch the corresponding part off.
-    """
-
-    type: str = Field("hinf_output_feedback", description="a registered controller (hinfwalk.control.registry): hinf_output_feedback, hinf_state_feedback, pd_luenberger, hzd")
-    variant: Literal["robust", "paper"] = Field("robust", description="named configuration the unset fields come from")
-    gamma: float | None = Field(None, gt=0, le=1e8, description="attenuation level, in (0, 1e8] (beyond, the design is the gamma = infinity one to round-off; 1e300 overflowed)")
-    eps: float = Field(_PAPER.eps, gt=0, le=1.0, description="epsilon of (16), (17)")
-    rho: tuple[float, float, float] | None = Field(None, description="(rho0, rho1, rho2) of (73)")
-    rho3: float | None = Field(None, gt=0, le=1e6, description="weight of (77)")
-    jump: Literal["impact", "blended"] | None = Field(None, description="jump condition of (16): the impact map's, or for the blended reference")
-    terminal: Literal["eps", "steady"] | None = Field(None, description="jump weight of (16): eps I, or also the mid-step cost of what the blend discards")
-    blend: Literal[False] | float | None = Field(None, description="impact-aware reference: share of the step, in (0, 1], over which it blends; false: off")
-    contact_aware: bool | None = Field(None, description="replace the command by the nearest torque that keeps the stance foot on the ground")
-    mu_c: float = Field(_PAPER.mu_c, gt=0, description="friction ratio the contact-aware torque allows (below the ground's mu)")
-    f_min: float = Field(_PAPER.f_min, ge=0, le=1e4, description="smallest normal force (N) the contact-aware torque allows")
-    sigma_y: float | tuple[float, ...] = Field(
-        _PAPER.sigma_y[0], description="unit of the measurement disturbance w_y (rad), one value or one per generalized coordinate (q1 first)"
-    )
-    sigma_c: float | None = Field(None, gt=0, le=1e4, description="unit of the generalized-force disturbance w_c (N m) in (16), (17)")
-    torque_limit: Literal[False] | float | None = Field(None, description="limit of each joint torque (N m), in (0, 1000]; false: none")
-    reference: Literal["phase", "time", "surface", "surface_floor"] | None = Field(
-        None, description="observer-based controllers: the nominal state at the estimated phase (phase), at the time since the impact (time), on the zero-dynamics surface at the estimated phase velocity (surface), or there but never slower than the orbit (surface_floor)"
-    )
-    observer_substeps: int | None = Field(
-        None, ge=1, le=100, description="observer integration steps per sample; default 1 up to 10 ms, one per 2 ms beyond (an explicit step over a longer sample diverges)"
-    )
-    kp: float = Field(_PAPER.kp, gt=0, description="HZD only: PD gain on eta")
-    kd: float = Field(_PAPER.kd, gt=0, description="HZD only: PD gain on eta'")
-    initial_positions: Literal["nominal", "measured"] | None = Field(
-        None, description="observer-based controllers: the estimate's positions start at the initial estimate's (the paper's 5.4.1) or at the first measurement's"
-    )
-    blend_from: Literal["measurement", "prediction"] | None = Field(
-        None, description="HZD, H-inf state feedback: restart the impact-aware reference from the first post-impact measurement, or from the impact map's prediction (soft impacts)"
-    )
-    disturbance_observer: DisturbanceObserverSpec | Literal[False] | None = Field(
-        None, description="observer-based controllers: estimate a persistent disturbance on named channels; false: the paper's filter (17)"
-    )
-    channels: dict[str, float] | None = Field(
-        None, description="the synthesis' disturbance w_c on named physical channels, channel -> scale (N or N m per unit of w); default every generalized force (the paper's B1)"
-    )
-
-    @field_validator("channels")
-    @classmethod
-    def _channel_scales(cls, v):
-        if v is not None:
-            if not v:
-                raise ValueError("channels needs at least one channel (or leave it out: the paper's B1)")
-            for name, sc in v.items():
-                if not (math.isfinite(sc) and 0 < sc <= 1e6):
-                    raise ValueError(f"the scale of channel {name!r} must be in (0, 1e6] (N or N m per unit of w); got {sc!r}")
-        return v
-
-    @field_validator("type")
-    @classmethod
-    def _type(cls, v):
-        from ..control.registry import controller_entry
-
-        controller_entry(v)  # an unknown name is an error listing the registered ones
-        return v
-
-    @field_validator("sigma_y")
-    @classmethod
-    def _sigma(cls, v):
-        vals = v if isinstance(v, tuple) else (v,)
-        if not vals or any(not (0 < x <= 10.0) for x in vals):
-            raise ValueError(f"sigma_y must be in (0, 10] rad; got {v}")
-        return v
-
-    @field_validator("rho")
-    @classmethod
-    def _positive(cls, v):
-        if v is not None and any(not (0 < r <= RHO_MAX) for r in v):
-            raise ValueError(
-                f"every rho must be in (0, {RHO_MAX:g}]: larger weights make the Riccati equation (16) too stiff to integrate "
-                f"(its solution escapes to infinity); got {v}"
-            )
-        return v
-
-    @field_validator("gamma", "eps", "rho3", "mu_c", "f_min", "kp", "kd", "sigma_c")
-    @classmethod
-    def _finite(cls, v, info):
-        if v is not None and not math.isfinite(v):
-            raise ValueError(f"{info.field_name} must be a finite number; got {v}")
-        return v
-
-    @field_validator("blend", mode="before")
-    @classmethod
-    def _blend(cls, v):
-        return _false_or_number(v, "blend", 0.0, 1.0, "a share of the step in (0, 1], or false (off)")
-
-    @field_validator("torque_limit", mode="before")
-    @classmethod
-    def _limit(cls, v):
-        return _false_or_number(v, "torque_limit", 0.0, 1000.0, "a torque in (0, 1000] N m, or false (none)")
-
-    @field_validator("mu_c")
-    @classmethod
-    def _mu_c(cls, v):
-        if not v < 10.0:
-            raise ValueError(f"mu_c must be in (0, 10) and below the ground's friction coefficient; got {v}")
-        return v
-
-    def resolved(self, robot="rabbit") -> "ResolvedController":
-        """The effective configuration for a robot: every unset field from the variant.
-
-        Parameters
-        ----------
-        robot : str or RobotDescription
-            The robot the controller is for (a shipped name, a description
-            file, or a description): its number of coordinates sizes
-            ``sigma_y``, its ``actuators.torque_limit`` is the robust variant's
-            torque limit.
-
-        Raises
-        ------
-        ValueError
-            If ``sigma_y`` has neither 1 nor n entries.
-        """
-        from ..model.description import RobotDescription
-
-        desc = robot if isinstance(robot, RobotDescription) else robot_description(robot)
-        base = VARIANTS[self.variant]
-        pick = lambda name: base[name] if getattr(self, name) is None else getattr(self, name)  # noqa: E731
-        blend = pick("blend")
-        limit = pick("torque_limit")
-        if limit == "robot":
-            limit = desc.actuators.torque_limit if desc.actuators.torque_limit is not None else False
-        sig = self.sigma_y if isinstance(self.sigma_y, tuple) else (self.sigma_y,)
-        if len(sig) == 1:
-            sig = sig * desc.n
-        elif len(sig) != desc.n:
-            raise ValueError(f"controller.sigma_y must have 1 or {desc.n} entries (one per generalized coordinate of {desc.name}); got {len(sig)}")
-        dob = pick("disturbance_observer")
-        if dob is not False or self.channels is not None:
-            from ..model.channels import channel_names
-            from ..model.topology import compile_topology
-
-            known = channel_names(compile_topology(desc))
-            for field, names in (("disturbance_observer.channels", () if dob is False else dob.channels), ("channels", self.channels or ())):
-                bad = [nm for nm in names if nm not in known and nm not in ("generalized", "impact_map")]
-                if bad:
-                    raise ValueError(f"controller.{field}: unknown channel {bad[0]!r} for robot {desc.name!r}; known: {', '.join(known)}")
-        return ResolvedController(
-            type=self.type,
-            variant=self.variant,
-            gamma=float(pick("gamma")),
-            eps=self.eps,
-            rho=tuple(float(r) for r in pick("rho")),
-            rho3=float(pick("rho3")),
-            sigma_y=tuple(float(x) for x in sig),
-            sigma_c=float(pick("sigma_c")),
-            jump=pick("jump"),
-            terminal=pick("terminal"),
-            blend=None if blend is False else float(blend),
-            contact_aware=bool(pick("contact_aware")),
-            mu_c=self.mu_c,
-            f_min=self.f_min,
-            torque_limit=None if limit is False else float(limit),
-            reference=pick("reference"),
-            blend_from=pick("blend_from"),
-            initial_positions=pick("initial_positions"),
-            observer_substeps=self.observer_substeps if self.observer_substeps is not None else _PAPER.observer_substeps,
-            kp=self.kp,
-            kd=self.kd,
-            disturbance_observer=None if dob is False else dob,
-            channels=None if self.channels is None else dict(self.channels),
-        )
-
-
-class ResolvedController(BaseModel):
-    """A :class:`ControllerSpec` with every variant default filled in (what the runner builds)."""
-
-    model_config = ConfigDict(frozen=True)
-
-    type: str
-    variant: str
-    gamma: float
-    eps: float
-    rho: tuple[float, float, float]
-    rho3: float
-    sigma_y: tuple[float, ...]
-    sigma_c: float
-    jump: str
-    terminal: str
-    blend: float | None
-    contact_aware: bool
-    mu_c: float
-    f_min: float
-    torque_limit: float | None
-    reference: str
-    blend_from: str = "measurement"
-    initial_positions: str = "nominal"
-    observer_substeps: int
-    kp: float
-    kd: float
-    disturbance_observer: DisturbanceObserverSpec | None = None
-    channels: dict[str, float] | None = None
-
-    @property
-    def channel_spec(self) -> dict | None:
-        """The synthesis' physical disturbance channels (name -> scale), or None (the paper's B1)."""
-        return None if self.channels is None else dict(self.channels)
-
-    @property
-    def disturbance(self):
-        """The disturbance model of the observer (:class:`~hinfwalk.control.disturbance_observer.DisturbanceModel`) or None."""
-        return None if self.disturbance_observer is None else self.disturbance_observer.model()
 
 
 class InitialSpec(_Strict):
@@ -448,7 +170,10 @@ class Scenario(_Strict):
     mode: Literal["sampled", "continuous"] = "sampled"
     contact: Literal["unilateral", "pinned"] = Field("unilateral", description="stance contact: unilateral with friction (falls), or pinned (violations counted)")
     engine: Literal["rigid", "mujoco"] = Field("rigid", description="the simulator: hinfwalk's rigid-impact one, or MuJoCo's soft contact")
-    controller: ControllerSpec = ControllerSpec()
+    controller: ControllerConfig = Field(
+        default_factory=lambda: ControllerConfig.from_table({}, robot_description("rabbit")),
+        description="the controller's configuration: its type, variant and fields (hinfwalk.control.config; unset fields by the precedence rule)",
+    )
     initial: InitialSpec = InitialSpec()
     sensor: SensorSpec = SensorSpec()
     disturbances: DisturbanceSpec = DisturbanceSpec()
@@ -467,6 +192,35 @@ class Scenario(_Strict):
                 f"at 0.1 s every controller falls within a step); got {v!r}"
             )
         return v
+
+    @model_validator(mode="before")
+    @classmethod
+    def _controller_table(cls, data):
+        """``[controller]``: filled by the precedence rule for the scenario's robot and sample time (hinfwalk.control.config)."""
+        if not isinstance(data, dict):
+            return data
+        table = data.get("controller", {})
+        if isinstance(table, ControllerConfig):
+            table = table.to_table(explicit_only=True)  # resolved again for this scenario's robot and sample time
+        if not isinstance(table, dict):
+            return data  # the field validation reports it
+        robot = data.get("robot", "rabbit")
+        try:
+            desc = robot_description(robot) if isinstance(robot, str) else None
+        except (ValueError, OSError):
+            desc = None  # the robot's own validation reports it
+        try:
+            filled = ControllerConfig.from_table(table, desc, data.get("sample_time", 1e-3))
+        except ValidationError:
+            return {**data, "controller": resolve_table(table, desc, data.get("sample_time", 1e-3))}  # validated again: the errors name the fields
+        except ValueError as exc:
+            raise ValueError(str(exc)) from None
+        return {**data, "controller": filled}
+
+    @field_serializer("controller")
+    def _controller_table_out(self, c: ControllerConfig):
+        """The controller as its scenario table: the fields it was given (the others resolve again on load)."""
+        return c.model_dump(include=c.model_fields_set | {"type", "variant"})
 
     @model_validator(mode="before")
     @classmethod
@@ -494,13 +248,6 @@ class Scenario(_Strict):
         """The robot's validated description (:class:`~hinfwalk.model.description.RobotDescription`)."""
         return robot_description(self.robot)
 
-    def resolved_controller(self) -> "ResolvedController":
-        """The controller's effective configuration for this scenario's robot and sample time."""
-        r = self.controller.resolved(self.robot_description())
-        if self.controller.observer_substeps is None and self.sample_time > 0.01 + 1e-12:
-            r = r.model_copy(update={"observer_substeps": max(1, math.ceil(self.sample_time / 0.002 - 1e-9))})
-        return r
-
     def joint_friction(self) -> tuple[float, ...]:
         """Coulomb coefficients of (88) (N m per coordinate), scaled by ``friction_scale``."""
         c = self.disturbances.friction_coefficients
@@ -520,7 +267,7 @@ class Scenario(_Strict):
         except (ValueError, OSError) as exc:
             raise ValueError(f"robot: {exc}") from None
         n = desc.n
-        r = self.controller.resolved(desc)
+        r = self.controller
         d = self.disturbances
         if d.friction_coefficients is not None and len(d.friction_coefficients) != n:
             raise ValueError(f"disturbances.friction_coefficients must have {n} entries (one per coordinate of {desc.name}, q1 first); got {len(d.friction_coefficients)}")

@@ -51,7 +51,8 @@ from ..sim.result import SimResult
 from . import runner as _runner
 from .figures import save_figure
 from .metrics import run_metrics
-from .runner import DesignCache, ScenarioRun, build, load_gait
+from ..control.synthesis import Syntheses
+from .runner import ScenarioRun, build, load_gait
 from .schema import Scenario, load_scenario, scenario_from_dict
 
 __all__ = [
@@ -91,7 +92,7 @@ _LAST = 5  # steps averaged for the period and the step length
 # ----------------------------------------------------------------------------------------------
 def run_scenario_mujoco(
     scenario: Scenario,
-    designs: DesignCache | None = None,
+    designs: Syntheses | None = None,
     contact: ContactSettings | None = None,
     *,
     options: MuJoCoOptions | None = None,
@@ -109,7 +110,7 @@ def run_scenario_mujoco(
     scenario : Scenario
         A sampled-data scenario (``mode = "sampled"``; the continuous-time
         closed loop has no MuJoCo counterpart).
-    designs : DesignCache, optional
+    designs : Syntheses, optional
         Shared syntheses; built for the scenario's gait if None.
     contact : ContactSettings, optional
         MuJoCo's contact model; default :class:`ContactSettings` with the
@@ -133,7 +134,7 @@ def run_scenario_mujoco(
     if getattr(scenario, "contact", "unilateral") == "pinned":
         raise ValueError("scenario.contact = 'pinned' has no MuJoCo counterpart (MuJoCo's contacts are unilateral); use 'unilateral'")
     if designs is None:
-        designs = DesignCache(load_gait(scenario.gait))
+        designs = Syntheses(load_gait(scenario.gait))
     ctrl, sensor, dist, terrain, q0, dq0 = build(scenario, designs)
     mu = getattr(getattr(scenario, "terrain", None), "friction_coefficient", None)
     if contact is None:
@@ -293,7 +294,7 @@ def _scenario(name: str, typ: str, steps: int, deviation: float, controller_opti
     return scenario_from_dict(data, f"<validate {name}>")
 
 
-def _rigid(scenario: Scenario, designs: DesignCache):
+def _rigid(scenario: Scenario, designs: Syntheses):
     return _runner.run_scenario(scenario, designs)
 
 
@@ -308,7 +309,7 @@ def validate(
     stiffness=STIFFNESS_STUDY,
     stiffness_controller: str = "hinf_output_feedback",
     controller_options: dict | None = None,
-    designs: DesignCache | None = None,
+    designs: Syntheses | None = None,
     gait: str = "rabbit",
     progress=None,
     soft_impacts=SOFT_IMPACTS,
@@ -342,7 +343,7 @@ def validate(
         Extra keys of the ``[controller]`` table of the controller and
         stiffness runs (e.g. ``{"variant": "paper"}``), validated by the
         scenario schema; the shipped scenarios keep their own.
-    designs : DesignCache, optional
+    designs : Syntheses, optional
         Shared syntheses.
     gait : str
         Gait name or file.
@@ -380,7 +381,7 @@ def validate(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     say = progress if progress is not None else (lambda msg: None)
-    designs = designs if designs is not None else DesignCache(load_gait(gait))
+    designs = designs if designs is not None else Syntheses(load_gait(gait))
     g = designs.gait
     wall0 = time.perf_counter()
 

@@ -349,13 +349,32 @@ def shipped_gaits() -> list[str]:
 
 
 def load(name: str = "rabbit") -> Gait:
-    """A gait shipped with hinfwalk, named as its robot.
+    """A gait shipped with hinfwalk (named as its robot), or a gait JSON file.
 
     ``"rabbit"`` (0.45 m, 0.80 m/s, SPEC section 3.2), ``"three_link"``
     (0.5 m, 0.8 m/s) and ``"five_link_2003"`` (0.45 m, 0.7 m/s): the targets in
     each robot description's ``[gait]`` section, optimized by
     :func:`hinfwalk.gait.optimize.optimize_gait`.
+
+    Parameters
+    ----------
+    name : str or path
+        A shipped gait's name, or a file written by :meth:`Gait.save` (``.json``).
+
+    Returns
+    -------
+    Gait
+
+    Raises
+    ------
+    ValueError
+        Naming the shipped gaits, for a name that is neither one nor an existing file.
     """
+    p = Path(name)
+    if p.suffix == ".json" or p.exists():
+        if not p.is_file():
+            raise ValueError(f"gait: no gait file at {str(p)!r} (a shipped gait name or a gait JSON file)")
+        return Gait.load(p)
     files = resources.files("hinfwalk.gait") / "data"
     available = shipped_gaits()
     if name not in available:

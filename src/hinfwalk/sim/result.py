@@ -10,7 +10,7 @@ import numpy as np
 
 from .._io import atomic_save_npz, atomic_write_json, result_stem
 
-__all__ = ["SimResult", "PHASE_WEIGHTS", "LOAD_FRACTION"]
+__all__ = ["SimResult", "Diagnostics", "PHASE_WEIGHTS", "LOAD_FRACTION"]
 
 #: Share of the robot's weight below which the stance foot counts as unloaded (no friction ratio there).
 LOAD_FRACTION = 0.05
@@ -42,6 +42,68 @@ _ARRAYS = (
 )
 
 
+class Diagnostics(np.ndarray):
+    """A controller's per-sample diagnostics (M, n_d): an array whose columns are also reachable by name.
+
+    ``run.diagnostics["qp_correction"]`` is the column of that name (M,);
+    ``run.diagnostics[:, 0]`` and every NumPy operation work as on the plain
+    array (whose values it is, bit for bit). The names are the controller's
+    ``diagnostic_names`` (``SimResult.meta["diagnostic_names"]``).
+
+    Examples
+    --------
+    >>> d = Diagnostics(np.zeros((3, 2)), ("qp_correction", "predicted_fy"))
+    >>> d["qp_correction"].shape
+    (3,)
+    """
+
+    def __new__(cls, values, names=()):
+        arr = np.asarray(values, dtype=float).view(cls)
+        names = tuple(str(n) for n in names)
+        if arr.ndim == 2 and names and len(names) != arr.shape[1]:
+            raise ValueError(f"diagnostics: {len(names)} names for {arr.shape[1]} columns")
+        arr.names = names
+        return arr
+
+    def __array_finalize__(self, obj):
+        self.names = getattr(obj, "names", ())
+
+    def __getitem__(self, key):
+        if isinstance(key, str):
+            try:
+                j = self.names.index(key)
+            except ValueError:
+                raise KeyError(f"no diagnostic named {key!r}; the run's are {list(self.names)}") from None
+            return np.asarray(self)[:, j]
+        return np.asarray(self)[key]
+
+    def __reduce__(self):  # pickled as the plain array and its names
+        return (Diagnostics, (np.asarray(self), self.names))
+
+    def keys(self) -> tuple:
+        """The diagnostics' names (the columns in order).
+
+        Returns
+        -------
+        tuple of str
+        """
+        return self.names
+
+    def __contains__(self, key) -> bool:
+        if isinstance(key, str):
+            return key in self.names
+        return np.asarray(self).__contains__(key)
+
+    def as_dict(self) -> dict[str, np.ndarray]:
+        """Each diagnostic by name (copies of the columns).
+
+        Returns
+        -------
+        dict
+        """
+        return {n: np.asarray(self)[:, j].copy() for j, n in enumerate(self.names)}
+
+
 @dataclass(frozen=True)
 class SimResult:
     """A simulated run (arrays in SI units, one row per controller sample).
@@ -64,10 +126,11 @@ class SimResult:
         The controller's internal state (e.g. an observer's estimate).
     measurement : ndarray (M, n_y)
         What the sensor gave the controller at each sample (NaN where not recorded).
-    diagnostics : ndarray (M, n_d)
-        The controller's per-sample diagnostics, named in
-        ``meta["diagnostic_names"]`` (e.g. how much the contact-aware torque
-        changed the command); NaN where not recorded, (M, 0) if none.
+    diagnostics : Diagnostics (M, n_d)
+        The controller's per-sample diagnostics, by name
+        (``run.diagnostics["qp_correction"]``: how much the contact-aware
+        torque changed the command, N m) or by column; the names are also in
+        ``meta["diagnostic_names"]``; NaN where not recorded, (M, 0) if none.
     impact_t : ndarray (K,)
         Impact instants (s), located to the event tolerance.
     impact_q_minus, impact_dq_minus, impact_q_plus, impact_dq_plus : ndarray (K, n)
@@ -114,6 +177,13 @@ class SimResult:
     fall_reason: str | None
     end_time: float
     meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        d = self.diagnostics
+        names = tuple(self.meta.get("diagnostic_names") or ())
+        if np.ndim(d) == 2 and len(names) != np.shape(d)[1]:
+            names = ()  # (an old file without the names) only by column
+        object.__setattr__(self, "diagnostics", Diagnostics(d, names))
 
     # -- summaries ---------------------------------------------------------------------
     @property
@@ -482,7 +552,7 @@ class SimResult:
     def save(self, path: str | Path) -> tuple[Path, Path]:
         """Write ``<path>.npz`` (arrays) and ``<path>.json`` (status, meta), each atomically."""
         stem = result_stem(path)
-        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
         npz = atomic_save_npz(stem.with_suffix(".npz"), **arrays)
         js = atomic_write_json(
             stem.with_suffix(".json"),

@@ -135,12 +135,25 @@ class Family:
     design_overrides: Callable[[dict], dict] | None = None
 
     def scenario_overrides(self, magnitude: float, design: dict) -> dict:
-        """The partial scenario of ``magnitude`` for a design (``design``: its full scenario dump)."""
-        if self.design_overrides is None:
-            return self.overrides(magnitude)
-        from .plan import merge
+        """The partial scenario of ``magnitude`` for a design (``design``: its full scenario dump).
 
-        return merge(self.design_overrides(design), self.overrides(magnitude))
+        Controller fields the design's controller type does not have (the
+        observer substeps of the sample-time family, for a full-state
+        controller) are left out: a controller configuration accepts only its
+        own fields.
+        """
+        out = self.overrides(magnitude)
+        if self.design_overrides is not None:
+            from .plan import merge
+
+            out = merge(self.design_overrides(design), out)
+        if "controller" in out and design.get("controller", {}).get("type"):
+            from ...control.config import config_class
+
+            fields = config_class(design["controller"]["type"]).model_fields
+            kept = {k: v for k, v in out["controller"].items() if k in fields}
+            out = {k: v for k, v in out.items() if k != "controller"} | ({"controller": kept} if kept else {})
+        return out
 
     @property
     def safe(self) -> float:
@@ -200,11 +213,13 @@ def _imu_observer(scenario: dict) -> dict:
 
 def _mu_limits(scenario: dict) -> tuple[float | None, float | None, str]:
     """A contact-aware controller allows |F_x| <= mu_c F_y: the ground's mu must stay above mu_c."""
-    from ..schema import ControllerSpec
+    from ...control.config import ControllerConfig, resolve_table
 
-    spec = ControllerSpec.model_validate(scenario.get("controller", {}))
-    r = spec.resolved() if hasattr(spec, "resolved") else spec
-    if getattr(r, "contact_aware", False):
+    try:
+        r = ControllerConfig.model_validate(resolve_table(scenario.get("controller", {}), scenario.get("robot", "rabbit")))
+    except ValueError:  # an invalid design: the scenario's validation reports it
+        return None, None, ""
+    if r.contact_aware:
         mu_c = float(r.mu_c)
         return mu_c, None, f"searched above the design's mu_c = {mu_c:g} (its contact-aware torque needs the ground's mu > mu_c)"
     return None, None, ""

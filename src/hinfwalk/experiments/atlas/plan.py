@@ -122,18 +122,17 @@ def set_path(partial: dict, path: str, value, full: dict) -> dict:
 
 
 def effective(dump: dict) -> dict:
-    """A scenario dump with the controller's unset (None) fields replaced by the values they resolve to (its variant's)."""
-    from ..schema import ControllerSpec
+    """A scenario dump with the controller's table filled by the precedence rule (:func:`hinfwalk.control.config.resolve_table`)."""
+    from ...control.config import ControllerConfig, resolve_table
 
     c = dump.get("controller")
-    try:
-        spec = ControllerSpec.model_validate(c)
-        resolved = spec.resolved().model_dump(mode="json") if hasattr(spec, "resolved") else None
-    except Exception:
-        resolved = None
-    if not resolved or not isinstance(c, dict):
+    if not isinstance(c, dict):
         return dump
-    return {**dump, "controller": {k: (resolved.get(k, v) if v is None else v) for k, v in c.items()}}
+    try:
+        resolved = ControllerConfig.model_validate(resolve_table(c, dump.get("robot", "rabbit"), dump.get("sample_time"))).to_table()
+    except Exception:
+        return dump
+    return {**dump, "controller": resolved}
 
 
 def _one_line(exc: Exception) -> str:

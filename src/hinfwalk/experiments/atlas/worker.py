@@ -2,7 +2,7 @@
 
 Per-worker reuse
 ----------------
-* Syntheses: one :class:`~hinfwalk.experiments.runner.DesignCache` per gait,
+* Syntheses: one :class:`~hinfwalk.control.synthesis.Syntheses` per gait,
   kept at module level for the life of the worker process, so a design is
   synthesized (1-3 s) once per worker, not once per task. A synthesis that
   fails is remembered too (its error is returned at once for the next cases).
@@ -167,10 +167,11 @@ def _engine(engine: str):
 
 
 def _designs(gait: str):
-    from ..runner import DesignCache, load_gait
+    from ...control.synthesis import Syntheses
+    from ..runner import load_gait
 
     if gait not in _CACHES:
-        _CACHES[gait] = DesignCache(load_gait(gait))
+        _CACHES[gait] = Syntheses(load_gait(gait))
     return _CACHES[gait]
 
 
@@ -182,10 +183,7 @@ def _synthesize(scenario, designs) -> float:
         raise RuntimeError(_FAILED[key])
     t = time.perf_counter()
     try:
-        if spec.type == "hinf_state_feedback":
-            designs.sf(spec)
-        elif spec.type in ("hinf_output_feedback", "pd_luenberger"):
-            designs.of(spec)
+        designs.design(spec)
     except Exception as exc:  # remembered: the next cases of this design fail at once
         _FAILED[key] = f"synthesis failed: {type(exc).__name__}: {exc}"
         raise RuntimeError(_FAILED[key]) from None
@@ -286,13 +284,13 @@ def _shared_controllers(requests: list):
     ``requests`` (a case's initial observer state, passed to the simulator as
     its ``z0``).
     """
-    from .. import runner
+    from ...control.registry import build_controller
 
-    def shared(spec, gait, designs, initial_estimate=None):
-        key = (id(gait), type(spec).__name__, spec.model_dump_json())
+    def shared(gait, config, designs, initial_estimate=None):
+        key = (id(gait), type(config).__name__, config.model_dump_json())
         ctrl = _CONTROLLERS.get(key)
         if ctrl is None:
-            ctrl = _CONTROLLERS[key] = runner.build_controller(spec, gait, designs, initial_estimate=initial_estimate)
+            ctrl = _CONTROLLERS[key] = build_controller(gait, config, designs, initial_estimate=initial_estimate)
             while len(_CONTROLLERS) > 4 * MAX_SIMULATORS:
                 _CONTROLLERS.popitem(last=False)
         _CONTROLLERS.move_to_end(key)
@@ -310,7 +308,7 @@ def _initial_z(ctrl, estimate):
     phase clock and the blend state of the estimate; the first measurement
     is not used): it is computed here, once per controller and estimate (the
     blend state costs about 3 ms), and passed as the run's ``z0``. The
-    controllers ``runner.build_controller`` builds for the other types ignore
+    controllers the registry builds for the other types ignore
     the estimate (None: their initial state comes from the first measurement).
     """
     from ...control.observer import ObserverBasedController
