@@ -38,7 +38,11 @@ BENCH_SPEC = {
         "impact_map": {"hi": 40.0, "resolution": 2.5},
     },
     "basins": [
-        {"name": "initial", "x": {"key": "initial.deviation", "values": [0.0, 0.04, 0.08]}, "y": {"key": "initial.velocity_estimate_error", "values": [-0.2, 0.0, 0.2]}}
+        {
+            "name": "initial",
+            "x": {"key": "initial.deviation", "values": [0.0, 0.04, 0.08]},
+            "y": {"key": "initial.velocity_estimate_error", "values": [-0.2, 0.0, 0.2]},
+        }
     ],
 }
 
@@ -68,19 +72,25 @@ def main():
         os.environ["HINFWALK_CACHE"] = str(tmp / "cache")  # the workers inherit it: an empty compile cache
         compiled = _run({**BENCH_SPEC, "engine": "compiled"}, 2, tmp / "compiled")
         print(_line("engine=compiled, cold cache, 2 w", compiled))
-        print(f"  {compiled['tasks_with_compilation']} of {compiled['runs']} tasks compiled new code; compilation is "
-              f"{100 * compiled['compile_fraction']:.0f} % of the task time, simulation {100 * compiled['sim_fraction']:.0f} %")
+        print(
+            f"  {compiled['tasks_with_compilation']} of {compiled['runs']} tasks compiled new code; compilation is "
+            f"{100 * compiled['compile_fraction']:.0f} % of the task time, simulation {100 * compiled['sim_fraction']:.0f} %"
+        )
         one = _run(BENCH_SPEC, 1, tmp / "auto1")
         print(_line("engine=auto, 1 worker", one))
         two = _run(BENCH_SPEC, 2, tmp / "auto2")
         print(_line("engine=auto, 2 workers", two))
         eff = two["runs_per_second"] / (2 * one["runs_per_second"])
-        print(f"scaling 1 -> 2 workers: {two['runs_per_second'] / one['runs_per_second']:.2f}x, efficiency {100 * eff:.0f} % "
-              f"(worker busy {100 * one['worker_busy_fraction']:.0f} % / {100 * two['worker_busy_fraction']:.0f} %)")
+        print(
+            f"scaling 1 -> 2 workers: {two['runs_per_second'] / one['runs_per_second']:.2f}x, efficiency {100 * eff:.0f} % "
+            f"(worker busy {100 * one['worker_busy_fraction']:.0f} % / {100 * two['worker_busy_fraction']:.0f} %)"
+        )
         # the same from CPU time (what the tasks cost, whatever else runs on the machine): runs/s if each worker had a core
         cpu1, cpu2 = one["runs"] / one["cpu_time_total"], two["runs"] * 2 / two["cpu_time_total"]
-        print(f"CPU-bound: {cpu1:.2f} runs/s per core (1 worker) vs {cpu2 / 2:.2f} (2 workers): {cpu2:.2f} runs/s on 2 idle cores "
-              f"(wall time on 2 idle cores {two['cpu_bound_wall_time']:.1f} s for the {two['runs']} runs, plus the cluster start)")
+        print(
+            f"CPU-bound: {cpu1:.2f} runs/s per core (1 worker) vs {cpu2 / 2:.2f} (2 workers): {cpu2:.2f} runs/s on 2 idle cores "
+            f"(wall time on 2 idle cores {two['cpu_bound_wall_time']:.1f} s for the {two['runs']} runs, plus the cluster start)"
+        )
         print(f"engine=auto vs compiled on 2 workers: {compiled['wall_time'] / two['wall_time']:.1f}x less wall time")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 

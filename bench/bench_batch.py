@@ -52,13 +52,21 @@ def main():
     designs = Syntheses(gait)
     sc = _scenario()
     ctrl, sensor, dist, terrain, q0, dq0 = build(sc, designs)
-    assert sc.initial.deviation == 0.05 and sc.controller.type == "hinf_output_feedback" and sc.controller.variant == "robust"
+    assert (
+        sc.initial.deviation == 0.05
+        and sc.controller.type == "hinf_output_feedback"
+        and sc.controller.variant == "robust"
+    )
     opts = scenario_options(sc)
     t_max = 3.0 * STEPS + 2.0
     model = plant_model(sc, gait)
-    sim = Simulator(model, ctrl, sample_time=sc.sample_time, sensor=sensor, disturbance=dist, terrain=terrain, options=opts)
+    sim = Simulator(
+        model, ctrl, sample_time=sc.sample_time, sensor=sensor, disturbance=dist, terrain=terrain, options=opts
+    )
     hip = HipForce((1.0, 0.0))
-    sim_f = Simulator(model, ctrl, sample_time=sc.sample_time, sensor=sensor, disturbance=hip, terrain=terrain, options=opts)
+    sim_f = Simulator(
+        model, ctrl, sample_time=sc.sample_time, sensor=sensor, disturbance=hip, terrain=terrain, options=opts
+    )
 
     # 1. the single-run path (warm: the first run loads the compiled code)
     sim.run(q0, dq0, steps=STEPS, t_max=t_max)
@@ -67,8 +75,10 @@ def main():
         c, res = _cpu(lambda: sim.run(q0, dq0, steps=STEPS, t_max=t_max))
         singles.append(c)
     assert res.status == "completed", res.fall_reason
-    print(f"single run, 5 % off, {STEPS} steps ({res.end_time:.2f} s simulated, {len(res.t)} samples): "
-          f"CPU best {1e3 * min(singles):.1f} ms, median {1e3 * statistics.median(singles):.1f} ms")
+    print(
+        f"single run, 5 % off, {STEPS} steps ({res.end_time:.2f} s simulated, {len(res.t)} samples): "
+        f"CPU best {1e3 * min(singles):.1f} ms, median {1e3 * statistics.median(singles):.1f} ms"
+    )
 
     # 2. 64 cases one at a time and as one batch
     devs = np.linspace(0.04, 0.06, B)
@@ -77,11 +87,21 @@ def main():
     forces = [HipForce((0.1 * k, 0.0)) for k in range(B)]
     cases = {
         "initial deviations 4-6 %": (sim, lambda i: dict(q0=Q0[i], dq0=DQ0[i]), dict(q0=Q0, dq0=DQ0)),
-        "hip force 0-6.3 N (run-time)": (sim_f, lambda i: dict(q0=q0, dq0=dq0, disturbance=forces[i]), dict(q0=q0, dq0=dq0, disturbances=forces)),
+        "hip force 0-6.3 N (run-time)": (
+            sim_f,
+            lambda i: dict(q0=q0, dq0=dq0, disturbance=forces[i]),
+            dict(q0=q0, dq0=dq0, disturbances=forces),
+        ),
     }
-    print(f"\n{'batch of 64':<30}{'single (ms/run)':>16}{'batch (ms/run)':>16}{'ratio':>8}{'sim. s/run':>12}{'completed':>11}{'target':>9}")
+    print(
+        f"\n{'batch of 64':<30}{'single (ms/run)':>16}{'batch (ms/run)':>16}{'ratio':>8}{'sim. s/run':>12}{'completed':>11}{'target':>9}"
+    )
     for label, (s, one, many) in cases.items():
-        s.run_batch(**{k: (v[:2] if isinstance(v, (np.ndarray, list)) and len(v) == B else v) for k, v in many.items()}, steps=STEPS, t_max=t_max)  # warm-up
+        s.run_batch(
+            **{k: (v[:2] if isinstance(v, (np.ndarray, list)) and len(v) == B else v) for k, v in many.items()},
+            steps=STEPS,
+            t_max=t_max,
+        )  # warm-up
         s.run(**one(0), steps=STEPS, t_max=t_max)
         c_single, res_single = _cpu(lambda: [s.run(**one(i), steps=STEPS, t_max=t_max) for i in range(B)])
         c_batch, res_batch = _cpu(lambda: s.run_batch(**many, steps=STEPS, t_max=t_max))
@@ -89,9 +109,13 @@ def main():
         ok = sum(r.status == "completed" for r in res_batch)
         per_s, per_b = 1e3 * c_single / B, 1e3 * c_batch / B
         sim_t = float(np.mean([r.end_time for r in res_batch]))
-        print(f"{label:<30}{per_s:>16.1f}{per_b:>16.1f}{per_s / per_b:>8.2f}{sim_t:>12.2f}{ok:>8}/{B}{'met' if per_b <= TARGET_MS else 'MISSED':>9}")
+        print(
+            f"{label:<30}{per_s:>16.1f}{per_b:>16.1f}{per_s / per_b:>8.2f}{sim_t:>12.2f}{ok:>8}/{B}{'met' if per_b <= TARGET_MS else 'MISSED':>9}"
+        )
         assert same, "a batched run differs from its single run"
-    print(f"\n(ratio = CPU of the 64 single runs / CPU of the batch; every batched result equals its single run bit for bit)")
+    print(
+        "\n(ratio = CPU of the 64 single runs / CPU of the batch; every batched result equals its single run bit for bit)"
+    )
     _split(sim, Q0, DQ0, t_max)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
@@ -119,9 +143,11 @@ def _split(sim, Q0, DQ0, t_max):
     finally:
         del sim._batch_chunk, sim._advance, sim._special_sample
     ms = lambda v: 1e3 * v / B  # noqa: E731
-    print(f"one batch of {B} (initial deviations), CPU per run: {ms(total):.1f} ms = compiled chunk calls {ms(acc['chunk']):.1f} "
-          f"+ special samples (impacts, falls) {ms(acc['special']):.1f} + the rest of the lockstep loop {ms(acc['advance'] - acc['special']):.1f} "
-          f"+ start, packing, finish {ms(total - acc['chunk'] - acc['advance']):.1f}")
+    print(
+        f"one batch of {B} (initial deviations), CPU per run: {ms(total):.1f} ms = compiled chunk calls {ms(acc['chunk']):.1f} "
+        f"+ special samples (impacts, falls) {ms(acc['special']):.1f} + the rest of the lockstep loop {ms(acc['advance'] - acc['special']):.1f} "
+        f"+ start, packing, finish {ms(total - acc['chunk'] - acc['advance']):.1f}"
+    )
 
 
 if __name__ == "__main__":

@@ -35,7 +35,15 @@ def _simulator(designs, controller: dict):
     base["controller"] = {**base["controller"], **controller}
     sc = scenario_from_dict({**base, "steps": STEPS}, source="bench")
     ctrl, sensor, dist, terrain, q0, dq0 = build(sc, designs)
-    sim = Simulator(plant_model(sc, designs.gait), ctrl, sample_time=sc.sample_time, sensor=sensor, disturbance=dist, terrain=terrain, options=scenario_options(sc))
+    sim = Simulator(
+        plant_model(sc, designs.gait),
+        ctrl,
+        sample_time=sc.sample_time,
+        sensor=sensor,
+        disturbance=dist,
+        terrain=terrain,
+        options=scenario_options(sc),
+    )
     return sim, q0, dq0, ctrl
 
 
@@ -56,11 +64,15 @@ def main():
             sim.run(q0, dq0, steps=STEPS)
             times[name].append(time.process_time() - c)
     for name, ts in times.items():
-        print(f"{name:34s} CPU per 10-step run: best {1e3 * min(ts):6.1f} ms, median {1e3 * statistics.median(ts):6.1f} ms")
+        print(
+            f"{name:34s} CPU per 10-step run: best {1e3 * min(ts):6.1f} ms, median {1e3 * statistics.median(ts):6.1f} ms"
+        )
     a, b = (times[k] for k in cases)
     ratio_best, ratio_median = min(a) / min(b), statistics.median(a) / statistics.median(b)
-    print(f"ratio (disturbance observer / before): best {ratio_best:.3f}, median {ratio_median:.3f}; budget {BUDGET:.2f}: "
-          + ("within" if ratio_best <= BUDGET else "OVER"))
+    print(
+        f"ratio (disturbance observer / before): best {ratio_best:.3f}, median {ratio_median:.3f}; budget {BUDGET:.2f}: "
+        + ("within" if ratio_best <= BUDGET else "OVER")
+    )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

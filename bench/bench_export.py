@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import json
-import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -30,10 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from hinfwalk._io import atomic_write_json
+from hinfwalk.control.synthesis import Syntheses
 from hinfwalk.deploy import ExportedLibrary, export, replay
 from hinfwalk.deploy.library import C_WARNINGS, find_compiler
 from hinfwalk.deploy.replay import sample_rows
-from hinfwalk.control.synthesis import Syntheses
 from hinfwalk.experiments.runner import run_scenario, scenario_gait, scenario_options
 from hinfwalk.experiments.schema import scenario_from_dict
 
@@ -41,7 +39,11 @@ HERE = Path(__file__).resolve().parent
 OUT = HERE.parent / "out" / "bench" / "export"
 BUDGET_US = 1000.0
 TARGET_P99_US = 50.0
-CASES = [("rabbit", t, v) for t in ("hinf_output_feedback", "hinf_state_feedback", "pd_luenberger", "hzd") for v in ("paper", "robust")]
+CASES = [
+    ("rabbit", t, v)
+    for t in ("hinf_output_feedback", "hinf_state_feedback", "pd_luenberger", "hzd")
+    for v in ("paper", "robust")
+]
 CASES += [("three_link", "hinf_output_feedback", "robust")]
 
 
@@ -96,7 +98,9 @@ def bench_case(robot, controller, variant, designs, n_calls, repeat):
         runs.append({"mean": float(us.mean()), "median": float(np.median(us)), "p99": float(np.percentile(us, 99)), "max": float(us.max()),
                      "statuses": {lib.status_name(k - 6): int(c) for k, c in enumerate(counts) if c}})  # fmt: skip
     if any(name not in ("OK", "SATURATED") for r in runs for name in r["statuses"]):
-        raise RuntimeError(f"{name}: rejected samples in the timed log {runs[0]['statuses']}: the timing would not be of the controller")
+        raise RuntimeError(
+            f"{name}: rejected samples in the timed log {runs[0]['statuses']}: the timing would not be of the controller"
+        )
     best = min(runs, key=lambda r: r["p99"])
     worst = max(runs, key=lambda r: r["p99"])
     return {
@@ -127,7 +131,9 @@ def main():
     OUT.mkdir(parents=True, exist_ok=True)
     designs: dict = {}
     results = [bench_case(*case, designs, args.calls, args.repeat) for case in CASES]
-    print(f"{args.calls} step calls per repetition, best / worst p99 of {args.repeat}; budget {BUDGET_US:g} us (1 ms sample)")
+    print(
+        f"{args.calls} step calls per repetition, best / worst p99 of {args.repeat}; budget {BUDGET_US:g} us (1 ms sample)"
+    )
     head = f"{'design':<42}{'mean us':>8}{'p50':>7}{'p99':>7}{'worst p99':>10}{'max':>8}{'% of 1 ms':>10}{'text kB':>9}{'state B':>8}{'stack B':>12}{'replay':>9}"
     print(head)
     for r in results:
@@ -138,7 +144,9 @@ def main():
     ok = of["worst"]["p99"] <= TARGET_P99_US
     print(f"robust H-inf output feedback on RABBIT: p99 {of['best']['p99']:.2f} us (worst of {args.repeat}: {of['worst']['p99']:.2f} us), "
           f"target <= {TARGET_P99_US:g} us: {'met' if ok else 'NOT met'}")  # fmt: skip
-    atomic_write_json(OUT.parent / "export.json", {"budget_us": BUDGET_US, "target_p99_us": TARGET_P99_US, "results": results})
+    atomic_write_json(
+        OUT.parent / "export.json", {"budget_us": BUDGET_US, "target_p99_us": TARGET_P99_US, "results": results}
+    )
     print(f"wrote {OUT.parent / 'export.json'}")
     if not ok:
         raise SystemExit(1)

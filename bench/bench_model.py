@@ -37,7 +37,12 @@ def main():
     for name, fast, batch, naive in (
         ("D", lambda: m.D(q), lambda: m.D(Q), lambda: m.casadi.D(q)),
         ("H", lambda: m.H(q, dq), lambda: m.H(Q, dQ), lambda: m.casadi.H(q, dq)),
-        ("impact", lambda: m.impact(q, dq), lambda: m._call("impact", [(Q, "q", 5), (dQ, "dq", 5)]), lambda: m.casadi.impact(q, dq)),
+        (
+            "impact",
+            lambda: m.impact(q, dq),
+            lambda: m._call("impact", [(Q, "q", 5), (dQ, "dq", 5)]),
+            lambda: m.casadi.impact(q, dq),
+        ),
     ):
         r_fast = rate(fast, 20000)
         t0 = time.perf_counter()
@@ -55,12 +60,21 @@ def main():
     wall_p = min(passive.run(one_leg, np.zeros(5), steps=1, t_max=0.6).meta["wall_time"] for _ in range(5))
     x = np.concatenate([one_leg, np.zeros(5)])
     t0 = time.perf_counter()
-    ref = solve_ivp(lambda _, s: np.concatenate([s[5:], m.forward_dynamics(s[:5], s[5:])]), (0, 0.6), x, method="DOP853", rtol=1e-9, atol=1e-9)
+    ref = solve_ivp(
+        lambda _, s: np.concatenate([s[5:], m.forward_dynamics(s[:5], s[5:])]),
+        (0, 0.6),
+        x,
+        method="DOP853",
+        rtol=1e-9,
+        atol=1e-9,
+    )
     wall_p_naive = time.perf_counter() - t0
     print()
     print("passive swing, 0.6 s simulated")
     print(f"  hinfwalk (compiled chunks, 1 ms samples) {wall_p * 1e3:8.1f} ms   {0.6 / wall_p:7.0f}x real time")
-    print(f"  solve_ivp DOP853, Python callbacks        {wall_p_naive * 1e3:8.1f} ms   {0.6 / wall_p_naive:7.0f}x real time  ({ref.nfev} evaluations)")
+    print(
+        f"  solve_ivp DOP853, Python callbacks        {wall_p_naive * 1e3:8.1f} ms   {0.6 / wall_p_naive:7.0f}x real time  ({ref.nfev} evaluations)"
+    )
     print(f"  speed-up                                  {wall_p_naive / wall_p:8.1f}x")
 
     # Real-time factor of a 1 s one-leg stance (joint PD at 1 kHz) vs solve_ivp with Python callbacks.
@@ -95,7 +109,9 @@ def main():
     print(f"  hinfwalk (compiled chunks)      {wall * 1e3:8.1f} ms   {rtf:7.0f}x real time")
     print(f"  solve_ivp per sample (baseline) {wall_naive * 1e3:8.1f} ms   {1.0 / wall_naive:7.1f}x real time")
     print(f"  speed-up                        {wall_naive / wall:8.0f}x")
-    print(f"  final-state difference          {np.abs(np.concatenate([res.q[-1], res.dq[-1]]) - x).max():.2e} (hinfwalk logs the last sample start)")
+    print(
+        f"  final-state difference          {np.abs(np.concatenate([res.q[-1], res.dq[-1]]) - x).max():.2e} (hinfwalk logs the last sample start)"
+    )
 
     # Every shipped robot (generic model from its description): build time and evaluation rates.
     print()

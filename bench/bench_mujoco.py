@@ -47,12 +47,16 @@ def main(steps: int = 10):
         for engine, sim in (("rigid", rigid), ("mujoco", mj)):
             wall, t_sim, n_steps, samples = best_wall(sim, q0, dq0, steps)
             rows.append((ctrl.name, engine, t_sim, wall, samples))
-    print(f"MuJoCo: timestep {1e3 * contact.timestep:g} ms, contact time constant {1e3 * contact.timeconst:g} ms; {steps} steps from the orbit, 1 ms samples")
+    print(
+        f"MuJoCo: timestep {1e3 * contact.timestep:g} ms, contact time constant {1e3 * contact.timeconst:g} ms; {steps} steps from the orbit, 1 ms samples"
+    )
     print(f"{'controller':<24}{'engine':<8}{'simulated (s)':>14}{'wall (ms)':>11}{'real-time x':>13}{'us/sample':>11}")
     rtf = {}
     for name, engine, t_sim, wall, samples in rows:
         rtf[(name, engine)] = t_sim / wall
-        print(f"{name:<24}{engine:<8}{t_sim:>14.3f}{wall * 1e3:>11.1f}{t_sim / wall:>13.1f}{wall / samples * 1e6:>11.1f}")
+        print(
+            f"{name:<24}{engine:<8}{t_sim:>14.3f}{wall * 1e3:>11.1f}{t_sim / wall:>13.1f}{wall / samples * 1e6:>11.1f}"
+        )
     for name in dict.fromkeys(r[0] for r in rows):
         print(f"{name}: rigid / MuJoCo real-time factor = {rtf[(name, 'rigid')] / rtf[(name, 'mujoco')]:.1f}")
 

@@ -66,10 +66,8 @@ def main() -> None:
 
     t_search, search = timed(lambda: find_gamma_min(**sysd, eps=eps, rtol=1e-3, n_grid=N_GRID), args.repeat)
     gamma = 2.0 * search.gamma_min
-    t_magnus, sol = timed(lambda: solve_periodic_riccati(**sysd, gamma=gamma, eps=eps, n_grid=N_GRID),
-                          args.repeat)
-    t_ode, sol_ode = timed(lambda: solve_periodic_riccati(**sysd, gamma=gamma, eps=eps, n_grid=N_GRID,
-                                                          method="ode"))
+    t_magnus, sol = timed(lambda: solve_periodic_riccati(**sysd, gamma=gamma, eps=eps, n_grid=N_GRID), args.repeat)
+    t_ode, sol_ode = timed(lambda: solve_periodic_riccati(**sysd, gamma=gamma, eps=eps, n_grid=N_GRID, method="ode"))
     diff = np.max(np.linalg.norm(sol.P - sol_ode.P, axis=(1, 2)) / np.linalg.norm(sol_ode.P, axis=(1, 2)))
     # the same system given as samples (cubic spline): no Python callable in the loop
     ts = np.linspace(0.0, sysd["period"], 401)
@@ -77,13 +75,19 @@ def main() -> None:
     t_sampled, _ = timed(lambda: solve_periodic_riccati(**sampled, gamma=gamma, eps=eps, n_grid=N_GRID), args.repeat)
 
     print(f"system: n = {N_STATE}, m_w = {M_W}, m_u = {M_U}, grid = {N_GRID} points, period = {sysd['period']} s")
-    print(f"find_gamma_min (rtol 1e-3): {t_search:8.3f} s   gamma_min = {search.gamma_min:.6g}, "
-          f"infeasible = {search.gamma_infeasible:.6g}, {len(search.history)} trials "
-          f"({t_search / len(search.history) * 1e3:.1f} ms/trial)")
-    print(f"solve, method='magnus'    : {t_magnus:8.3f} s   gamma = {gamma:.6g}, rho(M) = {sol.spectral_radius:.4f}, "
-          f"residual = {sol.residual:.2e}, iterations = {sol.iterations}")
-    print(f"solve, method='ode'       : {t_ode:8.3f} s   residual = {sol_ode.residual:.2e}, "
-          f"iterations = {sol_ode.iterations}")
+    print(
+        f"find_gamma_min (rtol 1e-3): {t_search:8.3f} s   gamma_min = {search.gamma_min:.6g}, "
+        f"infeasible = {search.gamma_infeasible:.6g}, {len(search.history)} trials "
+        f"({t_search / len(search.history) * 1e3:.1f} ms/trial)"
+    )
+    print(
+        f"solve, method='magnus'    : {t_magnus:8.3f} s   gamma = {gamma:.6g}, rho(M) = {sol.spectral_radius:.4f}, "
+        f"residual = {sol.residual:.2e}, iterations = {sol.iterations}"
+    )
+    print(
+        f"solve, method='ode'       : {t_ode:8.3f} s   residual = {sol_ode.residual:.2e}, "
+        f"iterations = {sol_ode.iterations}"
+    )
     print(f"solve, 'magnus', sampled : {t_sampled:8.3f} s   (A, B2 as 401 samples; the callables cost the rest)")
     print(f"max relative difference magnus vs ode on the grid: {diff:.2e}")
     print(f"ratio ode / magnus (single solve): {t_ode / t_magnus:8.1f}")

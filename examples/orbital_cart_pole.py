@@ -11,9 +11,19 @@ import time
 
 import numpy as np
 
-from hinfwalk.orbital import (TransverseOutputFeedback, TransverseStateFeedback, design_hinf, design_lqr, design_output_feedback,
-                              deviation_check, find_orbit, gamma_min, gamma_min_output_feedback, linearize_transverse,
-                              poincare_certificate)
+from hinfwalk.orbital import (
+    TransverseOutputFeedback,
+    TransverseStateFeedback,
+    design_hinf,
+    design_lqr,
+    design_output_feedback,
+    deviation_check,
+    find_orbit,
+    gamma_min,
+    gamma_min_output_feedback,
+    linearize_transverse,
+    poincare_certificate,
+)
 from hinfwalk.orbital.models import cart_pole
 
 AMPLITUDE = 1.0  # rad: the swing's turning point (57 degrees from hanging)
@@ -46,7 +56,9 @@ def main(verbose: bool = True) -> dict:
     out["filter_spectral_radius"] = of.filter.spectral_radius
     out["conditions_ok"] = all(c["ok"] for c in of.conditions.values())
     # the output feedback's own gamma_min (16) and (17) together: the design's gamma must exceed it
-    out["gamma_min_output_feedback"] = gamma_min_output_feedback(sys, lin, Q=Q, R=1.0, sigma_w=0.1, sigma_y=1e-3, rtol=1e-2).gamma_min
+    out["gamma_min_output_feedback"] = gamma_min_output_feedback(
+        sys, lin, Q=Q, R=1.0, sigma_w=0.1, sigma_y=1e-3, rtol=1e-2
+    ).gamma_min
     sf = TransverseStateFeedback(lqr)
     cert = poincare_certificate(sys, lin, sf, dt=1e-3)
     out["lqr_certificate_radius"] = cert.spectral_radius

@@ -23,12 +23,21 @@ import time
 
 import numpy as np
 
-from hinfwalk.orbital import (TransverseStateFeedback, deviation_check, design_hinf, design_lqr, find_orbit, gamma_min,
-                              linearize_transverse, poincare_certificate, simulate)
+from hinfwalk.orbital import (
+    TransverseStateFeedback,
+    design_hinf,
+    design_lqr,
+    deviation_check,
+    find_orbit,
+    gamma_min,
+    linearize_transverse,
+    poincare_certificate,
+    simulate,
+)
 from hinfwalk.orbital.models import compass_gait
 
-PASSIVE_GUESS = [-0.22, 0.32, 1.1, 0.38]   # post-impact (theta_st, theta_sw, rates): near the symmetric gait
-HIP_TORQUE = -2.0                          # N m, constant: the flat-ground nominal orbit
+PASSIVE_GUESS = [-0.22, 0.32, 1.1, 0.38]  # post-impact (theta_st, theta_sw, rates): near the symmetric gait
+HIP_TORQUE = -2.0  # N m, constant: the flat-ground nominal orbit
 
 
 def fell(x) -> str | None:
@@ -44,7 +53,9 @@ def basin(system, lin, controller, amplitudes, *, feedforward=None, steps: int =
         good = 0
         for phi in np.linspace(0, 2 * np.pi, 8, endpoint=False):
             x0 = xs * (1 + a * np.array([np.cos(phi), np.cos(phi), np.sin(phi), np.sin(phi)]))
-            run = simulate(system, x0, controller=controller, t_final=steps * lin.period * 2, impacts=steps, dt=2e-3, failure=fell)
+            run = simulate(
+                system, x0, controller=controller, t_final=steps * lin.period * 2, impacts=steps, dt=2e-3, failure=fell
+            )
             if run.status == "completed" and len(run.impacts) == steps:
                 d = np.linalg.norm(lin.coordinate_jacobian[0] @ (run.impacts[-1]["x_plus"] - xs))
                 good += d < 0.1 * np.linalg.norm(lin.coordinate_jacobian[0] @ (x0 - xs)) + 1e-3

@@ -32,18 +32,28 @@ def main(certificate: bool = True, out: Path = Path("out/examples")) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     gait_file = gait.save(out / "my_biped_gait.json")
     m = gait.meta["margins"]
-    print(f"gait: {gait.step_length:.3f} m at {gait.speed:.3f} m/s, period {gait.period:.3f} s, "
-          f"delta^2 Psi = {m['delta2_psi']:.3f}, peak torque {m['peak_torque']:.1f} N m -> {gait_file}")
+    print(
+        f"gait: {gait.step_length:.3f} m at {gait.speed:.3f} m/s, period {gait.period:.3f} s, "
+        f"delta^2 Psi = {m['delta2_psi']:.3f}, peak torque {m['peak_torque']:.1f} N m -> {gait_file}"
+    )
 
     # 2. a scenario on this robot: the robust H-inf output feedback from joint positions, 5 % off the orbit
-    scenario = scenario_from_dict({
-        "name": "my_biped_undisturbed", "robot": str(ROBOT), "gait": str(gait_file), "steps": 15,
-        "controller": {"type": "hinf_output_feedback"}, "initial": {"deviation": 0.05},
-    })
+    scenario = scenario_from_dict(
+        {
+            "name": "my_biped_undisturbed",
+            "robot": str(ROBOT),
+            "gait": str(gait_file),
+            "steps": 15,
+            "controller": {"type": "hinf_output_feedback"},
+            "initial": {"deviation": 0.05},
+        }
+    )
     designs = Syntheses(gait)
     run = run_scenario(scenario, designs)
     r = run.metrics
-    print(f"walk: {r['status']}, {r['steps']} steps, Poincare deviation {r['max_poincare_deviation']:.4f} -> {r['final_poincare_deviation']:.2e} rad/s")
+    print(
+        f"walk: {r['status']}, {r['steps']} steps, Poincare deviation {r['max_poincare_deviation']:.4f} -> {r['final_poincare_deviation']:.2e} rad/s"
+    )
     run.result.plot(out / "my_biped_walk.png")  # the limit cycle, joints, torques, normal force
     print(f"figure: {out / 'my_biped_walk.png'}")
 
@@ -52,11 +62,22 @@ def main(certificate: bool = True, out: Path = Path("out/examples")) -> dict:
     if certificate:
         ctrl = controller(gait, "hinf_output_feedback", designs=designs, contact_aware=False, torque_limit=False)
         section = 0.5 * (gait.theta_plus + gait.theta_minus)
-        cert = poincare_jacobian(Simulator(model, ctrl, mode="continuous", options=SimOptions(max_substep=2.5e-4)), gait,
-                                 z_star=ctrl.nominal_state(section), section=section)
+        cert = poincare_jacobian(
+            Simulator(model, ctrl, mode="continuous", options=SimOptions(max_substep=2.5e-4)),
+            gait,
+            z_star=ctrl.nominal_state(section),
+            section=section,
+        )
         rho = cert.spectral_radius
-        print(f"certificate: spectral radius of the Poincare map's Jacobian {rho:.4f} ({'stable' if rho < 1 else 'NOT stable'})")
-    return {"status": r["status"], "steps": r["steps"], "final_deviation": r["final_poincare_deviation"], "spectral_radius": rho}
+        print(
+            f"certificate: spectral radius of the Poincare map's Jacobian {rho:.4f} ({'stable' if rho < 1 else 'NOT stable'})"
+        )
+    return {
+        "status": r["status"],
+        "steps": r["steps"],
+        "final_deviation": r["final_poincare_deviation"],
+        "spectral_radius": rho,
+    }
 
 
 if __name__ == "__main__":

@@ -29,7 +29,9 @@ print(len(names))
 def test_imports_and_plots_leave_the_backend_alone():
     from pathlib import Path
 
-    r = subprocess.run([sys.executable, "-c", _NOTEBOOK, str(Path(__file__).parent)], capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-c", _NOTEBOOK, str(Path(__file__).parent)], capture_output=True, text=True, timeout=600
+    )
     assert r.returncode == 0, r.stderr
     assert int(r.stdout.split()[-1]) > 50  # every module of every subpackage was imported
 
@@ -53,24 +55,61 @@ def synthetic_run(fall: bool = True, spike: bool = True):
         grf[-5:, 1] = 1.0  # the foot unloads before the fall
     z = lambda *s: np.zeros(s)  # noqa: E731
     return SimResult(
-        t=t, q=q, dq=dq, torque=np.sin(np.outer(t, np.arange(1, n_u + 1))), grf=grf, step=step, stance_foot=z(M, 2),
-        controller_state=z(M, 0), measurement=z(M, n), diagnostics=z(M, 0), impact_t=np.array([0.3]), impact_q_minus=z(1, n),
-        impact_dq_minus=z(1, n), impact_q_plus=z(1, n), impact_dq_plus=z(1, n), impact_impulse=z(1, 2), impact_slope=z(1),
-        section_t=z(0), section_x=z(0, 2 * n), section_z=z(0, 0), section_step=np.zeros(0, dtype=int),
-        status="fall" if fall else "completed", fall_reason="stance foot slipped at t = 0.599 s" if fall else None, end_time=float(t[-1]),
-        meta={"robot": "rabbit", "scenario": "made_up", "controller": "hzd", "engine": "mujoco", "friction_coefficient": 0.6,
-              "coordinate_labels": ["q1 stance tibia", "q2 stance knee", "q3 stance hip", "q4 swing hip", "q5 swing knee"],
-              "torque_labels": ["stance knee", "stance hip", "swing hip", "swing knee"], "phase_row": [1.0, 0.5, 0, 0, 0], "weight": 313.9},
+        t=t,
+        q=q,
+        dq=dq,
+        torque=np.sin(np.outer(t, np.arange(1, n_u + 1))),
+        grf=grf,
+        step=step,
+        stance_foot=z(M, 2),
+        controller_state=z(M, 0),
+        measurement=z(M, n),
+        diagnostics=z(M, 0),
+        impact_t=np.array([0.3]),
+        impact_q_minus=z(1, n),
+        impact_dq_minus=z(1, n),
+        impact_q_plus=z(1, n),
+        impact_dq_plus=z(1, n),
+        impact_impulse=z(1, 2),
+        impact_slope=z(1),
+        section_t=z(0),
+        section_x=z(0, 2 * n),
+        section_z=z(0, 0),
+        section_step=np.zeros(0, dtype=int),
+        status="fall" if fall else "completed",
+        fall_reason="stance foot slipped at t = 0.599 s" if fall else None,
+        end_time=float(t[-1]),
+        meta={
+            "robot": "rabbit",
+            "scenario": "made_up",
+            "controller": "hzd",
+            "engine": "mujoco",
+            "friction_coefficient": 0.6,
+            "coordinate_labels": [
+                "q1 stance tibia",
+                "q2 stance knee",
+                "q3 stance hip",
+                "q4 swing hip",
+                "q5 swing knee",
+            ],
+            "torque_labels": ["stance knee", "stance hip", "swing hip", "swing knee"],
+            "phase_row": [1.0, 0.5, 0, 0, 0],
+            "weight": 313.9,
+        },
     )
 
 
 def _assert_labelled(fig):
     for ax in fig.axes:
         assert ax.get_ylabel().strip(), f"axes {ax.get_title()!r} has no y label"
-        twin = any(o is not ax and o.bbox.bounds == ax.bbox.bounds for o in fig.axes)  # a twinx shares its partner's x label
+        twin = any(
+            o is not ax and o.bbox.bounds == ax.bbox.bounds for o in fig.axes
+        )  # a twinx shares its partner's x label
         assert ax.get_xlabel().strip() or twin, f"axes {ax.get_title()!r} has no x label"
         for label in (ax.get_xlabel(), ax.get_ylabel()):
-            assert not label or ("(" in label and label.endswith(")")), f"no unit in {label!r}"  # every axis has its unit, "(1)" for a ratio
+            assert not label or ("(" in label and label.endswith(")")), (
+                f"no unit in {label!r}"
+            )  # every axis has its unit, "(1)" for a ratio
 
 
 def test_run_figure_names_joints_units_fall_engine_and_clips_impact_peaks(tmp_path):
@@ -84,7 +123,9 @@ def test_run_figure_names_joints_units_fall_engine_and_clips_impact_peaks(tmp_pa
     assert {"q1 stance tibia", "q5 swing knee", "stance knee", "swing knee"} <= names  # joints named, not tau1..tau4
     assert any(n.startswith("fall at t = ") for n in names)  # a labelled fall marker
     force = next(ax for ax in fig.axes if ax.get_ylabel().startswith("stance ground force"))
-    assert force.get_ylim()[1] < 1000 and "impact peaks up to 15 kN" in force.get_title()  # the 15 kN millisecond off the scale
+    assert (
+        force.get_ylim()[1] < 1000 and "impact peaks up to 15 kN" in force.get_title()
+    )  # the 15 kN millisecond off the scale
     calm = synthetic_run(fall=False, spike=False).plot()
     force = next(ax for ax in calm.axes if ax.get_ylabel().startswith("stance ground force"))
     assert "impact peaks" not in force.get_title() and force.get_ylim()[1] >= 300

@@ -81,7 +81,7 @@ def test_stale_temporaries_are_removed_and_live_ones_kept(cache):
 
 def test_a_killed_compile_is_cleaned_at_the_next_compile(cache, tmp_path):
     slow_cc = tmp_path / "slowcc"
-    slow_cc.write_text(f"#!/bin/sh\nsleep 60\nexec {C._compiler()} \"$@\"\n")
+    slow_cc.write_text(f'#!/bin/sh\nsleep 60\nexec {C._compiler()} "$@"\n')
     slow_cc.chmod(0o755)
     script = textwrap.dedent(
         """
@@ -111,7 +111,7 @@ def test_a_killed_compile_is_cleaned_at_the_next_compile(cache, tmp_path):
 
 def test_concurrent_processes_compile_a_library_once(cache, tmp_path):
     slow_cc = tmp_path / "slowcc"
-    slow_cc.write_text(f"#!/bin/sh\nsleep 2\nexec {C._compiler()} \"$@\"\n")
+    slow_cc.write_text(f'#!/bin/sh\nsleep 2\nexec {C._compiler()} "$@"\n')
     slow_cc.chmod(0o755)
     log = tmp_path / "log.jsonl"
     script = textwrap.dedent(
@@ -124,7 +124,9 @@ def test_concurrent_processes_compile_a_library_once(cache, tmp_path):
         """
     )
     env = {**os.environ, "HINFWALK_CACHE": str(cache), "CC": str(slow_cc), "HINFWALK_COMPILE_LOG": str(log)}
-    procs = [subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE, text=True) for _ in range(3)]
+    procs = [
+        subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE, text=True) for _ in range(3)
+    ]
     outs = [p.communicate(timeout=120)[0] for p in procs]
     assert all(p.returncode == 0 for p in procs)
     assert all(float(o) == pytest.approx(2 * np.sin(1.0) + 3.0) for o in outs)
@@ -169,7 +171,9 @@ def test_compile_modes(cache, monkeypatch):
     monkeypatch.setenv("HINFWALK_COMPILE", "cached")
     fn = _fn("moded")
     vm = C.compile_function(fn)
-    assert vm is fn and vm.class_name() == "SXFunction" and not list(cache.glob("moded_*.so"))  # not cached: the VM, nothing compiled
+    assert (
+        vm is fn and vm.class_name() == "SXFunction" and not list(cache.glob("moded_*.so"))
+    )  # not cached: the VM, nothing compiled
     monkeypatch.setenv("HINFWALK_COMPILE", "always")
     compiled = C.compile_function(_fn("moded"))
     assert compiled is not fn and len(list(cache.glob("moded_*.so"))) == 1

@@ -69,7 +69,9 @@ def bad_files(tmp_path_factory):
     (d / "big_deviation.toml").write_text('name = "x"\n[initial]\ndeviation = 0.9\n')
     (d / "steep_slope.toml").write_text('name = "x"\n[terrain]\nslopes_deg = [45.0]\n')
     (d / "many_slopes.toml").write_text('name = "x"\n[terrain]\nslopes_deg = [' + ", ".join(["1.0"] * 20_000) + "]\n")
-    (d / "negative_friction.toml").write_text('name = "x"\n[disturbances]\nfriction = true\nfriction_coefficients = [0.0, -1.0, 1.0, 1.0, 1.0]\n')
+    (d / "negative_friction.toml").write_text(
+        'name = "x"\n[disturbances]\nfriction = true\nfriction_coefficients = [0.0, -1.0, 1.0, 1.0, 1.0]\n'
+    )
     (d / "negative_mu.toml").write_text('name = "x"\n[terrain]\nfriction_coefficient = -0.3\n')
     (d / "mujoco_pinned.toml").write_text('name = "x"\nengine = "mujoco"\ncontact = "pinned"\n')
     (d / "missing_robot.toml").write_text('name = "x"\nrobot = "no_robot_here.toml"\n')
@@ -77,9 +79,13 @@ def bad_files(tmp_path_factory):
     three = (ROBOTS / "three_link.toml").read_text()
     (d / "heavy_robot.toml").write_text(three.replace("mass = 25.0", "mass = 1e300", 1))
     assert "mass = 1e300" in (d / "heavy_robot.toml").read_text()
-    (d / "negative_mu_robot.toml").write_text(three.replace("friction_coefficient = 0.6", "friction_coefficient = -0.5", 1))
+    (d / "negative_mu_robot.toml").write_text(
+        three.replace("friction_coefficient = 0.6", "friction_coefficient = -0.5", 1)
+    )
     (d / "negative_joint_friction.toml").write_text(three + "\n[disturbances]\njoint_friction = [0.0, -1.0, 1.0]\n")
-    (d / "unknown_robot_key.toml").write_text(three.replace('name = "three_link"', 'name = "three_link"\nweight = 3', 1))
+    (d / "unknown_robot_key.toml").write_text(
+        three.replace('name = "three_link"', 'name = "three_link"\nweight = 3', 1)
+    )
     urdf = (ROBOTS / "rabbit.urdf").read_text()
     (d / "truncated.urdf").write_text(urdf[: len(urdf) // 3])
     (d / "bad_parent.urdf").write_text(urdf.replace('<parent link="left_femur"/>', '<parent link="nope"/>', 1))
@@ -133,11 +139,20 @@ BAD = {
     "unknown robot": (["model", "info", "--robot", "nope"], "unknown robot 'nope'"),
     "missing robot description": (["model", "info", "--robot", "{d}/none.toml"], "no robot description"),
     "truncated URDF": (["model", "info", "--robot", "{d}/truncated.urdf"], "not well-formed XML at line"),
-    "URDF joint with an undefined parent": (["model", "info", "--robot", "{d}/bad_parent.urdf"], "parent link 'nope' is not defined"),
+    "URDF joint with an undefined parent": (
+        ["model", "info", "--robot", "{d}/bad_parent.urdf"],
+        "parent link 'nope' is not defined",
+    ),
     "XML that is not a URDF": (["model", "info", "--robot", "{d}/not_robot.urdf"], "not <robot>"),
     "robot of 1e300 kg": (["model", "info", "--robot", "{d}/heavy_robot.toml"], "links[0].mass"),
-    "robot with negative ground friction": (["model", "info", "--robot", "{d}/negative_mu_robot.toml"], "contact.friction_coefficient"),
-    "robot with negative joint friction": (["model", "info", "--robot", "{d}/negative_joint_friction.toml"], "joint_friction"),
+    "robot with negative ground friction": (
+        ["model", "info", "--robot", "{d}/negative_mu_robot.toml"],
+        "contact.friction_coefficient",
+    ),
+    "robot with negative joint friction": (
+        ["model", "info", "--robot", "{d}/negative_joint_friction.toml"],
+        "joint_friction",
+    ),
     "robot with an unknown key": (["model", "info", "--robot", "{d}/unknown_robot_key.toml"], "weight"),
     "gait with a negative step length": (["gait", "info", "{d}/negative_step.json"], "step_length must be > 0"),
     "gait with a NaN period": (["gait", "info", "{d}/nan_period.json"], "period must be finite"),
@@ -169,7 +184,10 @@ BAD = {
     "negative joint friction coefficients": (["simulate", "{d}/negative_friction.toml"], "friction_coefficients"),
     "negative ground mu": (["simulate", "{d}/negative_mu.toml"], "terrain.friction_coefficient"),
     "MuJoCo with pinned contact": (["simulate", "{d}/mujoco_pinned.toml"], "engine = 'mujoco'"),
-    "engine bullet": (["simulate", "undisturbed", "--engine", "bullet", "--out", "{d}/runs"], "--engine must be 'rigid' or 'mujoco'"),
+    "engine bullet": (
+        ["simulate", "undisturbed", "--engine", "bullet", "--out", "{d}/runs"],
+        "--engine must be 'rigid' or 'mujoco'",
+    ),
     "steps 0 on the command line": (["simulate", "undisturbed", "--steps", "0", "--out", "{d}/runs"], "steps"),
     "fps 0": (["animate", "{d}/garbage.npz", "--fps", "0"], "--fps"),
     "negative duration": (["demo", "--duration", "-1"], "--duration"),
@@ -193,9 +211,18 @@ BAD = {
     "atlas out is a dangling link": (["atlas", "smoke", "--out", "{d}/dangling"], "does not exist"),
     "demo out is a file": (["demo", "--out", "{d}/a_file"], "is a file"),
     # no silent overwrite, concurrent runs
-    "gait plot over an existing figure": (["gait", "plot", "--out", "{d}/existing.png"], "already exists; pass --force"),
-    "simulate over an earlier run": (["simulate", "undisturbed", "--out", "{d}/existing"], "already exists; pass --force"),
-    "simulate while another writes": (["simulate", "undisturbed", "--out", "{d}/busy"], "another hinfwalk process (pid"),
+    "gait plot over an existing figure": (
+        ["gait", "plot", "--out", "{d}/existing.png"],
+        "already exists; pass --force",
+    ),
+    "simulate over an earlier run": (
+        ["simulate", "undisturbed", "--out", "{d}/existing"],
+        "already exists; pass --force",
+    ),
+    "simulate while another writes": (
+        ["simulate", "undisturbed", "--out", "{d}/busy"],
+        "another hinfwalk process (pid",
+    ),
 }
 
 
@@ -240,7 +267,13 @@ def battery(bad_files):
     import json
 
     cases = {case: [a.format(d=bad_files) for a in args] for case, (args, _) in BAD.items()}
-    r = subprocess.run([sys.executable, "-c", _DRIVER, str(bad_files), json.dumps(cases)], capture_output=True, text=True, timeout=900, env={**__import__("os").environ, "COLUMNS": "80"})
+    r = subprocess.run(
+        [sys.executable, "-c", _DRIVER, str(bad_files), json.dumps(cases)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env={**__import__("os").environ, "COLUMNS": "80"},
+    )
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout.splitlines()[-1])
 
@@ -276,8 +309,12 @@ def test_sigint_during_simulate_exits_130_and_writes_nothing(tmp_path):
 
     out = tmp_path / "runs"
     # on MuJoCo (real-time factor ~7): 500 steps take ~40 s; the rigid engine, its design stored, walks them in < 0.5 s
-    p = subprocess.Popen([HINFWALK, "simulate", "undisturbed", "--steps", "500", "--engine", "mujoco", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [HINFWALK, "simulate", "undisturbed", "--steps", "500", "--engine", "mujoco", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     lock = out / ".undisturbed_mujoco.npz.lock"
     t0 = time.monotonic()
     while not lock.exists() and p.poll() is None and time.monotonic() - t0 < 120:
@@ -287,7 +324,9 @@ def test_sigint_during_simulate_exits_130_and_writes_nothing(tmp_path):
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=60)
     assert p.returncode == 130, (stdout, stderr)
-    assert "Traceback" not in stderr and stderr.strip().splitlines() == ["interrupted; nothing was written (rerun the command to start again)"]
+    assert "Traceback" not in stderr and stderr.strip().splitlines() == [
+        "interrupted; nothing was written (rerun the command to start again)"
+    ]
     assert not out.exists()
 
 
@@ -356,14 +395,24 @@ def test_export_csv_and_parquet_hold_the_samples_with_units_and_metadata(saved_r
     assert table.num_rows == len(res.t) and {"t", "theta", "q1", "dq3", "tau2", "Fy"} <= set(table.column_names)
     np.testing.assert_array_equal(table.column("q2").to_numpy(), res.q[:, 1])
     units = {f.name: f.metadata[b"unit"].decode() for f in table.schema}
-    assert units["t"] == "s" and units["q1"] == "rad" and units["dq2"] == "rad/s" and units["tau1"] == "N m" and units["Fy"] == "N"
+    assert (
+        units["t"] == "s"
+        and units["q1"] == "rad"
+        and units["dq2"] == "rad/s"
+        and units["tau1"] == "N m"
+        and units["Fy"] == "N"
+    )
     info = json.loads(table.schema.metadata[b"hinfwalk"])
     assert info["robot"] == "three_link" and info["scenario"] == "three_link_undisturbed" and info["engine"] == "rigid"
     assert info["controller"] == "hinf_output_feedback" and info["hinfwalk_version"] == __version__
     assert run("export", f"{saved_run}.npz", "--format", "csv").returncode == 0
     lines = open(f"{saved_run}.csv").read().splitlines()
     comments = [ln for ln in lines if ln.startswith("#")]
-    assert "# robot: three_link" in comments and "# engine: rigid" in comments and any(ln.startswith("# units: t [s], step [1]") for ln in comments)
+    assert (
+        "# robot: three_link" in comments
+        and "# engine: rigid" in comments
+        and any(ln.startswith("# units: t [s], step [1]") for ln in comments)
+    )
     rows = list(csv.reader([ln for ln in lines if not ln.startswith("#")]))
     assert rows[0][:3] == ["t", "step", "theta"] and len(rows) == len(res.t) + 1 and float(rows[-1][0]) == res.t[-1]
     # a second export into the same file is refused, --force replaces it
@@ -377,7 +426,11 @@ def test_to_pandas_carries_units_and_metadata(saved_run):
     from hinfwalk.sim import SimResult
 
     df = SimResult.load(saved_run).to_pandas()
-    assert list(df.columns[:3]) == ["t", "step", "theta"] and df.attrs["units"]["Fy"] == "N" and df.attrs["robot"] == "three_link"
+    assert (
+        list(df.columns[:3]) == ["t", "step", "theta"]
+        and df.attrs["units"]["Fy"] == "N"
+        and df.attrs["robot"] == "three_link"
+    )
 
 
 def test_a_stale_lock_is_taken_over_and_mujoco_runs_sit_beside_rigid_ones(tmp_path):
@@ -389,22 +442,33 @@ def test_a_stale_lock_is_taken_over_and_mujoco_runs_sit_beside_rigid_ones(tmp_pa
     (tmp_path / ".three_link_undisturbed.npz.lock").write_text(f"{dead.pid}\n")
     r = run("simulate", "three_link_undisturbed", "--steps", "2", "--out", str(tmp_path), "--json")
     assert r.returncode == 0, r.stderr
-    r = run("simulate", "three_link_undisturbed", "--steps", "2", "--out", str(tmp_path), "--engine", "mujoco", "--json")
+    r = run(
+        "simulate", "three_link_undisturbed", "--steps", "2", "--out", str(tmp_path), "--engine", "mujoco", "--json"
+    )
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["files"][0].endswith("three_link_undisturbed_mujoco.npz")
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == sorted(f"three_link_undisturbed{e}{x}" for e in ("", "_mujoco") for x in (".npz", ".json", ".metrics.json")), names
+    assert names == sorted(
+        f"three_link_undisturbed{e}{x}" for e in ("", "_mujoco") for x in (".npz", ".json", ".metrics.json")
+    ), names
 
 
 def test_a_push_after_the_last_step_is_a_stated_warning(tmp_path):
     sc = tmp_path / "late_push.toml"
-    sc.write_text('name = "late_push"\nrobot = "three_link"\nsteps = 2\n[disturbances]\npush = [5.0, 0.0]\npush_time = 100.0\n')
+    sc.write_text(
+        'name = "late_push"\nrobot = "three_link"\nsteps = 2\n[disturbances]\npush = [5.0, 0.0]\npush_time = 100.0\n'
+    )
     r = run("simulate", str(sc), "--out", str(tmp_path / "runs"))
     assert r.returncode == 0, r.stderr
-    assert "warning: disturbances.push_time = 100 s is after the run's expected end" in r.stderr and "the push will not happen" in r.stderr
+    assert (
+        "warning: disturbances.push_time = 100 s is after the run's expected end" in r.stderr
+        and "the push will not happen" in r.stderr
+    )
     first = r.stdout.splitlines()[0]
     assert first.startswith("late_push (three_link, rigid): walked 2 steps") and len(first) <= 100
-    assert all(len(ln) <= 100 for ln in r.stdout.splitlines() if not ln.startswith("wrote ")), r.stdout  # a path is as long as it is
+    assert all(len(ln) <= 100 for ln in r.stdout.splitlines() if not ln.startswith("wrote ")), (
+        r.stdout
+    )  # a path is as long as it is
 
 
 def test_files_named_in_a_scenario_are_relative_to_it(tmp_path):
@@ -430,7 +494,9 @@ def test_files_named_in_a_scenario_are_relative_to_it(tmp_path):
         sc = load_scenario(Path("..") / "mine" / "sc.toml")
     finally:
         os.chdir(cwd)
-    assert Path(sc.robot) == Path("..") / "mine" / "bot.toml" and Path(sc.gait) == Path("..") / "mine" / "gaits" / "g.json"
+    assert (
+        Path(sc.robot) == Path("..") / "mine" / "bot.toml" and Path(sc.gait) == Path("..") / "mine" / "gaits" / "g.json"
+    )
 
 
 def test_a_byte_order_mark_is_not_toml(tmp_path):
@@ -458,7 +524,9 @@ def test_hinf_gains_saved_over_the_step(tmp_path):
 
     r = run("control", "gains", "--robot", "three_link", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
-    assert max(len(ln) for ln in r.stdout.splitlines() if not ln.startswith("wrote ")) <= 80, r.stdout  # the matrices in blocks that fit
+    assert max(len(ln) for ln in r.stdout.splitlines() if not ln.startswith("wrote ")) <= 80, (
+        r.stdout
+    )  # the matrices in blocks that fit
     g = np.load(tmp_path / "gains.npz")
     n, n_u = 3, 2
     assert g["K"].shape[1:] == (n_u, 2 * n) and g["L"].shape[1:] == (2 * n, n) and g["P"].shape[1:] == (2 * n, 2 * n)
@@ -480,7 +548,9 @@ def test_files_named_in_an_atlas_spec_are_relative_to_it(tmp_path):
         "[families.slope_down]\nhi = 4.0\nresolution = 2.0\n"
     )
     spec = load_spec(tmp_path / "specs" / "mine.toml")  # read from this test's working folder, not from specs/
-    assert Path(spec.gait) == tmp_path / "specs" / "g.json" and Path(spec.base["robot"]) == tmp_path / "specs" / "bot.toml"
+    assert (
+        Path(spec.gait) == tmp_path / "specs" / "g.json" and Path(spec.base["robot"]) == tmp_path / "specs" / "bot.toml"
+    )
     make_plan(spec, code_version())  # every case's scenario loads (robot and gait found)
 
 

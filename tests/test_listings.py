@@ -46,12 +46,37 @@ def atlas_folder(tmp_path_factory):
     from hinfwalk.experiments.atlas.store import MAX_SCHEMA, write_table
 
     d = tmp_path_factory.mktemp("atlas")
-    base = {"spec": "t", "design": "hzd", "design_label": "HZD", "family": "slope_down", "family_label": "down", "unit": "deg", "direction": "max",
-            "lo": 0.0, "hi": 8.0, "resolution": 2.0, "baseline_survived": True, "max_magnitude": 2.0, "capped": False, "first_failure": 4.0,
-            "fall_reason": "stance foot slipped (|F_x/F_y| = 0.87 > mu = 0.6) at t = 0.6 s", "evaluations": 4, "probe_magnitudes": [1.0],
-            "probe_survived": [True], "probe_max_poincare_deviation": [0.05], "probe_time_10_steps": [None], "paper_claim": 2.0, "claim_met": True,
-            "note": "", "survived_beyond": [21.0, 22.0]}
-    rows = [dict(base, design=dsg, family=fam) for dsg in ("hzd", "hinf_output_feedback_robust_with_a_long_name") for fam in ("slope_down", "measurement_sine", "alternating_slope", "joint_friction_scale")]
+    base = {
+        "spec": "t",
+        "design": "hzd",
+        "design_label": "HZD",
+        "family": "slope_down",
+        "family_label": "down",
+        "unit": "deg",
+        "direction": "max",
+        "lo": 0.0,
+        "hi": 8.0,
+        "resolution": 2.0,
+        "baseline_survived": True,
+        "max_magnitude": 2.0,
+        "capped": False,
+        "first_failure": 4.0,
+        "fall_reason": "stance foot slipped (|F_x/F_y| = 0.87 > mu = 0.6) at t = 0.6 s",
+        "evaluations": 4,
+        "probe_magnitudes": [1.0],
+        "probe_survived": [True],
+        "probe_max_poincare_deviation": [0.05],
+        "probe_time_10_steps": [None],
+        "paper_claim": 2.0,
+        "claim_met": True,
+        "note": "",
+        "survived_beyond": [21.0, 22.0],
+    }
+    rows = [
+        dict(base, design=dsg, family=fam)
+        for dsg in ("hzd", "hinf_output_feedback_robust_with_a_long_name")
+        for fam in ("slope_down", "measurement_sine", "alternating_slope", "joint_friction_scale")
+    ]
     write_table(d / "max_magnitude.parquet", rows, MAX_SCHEMA)
     return d
 
@@ -62,7 +87,9 @@ def listings(request, atlas_folder):
     if request.param == "COLUMNS=80":
         env["COLUMNS"] = "80"
     cases = [[a.format(atlas=atlas_folder) for a in args] for args in LISTINGS]
-    r = subprocess.run([sys.executable, "-c", _DRIVER, json.dumps(cases)], capture_output=True, text=True, env=env, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-c", _DRIVER, json.dumps(cases)], capture_output=True, text=True, env=env, timeout=600
+    )
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout.splitlines()[-1])
 
@@ -84,4 +111,6 @@ def test_names_are_never_cut(listings):
     assert set(FAMILIES) <= words and set(list_specs()) <= words  # the keys a spec needs
     show = listings[str(LISTINGS.index(["atlas", "show", "{atlas}"]))]["out"]
     assert "hinf_output_feedback_robust_with_a_long_name" in show.split() and "joint_friction_scale" in show.split()
-    assert "walks again at 21, 22" in show and "--json" in show  # non-monotone survival shown; what is not shown is said
+    assert (
+        "walks again at 21, 22" in show and "--json" in show
+    )  # non-monotone survival shown; what is not shown is said

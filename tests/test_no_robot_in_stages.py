@@ -30,7 +30,10 @@ MARKER = "# robot-independent:"
 
 #: (pattern, what it is); matched against code without comments and strings
 PATTERNS = [
-    (r"\b(zeros|ones|eye|empty|identity|full)\(\s*\(?\s*(4|5|8|9|10|11|13)\s*[,)]", "an array sized by RABBIT's n, n_u, 2n or 2n_u"),
+    (
+        r"\b(zeros|ones|eye|empty|identity|full)\(\s*\(?\s*(4|5|8|9|10|11|13)\s*[,)]",
+        "an array sized by RABBIT's n, n_u, 2n or 2n_u",
+    ),
     (r"\brange\(\s*(4|5|9|10)\s*\)", "a loop over RABBIT's coordinates"),
     (r"\bslice\(\s*(0|5)\s*,\s*(5|10)\s*\)", "a slice of RABBIT's state"),
     (r"\[\s*(:\s*(5|10)|(5|10)\s*:)\s*\]", "a slice of RABBIT's state"),
@@ -61,7 +64,9 @@ def _files():
 
 
 def test_the_scan_finds_what_it_looks_for():
-    sample = "x = np.zeros(5)\ntheta = q[0] + q[1] / 2\ny = s[:10]\nlimit = 150.0\n# np.zeros(5) in a comment\n'np.eye(5)'\n"
+    sample = (
+        "x = np.zeros(5)\ntheta = q[0] + q[1] / 2\ny = s[:10]\nlimit = 150.0\n# np.zeros(5) in a comment\n'np.eye(5)'\n"
+    )
     hits = [what for _, code in _code_only(sample) for pat, what in PATTERNS if re.search(pat, code)]
     assert len(hits) == 4
 

@@ -28,7 +28,11 @@ def test_names_in_the_stage_table_are_exported(stage):
     pkg = importlib.import_module(f"hinfwalk.{stage}")
     row = _table_rows()[stage]
     # the classes and functions the row names bare (not dotted paths, not method or attribute names)
-    names = {n for n in re.findall(r"`([A-Za-z_][A-Za-z0-9_]*)`", row) if n[0].isupper() or re.search(rf"^def {n}\(", _sources(stage), flags=re.M)}
+    names = {
+        n
+        for n in re.findall(r"`([A-Za-z_][A-Za-z0-9_]*)`", row)
+        if n[0].isupper() or re.search(rf"^def {n}\(", _sources(stage), flags=re.M)
+    }
     missing = sorted(n for n in names if n not in pkg.__all__ and not n.isupper())
     assert not missing, f"ARCHITECTURE.md names {missing} for hinfwalk.{stage}, which does not export them"
 
@@ -51,7 +55,9 @@ def test_no_module_imports_another_modules_private_names():
             m = re.match(r"\s*from (\.+[\w.]*) import (.+)", line)
             if not m or m.group(1).lstrip(".").split(".")[0] in ("_casadi", "_io", "_validation"):
                 continue
-            private = [n.strip().split(" as ")[0] for n in m.group(2).strip("()").split(",") if n.strip().startswith("_")]
+            private = [
+                n.strip().split(" as ")[0] for n in m.group(2).strip("()").split(",") if n.strip().startswith("_")
+            ]
             if private:
                 offenders.append(f"{path.relative_to(ROOT)}:{lineno}: {line.strip()}")
     assert not offenders, "\n".join(offenders)

@@ -43,5 +43,9 @@ def test_readme_commands_are_real_commands():
         words = line.split()
         cmd = cli.commands.get(words[0])
         assert cmd is not None, f"README names `hinfwalk {words[0]}`, which does not exist"
-        if len(words) > 1 and hasattr(cmd, "commands") and words[1] in ("list", "info", "plot", "optimize", "gains", "show", "specs"):
+        if (
+            len(words) > 1
+            and hasattr(cmd, "commands")
+            and words[1] in ("list", "info", "plot", "optimize", "gains", "show", "specs")
+        ):
             assert words[1] in cmd.commands, f"README names `hinfwalk {line}`, which does not exist"

@@ -42,8 +42,17 @@ import numpy as np
 
 from ._io import pid_alive
 
-__all__ = ["FastFunction", "compile_function", "compile_functions", "cache_dir", "clean_stale_temporaries", "default_flags", "DEFAULT_FLAGS",
-           "compile_mode", "COMPILE_MODES"]
+__all__ = [
+    "FastFunction",
+    "compile_function",
+    "compile_functions",
+    "cache_dir",
+    "clean_stale_temporaries",
+    "default_flags",
+    "DEFAULT_FLAGS",
+    "compile_mode",
+    "COMPILE_MODES",
+]
 
 
 def cache_dir() -> Path:
@@ -163,7 +172,9 @@ def compile_functions(fns: list, *, flags: tuple[str, ...] | None = None, verbos
                 t_cc += time.perf_counter() - t  # compile_s: the compiler only
                 if not _compile_source(cc, flags, name, source, lib, verbose):
                     return fns
-    _log_compile(name, digest, len(source) if source is not None else None, t_gen, time.perf_counter() - t_cc, hit, flags)
+    _log_compile(
+        name, digest, len(source) if source is not None else None, t_gen, time.perf_counter() - t_cc, hit, flags
+    )
     return [ca.external(n, str(lib)) for n in names]
 
 
@@ -317,7 +328,11 @@ def clean_stale_temporaries(folder: str | os.PathLike | None = None, max_age: fl
                 if stale:
                     shutil.rmtree(e.path, ignore_errors=True)
                     removed.append(Path(e.path))
-            elif e.name.startswith(".") and e.name.endswith(".lock") and (now - e.stat(follow_symlinks=False).st_mtime > max_age or _unheld(e.path)):
+            elif (
+                e.name.startswith(".")
+                and e.name.endswith(".lock")
+                and (now - e.stat(follow_symlinks=False).st_mtime > max_age or _unheld(e.path))
+            ):
                 os.unlink(e.path)
                 removed.append(Path(e.path))
         except OSError:
@@ -339,8 +354,19 @@ def _log_compile(name, digest, c_bytes, t_gen, t_cc, hit, flags, vm: bool = Fals
     log = os.environ.get("HINFWALK_COMPILE_LOG")
     if not log:
         return
-    rec = {"name": name, "digest": digest, "c_bytes": c_bytes, "codegen_s": round(t_gen, 4), "compile_s": round(t_cc, 4), "cached": hit,
-           "flags": list(flags), "pid": os.getpid(), "time": time.time(), "context": os.environ.get("HINFWALK_COMPILE_CONTEXT"), "vm": vm}
+    rec = {
+        "name": name,
+        "digest": digest,
+        "c_bytes": c_bytes,
+        "codegen_s": round(t_gen, 4),
+        "compile_s": round(t_cc, 4),
+        "cached": hit,
+        "flags": list(flags),
+        "pid": os.getpid(),
+        "time": time.time(),
+        "context": os.environ.get("HINFWALK_COMPILE_CONTEXT"),
+        "vm": vm,
+    }
     with contextlib.suppress(OSError), open(log, "a") as fh:
         fh.write(json.dumps(rec) + "\n")
 
@@ -375,7 +401,8 @@ class FastFunction:
         # column-major views of the buffers, shaped as the function's matrices
         self._in_views = [b.reshape(c, r).T for b, (r, c) in zip(self._in, self._in_shapes)]
         self._out_views = [
-            (float if r * c == 1 else (b if (r == 1 or c == 1) else b.reshape(c, r).T)) for b, (r, c) in zip(self._out, self._out_shapes)
+            (float if r * c == 1 else (b if (r == 1 or c == 1) else b.reshape(c, r).T))
+            for b, (r, c) in zip(self._out, self._out_shapes)
         ]
         self._vector_in = [r == 1 or c == 1 for r, c in self._in_shapes]
         for i, a in enumerate(self._in):

@@ -11,7 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["resolve_beside", "read_toml_text", "result_stem", "atomic_output", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "atomic_save_npz", "to_jsonable", "pid_alive"]
+__all__ = [
+    "resolve_beside",
+    "read_toml_text",
+    "result_stem",
+    "atomic_output",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "atomic_write_json",
+    "atomic_save_npz",
+    "to_jsonable",
+    "pid_alive",
+]
 
 
 #: Suffixes of the files a TOML file may name (robots, gaits, scenarios); a value with one, or with a folder

@@ -21,7 +21,9 @@ gait_app = typer.Typer(help="Gait design: virtual constraints and hybrid zero dy
 app.add_typer(gait_app, name="gait")
 scen_app = typer.Typer(help="The numerical tests of section 5.4 as scenario files.", no_args_is_help=True)
 app.add_typer(scen_app, name="scenarios")
-control_app = typer.Typer(help="Controller syntheses (H-infinity state and output feedback, PD + Luenberger).", no_args_is_help=True)
+control_app = typer.Typer(
+    help="Controller syntheses (H-infinity state and output feedback, PD + Luenberger).", no_args_is_help=True
+)
 app.add_typer(control_app, name="control")
 
 
@@ -47,7 +49,9 @@ def _version_callback(value: bool):
 
 @app.callback()
 def _main_options(
-    version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True, help="Print the version and exit."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version_callback, is_eager=True, help="Print the version and exit."
+    ),
 ):
     """hinfwalk: robust orbital stabilization of underactuated walking robots."""
 
@@ -95,12 +99,24 @@ def _model(robot: str):
 
 
 @robots_app.command("list")
-def robots_list(as_json: bool = typer.Option(False, "--json", help="Print JSON (name, title, n, n_u) instead of names.")):
+def robots_list(
+    as_json: bool = typer.Option(False, "--json", help="Print JSON (name, title, n, n_u) instead of names."),
+):
     """The shipped robots, one name per line."""
     from .model import list_robots, load_description
 
     if as_json:
-        _print_json([{"name": r, "title": (d := load_description(r)).title, "n": d.n, "n_u": sum(1 for lk in d.links if lk.joint is not None and lk.joint.actuated)} for r in list_robots()])
+        _print_json(
+            [
+                {
+                    "name": r,
+                    "title": (d := load_description(r)).title,
+                    "n": d.n,
+                    "n_u": sum(1 for lk in d.links if lk.joint is not None and lk.joint.actuated),
+                }
+                for r in list_robots()
+            ]
+        )
         return
     for name in list_robots():
         print(name)
@@ -109,8 +125,12 @@ def robots_list(as_json: bool = typer.Option(False, "--json", help="Print JSON (
 @model_app.command("info")
 def model_info(
     robot: str = typer.Option("rabbit", help=ROBOT_HELP),
-    rotor_inertia: bool = typer.Option(None, help="Add (or not) the reflected rotor inertia to the actuated joints; default: the description's."),
-    as_json: bool = typer.Option(False, "--json", help="Print the description as JSON (the TOML's content, validated)."),
+    rotor_inertia: bool = typer.Option(
+        None, help="Add (or not) the reflected rotor inertia to the actuated joints; default: the description's."
+    ),
+    as_json: bool = typer.Option(
+        False, "--json", help="Print the description as JSON (the TOML's content, validated)."
+    ),
 ):
     """A robot's links (masses, lengths, inertias, CoMs), joints, points, contact, limits, and totals."""
     from .model import load
@@ -120,7 +140,16 @@ def model_info(
         m = load(m.description, rotor_inertia=rotor_inertia)
     d = m.description
     if as_json:
-        _print_json({**d.to_dict(), "n": m.n, "n_u": m.n_u, "total_mass": d.total_mass, "leg_length": m.leg_length, "digest": d.digest()})
+        _print_json(
+            {
+                **d.to_dict(),
+                "n": m.n,
+                "n_u": m.n_u,
+                "total_mass": d.total_mass,
+                "leg_length": m.leg_length,
+                "digest": d.digest(),
+            }
+        )
         return
     table = Table(title=f"{d.name}: {d.title}" if d.title else d.name)
     for col in ("link", "joint", "m (kg)", "l (m)", "I (kg m^2)", "CoM (m)"):
@@ -128,7 +157,9 @@ def model_info(
     for lk in d.links:
         j = lk.joint
         jtext = "-" if j is None else j.name + ("" if j.actuated else " (passive)")
-        table.add_row(lk.name, jtext, f"{lk.mass:g}", f"{lk.length:g}", f"{lk.inertia:g}", f"({lk.com[0]:g}, {lk.com[1]:g})")
+        table.add_row(
+            lk.name, jtext, f"{lk.mass:g}", f"{lk.length:g}", f"{lk.inertia:g}", f"({lk.com[0]:g}, {lk.com[1]:g})"
+        )
     console.print(table)
     children = {}
     for lk in d.links:
@@ -138,17 +169,28 @@ def model_info(
         kids = children.get(name, [])
         return [[name]] if not kids else [[name] + c for k in kids for c in chains(k)]
 
-    rotors = {(j.rotor_inertia, j.gear_ratio) for j in (lk.joint for lk in d.links) if j is not None and j.actuated and j.rotor_inertia}
+    rotors = {
+        (j.rotor_inertia, j.gear_ratio)
+        for j in (lk.joint for lk in d.links)
+        if j is not None and j.actuated and j.rotor_inertia
+    }
     rotor_text = "; ".join(f"{r:g} kg m^2 x gear {g:g}^2 = {r * g * g:.3g} kg m^2" for r, g in sorted(rotors)) or "none"
     limit = d.actuators.torque_limit
     fields = [
-        ("links", "; ".join(" -> ".join(c) for c in chains(d.links[0].name)) + " (m: mass, l: length, I: inertia about the CoM, CoM in the link's frame)"),
+        (
+            "links",
+            "; ".join(" -> ".join(c) for c in chains(d.links[0].name))
+            + " (m: mass, l: length, I: inertia about the CoM, CoM in the link's frame)",
+        ),
         ("coordinates", f"{', '.join(m.coordinate_labels)} (n = {m.n}, n_u = {m.n_u})"),
         ("total mass", f"{d.total_mass:g} kg;  leg length {m.leg_length:g} m;  gravity {d.gravity:g} m/s^2"),
         ("rotor inertia", f"{rotor_text} ({'added to' if d.rotor_inertia else 'not added to'} the actuated joints)"),
         ("points", ", ".join(m.point_names)),
         ("falls", f"when {', '.join(m.fall_points) or 'nothing'} touches the ground"),
-        ("contact", f"ground friction coefficient {d.contact.friction_coefficient:g}; swing-foot scuffing {d.contact.scuffing}"),
+        (
+            "contact",
+            f"ground friction coefficient {d.contact.friction_coefficient:g}; swing-foot scuffing {d.contact.scuffing}",
+        ),
         ("actuators", f"torque limit {f'{limit:g} N m' if limit is not None else 'none given'}"),
     ]
     if d.source:
@@ -162,7 +204,13 @@ def _print_fields(fields: list[tuple[str, str]], label_width: int = 16) -> None:
 
     width = max(40, min(console.width, 100))
     for label, text in fields:
-        lines = textwrap.wrap(text, width=width, initial_indent=f"{label:<{label_width}}", subsequent_indent=" " * label_width, break_on_hyphens=False)
+        lines = textwrap.wrap(
+            text,
+            width=width,
+            initial_indent=f"{label:<{label_width}}",
+            subsequent_indent=" " * label_width,
+            break_on_hyphens=False,
+        )
         for line in lines:
             console.print(escape(line), highlight=False, soft_wrap=True)
 
@@ -265,7 +313,9 @@ class _Claim:
                 if pid and pid != os.getpid() and pid_alive(pid):
                     self.lock = None
                     self._cleanup_folders()
-                    _fail(f"{self.option}: another hinfwalk process (pid {pid}) is writing {self.paths[0]}; wait for it to finish or choose another {self.option}")
+                    _fail(
+                        f"{self.option}: another hinfwalk process (pid {pid}) is writing {self.paths[0]}; wait for it to finish or choose another {self.option}"
+                    )
                 try:  # its process is gone: a stale lock
                     self.lock.unlink()
                 except FileNotFoundError:
@@ -341,10 +391,16 @@ def gait_optimize(
     robot: str = typer.Option("rabbit", help=ROBOT_HELP),
     step_length: float = typer.Option(None, help="Step length (m); default: the robot's [gait] target, else 0.45."),
     speed: float = typer.Option(None, help="Average speed (m/s); default: the robot's target, else 0.80."),
-    mu: float = typer.Option(None, help="Friction ratio allowed along the step (margin below the ground's); default 0.4."),
+    mu: float = typer.Option(
+        None, help="Friction ratio allowed along the step (margin below the ground's); default 0.4."
+    ),
     impact_mu: float = typer.Option(None, help="Bound on |F_x/F_y| of the impact impulse; default 0.45."),
-    strike_window: float = typer.Option(None, help="Fraction of the step end where an early strike must be admissible; default 0.1."),
-    degree: int = typer.Option(None, help="Bezier degree M of the virtual constraints (alpha has M + 1 columns); default 5."),
+    strike_window: float = typer.Option(
+        None, help="Fraction of the step end where an early strike must be admissible; default 0.1."
+    ),
+    degree: int = typer.Option(
+        None, help="Bezier degree M of the virtual constraints (alpha has M + 1 columns); default 5."
+    ),
     out: Path = typer.Option(Path("gait.json"), help="Where to write the gait (JSON)."),
     verbose: bool = typer.Option(False, help="Show IPOPT's log."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
@@ -355,14 +411,24 @@ def gait_optimize(
     _check_output(out, ".json")
     model = _model(robot)
     try:
-        settings = GaitSettings.for_model(model, step_length=step_length, speed=speed, mu=mu, impact_mu=impact_mu, strike_window=strike_window, degree=degree)
+        settings = GaitSettings.for_model(
+            model,
+            step_length=step_length,
+            speed=speed,
+            mu=mu,
+            impact_mu=impact_mu,
+            strike_window=strike_window,
+            degree=degree,
+        )
     except (ValueError, TypeError) as exc:
         _fail(exc)
     with _Claim([out], force), console.status(f"optimizing a gait for {model.description.name} with IPOPT ..."):
         try:
             gait = optimize_gait(model, settings=settings, verbose=verbose)
         except GaitOptimizationError as exc:
-            err_console.print(f"[red]error:[/] gait optimization failed: {escape(_one_line(exc))}", soft_wrap=True, highlight=False)
+            err_console.print(
+                f"[red]error:[/] gait optimization failed: {escape(_one_line(exc))}", soft_wrap=True, highlight=False
+            )
             raise typer.Exit(1)
         gait.save(out)
     _print_gait(gait)
@@ -382,7 +448,10 @@ def _print_gait(gait):
         ("theta+ / theta-", f"{gait.theta_plus:.4f} / {gait.theta_minus:.4f} rad"),
         ("theta'+ / theta'-", f"{gait.dtheta_plus:.4f} / {gait.dtheta_minus:.4f} rad/s"),
         ("delta (theta'+ / theta'-)", f"{m['delta']:.4f}"),
-        ("delta^2 Psi (restricted Poincare map)", f"{m['delta2_psi']:.4f}  ({'stable' if m['delta2_psi'] < 1 else 'UNSTABLE'})"),
+        (
+            "delta^2 Psi (restricted Poincare map)",
+            f"{m['delta2_psi']:.4f}  ({'stable' if m['delta2_psi'] < 1 else 'UNSTABLE'})",
+        ),
         ("min normal force F_y", f"{m['min_normal_force']:.1f} N"),
         ("max friction ratio |F_x/F_y|", f"{m['max_friction_ratio']:.4f}"),
         ("impact impulse (F_x, F_y)", f"({m['impact_impulse'][0]:.3f}, {m['impact_impulse'][1]:.3f}) N s"),
@@ -411,9 +480,21 @@ def gait_info(
     """Period, speed, cost and constraint margins of a gait (recomputed for the gait's stored robot; a file whose robot does not match its digest is refused)."""
     g = _load_gait(gait, robot)
     if as_json:
-        _print_json({"robot": g.model.description.name, "period": g.period, "step_length": g.step_length, "speed": g.speed, "cost": g.cost,
-                     "theta_plus": g.theta_plus, "theta_minus": g.theta_minus, "dtheta_plus": g.dtheta_plus, "dtheta_minus": g.dtheta_minus,
-                     "alpha": g.alpha, "margins": g.meta.get("margins") or g.margins()})
+        _print_json(
+            {
+                "robot": g.model.description.name,
+                "period": g.period,
+                "step_length": g.step_length,
+                "speed": g.speed,
+                "cost": g.cost,
+                "theta_plus": g.theta_plus,
+                "theta_minus": g.theta_minus,
+                "dtheta_plus": g.dtheta_plus,
+                "dtheta_minus": g.dtheta_minus,
+                "alpha": g.alpha,
+                "margins": g.meta.get("margins") or g.margins(),
+            }
+        )
         return
     _print_gait(g)
 
@@ -445,12 +526,29 @@ def scenarios_list(
     if not scenarios:
         _fail(f"no shipped scenario for robot {robot!r}")
     if as_json:
-        _print_json([{"name": sc.name, "robot": sc.robot, "steps": sc.steps, "controller": sc.controller.type, "paper": sc.paper, "title": sc.title, "claim": sc.claim} for sc in scenarios])
+        _print_json(
+            [
+                {
+                    "name": sc.name,
+                    "robot": sc.robot,
+                    "steps": sc.steps,
+                    "controller": sc.controller.type,
+                    "paper": sc.paper,
+                    "title": sc.title,
+                    "claim": sc.claim,
+                }
+                for sc in scenarios
+            ]
+        )
         return
     # the name is what users type: never cut; one line per scenario, its paper section and title below
     width = max(len(sc.name) for sc in scenarios)
     for sc in scenarios:
-        console.print(f"[bold]{sc.name:<{width}}[/]  {sc.robot:<14} {sc.steps:>3} steps  {sc.controller.type}", soft_wrap=True, highlight=False)
+        console.print(
+            f"[bold]{sc.name:<{width}}[/]  {sc.robot:<14} {sc.steps:>3} steps  {sc.controller.type}",
+            soft_wrap=True,
+            highlight=False,
+        )
         about = " - ".join(x for x in (sc.paper, sc.title) if x)
         if about:
             console.print("    " + escape(about), highlight=False)
@@ -489,9 +587,15 @@ def run_stem(name: str, engine: str) -> str:
 @app.command("simulate")
 def simulate_cmd(
     scenario: str = typer.Argument(..., help="A scenario TOML file, or the name of a shipped scenario."),
-    out: Path = typer.Option(Path("out/runs"), help="Folder for the result: <name>.npz, .json, .metrics.json (<name>_mujoco.* on MuJoCo)."),
-    engine: str = typer.Option(None, help="Simulator: rigid (hinfwalk's) or mujoco (soft contact); default the scenario's."),
-    robot: str = typer.Option(None, help=ROBOT_HELP + " Replaces the scenario's robot (and its gait by the robot's shipped gait)."),
+    out: Path = typer.Option(
+        Path("out/runs"), help="Folder for the result: <name>.npz, .json, .metrics.json (<name>_mujoco.* on MuJoCo)."
+    ),
+    engine: str = typer.Option(
+        None, help="Simulator: rigid (hinfwalk's) or mujoco (soft contact); default the scenario's."
+    ),
+    robot: str = typer.Option(
+        None, help=ROBOT_HELP + " Replaces the scenario's robot (and its gait by the robot's shipped gait)."
+    ),
     steps: int = typer.Option(None, help="Replaces the scenario's number of steps."),
     seed: int = typer.Option(None, help="Replaces the scenario's noise seed."),
     as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
@@ -518,7 +622,10 @@ def simulate_cmd(
         if seed is not None:
             changes["seed"] = seed
         if changes:
-            sc = scenario_from_dict({**sc.model_dump(), **changes}, f"{scenario} with " + ", ".join(f"--{k} {v}" for k, v in changes.items() if v is not None))
+            sc = scenario_from_dict(
+                {**sc.model_dump(), **changes},
+                f"{scenario} with " + ", ".join(f"--{k} {v}" for k, v in changes.items() if v is not None),
+            )
     except (ScenarioError, ValueError, OSError) as exc:
         _fail(exc)
     for warning in _scenario_warnings(sc):
@@ -533,19 +640,34 @@ def simulate_cmd(
 
             try:
                 run = run_scenario(sc, progress=progress)
-            except (ValueError, ArithmeticError) as exc:  # a synthesis that the values make impossible, named by the library
+            except (
+                ValueError,
+                ArithmeticError,
+            ) as exc:  # a synthesis that the values make impossible, named by the library
                 _fail(exc)
         run.save(out, stem=stem)
     m = run.metrics
     if as_json:
-        _print_json({"scenario": sc.name, "robot": sc.robot, "engine": sc.engine, "files": [str(f) for f in files], "metrics": m})
+        _print_json(
+            {
+                "scenario": sc.name,
+                "robot": sc.robot,
+                "engine": sc.engine,
+                "files": [str(f) for f in files],
+                "metrics": m,
+            }
+        )
         return
     for line in _run_summary(sc, m, run.result.meta):
         console.print(escape(line), soft_wrap=True, highlight=False)
     limit = sc.robot_description().actuators.torque_limit
     peak = float(np.abs(run.result.torque).max()) if run.result.torque.size else 0.0
     if limit is not None and peak > limit + 1e-9:
-        err_console.print(f"[yellow]warning:[/] the run's peak torque {peak:.0f} N m exceeds {sc.robot}'s motor limit {limit:g} N m (controller.torque_limit caps it)", soft_wrap=True, highlight=False)
+        err_console.print(
+            f"[yellow]warning:[/] the run's peak torque {peak:.0f} N m exceeds {sc.robot}'s motor limit {limit:g} N m (controller.torque_limit caps it)",
+            soft_wrap=True,
+            highlight=False,
+        )
     console.print(f"wrote {out}/{stem}.npz, .json, .metrics.json", soft_wrap=True, highlight=False)
 
 
@@ -570,7 +692,10 @@ def _run_summary(sc, m: dict, meta: dict | None = None) -> list[str]:
     if dev is None:
         lines.append("  Poincare section: no crossing after the first impact")
     else:
-        lines.append(f"  Poincare section: max |dtheta| {dev:.4g} rad/s after the first impact" + (f", last {last:.4g}" if last is not None else ""))
+        lines.append(
+            f"  Poincare section: max |dtheta| {dev:.4g} rad/s after the first impact"
+            + (f", last {last:.4g}" if last is not None else "")
+        )
     ratio, unloaded = m.get("max_friction_ratio"), m.get("unloaded_samples") or 0
     fmin = m.get("min_normal_force")
     line = f"  stance foot: min F_y {(fmin or 0.0) + 0.0:.1f} N, max |F_x/F_y| {_num(ratio, '.3f')}"
@@ -580,7 +705,10 @@ def _run_summary(sc, m: dict, meta: dict | None = None) -> list[str]:
     mu = meta.get("friction_coefficient")
     if sc.engine == "mujoco" and ratio is not None and mu and ratio >= mu - 1e-3:
         slip = meta.get("stance_slip_mm")
-        lines.append(f"  |F_x/F_y| reached MuJoCo's friction cone (mu {mu:g}): the stance foot slid" + (f", {slip:.2f} mm at most" if slip is not None else ""))
+        lines.append(
+            f"  |F_x/F_y| reached MuJoCo's friction cone (mu {mu:g}): the stance foot slid"
+            + (f", {slip:.2f} mm at most" if slip is not None else "")
+        )
     return lines
 
 
@@ -600,7 +728,9 @@ def _scenario_warnings(sc) -> list[str]:
             f"disturbances.push_time = {d.push_time:g} s is after the run's expected end (about {sc.steps} steps x {period:.2f} s = {expected_end:.1f} s): the push will not happen"
         )
     if len(sc.terrain.slopes_deg) > sc.steps and not sc.terrain.repeat:
-        out.append(f"terrain.slopes_deg has {len(sc.terrain.slopes_deg)} entries for {sc.steps} steps: the ones after step {sc.steps} are never walked")
+        out.append(
+            f"terrain.slopes_deg has {len(sc.terrain.slopes_deg)} entries for {sc.steps} steps: the ones after step {sc.steps} are never walked"
+        )
     return out
 
 
@@ -662,7 +792,11 @@ def export_cmd(
     target = _check_output(out if out is not None else stem.with_suffix(f".{format}"), f".{format}")
     with _Claim([target], force):
         res.write_table(target, format)
-    console.print(f"wrote {target} ({len(res.t)} rows, {len(res.to_table())} columns; units and metadata in the {'header comments' if format == 'csv' else 'schema'})", soft_wrap=True, highlight=False)
+    console.print(
+        f"wrote {target} ({len(res.t)} rows, {len(res.to_table())} columns; units and metadata in the {'header comments' if format == 'csv' else 'schema'})",
+        soft_wrap=True,
+        highlight=False,
+    )
 
 
 @app.command("plot")
@@ -697,9 +831,14 @@ def control_list():
 @control_app.command("gains")
 def control_gains(
     robot: str = typer.Option("rabbit", help=ROBOT_HELP + " Its shipped gait is used."),
-    controller: str = typer.Option("hinf_output_feedback", help="hinf_output_feedback (K, L, P of (16), (17)) or hinf_state_feedback (K of Theorem 3)."),
+    controller: str = typer.Option(
+        "hinf_output_feedback",
+        help="hinf_output_feedback (K, L, P of (16), (17)) or hinf_state_feedback (K of Theorem 3).",
+    ),
     variant: str = typer.Option("paper", help="paper or robust (the synthesis weights)."),
-    out: Path = typer.Option(None, help="Folder for gains.npz (the tables over the step) and gains.png; default: print the PD averages only."),
+    out: Path = typer.Option(
+        None, help="Folder for gains.npz (the tables over the step) and gains.png; default: print the PD averages only."
+    ),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
     """The H-infinity gains over a step (with --out: saved and plotted) and the PD + Luenberger averages (91), (92)."""
@@ -708,7 +847,9 @@ def control_gains(
     from .control.synthesis import Syntheses
 
     if controller not in ("hinf_output_feedback", "hinf_state_feedback"):
-        _fail(f"--controller must be hinf_output_feedback or hinf_state_feedback (the Riccati designs); got {controller!r}")
+        _fail(
+            f"--controller must be hinf_output_feedback or hinf_state_feedback (the Riccati designs); got {controller!r}"
+        )
     if variant not in VARIANT_NAMES:
         _fail(f"--variant must be one of {', '.join(VARIANT_NAMES)}; got {variant!r}")
     if out is not None:
@@ -731,9 +872,16 @@ def control_gains(
 
         with _Claim([out / "gains.npz", out / "gains.png"], force):
             atomic_save_npz(out / "gains.npz", **tables)
-            _plot_gains(tables, out / "gains.png", f"{g.model.description.name}, {controller} ({variant}): gains over one step", g.model)
+            _plot_gains(
+                tables,
+                out / "gains.png",
+                f"{g.model.description.name}, {controller} ({variant}): gains over one step",
+                g.model,
+            )
         console.print(f"wrote {out}/gains.npz and {out}/gains.png", soft_wrap=True, highlight=False)
-        console.print("  " + ", ".join(f"{k} {np.shape(v)}" for k, v in tables.items()), soft_wrap=True, highlight=False)
+        console.print(
+            "  " + ", ".join(f"{k} {np.shape(v)}" for k, v in tables.items()), soft_wrap=True, highlight=False
+        )
     if d is None:
         return
     gains = pd_luenberger_gains(d)
@@ -750,9 +898,15 @@ def control_gains(
         else:
             cols = [f"y{j + 1}" for j in range(M.shape[1])]  # the measured positions
         console.print(f"[bold]{k}[/] {M.shape}:", highlight=False)
-        for line in _matrix_lines(M, rows[k] if len(rows[k]) == M.shape[0] else [f"row {i + 1}" for i in range(M.shape[0])], cols):
+        for line in _matrix_lines(
+            M, rows[k] if len(rows[k]) == M.shape[0] else [f"row {i + 1}" for i in range(M.shape[0])], cols
+        ):
             console.print(line, highlight=False, soft_wrap=True)
-    console.print("conditions: " + ", ".join(f"{k} {'ok' if v['ok'] else 'FAILS'}" for k, v in d.conditions.items()), soft_wrap=True, highlight=False)
+    console.print(
+        "conditions: " + ", ".join(f"{k} {'ok' if v['ok'] else 'FAILS'}" for k, v in d.conditions.items()),
+        soft_wrap=True,
+        highlight=False,
+    )
 
 
 def _matrix_lines(M, row_labels: list[str], col_labels: list[str], width: int = 80) -> list[str]:
@@ -813,14 +967,27 @@ def _plot_gains(tables: dict, path: Path, title: str, model=None) -> None:
 
 @control_app.command("export")
 def control_export(
-    out: Path = typer.Option(..., help="Folder for the C library: <name>.h, <name>.c, <name>_selftest.c, Makefile, README.md, <name>.json."),
-    controller: str = typer.Option(None, help="A registered controller type (hinfwalk control list); default hinf_output_feedback, or the scenario's."),
+    out: Path = typer.Option(
+        ..., help="Folder for the C library: <name>.h, <name>.c, <name>_selftest.c, Makefile, README.md, <name>.json."
+    ),
+    controller: str = typer.Option(
+        None,
+        help="A registered controller type (hinfwalk control list); default hinf_output_feedback, or the scenario's.",
+    ),
     variant: str = typer.Option(None, help="paper or robust; default robust, or the scenario's."),
     robot: str = typer.Option(None, help=ROBOT_HELP + " Its shipped gait is used; default rabbit."),
-    scenario: str = typer.Option(None, help="A scenario (a shipped name or a TOML file): its robot, gait, controller settings and sample time."),
-    name: str = typer.Option(None, help="C prefix of every symbol; default <robot>_<type>_<variant> (<scenario>_<type> with --scenario)."),
-    sample_time: float = typer.Option(None, help="Default sample time (s), in (0, 0.1]; default the scenario's, else 0.001."),
-    check: bool = typer.Option(True, "--check/--no-check", help="Compile with the system C compiler and run the library's self-test."),
+    scenario: str = typer.Option(
+        None, help="A scenario (a shipped name or a TOML file): its robot, gait, controller settings and sample time."
+    ),
+    name: str = typer.Option(
+        None, help="C prefix of every symbol; default <robot>_<type>_<variant> (<scenario>_<type> with --scenario)."
+    ),
+    sample_time: float = typer.Option(
+        None, help="Default sample time (s), in (0, 0.1]; default the scenario's, else 0.001."
+    ),
+    check: bool = typer.Option(
+        True, "--check/--no-check", help="Compile with the system C compiler and run the library's self-test."
+    ),
 ):
     """Export a controller design as a self-contained C99 library (header, source, Makefile, README)."""
     from .deploy import ExportError, export
@@ -828,7 +995,9 @@ def control_export(
     _check_folder(out)
     try:
         with console.status("building the controller and generating C ..."):
-            exported = export(controller, variant, robot=robot, scenario=scenario, out=out, name=name, sample_time=sample_time)
+            exported = export(
+                controller, variant, robot=robot, scenario=scenario, out=out, name=name, sample_time=sample_time
+            )
     except ExportError as exc:
         _fail(exc)
     m = exported.manifest
@@ -853,7 +1022,9 @@ def _export_selftest(exported) -> None:
     status = lib.selftest()
     if status != 0:
         _fail(f"{exported.name}_selftest: {lib.status_name(status)}", code=1)
-    console.print(f"compiled and self-tested: {lib.status_name(status)} (state {lib.state_size} bytes); build it yourself with `make -C {exported.folder} check`")
+    console.print(
+        f"compiled and self-tested: {lib.status_name(status)} (state {lib.state_size} bytes); build it yourself with `make -C {exported.folder} check`"
+    )
 
 
 @app.command("reproduce")
@@ -875,7 +1046,13 @@ def reproduce_cmd(
     _check_folder(out)
     t0 = time.perf_counter()
     if _tty():
-        with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(), console=console) as prog:
+        with Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total}"),
+            TimeElapsedColumn(),
+            console=console,
+        ) as prog:
             tasks = {}
 
             def report(stage, done, total, event):
@@ -911,15 +1088,21 @@ def reproduce_cmd(
         fell = r["status"] != "completed"
         num = lambda v: f"{v:.3f}" if v is not None else "-"  # noqa: E731
         table.add_row(
-            name, f"{'FELL' if fell else 'walked'} {r['steps']}", num(r["max_poincare_deviation"]),
-            num(r["final_poincare_deviation"]) if not fell else "-", num(r["time_10_steps"] or None),
+            name,
+            f"{'FELL' if fell else 'walked'} {r['steps']}",
+            num(r["max_poincare_deviation"]),
+            num(r["final_poincare_deviation"]) if not fell else "-",
+            num(r["time_10_steps"] or None),
         )
         if fell:
             falls.append(f"  {name}: {r['fall_reason']}")
     console.print(table)
     if falls:
         console.print("falls:\n" + escape("\n".join(falls)), soft_wrap=True, highlight=False)
-    console.print("max dev / final: |theta' - theta'*| at the Poincaré section (rad/s), largest and last; 10 st: time of the first 10 steps", soft_wrap=True)
+    console.print(
+        "max dev / final: |theta' - theta'*| at the Poincaré section (rad/s), largest and last; 10 st: time of the first 10 steps",
+        soft_wrap=True,
+    )
     console.print(f"report: {out}/report.md ({time.perf_counter() - t0:.0f} s)")
 
 
@@ -941,7 +1124,9 @@ def validate_cmd(
     _check_folder(out)
     from .experiments.validate import validate
 
-    files = [out / n for n in ("validation.json", "validation.md", "validation_rigid_vs_mujoco.png", "contact_stiffness.png")]
+    files = [
+        out / n for n in ("validation.json", "validation.md", "validation_rigid_vs_mujoco.png", "contact_stiffness.png")
+    ]
     with _Claim(files, force), console.status("validating on MuJoCo ..."):
         s = validate(out, steps=steps, controller_options={"variant": variant})
     acc = s["acceptance"]
@@ -1033,7 +1218,13 @@ def _exception_classes():
     from typer import _click as tclick
     from typer import exceptions as texc
 
-    exit_, abort, noargs, usage, clickexc = [texc.Exit], [texc.Abort], [tclick.exceptions.NoArgsIsHelpError], [tclick.exceptions.UsageError], [tclick.exceptions.ClickException]
+    exit_, abort, noargs, usage, clickexc = (
+        [texc.Exit],
+        [texc.Abort],
+        [tclick.exceptions.NoArgsIsHelpError],
+        [tclick.exceptions.UsageError],
+        [tclick.exceptions.ClickException],
+    )
     try:
         import click
 
@@ -1076,7 +1267,9 @@ def main():  # pragma: no cover - exercised through subprocess tests
         sys.exit(_interrupted(argv))
     except KeyboardInterrupt:
         sys.exit(_interrupted(argv))
-    except noargs as exc:  # a bare command or group: its help (Typer's Rich help prints itself), the exit code of a usage error
+    except (
+        noargs
+    ) as exc:  # a bare command or group: its help (Typer's Rich help prints itself), the exit code of a usage error
         text = exc.format_message()
         if text.strip():
             print(text, file=sys.stderr)

@@ -9,7 +9,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize
 
-from hinfwalk.control.contact import ContactLimits, _force_space_projector, _project_polyhedron, contact_aware_torque, force_map
+from hinfwalk.control.contact import (
+    ContactLimits,
+    _force_space_projector,
+    _project_polyhedron,
+    contact_aware_torque,
+    force_map,
+)
 from hinfwalk.gait import load
 
 
@@ -34,7 +40,9 @@ def test_force_space_projection_equals_the_polyhedron_projection(seed):
     Lam, a, p = rng.normal(size=(2, 4)), rng.normal(size=2) * 100, rng.normal(size=4) * 50
     N = np.array([[0.0, 1.0], [-1.0, 0.45], [1.0, 0.45]])
     x = np.asarray(f(a, Lam, p)).ravel()
-    assert np.allclose(x, _kkt_projection(p, N @ Lam, N @ a - np.array([40.0, 0, 0])), atol=1e-7 * (1 + np.abs(p).max()))
+    assert np.allclose(
+        x, _kkt_projection(p, N @ Lam, N @ a - np.array([40.0, 0, 0])), atol=1e-7 * (1 + np.abs(p).max())
+    )
 
 
 def _kkt_projection(p, R, d):
@@ -109,8 +117,26 @@ def test_qp_matches_slsqp_and_keeps_the_limits(gait, qp):
         assert np.all(np.abs(tau) <= lim.torque_max + 1e-12)
         F = a + L @ tau
         worst_force = max(worst_force, lim.f_min - F[1], abs(F[0]) - lim.mu_c * F[1])
-        cons = [{"type": "ineq", "fun": lambda x: np.array([a[1] + L[1] @ x - lim.f_min, lim.mu_c * (a[1] + L[1] @ x) - (a[0] + L[0] @ x), lim.mu_c * (a[1] + L[1] @ x) + (a[0] + L[0] @ x)])}]
-        ref = minimize(lambda x: np.sum((x - tc) ** 2), np.clip(tc, -150, 150), method="SLSQP", bounds=[(-150, 150)] * 4, constraints=cons, options={"ftol": 1e-12, "maxiter": 500})
+        cons = [
+            {
+                "type": "ineq",
+                "fun": lambda x: np.array(
+                    [
+                        a[1] + L[1] @ x - lim.f_min,
+                        lim.mu_c * (a[1] + L[1] @ x) - (a[0] + L[0] @ x),
+                        lim.mu_c * (a[1] + L[1] @ x) + (a[0] + L[0] @ x),
+                    ]
+                ),
+            }
+        ]
+        ref = minimize(
+            lambda x: np.sum((x - tc) ** 2),
+            np.clip(tc, -150, 150),
+            method="SLSQP",
+            bounds=[(-150, 150)] * 4,
+            constraints=cons,
+            options={"ftol": 1e-12, "maxiter": 500},
+        )
         if ref.success:
             worst_tau = max(worst_tau, np.abs(ref.x - tau).max())
             errs.append(np.abs(ref.x - tau).max())
@@ -136,7 +162,15 @@ def test_a_command_within_the_limits_is_untouched(gait, qp):
 
 @pytest.mark.parametrize(
     "kw, field",
-    [({"mu_c": 0.0}, "mu_c"), ({"mu_c": float("nan")}, "mu_c"), ({"f_min": -1.0}, "f_min"), ({"torque_max": 0.0}, "torque_max"), ({"torque_max": -5.0}, "torque_max"), ({"iterations": 0}, "iterations"), ({"iterations": 21}, "iterations")],
+    [
+        ({"mu_c": 0.0}, "mu_c"),
+        ({"mu_c": float("nan")}, "mu_c"),
+        ({"f_min": -1.0}, "f_min"),
+        ({"torque_max": 0.0}, "torque_max"),
+        ({"torque_max": -5.0}, "torque_max"),
+        ({"iterations": 0}, "iterations"),
+        ({"iterations": 21}, "iterations"),
+    ],
 )
 def test_bad_limits_name_the_field(kw, field):
     with pytest.raises(ValueError, match=field):
@@ -154,7 +188,10 @@ def test_more_iterations_converge(gait):
     q, dq, tc = ca.SX.sym("q", 5), ca.SX.sym("dq", 5), ca.SX.sym("tc", 4)
     rng = np.random.default_rng(2)
     q0, dq0 = gait.initial_state()
-    fns = {k: ca.Function("qp", [q, dq, tc], [contact_aware_torque(m, q, dq, tc, ContactLimits(iterations=k))[0]]) for k in (2, 4, 20)}
+    fns = {
+        k: ca.Function("qp", [q, dq, tc], [contact_aware_torque(m, q, dq, tc, ContactLimits(iterations=k))[0]])
+        for k in (2, 4, 20)
+    }
     gaps = {2: [], 4: []}
     for _ in range(60):
         args = (q0 + 0.05 * rng.normal(size=5), dq0 * (1 + 0.1 * rng.normal(size=5)), 200 * rng.normal(size=4))

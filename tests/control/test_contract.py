@@ -10,10 +10,16 @@ is consistent with the continuous form (same torque, (z+ - z)/h -> dz/dt).
 import numpy as np
 import pytest
 
-from hinfwalk.control import ConstantTorque, JointPD, ZeroTorque
-from hinfwalk.control import Controller, HZDController
+from hinfwalk.control import ConstantTorque, Controller, HZDController, JointPD, ZeroTorque
 from hinfwalk.control.config import HZDConfig, controller_config
-from hinfwalk.control.registry import CONTROLLERS, build_controller, controller_entry, controller_names, register_controller, unregister_controller
+from hinfwalk.control.registry import (
+    CONTROLLERS,
+    build_controller,
+    controller_entry,
+    controller_names,
+    register_controller,
+    unregister_controller,
+)
 from hinfwalk.control.synthesis import Syntheses
 from hinfwalk.gait import load
 
@@ -84,7 +90,15 @@ def test_registered_controller_contract(robot, name, variant):
             assert errs[0] <= tol or errs[1] <= 0.15 * errs[0], (errs, dz)
 
 
-@pytest.mark.parametrize("make", [lambda m: ZeroTorque(), lambda m: ConstantTorque(np.full(m.n_u, 2.0)), lambda m: JointPD(np.zeros(m.n_u), 100.0, 10.0)], ids=["zero", "constant", "joint_pd"])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda m: ZeroTorque(),
+        lambda m: ConstantTorque(np.full(m.n_u, 2.0)),
+        lambda m: JointPD(np.zeros(m.n_u), 100.0, 10.0),
+    ],
+    ids=["zero", "constant", "joint_pd"],
+)
 def test_model_free_controllers_python_update_equals_casadi(robot, make):
     gait, _ = robot
     m = gait.model
@@ -110,11 +124,21 @@ def test_register_a_controller_and_use_it_in_a_scenario():
     def build(gait, config, designs, initial_estimate=None):
         return HZDController(gait.model, gait, kp=config.kp, kd=config.kd)
 
-    register_controller("test_plain_hzd", build, summary="HZD without shaping", measures_velocities=True, config=HZDConfig, controller_class=HZDController, replace=True)
+    register_controller(
+        "test_plain_hzd",
+        build,
+        summary="HZD without shaping",
+        measures_velocities=True,
+        config=HZDConfig,
+        controller_class=HZDController,
+        replace=True,
+    )
     try:
         with pytest.raises(ValueError, match="already registered"):
             register_controller("test_plain_hzd", build, summary="again", measures_velocities=True)
-        sc = scenario_from_dict({"name": "mine", "robot": "three_link", "steps": 3, "controller": {"type": "test_plain_hzd", "kp": 300.0}})
+        sc = scenario_from_dict(
+            {"name": "mine", "robot": "three_link", "steps": 3, "controller": {"type": "test_plain_hzd", "kp": 300.0}}
+        )
         assert isinstance(sc.controller, HZDConfig) and sc.controller.kp == 300.0
         run = run_scenario(sc)
         assert run.metrics["status"] == "completed" and run.metrics["steps"] == 3
@@ -134,7 +158,9 @@ def test_an_incomplete_controller_fails_at_definition_and_at_registration():
         pass
 
     with pytest.raises(TypeError, match="neither casadi_update"):
-        register_controller("test_incomplete", lambda *a, **k: None, summary="x", measures_velocities=True, controller_class=Base)
+        register_controller(
+            "test_incomplete", lambda *a, **k: None, summary="x", measures_velocities=True, controller_class=Base
+        )
     assert "test_incomplete" not in CONTROLLERS
 
 

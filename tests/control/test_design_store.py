@@ -43,7 +43,9 @@ def test_a_stored_design_is_the_synthesized_one(store, gait):
     assert len(files) == 1
     again = Syntheses(gait).state_feedback(_robust(gait))  # a new cache: read from the store
     assert again is not first
-    assert pickle.dumps(again, protocol=pickle.HIGHEST_PROTOCOL) == pickle.dumps(first, protocol=pickle.HIGHEST_PROTOCOL)
+    assert pickle.dumps(again, protocol=pickle.HIGHEST_PROTOCOL) == pickle.dumps(
+        first, protocol=pickle.HIGHEST_PROTOCOL
+    )
     stored = _run(gait, Syntheses(gait))
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("HINFWALK_DESIGN_CACHE", "0")
@@ -75,4 +77,6 @@ def test_the_name_changes_with_the_configuration_and_the_gait(gait):
         design_store.design_digest("state_feedback", gait, (1e4 * (1 + 1e-15),) + key[1:]),
     }
     assert len(names) == 4
-    assert design_store.design_digest("state_feedback", gait, key) == design_store.design_digest("state_feedback", load("three_link"), key)
+    assert design_store.design_digest("state_feedback", gait, key) == design_store.design_digest(
+        "state_feedback", load("three_link"), key
+    )

@@ -3,7 +3,12 @@
 import numpy as np
 import pytest
 
-from hinfwalk.control.disturbance_observer import DetectabilityError, DisturbanceModel, augmented_filter_system, check_detectability
+from hinfwalk.control.disturbance_observer import (
+    DetectabilityError,
+    DisturbanceModel,
+    augmented_filter_system,
+    check_detectability,
+)
 from hinfwalk.control.output_feedback import HinfOutputFeedback, design_output_feedback
 from hinfwalk.control.state_feedback import design_state_feedback
 from hinfwalk.gait import load
@@ -24,7 +29,12 @@ def sf(gait):
 
 @pytest.fixture(scope="module")
 def design(gait, sf):
-    return design_output_feedback(gait.model, gait, state_feedback=sf, disturbance=DisturbanceModel(("hip_force_x", "hip_force_y", "impact_map"), (1000.0, 1000.0, 0.05)))
+    return design_output_feedback(
+        gait.model,
+        gait,
+        state_feedback=sf,
+        disturbance=DisturbanceModel(("hip_force_x", "hip_force_y", "impact_map"), (1000.0, 1000.0, 0.05)),
+    )
 
 
 def test_augmented_design_is_a_valid_filter(design):
@@ -54,7 +64,10 @@ def test_augmented_matrices(gait, design):
     "channels, match",
     [
         (("ankle_moment", "generalized:1"), "ankle_moment.*generalized:1|generalized:1.*ankle_moment"),
-        (("hip_force_x", "torque:stance_knee", "generalized:2"), "torque:stance_knee.*generalized:2|generalized:2.*torque:stance_knee"),
+        (
+            ("hip_force_x", "torque:stance_knee", "generalized:2"),
+            "torque:stance_knee.*generalized:2|generalized:2.*torque:stance_knee",
+        ),
     ],
 )
 def test_an_invisible_combination_is_an_error_that_names_it(gait, channels, match):
@@ -105,7 +118,12 @@ def test_a_constant_hip_force_is_estimated_and_the_velocity_bias_removed(gait, d
 def test_the_estimate_persists_or_restarts_at_impacts(gait, sf):
     """at_impact = keep: d^ is the same just after an impact; reset: it is zero."""
     for rule in ("keep", "reset"):
-        d = design_output_feedback(gait.model, gait, state_feedback=sf, disturbance=DisturbanceModel(("hip_force_x", "hip_force_y"), (1000.0, 1000.0), at_impact=rule))
+        d = design_output_feedback(
+            gait.model,
+            gait,
+            state_feedback=sf,
+            disturbance=DisturbanceModel(("hip_force_x", "hip_force_y"), (1000.0, 1000.0), at_impact=rule),
+        )
         ctrl = HinfOutputFeedback(gait.model, gait, d)
         z = ctrl.nominal_state(gait.theta_minus)
         z[10:12] = [12.0, -3.0]

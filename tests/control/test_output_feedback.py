@@ -4,7 +4,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from hinfwalk.control.output_feedback import HinfOutputFeedback, PDLuenberger, design_output_feedback, pd_luenberger_gains
+from hinfwalk.control.output_feedback import (
+    HinfOutputFeedback,
+    PDLuenberger,
+    design_output_feedback,
+    pd_luenberger_gains,
+)
 from hinfwalk.gait import load
 from hinfwalk.sim import JointSensor, SimOptions, Simulator, simulate
 from hinfwalk.sim.poincare import poincare_jacobian

@@ -10,7 +10,13 @@ from hinfwalk.experiments.robustness import gain_profile
 from hinfwalk.gait import load
 from hinfwalk.gait.blend import ImpactBlend
 from hinfwalk.sim import Simulator
-from hinfwalk.transverse import TransverseCoordinates, blended_error_jump, blended_jump, linearize, linearize_error_system
+from hinfwalk.transverse import (
+    TransverseCoordinates,
+    blended_error_jump,
+    blended_jump,
+    linearize,
+    linearize_error_system,
+)
 from hinfwalk.transverse.error_system import zero_dynamics_projection
 
 

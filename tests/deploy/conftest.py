@@ -12,11 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from hinfwalk.deploy import ExportedController, ExportedLibrary, export
 from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.deploy import ExportedController, ExportedLibrary, export
 from hinfwalk.experiments.runner import run_scenario, scenario_gait, scenario_options
 from hinfwalk.experiments.schema import Scenario, scenario_from_dict
 from hinfwalk.sim import SimResult
+
 
 def disturbed_scenario(robot: str, controller: str, variant: str, steps: int = 3) -> Scenario:
     return scenario_from_dict(

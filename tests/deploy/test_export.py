@@ -25,7 +25,11 @@ def test_the_header_is_generated_from_the_robots_description(cases):
     model = case.designs.gait.model
     text = case.exported.header.read_text()
     P = case.exported.name.upper()
-    assert f"#define {P}_N_Q {model.n} " in text and f"#define {P}_N_U {model.n_u} " in text and f"#define {P}_N_Y {model.n} " in text
+    assert (
+        f"#define {P}_N_Q {model.n} " in text
+        and f"#define {P}_N_U {model.n_u} " in text
+        and f"#define {P}_N_Y {model.n} " in text
+    )
     for label in model.coordinate_labels:
         assert label in text
     d = model.description
@@ -55,7 +59,11 @@ def test_rabbits_header_names_its_joints_and_limit(robust_of):
 def test_the_checksum_is_the_librarys(robust_of):
     tables = _tables(robust_of.exported.source.read_text())
     assert sum(len(v) for _, v in tables) == robust_of.exported.manifest["table_values"] > 100_000
-    assert robust_of.library.table_checksum() == table_checksum([v for _, v in tables]) == int(robust_of.exported.manifest["table_checksum"], 16)
+    assert (
+        robust_of.library.table_checksum()
+        == table_checksum([v for _, v in tables])
+        == int(robust_of.exported.manifest["table_checksum"], 16)
+    )
 
 
 @settings(max_examples=40, deadline=None)
@@ -67,7 +75,9 @@ def test_the_checksum_sees_any_single_change(values, data):
     b = a.copy()
     b[i] = new
     split = data.draw(st.integers(0, len(a)))
-    assert table_checksum([a[:split], a[split:]]) == table_checksum([a])  # the order of the numbers, not the tables, counts
+    assert table_checksum([a[:split], a[split:]]) == table_checksum(
+        [a]
+    )  # the order of the numbers, not the tables, counts
     assert table_checksum([b]) != table_checksum([a])
 
 
@@ -87,7 +97,9 @@ def test_the_makefile_builds_without_warnings_and_the_selftest_passes(cases, tmp
     case = cases.get("three_link", "hinf_output_feedback", "robust")
     folder = tmp_path / "build"
     shutil.copytree(case.exported.folder, folder)
-    proc = subprocess.run(["make", "-C", str(folder), "check", "CFLAGS=-O1"], capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        ["make", "-C", str(folder), "check", "CFLAGS=-O1"], capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0, proc.stderr
     assert "warning" not in proc.stderr.lower(), proc.stderr
     assert f"{case.exported.name}: self-test OK" in proc.stdout
@@ -100,7 +112,9 @@ def test_the_makefile_builds_without_warnings_and_the_selftest_passes(cases, tmp
         # no global state: no writable data (data, bss, common) in the object, only code and read-only tables
         assert not [name for kind, name in symbols if kind in "dDbBC"]
         undefined = {name for kind, name in symbols if kind == "U"}
-        assert not undefined & {"malloc", "calloc", "realloc", "free", "printf", "fprintf"}, undefined  # no allocation, no I/O
+        assert not undefined & {"malloc", "calloc", "realloc", "free", "printf", "fprintf"}, (
+            undefined
+        )  # no allocation, no I/O
 
 
 @needs_cc
@@ -131,7 +145,12 @@ def test_the_selftest_fails_on_a_changed_table(cases, tmp_path):
 def test_the_readme_gives_the_calling_sequence(robust_of):
     text = robust_of.exported.readme.read_text()
     P = robust_of.exported.name
-    for call in (f"{P}_default_config(&cfg)", f"{P}_init(&ctl, &cfg, t0, y0, NULL)", f"{P}_step(&ctl, t, y, impact, tau)", f"{P}_selftest(&ctl)"):
+    for call in (
+        f"{P}_default_config(&cfg)",
+        f"{P}_init(&ctl, &cfg, t0, y0, NULL)",
+        f"{P}_step(&ctl, t, y, impact, tau)",
+        f"{P}_selftest(&ctl)",
+    ):
         assert call in text
     for code in ("BAD_MEASUREMENT", "PHASE_OUT_OF_RANGE", "SATURATED", "NONFINITE_OUTPUT"):
         assert code in text
@@ -192,9 +211,25 @@ HINFWALK = shutil.which("hinfwalk", path=str(Path(sys.executable).parent))
 @needs_cc
 def test_the_command_line_exports_and_checks(tmp_path):
     out = tmp_path / "hzd"
-    r = subprocess.run([HINFWALK, "control", "export", "--controller", "hzd", "--variant", "paper", "--out", str(out)], capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [HINFWALK, "control", "export", "--controller", "hzd", "--variant", "paper", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     assert "compiled and self-tested: OK" in r.stdout
-    assert {p.name for p in out.iterdir()} == {"rabbit_hzd_paper.h", "rabbit_hzd_paper.c", "rabbit_hzd_paper_selftest.c", "rabbit_hzd_paper.json", "Makefile", "README.md"}
-    r = subprocess.run([HINFWALK, "control", "export", "--robot", "rabbit", "--scenario", "undisturbed", "--out", str(out)], capture_output=True, text=True)
+    assert {p.name for p in out.iterdir()} == {
+        "rabbit_hzd_paper.h",
+        "rabbit_hzd_paper.c",
+        "rabbit_hzd_paper_selftest.c",
+        "rabbit_hzd_paper.json",
+        "Makefile",
+        "README.md",
+    }
+    r = subprocess.run(
+        [HINFWALK, "control", "export", "--robot", "rabbit", "--scenario", "undisturbed", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and "not both" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -24,7 +24,11 @@ from hinfwalk.experiments.runner import build, plant_model, scenario_options
 from hinfwalk.sim import Simulator
 
 #: every controller type in both variants on RABBIT, and the H-inf output feedback on the three-link biped
-CASES = [("rabbit", t, v) for t in ("hinf_output_feedback", "hinf_state_feedback", "pd_luenberger", "hzd") for v in ("paper", "robust")]
+CASES = [
+    ("rabbit", t, v)
+    for t in ("hinf_output_feedback", "hinf_state_feedback", "pd_luenberger", "hzd")
+    for v in ("paper", "robust")
+]
 CASES += [("three_link", "hinf_output_feedback", "robust")]
 
 TORQUE_TOL = 1e-9  # N m
@@ -60,7 +64,15 @@ def test_the_default_ranges_accept_a_walk_down_an_18_degree_step(robust_of):
     from hinfwalk.experiments.runner import run_scenario
     from hinfwalk.experiments.schema import scenario_from_dict
 
-    sc = scenario_from_dict({**robust_of.scenario.model_dump(), "name": "export_slope", "disturbances": {}, "initial": {"deviation": 0.0}, "terrain": {"slopes_deg": [-18.0]}})
+    sc = scenario_from_dict(
+        {
+            **robust_of.scenario.model_dump(),
+            "name": "export_slope",
+            "disturbances": {},
+            "initial": {"deviation": 0.0},
+            "terrain": {"slopes_deg": [-18.0]},
+        }
+    )
     run = run_scenario(sc, robust_of.designs, options=scenario_options(sc, compile=False))
     assert run.result.completed
     theta = run.result.q @ robust_of.designs.gait.model.phase_row
@@ -90,7 +102,15 @@ def test_the_c_library_walks_the_robot_as_the_controller_does(robust_of):
     opts = scenario_options(sc, compile=False)
 
     def walk(controller):
-        sim = Simulator(plant_model(sc, designs.gait), controller, sample_time=sc.sample_time, sensor=sensor, disturbance=dist, terrain=terrain, options=opts)
+        sim = Simulator(
+            plant_model(sc, designs.gait),
+            controller,
+            sample_time=sc.sample_time,
+            sensor=sensor,
+            disturbance=dist,
+            terrain=terrain,
+            options=opts,
+        )
         return sim.run(q0, dq0, steps=sc.steps, seed=sc.seed)
 
     ours = LibraryController(robust_of.library)

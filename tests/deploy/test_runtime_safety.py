@@ -126,7 +126,11 @@ def test_a_torque_beyond_the_motor_limit_is_clipped(lib, log):
 
 def test_the_default_limit_is_the_robots(lib, robust_of):
     cfg = lib.default_config()
-    assert [cfg.torque_limit[j] for j in range(lib.n_u)] == [150.0] * lib.n_u == [robust_of.designs.gait.model.torque_limit] * lib.n_u
+    assert (
+        [cfg.torque_limit[j] for j in range(lib.n_u)]
+        == [150.0] * lib.n_u
+        == [robust_of.designs.gait.model.torque_limit] * lib.n_u
+    )
 
 
 def test_a_non_finite_controller_output_gives_zero_and_keeps_the_state(lib, log):

@@ -14,14 +14,34 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from hinfwalk.experiments.atlas import FAMILIES, AtlasError, AtlasSpecError, list_specs, load_spec, make_plan, run_atlas, show_atlas, spec_from_dict
+from hinfwalk.experiments.atlas import (
+    FAMILIES,
+    AtlasError,
+    AtlasSpecError,
+    list_specs,
+    load_spec,
+    make_plan,
+    run_atlas,
+    show_atlas,
+    spec_from_dict,
+)
 from hinfwalk.experiments.atlas.families import Family
 from hinfwalk.experiments.atlas.plan import Design, Search, set_path
 from hinfwalk.experiments.atlas.store import RUN_SCHEMA, RunStore
 from hinfwalk.experiments.atlas.worker import code_version
 
 VENV_BIN = Path(sys.executable).parent
-MIN_RUN_COLUMNS = {"design", "family", "magnitude", "survived", "steps", "fall_reason", "max_poincare_deviation", "time_10_steps", "case_digest"}
+MIN_RUN_COLUMNS = {
+    "design",
+    "family",
+    "magnitude",
+    "survived",
+    "steps",
+    "fall_reason",
+    "max_poincare_deviation",
+    "time_10_steps",
+    "case_digest",
+}
 
 
 def _spec(**changes) -> dict:
@@ -56,12 +76,19 @@ def test_shipped_specs_validate():
 def test_design_space_spec_is_two_heatmaps_of_the_robust_design():
     spec = load_spec("design_space")
     plan = make_plan(spec, code_version())
-    assert [(g.name, g.x.key, g.y.key) for g in spec.grids] == [("gamma_rho2", "controller.gamma", "controller.rho.2"), ("rho0_rho2", "controller.rho.0", "controller.rho.2")]
-    assert {s.family.name for s in plan.searches} == {"slope_down"} and sum(1 for s in plan.searches if s.design.grid) == 32
+    assert [(g.name, g.x.key, g.y.key) for g in spec.grids] == [
+        ("gamma_rho2", "controller.gamma", "controller.rho.2"),
+        ("rho0_rho2", "controller.rho.0", "controller.rho.2"),
+    ]
+    assert {s.family.name for s in plan.searches} == {"slope_down"} and sum(
+        1 for s in plan.searches if s.design.grid
+    ) == 32
     robust = plan.baselines["hinf_robust"].scenario["controller"]
     from hinfwalk.control.config import ControllerConfig, controller_config
 
-    assert ControllerConfig.from_table(robust, "rabbit") == controller_config("hinf_output_feedback", "rabbit")  # the robust default, written out
+    assert ControllerConfig.from_table(robust, "rabbit") == controller_config(
+        "hinf_output_feedback", "rabbit"
+    )  # the robust default, written out
     # the design, the column gamma = 1e4 and the column rho0 = 10 are the same scenarios: 4 x 4 + 4 x 4 - 4 distinct designs
     assert len({plan.search_case(s, "search", s.far).digest for s in plan.searches}) == 28
 
@@ -87,8 +114,33 @@ def test_design_space_spec_is_two_heatmaps_of_the_robust_design():
         ({"designs": [{"name": "a", "controller": {"type": "hzd"}}, {"name": "a"}]}, r"designs\[a\]\.name"),
         ({"designs": [{"name": "a", "steps": 4}]}, r"designs\[a\]\.steps"),
         ({"engine": "gpu"}, "engine"),
-        ({"grids": [{"name": "g", "design": "nope", "families": ["slope_down"], "x": {"key": "controller.kp", "values": [1.0]}, "y": {"key": "controller.kd", "values": [1.0]}}]}, r"grids\[g\]\.design"),
-        ({"basins": [{"name": "b", "designs": ["nope"], "x": {"key": "initial.deviation", "values": [0.0]}, "y": {"key": "initial.velocity_estimate_error", "values": [0.0]}}]}, r"basins\[b\]\.designs"),
+        (
+            {
+                "grids": [
+                    {
+                        "name": "g",
+                        "design": "nope",
+                        "families": ["slope_down"],
+                        "x": {"key": "controller.kp", "values": [1.0]},
+                        "y": {"key": "controller.kd", "values": [1.0]},
+                    }
+                ]
+            },
+            r"grids\[g\]\.design",
+        ),
+        (
+            {
+                "basins": [
+                    {
+                        "name": "b",
+                        "designs": ["nope"],
+                        "x": {"key": "initial.deviation", "values": [0.0]},
+                        "y": {"key": "initial.velocity_estimate_error", "values": [0.0]},
+                    }
+                ]
+            },
+            r"basins\[b\]\.designs",
+        ),
         ({"stepz": 3}, "stepz"),
         ({"scan_points": 0}, "scan_points"),
         ({"scan_points": 2.5}, "scan_points"),
@@ -106,11 +158,55 @@ def test_bad_specs_name_the_field(changes, field):
     [
         # magnitudes the scenario schema rejects: caught when the plan is made, before any run
         ({"families": {"slope_down": {"hi": 40.0}}}, r"families\.slope_down\.hi: must be in \[0, 30\] deg"),
-        ({"families": {"hip_force": {"hi": 2e5}}}, r"families\.hip_force\.hi = 200000 N with designs\[hzd\].*disturbances\.hip_force"),
-        ({"families": {"impact_map": {"hi": 50.0, "resolution": 1.0}}, "designs": [{"name": "hzd", "controller": {"type": "hzd", "kp": -1.0}}]}, r"designs\[hzd\].*controller\.kp"),
-        ({"basins": [{"name": "b", "x": {"key": "initial.deviation", "values": [0.0, 0.9]}, "y": {"key": "initial.velocity_estimate_error", "values": [0.0]}}]}, r"basins\[b\].*initial\.deviation"),
-        ({"basins": [{"name": "b", "x": {"key": "initial.wobble", "values": [0.0]}, "y": {"key": "initial.velocity_estimate_error", "values": [0.0]}}]}, r"basins\[b\].*initial\.wobble"),
-        ({"grids": [{"name": "g", "design": "hzd", "families": ["slope_down"], "x": {"key": "controller.kp", "values": [1.0]}, "y": {"key": "controller.rho.7", "values": [1.0]}}]}, r"grids\[g\].*controller\.rho\.7"),
+        (
+            {"families": {"hip_force": {"hi": 2e5}}},
+            r"families\.hip_force\.hi = 200000 N with designs\[hzd\].*disturbances\.hip_force",
+        ),
+        (
+            {
+                "families": {"impact_map": {"hi": 50.0, "resolution": 1.0}},
+                "designs": [{"name": "hzd", "controller": {"type": "hzd", "kp": -1.0}}],
+            },
+            r"designs\[hzd\].*controller\.kp",
+        ),
+        (
+            {
+                "basins": [
+                    {
+                        "name": "b",
+                        "x": {"key": "initial.deviation", "values": [0.0, 0.9]},
+                        "y": {"key": "initial.velocity_estimate_error", "values": [0.0]},
+                    }
+                ]
+            },
+            r"basins\[b\].*initial\.deviation",
+        ),
+        (
+            {
+                "basins": [
+                    {
+                        "name": "b",
+                        "x": {"key": "initial.wobble", "values": [0.0]},
+                        "y": {"key": "initial.velocity_estimate_error", "values": [0.0]},
+                    }
+                ]
+            },
+            r"basins\[b\].*initial\.wobble",
+        ),
+        (
+            {
+                "grids": [
+                    {
+                        "name": "g",
+                        "design": "hzd",
+                        "families": ["slope_down"],
+                        "x": {"key": "controller.kp", "values": [1.0]},
+                        "y": {"key": "controller.rho.7", "values": [1.0]},
+                    }
+                ]
+            },
+            r"grids\[g\].*controller\.rho\.7",
+        ),
     ],
 )
 def test_scenario_level_errors_name_the_spec_field(changes, field):
@@ -138,7 +234,9 @@ def test_bad_spec_fails_before_any_work(tmp_path):
 
 def _bad_spec_file(tmp_path) -> Path:
     p = tmp_path / "bad.toml"
-    p.write_text('name = "bad"\n[[designs]]\nname = "hzd"\ncontroller = { type = "hzd" }\n[families.slope_down]\nresolution = -1.0\n')
+    p.write_text(
+        'name = "bad"\n[[designs]]\nname = "hzd"\ncontroller = { type = "hzd" }\n[families.slope_down]\nresolution = -1.0\n'
+    )
     return p
 
 
@@ -159,7 +257,24 @@ def test_unreachable_scheduler_is_an_error_before_any_work(tmp_path):
 
 
 def test_zero_magnitude_is_the_baseline_run():
-    plan = _plan(_spec(families={f: {} for f in ("slope_down", "slope_up", "alternating_slope", "hip_force", "hip_force_back", "impact_map", "measurement_sine", "joint_friction_scale", "sample_time")}))
+    plan = _plan(
+        _spec(
+            families={
+                f: {}
+                for f in (
+                    "slope_down",
+                    "slope_up",
+                    "alternating_slope",
+                    "hip_force",
+                    "hip_force_back",
+                    "impact_map",
+                    "measurement_sine",
+                    "joint_friction_scale",
+                    "sample_time",
+                )
+            }
+        )
+    )
     base = plan.baselines["hzd"].digest
     for s in plan.searches:
         assert plan.search_case(s, "search", s.safe).digest == base, s.family.name
@@ -167,7 +282,11 @@ def test_zero_magnitude_is_the_baseline_run():
 
 
 def test_family_overrides_are_what_the_issue_says():
-    sc = lambda name, m: _plan(_spec(families={name: {}})).search_case(_plan(_spec(families={name: {}})).searches[0], "search", m).scenario  # noqa: E731
+    sc = lambda name, m: (
+        _plan(_spec(families={name: {}}))
+        .search_case(_plan(_spec(families={name: {}})).searches[0], "search", m)
+        .scenario
+    )  # noqa: E731
     assert sc("slope_down", 3.0)["terrain"]["slopes_deg"] == [-3.0]
     assert sc("slope_up", 3.0)["terrain"]["slopes_deg"] == [3.0]
     alt = sc("alternating_slope", 2.0)["terrain"]
@@ -180,15 +299,27 @@ def test_family_overrides_are_what_the_issue_says():
     assert fr["friction"] is True and fr["friction_scale"] == 2.0  # x the robot's joint_friction of (88)
     from hinfwalk.experiments.schema import scenario_from_dict
 
-    assert scenario_from_dict({"name": "f", "disturbances": fr}).joint_friction() == pytest.approx((0.0, 4.2, 2.04, 2.04, 4.2))
+    assert scenario_from_dict({"name": "f", "disturbances": fr}).joint_friction() == pytest.approx(
+        (0.0, 4.2, 2.04, 2.04, 4.2)
+    )
     st = sc("sample_time", 10.0)
-    assert st["sample_time"] == pytest.approx(0.01) and "observer_substeps" not in st["controller"]  # HZD has no observer
+    assert (
+        st["sample_time"] == pytest.approx(0.01) and "observer_substeps" not in st["controller"]
+    )  # HZD has no observer
     obs = _plan(_spec(designs=[{"name": "pd", "controller": {"type": "pd_luenberger"}}], families={"sample_time": {}}))
     assert obs.search_case(obs.searches[0], "search", 10.0).scenario["controller"]["observer_substeps"] == 5
 
 
 def test_imu_family_skips_designs_that_need_velocities():
-    plan = _plan(_spec(designs=[{"name": "hzd", "controller": {"type": "hzd"}}, {"name": "pd", "controller": {"type": "pd_luenberger"}}], families={"imu_noise": {}}))
+    plan = _plan(
+        _spec(
+            designs=[
+                {"name": "hzd", "controller": {"type": "hzd"}},
+                {"name": "pd", "controller": {"type": "pd_luenberger"}},
+            ],
+            families={"imu_noise": {}},
+        )
+    )
     by = {s.design.name: s for s in plan.searches}
     assert by["hzd"].done and by["hzd"].skipped and "velocities" in by["hzd"].note
     assert not by["pd"].done
@@ -196,24 +327,49 @@ def test_imu_family_skips_designs_that_need_velocities():
 
 
 def test_engine_auto_avoids_compiling_per_magnitude():
-    basin = {"name": "b", "x": {"key": "initial.deviation", "values": [0.0, 0.01, 0.02, 0.03, 0.04]}, "y": {"key": "initial.velocity_estimate_error", "values": [0.0, 0.1, 0.2, 0.3]}}
-    grid = {"name": "g", "design": "hzd", "families": ["slope_down"], "x": {"key": "controller.kp", "values": [200.0]}, "y": {"key": "controller.kd", "values": [20.0]}}
+    basin = {
+        "name": "b",
+        "x": {"key": "initial.deviation", "values": [0.0, 0.01, 0.02, 0.03, 0.04]},
+        "y": {"key": "initial.velocity_estimate_error", "values": [0.0, 0.1, 0.2, 0.3]},
+    }
+    grid = {
+        "name": "g",
+        "design": "hzd",
+        "families": ["slope_down"],
+        "x": {"key": "controller.kp", "values": [200.0]},
+        "y": {"key": "controller.kd", "values": [20.0]},
+    }
     plan = _plan(_spec(families={"slope_down": {}, "hip_force": {}, "torso_mass": {}}, basins=[basin], grids=[grid]))
     by = {(s.design.name, s.family.name): s for s in plan.searches}
-    assert plan.engine(plan.search_case(by[("hzd", "slope_down")], "search", 4.0)) == "c"  # run-time magnitude: the design's compiled code
-    assert plan.engine(plan.search_case(by[("hzd", "hip_force")], "search", 4.0)) == "c"  # a disturbance magnitude is a run-time parameter
-    assert plan.engine(plan.search_case(by[("hzd", "torso_mass")], "search", 4.0)) == "vm"  # compiled magnitude (the plant): CasADi's VM
+    assert (
+        plan.engine(plan.search_case(by[("hzd", "slope_down")], "search", 4.0)) == "c"
+    )  # run-time magnitude: the design's compiled code
+    assert (
+        plan.engine(plan.search_case(by[("hzd", "hip_force")], "search", 4.0)) == "c"
+    )  # a disturbance magnitude is a run-time parameter
+    assert (
+        plan.engine(plan.search_case(by[("hzd", "torso_mass")], "search", 4.0)) == "vm"
+    )  # compiled magnitude (the plant): CasADi's VM
     assert plan.engine(plan.baselines["hzd"]) == "c" and plan.engine(plan.basins[0]) == "c"
     g = next(d for d in plan.designs.values() if d.grid == "g")
-    assert g.name in plan.vm_designs and plan.engine(plan.baselines[g.name]) == "vm"  # too few cases to pay for a compilation
+    assert (
+        g.name in plan.vm_designs and plan.engine(plan.baselines[g.name]) == "vm"
+    )  # too few cases to pay for a compilation
     assert all(plan.engine(c) == "c" for c in plan.baselines.values() if c.design == "hzd")
     forced = make_plan(spec_from_dict({**_spec(families={"torso_mass": {}}), "engine": "compiled"}), code_version())
     assert forced.engine(forced.search_case(forced.searches[0], "search", 4.0)) == "c"
 
 
 def test_mu_search_stays_above_a_contact_aware_design_s_mu_c():
-    plan = _plan(_spec(designs=[{"name": "robust", "controller": {"type": "hinf_output_feedback", "variant": "robust"}},
-                                {"name": "paper", "controller": {"type": "hinf_output_feedback", "variant": "paper"}}], families={"mu": {}}))
+    plan = _plan(
+        _spec(
+            designs=[
+                {"name": "robust", "controller": {"type": "hinf_output_feedback", "variant": "robust"}},
+                {"name": "paper", "controller": {"type": "hinf_output_feedback", "variant": "paper"}},
+            ],
+            families={"mu": {}},
+        )
+    )
     by = {s.design.name: s for s in plan.searches}
     assert by["robust"].lo > 0.45 and "mu_c" in by["robust"].note and by["robust"].far == by["robust"].lo
     assert by["paper"].lo == FAMILIES["mu"].lo and not by["paper"].note
@@ -228,7 +384,15 @@ def _drive(search: Search, threshold: float, above_survives: bool = False) -> in
         assert reqs, "a search that is not done must request something"
         for kind, m in reqs:
             ok = (m >= threshold) if above_survives else (m <= threshold)
-            search.feed(m, {"survived": ok, "fall_reason": None if ok else f"fell at {m}", "max_poincare_deviation": 0.1 * m, "time_10_steps": 5.0})
+            search.feed(
+                m,
+                {
+                    "survived": ok,
+                    "fall_reason": None if ok else f"fell at {m}",
+                    "max_poincare_deviation": 0.1 * m,
+                    "time_10_steps": 5.0,
+                },
+            )
             n += 1
     return n
 
@@ -255,7 +419,12 @@ def test_bisection_edge_cases():
     s = Search(_design(), fam, 0.0, 16.0, 0.25, (0.5,))
     _drive(s, threshold=-1.0)  # even the safe end falls
     r = s.result()
-    assert r["max_magnitude"] is None and r["first_failure"] is None and r["evaluations"] == 1 and r["fall_reason"] == "fell at 0.0"
+    assert (
+        r["max_magnitude"] is None
+        and r["first_failure"] is None
+        and r["evaluations"] == 1
+        and r["fall_reason"] == "fell at 0.0"
+    )
     s = Search(_design(), fam, 0.0, 16.0, 0.25, (0.5,))
     _drive(s, threshold=99.0)  # the far end survives
     r = s.result()
@@ -264,7 +433,18 @@ def test_bisection_edge_cases():
 
 
 def test_direction_min_searches_down_from_the_safe_end():
-    fam = Family("fake_mu", "smallest mu", "", lambda m: {}, lo=0.0, hi=1.0, resolution=0.01, domain=(0.0, 2.0), direction="min", claim=0.3)
+    fam = Family(
+        "fake_mu",
+        "smallest mu",
+        "",
+        lambda m: {},
+        lo=0.0,
+        hi=1.0,
+        resolution=0.01,
+        domain=(0.0, 2.0),
+        direction="min",
+        claim=0.3,
+    )
     s = Search(_design(), fam, 0.05, 1.05, 0.015625, (0.5,))
     _drive(s, threshold=0.37, above_survives=True)
     r = s.result()
@@ -293,7 +473,15 @@ def _drive_with(search: Search, survives) -> list[list[float]]:
         rounds.append([m for _, m in reqs])
         for _, m in reqs:
             ok = survives(m)
-            search.feed(m, {"survived": ok, "fall_reason": None if ok else f"fell at {m}", "max_poincare_deviation": 0.01 * m, "time_10_steps": 5.0})
+            search.feed(
+                m,
+                {
+                    "survived": ok,
+                    "fall_reason": None if ok else f"fell at {m}",
+                    "max_poincare_deviation": 0.01 * m,
+                    "time_10_steps": 5.0,
+                },
+            )
     return rounds
 
 
@@ -302,13 +490,17 @@ def test_scan_before_bisect_reports_the_first_failure_of_a_non_monotone_response
     walks = lambda a: a < 19.0 or 21.0 <= a < 24.0  # noqa: E731
     s = Search(_design(), FAMILIES["slope_down"], 0.0, 30.0, 0.25, (0.5,), scan_points=30, probe_tolerance=0.1)
     rounds = _drive_with(s, walks)
-    assert rounds[0] == [0.0] and rounds[1] == [float(k) for k in range(1, 31)]  # the safe end, then the whole scan at once
+    assert rounds[0] == [0.0] and rounds[1] == [
+        float(k) for k in range(1, 31)
+    ]  # the safe end, then the whole scan at once
     r = s.result()
     assert r["max_magnitude"] == 18.75 and r["first_failure"] == 19.0 and r["fall_reason"] == "fell at 19.0"
     assert r["survived_beyond"] == [21.0, 22.0, 23.0] and "not monotone" in r["note"] and "21, 22, 23 deg" in r["note"]
     assert all(len(x) == 1 for x in rounds[2:-1])  # the bisection: one magnitude at a time, in [18, 19]
     assert all(18.0 < x[0] < 19.0 for x in rounds[2:-1])
-    assert r["probe_magnitudes"] == [9.0] and r["evaluations"] <= s.max_evaluations()  # a scanned magnitude stands in for the probe
+    assert (
+        r["probe_magnitudes"] == [9.0] and r["evaluations"] <= s.max_evaluations()
+    )  # a scanned magnitude stands in for the probe
     # plain bisection (scan_points = 1) lands on the walking island: 30 x, 15 ok, 22.5 ok, 26.25 x, ... -> 23.75
     b = Search(_design(), FAMILIES["slope_down"], 0.0, 30.0, 0.25, (0.5,), scan_points=1)
     _drive_with(b, walks)
@@ -324,8 +516,12 @@ def test_scan_edge_cases_and_the_min_direction():
     r = s.result()
     assert (r["max_magnitude"], r["first_failure"]) == (0.5, 1.0) and r["survived_beyond"] == []
     s = Search(_design(), FAMILIES["hip_force"], 0.0, 16.0, 0.5, (0.5,), scan_points=4)
-    assert _drive_with(s, lambda m: False) == [[0.0]] and s.result()["max_magnitude"] is None  # the safe end falls: no scan
-    fam = Family("fake_mu", "smallest mu", "", lambda m: {}, lo=0.0, hi=1.0, resolution=0.01, domain=(0.0, 2.0), direction="min")
+    assert (
+        _drive_with(s, lambda m: False) == [[0.0]] and s.result()["max_magnitude"] is None
+    )  # the safe end falls: no scan
+    fam = Family(
+        "fake_mu", "smallest mu", "", lambda m: {}, lo=0.0, hi=1.0, resolution=0.01, domain=(0.0, 2.0), direction="min"
+    )
     s = Search(_design(), fam, 0.05, 1.05, 0.015625, (0.5,), scan_points=4)
     rounds = _drive_with(s, lambda m: m >= 0.37 or 0.1 < m < 0.2)  # a survived island below the first failure
     assert rounds[1] == [0.8, 0.55, 0.3, 0.05]  # scanned down from the safe end
@@ -336,7 +532,11 @@ def test_scan_edge_cases_and_the_min_direction():
 
 
 def test_spec_scan_points_reach_the_searches():
-    plan = _plan(_spec(scan_points=4, families={"slope_down": {"hi": 8.0, "resolution": 0.5, "scan_points": 16}, "hip_force": {}}))
+    plan = _plan(
+        _spec(
+            scan_points=4, families={"slope_down": {"hi": 8.0, "resolution": 0.5, "scan_points": 16}, "hip_force": {}}
+        )
+    )
     by = {s.family.name: s for s in plan.searches}
     assert by["slope_down"].scan_points == 16 and by["slope_down"].scan == [0.5 * k for k in range(1, 17)]
     assert by["hip_force"].scan_points == 4 and by["hip_force"].max_evaluations() == 1 + 4 + 5 + 3
@@ -346,19 +546,49 @@ def test_imu_family_sets_the_observer_as_the_imu_scenarios_do():
     from hinfwalk.experiments.schema import load_scenario
 
     shipped = [load_scenario(n) for n in ("imu_1pct", "imu_10pct")]
-    plan = _plan(_spec(designs=[{"name": "pd", "controller": {"type": "pd_luenberger"}},
-                                {"name": "hinf", "controller": {"type": "hinf_output_feedback", "sigma_y": 2e-3}}], families={"imu_noise": {}}))
+    plan = _plan(
+        _spec(
+            designs=[
+                {"name": "pd", "controller": {"type": "pd_luenberger"}},
+                {"name": "hinf", "controller": {"type": "hinf_output_feedback", "sigma_y": 2e-3}},
+            ],
+            families={"imu_noise": {}},
+        )
+    )
     by = {s.design.name: s for s in plan.searches}
     for m in (0.0, 10.0):
         sc = plan.search_case(by["pd"], "search", m).scenario
-        assert list(sc["controller"]["sigma_y"]) == list(shipped[0].controller.sigma_y) == list(shipped[1].controller.sigma_y)
-        assert {k: sc["sensor"][k] for k in ("type", "precision", "range_g", "noise_mode")} == {k: getattr(shipped[0].sensor, k) for k in ("type", "precision", "range_g", "noise_mode")}
+        assert (
+            list(sc["controller"]["sigma_y"])
+            == list(shipped[0].controller.sigma_y)
+            == list(shipped[1].controller.sigma_y)
+        )
+        assert {k: sc["sensor"][k] for k in ("type", "precision", "range_g", "noise_mode")} == {
+            k: getattr(shipped[0].sensor, k) for k in ("type", "precision", "range_g", "noise_mode")
+        }
         assert sc["sensor"]["q1_noise"] == pytest.approx(m / 100)
-    assert list(plan.search_case(by["hinf"], "search", 5.0).scenario["controller"]["sigma_y"]) == [0.15, 2e-3, 2e-3, 2e-3, 2e-3]  # encoders: the design's own
+    assert list(plan.search_case(by["hinf"], "search", 5.0).scenario["controller"]["sigma_y"]) == [
+        0.15,
+        2e-3,
+        2e-3,
+        2e-3,
+        2e-3,
+    ]  # encoders: the design's own
 
 
-_OUTCOME_KEYS = ("survived", "status", "steps", "fall_reason", "max_poincare_deviation", "final_poincare_deviation", "time_10_steps", "end_time",
-                 "min_normal_force", "max_friction_ratio", "max_torque")
+_OUTCOME_KEYS = (
+    "survived",
+    "status",
+    "steps",
+    "fall_reason",
+    "max_poincare_deviation",
+    "final_poincare_deviation",
+    "time_10_steps",
+    "end_time",
+    "min_normal_force",
+    "max_friction_ratio",
+    "max_torque",
+)
 
 
 def test_batched_cases_equal_single_runs_bit_for_bit():
@@ -366,40 +596,84 @@ def test_batched_cases_equal_single_runs_bit_for_bit():
     outcome is the one-case path's (a fresh simulator per case, runner.run_scenario), to the last bit."""
     from hinfwalk.experiments.atlas.worker import evaluate_case, evaluate_cases
 
-    spec = _spec(steps=2, designs=[{"name": "hzd", "controller": {"type": "hzd"}}, {"name": "pd", "controller": {"type": "pd_luenberger", "variant": "paper"}}],
-                 families={"hip_force": {"hi": 48.0, "resolution": 6.0, "scan_points": 4, "designs": ["hzd"]},
-                           "slope_down": {"hi": 16.0, "resolution": 4.0, "scan_points": 4, "designs": ["hzd"]}},
-                 basins=[{"name": "b", "designs": ["pd"], "x": {"key": "initial.deviation", "values": [0.0, 0.08]}, "y": {"key": "initial.velocity_estimate_error", "values": [-0.3, 0.2]}}])
+    spec = _spec(
+        steps=2,
+        designs=[
+            {"name": "hzd", "controller": {"type": "hzd"}},
+            {"name": "pd", "controller": {"type": "pd_luenberger", "variant": "paper"}},
+        ],
+        families={
+            "hip_force": {"hi": 48.0, "resolution": 6.0, "scan_points": 4, "designs": ["hzd"]},
+            "slope_down": {"hi": 16.0, "resolution": 4.0, "scan_points": 4, "designs": ["hzd"]},
+        },
+        basins=[
+            {
+                "name": "b",
+                "designs": ["pd"],
+                "x": {"key": "initial.deviation", "values": [0.0, 0.08]},
+                "y": {"key": "initial.velocity_estimate_error", "values": [-0.3, 0.2]},
+            }
+        ],
+    )
     plan = _plan(spec)
     by = {s.family.name: s for s in plan.searches}
     groups = [("c", [plan.search_case(by[f], "search", m) for m in by[f].scan]) for f in ("hip_force", "slope_down")]
     groups.append(("vm", plan.basins))  # an observer: each point's initial estimate is its initial controller state
     for engine, cases in groups:
-        outs = evaluate_cases({"engine": engine, "cases": [{"digest": c.digest, "scenario": c.scenario} for c in cases]})
+        outs = evaluate_cases(
+            {"engine": engine, "cases": [{"digest": c.digest, "scenario": c.scenario} for c in cases]}
+        )
         for c, o in zip(cases, outs):
             ref = evaluate_case({"digest": c.digest, "scenario": c.scenario, "engine": engine})
             assert o["status"] != "error", o["fall_reason"]
-            assert {k: o[k] for k in _OUTCOME_KEYS} == {k: ref[k] for k in _OUTCOME_KEYS}, (c.family, c.magnitude, c.x, c.y)
+            assert {k: o[k] for k in _OUTCOME_KEYS} == {k: ref[k] for k in _OUTCOME_KEYS}, (
+                c.family,
+                c.magnitude,
+                c.x,
+                c.y,
+            )
             assert o["task_runs"] == len(cases) and o["digest"] == c.digest
         assert [o["simulator_reused"] for o in outs] == [False] + [True] * (len(cases) - 1)
         batched = cases[0].family != "slope_down"
         assert all(o["batch"] == (len(cases) if batched else 1) for o in outs)  # slopes: one terrain per run, no batch
-    assert {o["survived"] for o in outs} and any(not o["survived"] for o in evaluate_cases({"engine": "c", "cases": [{"digest": c.digest, "scenario": c.scenario} for c in groups[0][1]]}))
+    assert {o["survived"] for o in outs} and any(
+        not o["survived"]
+        for o in evaluate_cases(
+            {"engine": "c", "cases": [{"digest": c.digest, "scenario": c.scenario} for c in groups[0][1]]}
+        )
+    )
 
 
 def test_set_path_sets_a_list_entry():
     full = {"controller": {"rho": [1.0, 200.0, 10.0], "gamma": 1e4}}
     assert set_path({}, "controller.rho.2", 3.0, full) == {"controller": {"rho": [1.0, 200.0, 3.0]}}
-    assert set_path({"controller": {"type": "hzd"}}, "controller.kp", 5.0, full) == {"controller": {"type": "hzd", "kp": 5.0}}
+    assert set_path({"controller": {"type": "hzd"}}, "controller.kp", 5.0, full) == {
+        "controller": {"type": "hzd", "kp": 5.0}
+    }
     with pytest.raises(KeyError):
         set_path({}, "controller.rho.5", 3.0, full)
 
 
 def test_grid_points_are_designs():
-    d = _spec(grids=[{"name": "g", "design": "hzd", "families": ["slope_down"], "x": {"key": "controller.kp", "values": [200.0, 400.0]}, "y": {"key": "controller.kd", "values": [20.0, 40.0]}}])
+    d = _spec(
+        grids=[
+            {
+                "name": "g",
+                "design": "hzd",
+                "families": ["slope_down"],
+                "x": {"key": "controller.kp", "values": [200.0, 400.0]},
+                "y": {"key": "controller.kd", "values": [20.0, 40.0]},
+            }
+        ]
+    )
     plan = _plan(d)
     grid = [x for x in plan.designs.values() if x.grid == "g"]
-    assert len(grid) == 4 and {(x.grid_x, x.grid_y) for x in grid} == {(200.0, 20.0), (200.0, 40.0), (400.0, 20.0), (400.0, 40.0)}
+    assert len(grid) == 4 and {(x.grid_x, x.grid_y) for x in grid} == {
+        (200.0, 20.0),
+        (200.0, 40.0),
+        (400.0, 20.0),
+        (400.0, 40.0),
+    }
     assert plan.baselines[grid[0].name].scenario["controller"]["kp"] == grid[0].grid_x
     assert sum(1 for s in plan.searches if s.design.grid == "g") == 4
 
@@ -408,8 +682,20 @@ def test_grid_points_are_designs():
 
 
 def _row(i: int, digest: str | None = None) -> dict:
-    return {"row_key": f"r{i}", "case_digest": digest or f"d{i}", "spec": "t", "kind": "search", "design": "hzd", "family": "slope_down",
-            "magnitude": float(i), "survived": True, "status": "completed", "steps": 3, "steps_required": 3, "reused": False}
+    return {
+        "row_key": f"r{i}",
+        "case_digest": digest or f"d{i}",
+        "spec": "t",
+        "kind": "search",
+        "design": "hzd",
+        "family": "slope_down",
+        "magnitude": float(i),
+        "survived": True,
+        "status": "completed",
+        "steps": 3,
+        "steps_required": 3,
+        "reused": False,
+    }
 
 
 def test_store_partitions_are_atomic_and_deduplicated(tmp_path):
@@ -455,8 +741,12 @@ def test_small_atlas_end_to_end_and_resume(tmp_path, capsys):
     assert {r["kind"] for r in rows} >= {"baseline", "search", "basin"}
     assert all(r["survived"] == (r["status"] == "completed") for r in rows)
     executed = [r for r in rows if not r["reused"]]
-    assert any(r["batch"] > 1 and r["family"] == "impact_map" for r in executed)  # a run-time magnitude: its scan in one run_batch
-    assert any(r["simulator_reused"] and r["family"] == "slope_down" for r in executed)  # slopes: one simulator, run after run
+    assert any(
+        r["batch"] > 1 and r["family"] == "impact_map" for r in executed
+    )  # a run-time magnitude: its scan in one run_batch
+    assert any(
+        r["simulator_reused"] and r["family"] == "slope_down" for r in executed
+    )  # slopes: one simulator, run after run
     assert res.timing["tasks"] < res.executed and res.timing["simulator_reuse_fraction"] > 0.5
     best = pq.read_table(out / "max_magnitude.parquet").to_pylist()
     pairs = [(r["design"], r["family"]) for r in best]
@@ -465,7 +755,11 @@ def test_small_atlas_end_to_end_and_resume(tmp_path, capsys):
     for r in best:
         if r["first_failure"] is not None:
             assert r["first_failure"] - r["max_magnitude"] <= r["resolution"] + 1e-9
-            failing = [x for x in rows if x["design"] == r["design"] and x["family"] == r["family"] and x["magnitude"] == r["first_failure"]]
+            failing = [
+                x
+                for x in rows
+                if x["design"] == r["design"] and x["family"] == r["family"] and x["magnitude"] == r["first_failure"]
+            ]
             assert failing and not failing[0]["survived"] and failing[0]["fall_reason"] == r["fall_reason"]
     assert len(pq.read_table(out / "basins.parquet")) == 4
     md = (out / "atlas.md").read_text()
@@ -473,13 +767,17 @@ def test_small_atlas_end_to_end_and_resume(tmp_path, capsys):
     for key, name in info["figures"].items():
         assert not name.startswith("FAILED"), (key, name)
         assert (out / name).stat().st_size > 5000 and f"]({name})" in md
-    assert {"family_slope_down", "family_impact_map", "grid_hzd_gains_slope_down", "basin_initial"} <= set(info["figures"])
+    assert {"family_slope_down", "family_impact_map", "grid_hzd_gains_slope_down", "basin_initial"} <= set(
+        info["figures"]
+    )
     shown = show_atlas(out, as_json=True)
     assert json.loads(capsys.readouterr().out)["max_magnitude"][0]["design"] == shown[0]["design"]
     # resume: nothing runs again, the same results
     again = run_atlas("smoke", out, workers=1, progress="none", figures=False)
     assert again.executed == 0
-    assert [(r["design"], r["family"], r["max_magnitude"]) for r in again.max_magnitude] == [(r["design"], r["family"], r["max_magnitude"]) for r in res.max_magnitude]
+    assert [(r["design"], r["family"], r["max_magnitude"]) for r in again.max_magnitude] == [
+        (r["design"], r["family"], r["max_magnitude"]) for r in res.max_magnitude
+    ]
 
 
 KILL_SPEC = """
@@ -525,8 +823,24 @@ def test_killed_sweep_resumes(tmp_path):
     spec.write_text(KILL_SPEC.format(xs=[round(0.005 * i, 3) for i in range(16)]))
     out = tmp_path / "atlas"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "hinfwalk.experiments.atlas", str(spec), "--out", str(out), "--workers", "1", "--progress", "lines"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hinfwalk.experiments.atlas",
+            str(spec),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+            "--progress",
+            "lines",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env=env,
+        start_new_session=True,
+    )
     try:
         deadline = time.time() + 90
         workers = []
@@ -575,7 +889,19 @@ def test_existing_scheduler_with_a_real_worker(tmp_path, monkeypatch):
     if not dask.exists():
         pytest.skip("the dask command is not installed next to this Python")
     sched_file = tmp_path / "scheduler.json"
-    sched = _start([str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(sched_file)])
+    sched = _start(
+        [
+            str(dask),
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(sched_file),
+        ]
+    )
     worker = None
     try:
         deadline = time.time() + 60
@@ -588,7 +914,20 @@ def test_existing_scheduler_with_a_real_worker(tmp_path, monkeypatch):
                 time.sleep(0.1)
         assert address, "the scheduler wrote no address in 60 s"
         assert address.startswith("tcp://127.0.0.1:")
-        worker = _start([str(dask), "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard", "--name", "atlas-test-worker"])
+        worker = _start(
+            [
+                str(dask),
+                "worker",
+                address,
+                "--nworkers",
+                "1",
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--name",
+                "atlas-test-worker",
+            ]
+        )
         res = run_atlas("smoke", tmp_path / "a", scheduler=address, progress="none")
         assert res.executed > 0
         rows = pq.read_table(tmp_path / "a" / "runs").to_pylist()
@@ -597,7 +936,10 @@ def test_existing_scheduler_with_a_real_worker(tmp_path, monkeypatch):
         # the same through $DASK_SCHEDULER_ADDRESS
         monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", address)
         res2 = run_atlas("smoke", tmp_path / "b", progress="none")
-        assert res2.executed == res.executed and "scheduler " + address in json.loads((tmp_path / "b" / "atlas.json").read_text())["cluster"]
+        assert (
+            res2.executed == res.executed
+            and "scheduler " + address in json.loads((tmp_path / "b" / "atlas.json").read_text())["cluster"]
+        )
         assert [r["max_magnitude"] for r in res2.max_magnitude] == [r["max_magnitude"] for r in res.max_magnitude]
     finally:
         for p in (worker, sched):
@@ -635,11 +977,17 @@ def test_cli_errors_are_one_line_and_exit_2(tmp_path):
 
     app = _mounted_app()
     r = CliRunner().invoke(app, ["atlas", str(_bad_spec_file(tmp_path)), "--out", str(tmp_path / "o")])
-    assert r.exit_code == 2 and "families.slope_down.resolution" in r.output and r.output.strip().count("\n") == 0, r.output
-    r = CliRunner().invoke(app, ["atlas", "smoke", "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "--timeout", "1"])
+    assert r.exit_code == 2 and "families.slope_down.resolution" in r.output and r.output.strip().count("\n") == 0, (
+        r.output
+    )
+    r = CliRunner().invoke(
+        app, ["atlas", "smoke", "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "--timeout", "1"]
+    )
     assert r.exit_code == 2 and "scheduler" in r.output, r.output
     bad = tmp_path / "bad_design.toml"
-    bad.write_text('name = "bad"\n[[designs]]\nname = "hzd"\ncontroller = { type = "hzd", gama = 1.0 }\n[families.slope_down]\n')
+    bad.write_text(
+        'name = "bad"\n[[designs]]\nname = "hzd"\ncontroller = { type = "hzd", gama = 1.0 }\n[families.slope_down]\n'
+    )
     r = CliRunner().invoke(app, ["atlas", str(bad), "--out", str(tmp_path / "o")])
     assert r.exit_code == 2 and "designs[hzd]" in r.output and "controller.gama" in r.output, r.output
     r = CliRunner().invoke(app, ["atlas", "show", str(tmp_path)])
@@ -653,10 +1001,31 @@ def test_cli_show(tmp_path):
 
     from hinfwalk.experiments.atlas.store import MAX_SCHEMA, write_table
 
-    row = {"spec": "t", "design": "hzd", "design_label": "HZD", "family": "slope_down", "family_label": "down", "unit": "deg", "direction": "max",
-           "lo": 0.0, "hi": 8.0, "resolution": 2.0, "baseline_survived": True, "max_magnitude": 2.0, "capped": False, "first_failure": 4.0,
-           "fall_reason": "stance foot slipped at t = 0.6 s", "evaluations": 4, "probe_magnitudes": [1.0], "probe_survived": [True],
-           "probe_max_poincare_deviation": [0.05], "probe_time_10_steps": [None], "paper_claim": 2.0, "claim_met": True, "note": ""}
+    row = {
+        "spec": "t",
+        "design": "hzd",
+        "design_label": "HZD",
+        "family": "slope_down",
+        "family_label": "down",
+        "unit": "deg",
+        "direction": "max",
+        "lo": 0.0,
+        "hi": 8.0,
+        "resolution": 2.0,
+        "baseline_survived": True,
+        "max_magnitude": 2.0,
+        "capped": False,
+        "first_failure": 4.0,
+        "fall_reason": "stance foot slipped at t = 0.6 s",
+        "evaluations": 4,
+        "probe_magnitudes": [1.0],
+        "probe_survived": [True],
+        "probe_max_poincare_deviation": [0.05],
+        "probe_time_10_steps": [None],
+        "paper_claim": 2.0,
+        "claim_met": True,
+        "note": "",
+    }
     write_table(tmp_path / "max_magnitude.parquet", [row], MAX_SCHEMA)
     app = _mounted_app()
     r = CliRunner().invoke(app, ["atlas", "show", str(tmp_path)])

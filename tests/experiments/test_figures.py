@@ -139,7 +139,9 @@ def test_cumulative_tracking_error_on_orbit_is_zero(gait):
 def test_tracking_error_matches_metrics(gait, hzd_run):
     metrics = pytest.importorskip("hinfwalk.experiments.metrics")
     np.testing.assert_allclose(
-        F.cumulative_tracking_error_per_step(hzd_run, gait), metrics.cumulative_tracking_error_per_step(hzd_run, gait), rtol=1e-12
+        F.cumulative_tracking_error_per_step(hzd_run, gait),
+        metrics.cumulative_tracking_error_per_step(hzd_run, gait),
+        rtol=1e-12,
     )
 
 

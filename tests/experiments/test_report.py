@@ -82,7 +82,9 @@ def test_falls_are_marked_in_legend_and_at_the_end_point(gait, walked, fell, whi
         ends = [(fell.t[-1], e[-1]), (fell.t[-1], E[-1])]
     for ax, (x, y) in zip(axes, ends):
         labels = [t.get_text() for t in ax.get_legend().get_texts()]
-        assert any(t.startswith(f"falls: FELL after {fell.steps} steps, t = {fell.end_time:.2f} s (") for t in labels), labels
+        assert any(
+            t.startswith(f"falls: FELL after {fell.steps} steps, t = {fell.end_time:.2f} s (") for t in labels
+        ), labels
         assert not any(t.startswith("walks: FELL") for t in labels), labels
         assert "fall (end of the run)" in labels
         marks = _fall_markers(ax)
@@ -103,21 +105,57 @@ def test_fig19_log_axis_starts_at_a_meaningful_value(gait, walked, tmp_path):
     bottom = fig.axes[0].get_ylim()[0]
     above = np.concatenate([e[e > F.TRACKING_ERROR_FLOOR], metrics.tracking_error(walked, gait)])
     assert bottom >= F.TRACKING_ERROR_FLOOR
-    assert bottom <= above[above > F.TRACKING_ERROR_FLOOR].min() < 10 * bottom  # the decade below the smallest meaningful value
+    assert (
+        bottom <= above[above > F.TRACKING_ERROR_FLOOR].min() < 10 * bottom
+    )  # the decade below the smallest meaningful value
 
 
 # -- verdicts ------------------------------------------------------------------------------------------
 def _summary():
     run = {
-        "completed": True, "status": "completed", "steps": 12, "fall_reason": None, "end_time": 6.7,
-        "max_poincare_deviation": 0.1, "final_poincare_deviation": 0.005, "poincare_deviation": [0.2, 0.1, 0.01, 0.005],
-        "time_10_steps": 5.6, "cumulative_tracking_error": [0.1, 0.2, 0.3], "min_normal_force": 100.0, "max_friction_ratio": 0.4,
+        "completed": True,
+        "status": "completed",
+        "steps": 12,
+        "fall_reason": None,
+        "end_time": 6.7,
+        "max_poincare_deviation": 0.1,
+        "final_poincare_deviation": 0.005,
+        "poincare_deviation": [0.2, 0.1, 0.01, 0.005],
+        "time_10_steps": 5.6,
+        "cumulative_tracking_error": [0.1, 0.2, 0.3],
+        "min_normal_force": 100.0,
+        "max_friction_ratio": 0.4,
     }
-    rs = {"min_eigenvalue": 0.04, "max_eigenvalue": 4.5e5, "spectral_radius": 0.5, "jump_margin": 1e-3, "distinct_eigenvalues_mid_period": 3}
-    names = ("undisturbed", "imu_1pct", "imu_10pct", "slope_5", "slope_m2_10", "slope_alternating_5", "friction", "sample_1ms", "sample_10ms", "persistent_hinf", "persistent_pd")
+    rs = {
+        "min_eigenvalue": 0.04,
+        "max_eigenvalue": 4.5e5,
+        "spectral_radius": 0.5,
+        "jump_margin": 1e-3,
+        "distinct_eigenvalues_mid_period": 3,
+    }
+    names = (
+        "undisturbed",
+        "imu_1pct",
+        "imu_10pct",
+        "slope_5",
+        "slope_m2_10",
+        "slope_alternating_5",
+        "friction",
+        "sample_1ms",
+        "sample_10ms",
+        "persistent_hinf",
+        "persistent_pd",
+    )
     s = {
         "gait": {"period": 0.5625, "step_length": 0.45, "speed": 0.8, "cost": 1000.0, "delta2_psi": 0.5},
-        "gamma_min": 1.23, "gamma_min_printed": 1.0, "gamma_min_with_C3": 1.41, "gamma": 1e4, "eps": 1e-3, "rho": [1, 200, 10], "rho3": 100, "sigma_y": 1e-3,
+        "gamma_min": 1.23,
+        "gamma_min_printed": 1.0,
+        "gamma_min_with_C3": 1.41,
+        "gamma": 1e4,
+        "eps": 1e-3,
+        "rho": [1, 200, 10],
+        "rho3": 100,
+        "sigma_y": 1e-3,
         "riccati": {"state_feedback": rs},
         "conditions": {k: {"ok": True, "V_margin": 1e-3, "W_margin": 0.2} for k in ("C1", "C2", "C3", "C4")},
         "certificates": {"hinf_output_feedback": {"spectral_radius": 0.5}},
@@ -166,8 +204,14 @@ def test_fig3_three_distinct_eigenvalues_is_partly():
 def test_a_run_that_fell_shows_no_last_deviation():
     s = _summary()
     alt = s["scenarios"]["slope_alternating_5"]
-    alt.update(completed=False, status="fall", steps=1, fall_reason="stance foot lifted off (F_y = -5.81 N <= 0) at t = 0.84 s",
-               max_poincare_deviation=None, final_poincare_deviation=0.00032)  # a stale final deviation must not be shown
+    alt.update(
+        completed=False,
+        status="fall",
+        steps=1,
+        fall_reason="stance foot lifted off (F_y = -5.81 N <= 0) at t = 0.84 s",
+        max_poincare_deviation=None,
+        final_poincare_deviation=0.00032,
+    )  # a stale final deviation must not be shown
     r = _row(s, "Fig. 12")
     part = next(p for p in r["measured"].split("; ") if p.startswith("slope_alternating_5"))
     assert "FELL" in part and "last" not in part, part

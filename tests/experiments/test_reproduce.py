@@ -33,8 +33,18 @@ def test_reproduce_writes_summary_report_figures(tmp_path):
     for section in ("scenarios", "scenarios_paper"):
         for name in SUMMARY_NAMES:
             rec = data[section][name]
-            for key in ("completed", "steps", "fall_reason", "max_poincare_deviation", "final_poincare_deviation", "time_10_steps",
-                        "cumulative_tracking_error", "spectral_radius", "min_normal_force", "max_friction_ratio"):
+            for key in (
+                "completed",
+                "steps",
+                "fall_reason",
+                "max_poincare_deviation",
+                "final_poincare_deviation",
+                "time_10_steps",
+                "cumulative_tracking_error",
+                "spectral_radius",
+                "min_normal_force",
+                "max_friction_ratio",
+            ):
                 assert key in rec, (section, name, key)
         assert data[section]["undisturbed"]["spectral_radius"] < 1
         assert set(data[section]["max_slope"]) == set(COMPARED)

@@ -137,7 +137,15 @@ def test_progress_events_reach_the_total_and_resume(tmp_path, fake_tasks, worker
     tasks = [(f"t{i}", "fake", {"i": i}) for i in range(5)]
     cache = R._Cache(tmp_path / "cache", False)
     calls = []
-    results, loaded = R._run_tasks(tasks, lambda needed: calls.append(needed), tmp_path, cache, workers, R._Progress(lambda *a: events.append(a)), "runs")
+    results, loaded = R._run_tasks(
+        tasks,
+        lambda needed: calls.append(needed),
+        tmp_path,
+        cache,
+        workers,
+        R._Progress(lambda *a: events.append(a)),
+        "runs",
+    )
     assert {k: v["value"] for k, v in results.items()} == {f"t{i}": i * i for i in range(5)} and loaded == {}
     assert calls == [True]  # the designs were asked for once, before the stage started
     evs = [a[3] for a in events]
@@ -151,7 +159,15 @@ def test_progress_events_reach_the_total_and_resume(tmp_path, fake_tasks, worker
     assert evs[1].line().startswith("[runs 1/5, ") and "t" in evs[1].line()
     # resumed: nothing computed, the designs are not needed, the stage still ends at its total
     events.clear()
-    again, _ = R._run_tasks(tasks, lambda needed: pytest.fail("designs needed on a resume") if needed else calls.append(needed), tmp_path, cache, workers, R._Progress(lambda *a: events.append(a)), "runs")
+    again, _ = R._run_tasks(
+        tasks,
+        lambda needed: pytest.fail("designs needed on a resume") if needed else calls.append(needed),
+        tmp_path,
+        cache,
+        workers,
+        R._Progress(lambda *a: events.append(a)),
+        "runs",
+    )
     assert again == results and calls == [True, False]
     assert [a[3].event for a in events] == ["start", "end"]
     assert events[0][3].done == 5 and events[0][3].cached and events[-1][3].cached
@@ -159,7 +175,15 @@ def test_progress_events_reach_the_total_and_resume(tmp_path, fake_tasks, worker
 
 def test_a_three_argument_callback_still_works(tmp_path, fake_tasks):
     seen = []
-    R._run_tasks([("a", "fake", {"i": 2})], lambda needed: None, tmp_path, R._Cache(tmp_path / "c", False), 1, R._Progress(lambda stage, done, total: seen.append((stage, done, total))), "s")
+    R._run_tasks(
+        [("a", "fake", {"i": 2})],
+        lambda needed: None,
+        tmp_path,
+        R._Cache(tmp_path / "c", False),
+        1,
+        R._Progress(lambda stage, done, total: seen.append((stage, done, total))),
+        "s",
+    )
     assert seen == [("s", 0, 1), ("s", 1, 1), ("s", 1, 1)]
 
 
@@ -168,11 +192,15 @@ def test_a_failed_task_does_not_sink_the_others(tmp_path, fake_tasks):
     cache = R._Cache(tmp_path / "cache", False)
     events = []
     with pytest.raises(RuntimeError, match="1 of 4 tasks .* failed .*t1: ValueError: task 1 fails"):
-        R._run_tasks(tasks, lambda needed: None, tmp_path, cache, 2, R._Progress(lambda *a: events.append(a[3])), "runs")
+        R._run_tasks(
+            tasks, lambda needed: None, tmp_path, cache, 2, R._Progress(lambda *a: events.append(a[3])), "runs"
+        )
     assert [e.event for e in events].count("end") == 0  # the stage did not complete
     assert any(e.item == "t1" and e.detail.startswith("FAILED") for e in events)
     for i in (0, 2, 3):  # the others are cached: a rerun computes only the failed one
-        assert cache.get("fake", tasks[i][2]) == pytest.approx({"value": i * i, "pid": cache.get("fake", tasks[i][2])["pid"]})
+        assert cache.get("fake", tasks[i][2]) == pytest.approx(
+            {"value": i * i, "pid": cache.get("fake", tasks[i][2])["pid"]}
+        )
     assert cache.get("fake", tasks[1][2]) is None
 
 
@@ -186,7 +214,9 @@ def test_figures_are_drawn_again_only_when_their_inputs_change(tmp_path):
         path.write_bytes(b"png")
 
     def figures():
-        f = R._Figures(tmp_path, tmp_path / "cache" / "figures", False, R._Progress(lambda *a: events.append(a[3])), total=2)
+        f = R._Figures(
+            tmp_path, tmp_path / "cache" / "figures", False, R._Progress(lambda *a: events.append(a[3])), total=2
+        )
         return f
 
     f = figures()
@@ -222,7 +252,7 @@ def test_the_syntheses_are_pickled_and_reused(tmp_path, monkeypatch):
     events.clear()
     again = R._Syntheses(gait, tmp_path, False, R._Progress(lambda *a: events.append(a[3]))).get()
     assert [(e.event, e.cached) for e in events] == [("start", True), ("end", True)]
-    (label, spec, _), = one
+    ((label, spec, _),) = one
     assert again.output_feedback(spec).P.eigenvalues.tolist() == d.output_feedback(spec).P.eigenvalues.tolist()
     # force: synthesized again
     events.clear()

@@ -31,4 +31,9 @@ def test_a_20_ms_sample_runs_in_the_vm_and_walks_with_observer_substeps():
 
 def test_up_to_10_ms_the_observer_default_stays_one_step():
     assert scenario_from_dict({"name": "x", "sample_time": 0.01}).controller.observer_substeps == 1
-    assert scenario_from_dict({"name": "x", "sample_time": 0.02, "controller": {"observer_substeps": 3}}).controller.observer_substeps == 3
+    assert (
+        scenario_from_dict(
+            {"name": "x", "sample_time": 0.02, "controller": {"observer_substeps": 3}}
+        ).controller.observer_substeps
+        == 3
+    )

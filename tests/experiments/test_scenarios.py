@@ -3,14 +3,25 @@
 import numpy as np
 import pytest
 
-from hinfwalk.experiments.report import claims_table, write_report
 from hinfwalk.control.synthesis import Syntheses
+from hinfwalk.experiments.report import claims_table, write_report
 from hinfwalk.experiments.runner import ScenarioRun, load_gait, run_scenario
 from hinfwalk.experiments.schema import ScenarioError, list_scenarios, load_scenario, scenario_from_dict
 
 EXPECTED = {
-    "undisturbed", "imu_1pct", "imu_10pct", "slope_5", "slope_m2_10", "slope_alternating_5", "friction",
-    "sample_1ms", "sample_10ms", "persistent_hinf", "persistent_pd", "persistent_hinf_partial", "persistent_pd_partial",
+    "undisturbed",
+    "imu_1pct",
+    "imu_10pct",
+    "slope_5",
+    "slope_m2_10",
+    "slope_alternating_5",
+    "friction",
+    "sample_1ms",
+    "sample_10ms",
+    "persistent_hinf",
+    "persistent_pd",
+    "persistent_hinf_partial",
+    "persistent_pd_partial",
 }
 
 
@@ -97,7 +108,10 @@ def test_alternating_slopes_stay_near_the_cycle(designs):
     assert run.metrics["max_poincare_deviation"] < 0.6
 
 
-@pytest.mark.xfail(strict=True, reason="paper configuration: after the first -5 degree step the stance foot lifts off (F_y < 0) at the next step's start")
+@pytest.mark.xfail(
+    strict=True,
+    reason="paper configuration: after the first -5 degree step the stance foot lifts off (F_y < 0) at the next step's start",
+)
 def test_alternating_slopes_paper_configuration(designs):
     run = run_scenario(reduced("slope_alternating_5", 4, **{"controller.variant": "paper"}), designs)
     assert run.metrics["completed"]
@@ -118,11 +132,14 @@ def test_sample_time_degrades_but_stays_bounded(designs):
     assert fast.metrics["max_poincare_deviation"] < slow.metrics["max_poincare_deviation"] < 0.2
 
 
-@pytest.mark.xfail(strict=True, reason="not reproduced: from joint positions disturbed by 0.05 sin(2t) rad (with 5 N, +5 % impact map, 5 % velocity estimate) no observer-based "
-                   "controller walks 10 steps; largest amplitudes survived (report.md, robust designs): H-inf output feedback 0.0425, PD + Luenberger 0.0425, HZD 0.045, "
-                   "H-inf state feedback (velocities measured) 0.05125 rad. Taken apart (persistent_parts): the same run walks 10 steps with the sine on q1 only, on the "
-                   "joints only, or without the sine, and falls (5 steps) without the hip force or without the impact error: a slow sine on every measured position "
-                   "is indistinguishable from motion of the joints (y = q + w_y), the estimate follows it and the swing foot strikes the ground behind the stance foot")
+@pytest.mark.xfail(
+    strict=True,
+    reason="not reproduced: from joint positions disturbed by 0.05 sin(2t) rad (with 5 N, +5 % impact map, 5 % velocity estimate) no observer-based "
+    "controller walks 10 steps; largest amplitudes survived (report.md, robust designs): H-inf output feedback 0.0425, PD + Luenberger 0.0425, HZD 0.045, "
+    "H-inf state feedback (velocities measured) 0.05125 rad. Taken apart (persistent_parts): the same run walks 10 steps with the sine on q1 only, on the "
+    "joints only, or without the sine, and falls (5 steps) without the hip force or without the impact error: a slow sine on every measured position "
+    "is indistinguishable from motion of the joints (y = q + w_y), the estimate follows it and the swing foot strikes the ground behind the stance foot",
+)
 def test_persistent_disturbances_bounded(designs):
     run = run_scenario(reduced("persistent_hinf", 4), designs)
     assert run.metrics["completed"]
@@ -172,19 +189,44 @@ def test_saved_runs_resume_only_with_the_same_settings(designs, tmp_path):
 
 def _fake_summary():
     run = {
-        "completed": True, "status": "completed", "steps": 10, "fall_reason": None, "end_time": 5.6,
-        "max_poincare_deviation": 0.01, "final_poincare_deviation": 0.001, "poincare_deviation": [0.2, 0.01, 0.001],
-        "time_10_steps": 5.6, "cumulative_tracking_error": [0.1, 0.2, 0.3], "min_normal_force": 100.0, "max_friction_ratio": 0.4,
+        "completed": True,
+        "status": "completed",
+        "steps": 10,
+        "fall_reason": None,
+        "end_time": 5.6,
+        "max_poincare_deviation": 0.01,
+        "final_poincare_deviation": 0.001,
+        "poincare_deviation": [0.2, 0.01, 0.001],
+        "time_10_steps": 5.6,
+        "cumulative_tracking_error": [0.1, 0.2, 0.3],
+        "min_normal_force": 100.0,
+        "max_friction_ratio": 0.4,
     }
     cert = {"spectral_radius": 0.5}
-    rs = {"min_eigenvalue": 0.1, "max_eigenvalue": 10.0, "spectral_radius": 0.5, "jump_margin": 1e-3, "distinct_eigenvalues_mid_period": 3}
+    rs = {
+        "min_eigenvalue": 0.1,
+        "max_eigenvalue": 10.0,
+        "spectral_radius": 0.5,
+        "jump_margin": 1e-3,
+        "distinct_eigenvalues_mid_period": 3,
+    }
     return {
         "gait": {"period": 0.5625, "step_length": 0.45, "speed": 0.8, "cost": 1000.0, "delta2_psi": 0.5},
-        "gamma_min": 1.2, "gamma_min_printed": 1.0, "gamma_min_with_C3": 1.41, "gamma": 1e4, "eps": 1e-3, "rho": [1, 200, 10], "rho3": 100, "sigma_y": 1e-3,
+        "gamma_min": 1.2,
+        "gamma_min_printed": 1.0,
+        "gamma_min_with_C3": 1.41,
+        "gamma": 1e4,
+        "eps": 1e-3,
+        "rho": [1, 200, 10],
+        "rho3": 100,
+        "sigma_y": 1e-3,
         "riccati": {"state_feedback": rs},
         "conditions": {k: {"ok": True, "V_margin": 1e-3, "W_margin": 0.2} for k in ("C1", "C2", "C3", "C4")},
         "certificates": {"hinf_output_feedback": cert},
-        "scenarios": {**{n: dict(run) for n in EXPECTED}, "max_slope": {"hinf_output_feedback": {"up": {"max_deg": 10}, "down": {"max_deg": 2}}}},
+        "scenarios": {
+            **{n: dict(run) for n in EXPECTED},
+            "max_slope": {"hinf_output_feedback": {"up": {"max_deg": 10}, "down": {"max_deg": 2}}},
+        },
         "figures": {"fig03": "fig03.png"},
     }
 
@@ -192,7 +234,18 @@ def _fake_summary():
 def test_report_has_every_claim_of_the_spec():
     rows = claims_table(_fake_summary())
     wheres = [r["where"] for r in rows]
-    for w in ("§5.4 gait", "§5.4 state feedback", "Fig. 3", "Figs. 4–6", "Figs. 8–10", "Fig. 12", "Fig. 13", "Figs. 14–15", "Figs. 16–17", "Figs. 18–19"):
+    for w in (
+        "§5.4 gait",
+        "§5.4 state feedback",
+        "Fig. 3",
+        "Figs. 4–6",
+        "Figs. 8–10",
+        "Fig. 12",
+        "Fig. 13",
+        "Figs. 14–15",
+        "Figs. 16–17",
+        "Figs. 18–19",
+    ):
         assert w in wheres
     text = write_report(_fake_summary())
     assert "8000" in text and "5.6 s nominal" in text and "![fig03](fig03.png)" in text

@@ -11,7 +11,18 @@ from hinfwalk.experiments.validate import run_record, run_scenario_mujoco, valid
 from hinfwalk.gait import load
 from hinfwalk.sim.mujoco import ContactSettings
 
-RECORD_KEYS = {"controller", "engine", "status", "steps", "period", "step_length", "poincare_last", "peak_torque", "stance_slip_mm", "airborne_ms"}
+RECORD_KEYS = {
+    "controller",
+    "engine",
+    "status",
+    "steps",
+    "period",
+    "step_length",
+    "poincare_last",
+    "peak_torque",
+    "stance_slip_mm",
+    "airborne_ms",
+}
 
 
 @pytest.fixture(scope="module")

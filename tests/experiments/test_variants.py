@@ -26,7 +26,12 @@ def test_variants_resolve_their_defaults():
     mixed = controller_config("hinf_output_feedback", "rabbit", "robust", blend=False, torque_limit=False, gamma=50.0)
     assert mixed.blend is None and mixed.torque_limit is None and mixed.gamma == 50.0 and mixed.contact_aware
     # the scenario's table resolves to the same configuration
-    assert scenario_from_dict({"name": "x", "controller": {"blend": False, "torque_limit": False, "gamma": 50.0}}).controller == mixed
+    assert (
+        scenario_from_dict(
+            {"name": "x", "controller": {"blend": False, "torque_limit": False, "gamma": 50.0}}
+        ).controller
+        == mixed
+    )
 
 
 @pytest.mark.parametrize(
@@ -89,7 +94,15 @@ def test_paper_variant_builds_the_plain_controllers(designs):
 
 
 def _slope_run(designs, variant, contact, steps=3):
-    sc = scenario_from_dict({"name": "x", "steps": steps, "contact": contact, "controller": {"variant": variant}, "terrain": {"slopes_deg": [-5.0, 5.0], "repeat": True}})
+    sc = scenario_from_dict(
+        {
+            "name": "x",
+            "steps": steps,
+            "contact": contact,
+            "controller": {"variant": variant},
+            "terrain": {"slopes_deg": [-5.0, 5.0], "repeat": True},
+        }
+    )
     return run_scenario(sc, designs).result
 
 

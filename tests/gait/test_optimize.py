@@ -40,7 +40,13 @@ def test_infeasible_request_names_status_and_constraints():
 
 @pytest.mark.parametrize(
     "kwargs, field",
-    [({"step_length": -0.1}, "step_length"), ({"speed": 0.0}, "speed"), ({"speed": 50.0}, "speed"), ({"n_grid": 7}, "n_grid"), ({"mu": -1}, "mu")],
+    [
+        ({"step_length": -0.1}, "step_length"),
+        ({"speed": 0.0}, "speed"),
+        ({"speed": 50.0}, "speed"),
+        ({"n_grid": 7}, "n_grid"),
+        ({"mu": -1}, "mu"),
+    ],
 )
 def test_bad_settings_are_named(kwargs, field):
     with pytest.raises(ValueError, match=field):

@@ -388,8 +388,6 @@ def _build_casadi(sym: SymbolicBiped) -> CasadiBiped:
     )
 
 
-
-
 def legacy_functions(params):
     """CasADi functions of today's (pre-generic) RABBIT model for ``params``."""
     return _build_casadi(derive(params))

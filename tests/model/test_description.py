@@ -43,13 +43,24 @@ _FUNCTIONS = {
 def test_rabbit_from_its_description_equals_todays_model(rotor):
     """Every CasADi function of load("rabbit") and of PlanarBiped(BipedParameters) against the frozen pre-generic derivation."""
     old = legacy_functions(BipedParameters(use_rotor_inertia=rotor))
-    models = [load("rabbit", rotor_inertia=rotor), rabbit(rotor_inertia=rotor), PlanarBiped(BipedParameters(use_rotor_inertia=rotor))]
+    models = [
+        load("rabbit", rotor_inertia=rotor),
+        rabbit(rotor_inertia=rotor),
+        PlanarBiped(BipedParameters(use_rotor_inertia=rotor)),
+    ]
     legacy_form = PlanarBiped(BipedParameters(use_rotor_inertia=rotor), trig="differences")
     rng = np.random.default_rng(0)
     worst = 0.0
     worst_legacy_form = 0.0
     for _ in range(100):
-        v = {"q": rng.uniform(-3, 3, 5), "dq": rng.uniform(-6, 6, 5), "ddq": rng.uniform(-6, 6, 5), "tau": rng.normal(size=4), "w": rng.normal(size=5), "we": rng.normal(size=7)}
+        v = {
+            "q": rng.uniform(-3, 3, 5),
+            "dq": rng.uniform(-6, 6, 5),
+            "ddq": rng.uniform(-6, 6, 5),
+            "tau": rng.normal(size=4),
+            "w": rng.normal(size=5),
+            "we": rng.normal(size=7),
+        }
         for name, args in _FUNCTIONS.items():
             ref = old[name](*[v[a] for a in args])
             ref = ref if isinstance(ref, (list, tuple)) else [ref]
@@ -66,7 +77,13 @@ def test_rabbit_from_its_description_equals_todays_model(rotor):
     assert worst_legacy_form == 0.0  # trig="differences": term for term the pre-generic expressions, bit for bit
     m = models[0]
     assert m.point_names == ("stance_foot", "stance_knee", "hip", "torso_top", "swing_knee", "swing_foot")
-    assert m.coordinate_labels == ("q1 stance tibia", "q2 stance knee", "q3 stance hip", "q4 swing hip", "q5 swing knee")
+    assert m.coordinate_labels == (
+        "q1 stance tibia",
+        "q2 stance knee",
+        "q3 stance hip",
+        "q4 swing hip",
+        "q5 swing knee",
+    )
     assert m.torque_labels == ("stance knee", "stance hip", "swing hip", "swing knee")
     assert m.fall_points == ("stance_knee", "swing_knee", "torso_top")
     assert np.array_equal(m.phase_row, [1.0, 0.5, 0.0, 0.0, 0.0])
@@ -166,7 +183,11 @@ _DEL = object()
         ((("phase",), {"kind": "row", "row": [1.0, 1.0, 1.0, 0.0, 0.0]}), "phase.row", "not monotone along a gait"),
         ((("phase",), {"kind": "row", "row": [1.0, 0.5]}), "phase.row", "n = 5 entries"),
         ((("links", 3, "mass"), 7.0), "links[3].mass", "legs must be identical"),
-        ([(("links", 2, "length"), 0.45), (("links", 4, "length"), 0.45), (("legs", "foot"), [0.45, 0.0])], "phase.kind", "not linear in q"),
+        (
+            [(("links", 2, "length"), 0.45), (("links", 4, "length"), 0.45), (("legs", "foot"), [0.45, 0.0])],
+            "phase.kind",
+            "not linear in q",
+        ),
         ((("contact", "fall_points"), ["stance_knee", "elbow"]), "contact.fall_points[1]", "unknown point 'elbow'"),
         ((("links", 0, "name"), "left_femur"), "links[1].name", "duplicate link name"),
         ((("legs", "left"), ["left_tibia", "left_femur"]), "legs.left[0]", "child of the torso"),

@@ -43,7 +43,9 @@ def test_gravity_is_gradient_of_potential(model):
     for _ in range(5):
         q = rng.uniform(-np.pi, np.pi, 5)
         eps = 1e-6
-        num = np.array([(model.potential_energy(q + eps * e) - model.potential_energy(q - eps * e)) / (2 * eps) for e in np.eye(5)])
+        num = np.array(
+            [(model.potential_energy(q + eps * e) - model.potential_energy(q - eps * e)) / (2 * eps) for e in np.eye(5)]
+        )
         assert np.allclose(num, model.G(q), atol=1e-7)
 
 

@@ -3,14 +3,13 @@
 import casadi as ca
 import numpy as np
 import pytest
+from _model_helpers import pre_impact_state, upright
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from hinfwalk.model import HybridBipedModel, list_robots, load
 from hinfwalk.model.symbolic import derive_reference
-
-from _model_helpers import pre_impact_state, upright
 
 seeds = st.integers(0, 2**32 - 1)
 
@@ -69,7 +68,9 @@ def test_gravity_is_gradient_of_potential(robot):
     for _ in range(5):
         q = rng.uniform(-np.pi, np.pi, m.n)
         eps = 1e-6
-        num = np.array([(m.potential_energy(q + eps * e) - m.potential_energy(q - eps * e)) / (2 * eps) for e in np.eye(m.n)])
+        num = np.array(
+            [(m.potential_energy(q + eps * e) - m.potential_energy(q - eps * e)) / (2 * eps) for e in np.eye(m.n)]
+        )
         assert np.allclose(num, m.G(q), atol=1e-7)
 
 
@@ -96,7 +97,15 @@ def test_passive_swing_conserves_energy(robot):
     q0 = upright(m) + np.random.default_rng(3).uniform(-0.3, 0.3, m.n)
     x0 = np.concatenate([q0, np.zeros(m.n)])
     n = m.n
-    sol = solve_ivp(lambda _, x: np.concatenate([x[n:], m.forward_dynamics(x[:n], x[n:])]), (0, 0.4), x0, method="DOP853", rtol=1e-11, atol=1e-11, dense_output=False)
+    sol = solve_ivp(
+        lambda _, x: np.concatenate([x[n:], m.forward_dynamics(x[:n], x[n:])]),
+        (0, 0.4),
+        x0,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-11,
+        dense_output=False,
+    )
     E = np.array([m.energy(x[:n], x[n:]) for x in sol.y.T])
     scale = m.total_mass * m.gravity * m.leg_length
     assert np.abs(E - E[0]).max() < 1e-8 * scale
@@ -109,7 +118,10 @@ def _angular_momentum(m, q, dq, p0, dp0, point):
     w = m.topology.T @ dq
     for k, label in enumerate(m.topology.link_labels):
         pos = np.array(ca.Function("p", [sym.q], [sym.coms[label]])(q)).ravel() + p0 - point
-        vel = np.array(ca.Function("v", [sym.q, sym.dq], [ca.jtimes(sym.coms[label], sym.q, sym.dq)])(q, dq)).ravel() + dp0
+        vel = (
+            np.array(ca.Function("v", [sym.q, sym.dq], [ca.jtimes(sym.coms[label], sym.q, sym.dq)])(q, dq)).ravel()
+            + dp0
+        )
         L += m.topology.masses[k] * (pos[0] * vel[1] - pos[1] * vel[0]) + m.topology.inertias[k] * w[k]
     return L
 

@@ -102,7 +102,11 @@ def pinocchio_from_description(m):
 
     ids = []
     for k, name in enumerate(topo.link_names):
-        axis = pin.JointModelRZ() if k == 0 or topo.sign[k] > 0 else pin.JointModelRevoluteUnaligned(np.array([0.0, 0.0, -1.0]))
+        axis = (
+            pin.JointModelRZ()
+            if k == 0 or topo.sign[k] > 0
+            else pin.JointModelRevoluteUnaligned(np.array([0.0, 0.0, -1.0]))
+        )
         if k == 0:
             parent, t = 0, np.zeros(3)
         elif k <= L:
@@ -113,7 +117,9 @@ def pinocchio_from_description(m):
             parent, t = ids[topo.parent[k]], local(topo.parent[k], complex(*o))
         jid = model.addJoint(parent, axis, place(t), f"j{k}")
         lk = d.link(name)
-        model.appendBodyToJoint(jid, pin.Inertia(lk.mass, local(k, tuple(lk.com)), np.diag([lk.inertia] * 3)), pin.SE3.Identity())
+        model.appendBodyToJoint(
+            jid, pin.Inertia(lk.mass, local(k, tuple(lk.com)), np.diag([lk.inertia] * 3)), pin.SE3.Identity()
+        )
         ids.append(jid)
     k_sw = topo.link_names.index(d.legs.right[-1])
     model.addFrame(pin.Frame("swing_foot", ids[k_sw], 0, place(local(k_sw, foot)), pin.FrameType.OP_FRAME))

@@ -66,20 +66,52 @@ def test_fixed_masses_are_merged_exactly():
     )
     d = from_urdf(text)
     torso = d.link("torso")
-    assert torso.mass == 25.0 and torso.com == pytest.approx((0.2, 0.0), abs=1e-15) and torso.inertia == pytest.approx(1.5, abs=1e-14)
+    assert (
+        torso.mass == 25.0
+        and torso.com == pytest.approx((0.2, 0.0), abs=1e-15)
+        and torso.inertia == pytest.approx(1.5, abs=1e-14)
+    )
 
 
 @pytest.mark.parametrize(
     "old, new, words",
     [
-        ('<joint name="left_knee" type="continuous">', '<joint name="left_knee" type="prismatic">', "joint 'left_knee': type 'prismatic' is not supported"),
-        ('<joint name="left_hip" type="continuous">', '<joint name="left_hip" type="floating">', "joint 'left_hip': type 'floating'"),
+        (
+            '<joint name="left_knee" type="continuous">',
+            '<joint name="left_knee" type="prismatic">',
+            "joint 'left_knee': type 'prismatic' is not supported",
+        ),
+        (
+            '<joint name="left_hip" type="continuous">',
+            '<joint name="left_hip" type="floating">',
+            "joint 'left_hip': type 'floating'",
+        ),
         ('<axis xyz="0 0 -1"/>', '<axis xyz="1 0 0"/>', "joint 'left_hip': axis [1.0, 0.0, 0.0] is not the normal"),
-        ('<origin xyz="0.4 0.0 0" rpy="0 0 0.0"/>', '<origin xyz="0.4 0.0 0.1" rpy="0 0 0.0"/>', "joint 'left_knee': origin out of the plane"),
-        ('<origin xyz="0.4 0.0 0" rpy="0 0 0.0"/>', '<origin xyz="0.4 0.0 0" rpy="0.3 0 0.0"/>', "joint 'left_knee': rotation out of the plane"),
-        ('<axis xyz="0 0 -1"/>\n    <limit', '<axis xyz="0 0 -1"/>\n    <mimic joint="right_hip"/>\n    <limit', "joint 'left_hip': <mimic> is not supported"),
-        ('<axis xyz="0 0 -1"/>\n    <limit', '<axis xyz="0 0 -1"/>\n    <dynamics damping="0.5"/>\n    <limit', "joint 'left_hip': <dynamics damping/friction>"),
-        ('<inertia ixx="0.47" ixy="0" ixz="0"', '<inertia ixx="0.47" ixy="0" ixz="0.1"', "<inertia>: products coupling the plane"),
+        (
+            '<origin xyz="0.4 0.0 0" rpy="0 0 0.0"/>',
+            '<origin xyz="0.4 0.0 0.1" rpy="0 0 0.0"/>',
+            "joint 'left_knee': origin out of the plane",
+        ),
+        (
+            '<origin xyz="0.4 0.0 0" rpy="0 0 0.0"/>',
+            '<origin xyz="0.4 0.0 0" rpy="0.3 0 0.0"/>',
+            "joint 'left_knee': rotation out of the plane",
+        ),
+        (
+            '<axis xyz="0 0 -1"/>\n    <limit',
+            '<axis xyz="0 0 -1"/>\n    <mimic joint="right_hip"/>\n    <limit',
+            "joint 'left_hip': <mimic> is not supported",
+        ),
+        (
+            '<axis xyz="0 0 -1"/>\n    <limit',
+            '<axis xyz="0 0 -1"/>\n    <dynamics damping="0.5"/>\n    <limit',
+            "joint 'left_hip': <dynamics damping/friction>",
+        ),
+        (
+            '<inertia ixx="0.47" ixy="0" ixz="0"',
+            '<inertia ixx="0.47" ixy="0" ixz="0.1"',
+            "<inertia>: products coupling the plane",
+        ),
     ],
 )
 def test_unsupported_elements_are_named(old, new, words):

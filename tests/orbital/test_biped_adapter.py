@@ -40,7 +40,7 @@ def test_transverse_linearization_is_the_pipelines_in_other_coordinates(rabbit):
     dL = CubicSpline(lin.t, L, axis=0)(lin.t, 1)
     Ab = dL @ Li + L @ lin.A @ Li
     scale = np.abs(lb.A).max()
-    assert np.abs(Ab - lb.A).max() < 1e-6 * scale          # the spline derivative of L at the two ends
+    assert np.abs(Ab - lb.A).max() < 1e-6 * scale  # the spline derivative of L at the two ends
     assert np.abs(Ab - lb.A)[5:-5].max() < 1e-8 * scale
     assert np.abs(L @ lin.B - lb.B2).max() < 1e-10 * np.abs(lb.B2).max()
     assert np.abs(L @ lin.Bw - lb.B1).max() < 1e-10 * np.abs(lb.B1).max()
@@ -54,10 +54,29 @@ def test_riccati_solution_and_closed_loop_are_the_pipelines(rabbit):
     lb = sf.linearization
     Pb = sf.riccati
     eps = DEFAULT_EPS
-    C1 = np.concatenate([np.broadcast_to(lb.C1, (len(lin.t),) + lb.C1.shape), np.broadcast_to(np.sqrt(eps) * np.eye(lin.n), (len(lin.t), lin.n, lin.n))], axis=1) @ L
+    C1 = (
+        np.concatenate(
+            [
+                np.broadcast_to(lb.C1, (len(lin.t),) + lb.C1.shape),
+                np.broadcast_to(np.sqrt(eps) * np.eye(lin.n), (len(lin.t), lin.n, lin.n)),
+            ],
+            axis=1,
+        )
+        @ L
+    )
     W = L[-1].T @ (eps * np.eye(lin.n)) @ L[-1]
-    P = solve_periodic_riccati(lin.sampled("A"), lin.sampled("Bw"), lin.sampled("B"), (lin.t, C1), lin.period, lin.F, DEFAULT_GAMMA, 0.0,
-                               jump_weight=W, grid=lin.t)
+    P = solve_periodic_riccati(
+        lin.sampled("A"),
+        lin.sampled("Bw"),
+        lin.sampled("B"),
+        (lin.t, C1),
+        lin.period,
+        lin.F,
+        DEFAULT_GAMMA,
+        0.0,
+        jump_weight=W,
+        grid=lin.t,
+    )
     Pb_grid = Pb.P_at(np.clip(lin.t, 0, lin.period * (1 - 1e-15)))
     Pb_grid[-1] = Pb.P[-1]
     mapped = np.einsum("kia,kij,kjb->kab", L, Pb_grid, L)

@@ -62,12 +62,12 @@ from hinfwalk.orbital.models import CompassGaitParameters, compass_gait, rimless
 
 GARCIA_THETA = 0.20031090049483
 GARCIA_DTHETA = -0.19983247291764
-GARCIA_FD_EIG = -0.19120868949940 + 0.55633363687106j      # forward differences, step 1e-5 (see the module)
-REFERENCE_THETA = 0.20031090054424708936                      # mpmath, 33 digits (see the module)
+GARCIA_FD_EIG = -0.19120868949940 + 0.55633363687106j  # forward differences, step 1e-5 (see the module)
+REFERENCE_THETA = 0.20031090054424708936  # mpmath, 33 digits (see the module)
 REFERENCE_DTHETA = -0.19983247300495235454
 REFERENCE_STEP_TIME = 3.8824637528513741376
 REFERENCE_EIG = -0.190099841065888146 + 0.557598776682068270j
-TRANSCRIBED_COMPASS_ABS = (0.2187, 0.3234, 1.0918, 0.3772)   # |theta_st|, |theta_sw|, |rates| (4 decimals)
+TRANSCRIBED_COMPASS_ABS = (0.2187, 0.3234, 1.0918, 0.3772)  # |theta_st|, |theta_sw|, |rates| (4 decimals)
 GOSWAMI_EIG_ABS = (0.332, 0.332, 0.014)
 
 
@@ -121,7 +121,7 @@ def test_simplest_walker_eigenvalues_to_ten_digits(walker):
     lam = _upper(orb.multipliers[0])
     assert abs(lam - REFERENCE_EIG) / abs(REFERENCE_EIG) < 1e-10
     assert abs(orb.multipliers[1] - np.conj(orb.multipliers[0])) < 1e-14
-    assert abs(orb.multipliers[2]) < 1e-12          # the rank-2 heel strike: the third multiplier is zero
+    assert abs(orb.multipliers[2]) < 1e-12  # the rank-2 heel strike: the third multiplier is zero
     loose = find_orbit(walker[0], orb.x0, rtol=1e-10, atol=1e-10)
     assert abs(loose.multipliers[0] - orb.multipliers[0]) < 1e-8
 
@@ -139,14 +139,20 @@ def test_garcias_eigenvalue_is_a_forward_difference_estimate(walker):
     J = np.column_stack([(stride(x + h * e) - p0) / h for e in np.eye(2)])
     lam = _upper(np.linalg.eigvals(J)[0])
     assert abs(lam - GARCIA_FD_EIG) < 5e-8
-    assert abs(GARCIA_FD_EIG - REFERENCE_EIG) > 1e-3   # while the finite-difference error itself is large
+    assert abs(GARCIA_FD_EIG - REFERENCE_EIG) > 1e-3  # while the finite-difference error itself is large
 
 
 def _independent_stride(v, slope=0.009, tol=1e-13):
     """The simplest walker's stride function written again with scipy only (no hinfwalk code)."""
+
     def rhs(t, z):
         th, dth, ph, _ = z
-        return [dth, np.sin(th - slope), z[3], np.sin(th - slope) + dth**2 * np.sin(ph) - np.cos(th - slope) * np.sin(ph)]
+        return [
+            dth,
+            np.sin(th - slope),
+            z[3],
+            np.sin(th - slope) + dth**2 * np.sin(ph) - np.cos(th - slope) * np.sin(ph),
+        ]
 
     def heel(t, z):
         return z[2] - 2 * z[0]
@@ -169,7 +175,9 @@ def test_simplest_walker_against_an_independent_scipy_computation(walker):
     assert np.abs(_independent_stride(x) - x).max() < 1e-12
 
     def central(h):
-        return np.column_stack([(_independent_stride(x + h * e) - _independent_stride(x - h * e)) / (2 * h) for e in np.eye(2)])
+        return np.column_stack(
+            [(_independent_stride(x + h * e) - _independent_stride(x - h * e)) / (2 * h) for e in np.eye(2)]
+        )
 
     c4, c2, c1 = central(4e-5), central(2e-5), central(1e-5)
     # the error of central differences is c2 h^2 + c4 h^4 + ...: eliminate both terms
@@ -179,11 +187,15 @@ def test_simplest_walker_against_an_independent_scipy_computation(walker):
     assert abs(lam - _upper(orb.multipliers[0])) / abs(lam) < 1e-10
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Garcia 1998's eigenvalues -0.19120868949940 +/- 0.55633363687106 i are a forward-difference estimate "
-    "(step 1e-5, reproduced to 1e-8 by test_garcias_eigenvalue_is_a_forward_difference_estimate) and lie 1.7e-3 "
-    "from the exact ones (-0.190099841066 +/- 0.557598776682 i, 33-digit reference; ours agree to 1.4e-11); "
-    "Bhounsule 2014's 12-digit table could not be read here"))
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "Garcia 1998's eigenvalues -0.19120868949940 +/- 0.55633363687106 i are a forward-difference estimate "
+        "(step 1e-5, reproduced to 1e-8 by test_garcias_eigenvalue_is_a_forward_difference_estimate) and lie 1.7e-3 "
+        "from the exact ones (-0.190099841066 +/- 0.557598776682 i, 33-digit reference; ours agree to 1.4e-11); "
+        "Bhounsule 2014's 12-digit table could not be read here"
+    ),
+)
 def test_simplest_walker_eigenvalues_match_garcia_to_nine_digits(walker):
     _, orb = walker
     assert abs(_upper(orb.multipliers[0]) - GARCIA_FD_EIG) / abs(GARCIA_FD_EIG) < 5e-10
@@ -216,7 +228,7 @@ def test_simplest_walker_reference_in_arbitrary_precision():
 
     v = mp.matrix([mp.mpf(GARCIA_THETA), mp.mpf(GARCIA_DTHETA)])
     p, _ = stride(v[0], v[1])
-    v = v - mp.lu_solve(jacobian(v, mp.mpf("1e-7")) - mp.eye(2), p - v)   # Newton from 1e-10 away: ~1e-19
+    v = v - mp.lu_solve(jacobian(v, mp.mpf("1e-7")) - mp.eye(2), p - v)  # Newton from 1e-10 away: ~1e-19
     assert abs(float(v[0]) - REFERENCE_THETA) < 1e-15 and abs(float(v[1]) - REFERENCE_DTHETA) < 1e-15
     # central differences at 1e-8 in 20 digits: truncation ~1e-15, round-off ~1e-12
     lam = complex(mp.eig(jacobian(v, mp.mpf("1e-8")))[0][0])
@@ -254,10 +266,14 @@ def test_compass_gait_gravity_only_rescales_time(compass):
     assert np.allclose(np.abs(orb.multipliers), [0.579952332466, 0.579952332466, 0.131572624077], atol=1e-8)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "RR-2996 (3.44) eigenvalue moduli 0.332, 0.332, 0.014 (third-party transcription) are neither the one-step map's "
-    "(0.579952, 0.579952, 0.131573, independent of g) nor the two-step map's (0.336345, 0.336345, 0.017311) nor a "
-    "forward-difference estimate of either; the primary text could not be read here"))
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "RR-2996 (3.44) eigenvalue moduli 0.332, 0.332, 0.014 (third-party transcription) are neither the one-step map's "
+        "(0.579952, 0.579952, 0.131573, independent of g) nor the two-step map's (0.336345, 0.336345, 0.017311) nor a "
+        "forward-difference estimate of either; the primary text could not be read here"
+    ),
+)
 def test_compass_gait_eigenvalues_match_rr2996(compass):
     J = compass.return_jacobian
     for M in (J, J @ J):

@@ -26,7 +26,7 @@ def test_passive_walkers_example():
 @pytest.mark.slow
 def test_compass_gait_example():
     r = _load("orbital_compass_gait").main(verbose=False, basins=True, basin_amplitudes=(0.1, 0.3))
-    assert np.abs(r["open_loop_multipliers"]).max() > 1.0        # the flat-ground orbit is unstable without feedback
+    assert np.abs(r["open_loop_multipliers"]).max() > 1.0  # the flat-ground orbit is unstable without feedback
     # the controlled flat-ground gait keeps at least as many starts 10 % off as the passive one and more 30 % off
     # (measured: passive 0.5, 0; LQR 0.625, 0.5 -- the example's docstring has the whole table)
     passive, lqr = r["basin_passive_slope"], r["basin_lqr_flat"]

@@ -15,8 +15,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hinfwalk.orbital import (PeriodicOrbit, SectionProjector, TransverseLinearization, TransverseStateFeedback, design_lqr,
-                              find_orbit, linearize_transverse, poincare_certificate, return_map)
+from hinfwalk.orbital import (
+    PeriodicOrbit,
+    SectionProjector,
+    TransverseLinearization,
+    TransverseStateFeedback,
+    design_lqr,
+    find_orbit,
+    linearize_transverse,
+    poincare_certificate,
+    return_map,
+)
 from hinfwalk.orbital.models import cart_pole, compass_gait, rimless_wheel, simplest_walker
 
 
@@ -39,7 +48,9 @@ class OrbitalSystemContract:
     def test_orbit_is_a_fixed_point(self, case):
         system, kwargs, orbit, _ = case
         section = None if system.hybrid else (orbit.x0, orbit.section_normal)
-        x1, _, seg = return_map(system, orbit.x0, feedforward=kwargs.get("feedforward"), section=section, t_max=kwargs.get("t_max", 100.0))
+        x1, _, seg = return_map(
+            system, orbit.x0, feedforward=kwargs.get("feedforward"), section=section, t_max=kwargs.get("t_max", 100.0)
+        )
         assert np.abs(x1 - orbit.x0).max() < 1e-9
         assert abs(seg.t_end - orbit.period) < 1e-9 * orbit.period
 
@@ -49,8 +60,22 @@ class OrbitalSystemContract:
         h = 1e-6
         cols = []
         for e in np.eye(system.n_x):
-            plus = return_map(system, orbit.x0 + h * e, feedforward=kwargs.get("feedforward"), section=section, variational=False, t_max=kwargs.get("t_max", 100.0))[0]
-            minus = return_map(system, orbit.x0 - h * e, feedforward=kwargs.get("feedforward"), section=section, variational=False, t_max=kwargs.get("t_max", 100.0))[0]
+            plus = return_map(
+                system,
+                orbit.x0 + h * e,
+                feedforward=kwargs.get("feedforward"),
+                section=section,
+                variational=False,
+                t_max=kwargs.get("t_max", 100.0),
+            )[0]
+            minus = return_map(
+                system,
+                orbit.x0 - h * e,
+                feedforward=kwargs.get("feedforward"),
+                section=section,
+                variational=False,
+                t_max=kwargs.get("t_max", 100.0),
+            )[0]
             cols.append((plus - minus) / (2 * h))
         fd = np.column_stack(cols)
         scale = max(1.0, np.abs(orbit.return_jacobian).max())
@@ -129,7 +154,11 @@ class TestCompassGaitFlatWithHipTorque(OrbitalSystemContract):
 
     @staticmethod
     def build():
-        return compass_gait(0.0), {"feedforward": lambda t: np.array([-2.0]), "t_max": 3.0, "n_grid": 1001}, [-0.22, 0.32, 1.1, 0.38]
+        return (
+            compass_gait(0.0),
+            {"feedforward": lambda t: np.array([-2.0]), "t_max": 3.0, "n_grid": 1001},
+            [-0.22, 0.32, 1.1, 0.38],
+        )
 
 
 class TestCartPole(OrbitalSystemContract):
@@ -163,9 +192,17 @@ def test_orbital_imports_no_later_stage():
     bad = []
     for path in root.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.level >= 2 and (node.module or "").split(".")[0] in ("control", "sim", "experiments"):
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.level >= 2
+                and (node.module or "").split(".")[0] in ("control", "sim", "experiments")
+            ):
                 bad.append(f"{path.name}: from {'.' * node.level}{node.module}")
-            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith(("hinfwalk.control", "hinfwalk.sim", "hinfwalk.experiments")):
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.level == 0
+                and (node.module or "").startswith(("hinfwalk.control", "hinfwalk.sim", "hinfwalk.experiments"))
+            ):
                 bad.append(f"{path.name}: from {node.module}")
     assert not bad, bad
 
@@ -177,7 +214,7 @@ def test_dense_output_covers_the_whole_segment():
 
     sys = compass_gait(np.radians(3.0))
     seg = integrate_segment(sys, [-0.22, 0.32, 1.1, 0.38], (0.0, 3.0), guard=system_guard(sys))
-    assert seg.event and len(seg.pieces) == 3          # before the foot passes, the step past it, after it
+    assert seg.event and len(seg.pieces) == 3  # before the foot passes, the step past it, after it
     assert seg.pieces[0][0] == seg.t0 and seg.pieces[-1][1] == seg.t_end
     assert all(a[1] == b[0] for a, b in zip(seg.pieces, seg.pieces[1:]))
     lo, hi = seg.pieces[1][:2]

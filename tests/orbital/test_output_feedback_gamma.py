@@ -10,7 +10,13 @@ headroom the less it can trust the positions).
 import numpy as np
 import pytest
 
-from hinfwalk.orbital import design_hinf, design_output_feedback, find_orbit, gamma_min_output_feedback, linearize_transverse
+from hinfwalk.orbital import (
+    design_hinf,
+    design_output_feedback,
+    find_orbit,
+    gamma_min_output_feedback,
+    linearize_transverse,
+)
 from hinfwalk.orbital.models import cart_pole, rimless_wheel
 from hinfwalk.riccati import RiccatiError
 

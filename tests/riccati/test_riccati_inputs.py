@@ -107,8 +107,10 @@ def test_finite_escape_reports_time():
         assert err.kind == "finite_escape"
         assert err.gamma == 1.0
         assert err.time == pytest.approx(2.0 - np.pi / 2, abs=tol)
-        assert str(err).startswith("no bounded positive definite periodic solution for gamma = 1: "
-                                   f"finite escape at t = {err.time:.4g} s (||P||")
+        assert str(err).startswith(
+            "no bounded positive definite periodic solution for gamma = 1: "
+            f"finite escape at t = {err.time:.4g} s (||P||"
+        )
 
 
 def test_not_stabilizing_and_not_positive_definite():
@@ -136,8 +138,9 @@ def test_no_convergence():
 def test_riccati_error_object():
     e = RiccatiError("finite_escape", "||P|| > 1e12", time=0.312, gamma=5000.0)
     assert isinstance(e, RuntimeError)
-    assert str(e) == ("no bounded positive definite periodic solution for gamma = 5000: "
-                      "finite escape at t = 0.312 s (||P|| > 1e12)")
+    assert str(e) == (
+        "no bounded positive definite periodic solution for gamma = 5000: finite escape at t = 0.312 s (||P|| > 1e12)"
+    )
     e2 = pickle.loads(pickle.dumps(e))
     assert (e2.kind, e2.time, e2.gamma, str(e2)) == (e.kind, e.time, e.gamma, str(e))
     with pytest.raises(ValueError):

@@ -12,6 +12,7 @@ import pytest
 import scipy.linalg as sl
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from riccati_testsystems import are_stabilizing_solution, hinf_gamma_opt, random_lti
 
 from hinfwalk.riccati import (
     RiccatiError,
@@ -19,7 +20,6 @@ from hinfwalk.riccati import (
     solve_periodic_filter_riccati,
     solve_periodic_riccati,
 )
-from riccati_testsystems import are_stabilizing_solution, hinf_gamma_opt, random_lti
 
 EPS = 1e-2
 KINDS = {"finite_escape", "not_positive_definite", "no_convergence", "not_stabilizing"}
@@ -122,8 +122,9 @@ def test_find_gamma_min_matches_independent_optimum(seed, n):
     A, B1, B2, C1 = random_lti(seed, n)
     gopt = hinf_gamma_opt(A, B1, B2, C1, EPS, rtol=1e-9)
     calls = []
-    res = find_gamma_min(A, B1, B2, C1, 1.0, np.eye(n), EPS, rtol=1e-3, jump_weight=0.0,
-                         progress=lambda g, ok: calls.append((g, ok)))
+    res = find_gamma_min(
+        A, B1, B2, C1, 1.0, np.eye(n), EPS, rtol=1e-3, jump_weight=0.0, progress=lambda g, ok: calls.append((g, ok))
+    )
     assert res.gamma_min > gopt * (1 - 1e-7)
     assert res.gamma_infeasible < gopt * (1 + 2e-4)
     assert res.gamma_min / res.gamma_infeasible <= 1 + 1e-3

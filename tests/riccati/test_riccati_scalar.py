@@ -71,7 +71,7 @@ def test_scalar_bernoulli_closed_form(T, a0, a1, j, b20):
 
     sol = solve_periodic_riccati(A, [[B1]], B2, np.zeros((1, 1)), T, [[j]], GAMMA, 0.0)
     assert sol.jump_weight[0, 0] == 0.0
-    idx = np.r_[0:sol.t.size:97, sol.t.size - 1]
+    idx = np.r_[0 : sol.t.size : 97, sol.t.size - 1]
     exact = np.array([p_exact(t) for t in sol.t[idx]])
     np.testing.assert_allclose(sol.P[idx, 0, 0], exact, rtol=1e-8)
     t_mid = np.linspace(0.013, 0.987, 7) * T

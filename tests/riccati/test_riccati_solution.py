@@ -11,16 +11,15 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from riccati_testsystems import time_varying_system
 
 from hinfwalk.riccati import PeriodicRiccatiSolution, solve_periodic_riccati
-from riccati_testsystems import time_varying_system
 
 
 @pytest.fixture(scope="module")
 def sol():
     d = time_varying_system(seed=5, n=3, T=0.8)
-    return solve_periodic_riccati(d["A"], d["B1"], d["B2"], d["C1"], d["period"], d["jump"], 10.0, 1e-2,
-                                  n_grid=400)
+    return solve_periodic_riccati(d["A"], d["B1"], d["B2"], d["C1"], d["period"], d["jump"], 10.0, 1e-2, n_grid=400)
 
 
 def test_save_load_roundtrip(sol, tmp_path):

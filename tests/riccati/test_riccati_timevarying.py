@@ -10,6 +10,7 @@ jump conventions P(T-) = J^T P(0+) J + W and Z(0+) = J Z(T-) J^T + W.
 
 import numpy as np
 import pytest
+from riccati_testsystems import time_varying_system
 from scipy.integrate import solve_ivp
 
 from hinfwalk.riccati import (
@@ -17,7 +18,6 @@ from hinfwalk.riccati import (
     solve_periodic_filter_riccati,
     solve_periodic_riccati,
 )
-from riccati_testsystems import time_varying_system
 
 EPS = 1e-2
 GAMMA = 10.0
@@ -39,8 +39,9 @@ def control(system):
 def filt(system, control):
     d = system
     return {
-        m: solve_periodic_filter_riccati(d["A"], d["B1"], d["B2"], d["C2"], control["magnus"], d["period"],
-                                         d["jump"], GAMMA, EPS, method=m)
+        m: solve_periodic_filter_riccati(
+            d["A"], d["B1"], d["B2"], d["C2"], control["magnus"], d["period"], d["jump"], GAMMA, EPS, method=m
+        )
         for m in ("magnus", "ode")
     }
 
@@ -92,13 +93,21 @@ def test_control_solution_reintegrated_backward(system, control):
         return -(P @ A(t) + A(t).T @ P + C1.T @ C1 + P @ S @ P + EPS * np.eye(n)).ravel()
 
     idx = np.arange(0, sol.t.size, 111)[::-1]
-    ref = solve_ivp(rhs, (T, 0.0), sol.P[-1].ravel(), method="DOP853", rtol=1e-12, atol=1e-12,
-                    t_eval=np.r_[sol.t[idx], 0.0] if idx[-1] != 0 else sol.t[idx])
+    ref = solve_ivp(
+        rhs,
+        (T, 0.0),
+        sol.P[-1].ravel(),
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+        t_eval=np.r_[sol.t[idx], 0.0] if idx[-1] != 0 else sol.t[idx],
+    )
     Pref = ref.y.T.reshape(-1, n, n)
     idx_all = np.r_[idx, 0] if idx[-1] != 0 else idx
     assert _rel(sol.P[idx_all], Pref) < 1e-8
-    np.testing.assert_allclose(sol.P[-1], J.T @ Pref[-1] @ J + EPS * np.eye(n), rtol=0,
-                               atol=1e-8 * np.abs(sol.P[-1]).max())
+    np.testing.assert_allclose(
+        sol.P[-1], J.T @ Pref[-1] @ J + EPS * np.eye(n), rtol=0, atol=1e-8 * np.abs(sol.P[-1]).max()
+    )
 
 
 def test_filter_solution_reintegrated_forward(system, control, filt):
@@ -116,12 +125,14 @@ def test_filter_solution_reintegrated_forward(system, control, filt):
         return (A_eps @ Z + Z @ A_eps.T + B1 @ B1.T + Z @ Sz @ Z + EPS * np.eye(n)).ravel()
 
     idx = np.arange(0, sol.t.size, 111)
-    ref = solve_ivp(rhs, (0.0, T), sol.P[0].ravel(), method="DOP853", rtol=1e-12, atol=1e-12,
-                    t_eval=np.r_[sol.t[idx], T])
+    ref = solve_ivp(
+        rhs, (0.0, T), sol.P[0].ravel(), method="DOP853", rtol=1e-12, atol=1e-12, t_eval=np.r_[sol.t[idx], T]
+    )
     Zref = ref.y.T.reshape(-1, n, n)
     assert _rel(sol.P[np.r_[idx, sol.t.size - 1]], Zref) < 1e-8
-    np.testing.assert_allclose(sol.P[0], J @ Zref[-1] @ J.T + EPS * np.eye(n), rtol=0,
-                               atol=1e-8 * np.abs(sol.P[0]).max())
+    np.testing.assert_allclose(
+        sol.P[0], J @ Zref[-1] @ J.T + EPS * np.eye(n), rtol=0, atol=1e-8 * np.abs(sol.P[0]).max()
+    )
 
 
 def test_forward_core_is_time_reversed_transposed_backward(system):
@@ -171,8 +182,7 @@ def test_hermite_interpolation_between_nodes(system, control):
     the midpoints added it is < 1e-7 off and much better than linear interpolation."""
     d, coarse = system, control["magnus"]
     fine_t = np.linspace(0.0, d["period"], 2 * coarse.t.size - 1)
-    fine = solve_periodic_riccati(d["A"], d["B1"], d["B2"], d["C1"], d["period"], d["jump"], GAMMA, EPS,
-                                  grid=fine_t)
+    fine = solve_periodic_riccati(d["A"], d["B1"], d["B2"], d["C1"], d["period"], d["jump"], GAMMA, EPS, grid=fine_t)
     mids = fine.t[1::2]
     herm = coarse.P_at(mids)
     lin = 0.5 * (coarse.P[:-1] + coarse.P[1:])

@@ -2,13 +2,12 @@
 
 import casadi as ca
 import numpy as np
-
-from hinfwalk.model.description import load_description
 import pytest
 
 from hinfwalk.control import ZeroTorque
 from hinfwalk.control.hzd import HZDController
 from hinfwalk.gait import load
+from hinfwalk.model.description import load_description
 from hinfwalk.sim import (
     CompositeDisturbance,
     HipForce,
@@ -20,7 +19,6 @@ from hinfwalk.sim import (
     SimOptions,
     Simulator,
     SlopeSequence,
-
 )
 
 RABBIT_FRICTION = load_description("rabbit").disturbances.joint_friction  # (88)
@@ -45,9 +43,18 @@ def _generated_source(sim: Simulator) -> str:
 def test_magnitudes_are_not_compiled_in(gait, hzd):
     """Two disturbances that differ only in magnitudes generate the same C code (one compilation for a whole sweep)."""
     opts = SimOptions(compile=False, chunk=8)
-    a = Simulator(gait.model, hzd, disturbance=CompositeDisturbance([HipForce((5.0, 0.0)), MeasurementSine(0.01)]), options=opts)
-    b = Simulator(gait.model, hzd, disturbance=CompositeDisturbance([HipForce((-9.0, 2.0)), MeasurementSine(0.07)]), options=opts)
-    c = Simulator(gait.model, hzd, disturbance=CompositeDisturbance([HipForce((5.0, 0.0), start=0.5), MeasurementSine(0.01)]), options=opts)
+    a = Simulator(
+        gait.model, hzd, disturbance=CompositeDisturbance([HipForce((5.0, 0.0)), MeasurementSine(0.01)]), options=opts
+    )
+    b = Simulator(
+        gait.model, hzd, disturbance=CompositeDisturbance([HipForce((-9.0, 2.0)), MeasurementSine(0.07)]), options=opts
+    )
+    c = Simulator(
+        gait.model,
+        hzd,
+        disturbance=CompositeDisturbance([HipForce((5.0, 0.0), start=0.5), MeasurementSine(0.01)]),
+        options=opts,
+    )
     assert _generated_source(a) == _generated_source(b)
     assert _generated_source(a) != _generated_source(c)  # the start time is structure, not a magnitude
     assert a.accepts(b.disturbance) and not a.accepts(c.disturbance)
@@ -78,7 +85,13 @@ def test_batch_equals_single_runs_bit_for_bit(gait, hzd):
     """Initial states, magnitudes and terrain in one batch: each result is the single run's, and falls end their slot."""
     m = gait.model
     q0, dq0 = gait.initial_state()
-    sim = Simulator(m, hzd, disturbance=JointFriction(RABBIT_FRICTION), terrain=SlopeSequence([1.0, -1.0]), options=SimOptions(chunk=32))
+    sim = Simulator(
+        m,
+        hzd,
+        disturbance=JointFriction(RABBIT_FRICTION),
+        terrain=SlopeSequence([1.0, -1.0]),
+        options=SimOptions(chunk=32),
+    )
     scales = [0.0, 0.5, 1.0, 1.5, 40.0]  # 40 x the paper's friction: a fall within a step
     dists = [JointFriction(tuple(s * c for c in (0.0, 2.1, 1.02, 1.02, 2.1))) for s in scales]
     dq = np.array([dq0 * (1.0 + 0.02 * k) for k in range(len(scales))])

@@ -2,23 +2,21 @@
 
 import casadi as ca
 import numpy as np
-
-from hinfwalk.model.description import load_description
 import pytest
 
 from hinfwalk.control import ZeroTorque
+from hinfwalk.model.description import load_description
 from hinfwalk.sim import SimOptions, simulate
 from hinfwalk.sim.disturbances import (
-    MeasurementBias,
     CompositeDisturbance,
     Disturbance,
     HipForce,
     ImpactPerturbation,
     JointFriction,
+    MeasurementBias,
     MeasurementSine,
     NoDisturbance,
     RandomGeneralizedForce,
-
 )
 
 RABBIT_FRICTION = load_description("rabbit").disturbances.joint_friction  # (88)
@@ -82,8 +80,14 @@ def test_friction_removes_energy_in_a_passive_swing(model):
     dq0 = np.array([0.3, -1.0, 1.5, -1.2, 2.0])
     t_max = 0.08
     energies = {}
-    for key, dist in {"none": None, "friction": JointFriction(RABBIT_FRICTION), "paper": JointFriction(RABBIT_FRICTION, paper_sign=True)}.items():
-        res = simulate(model, ZeroTorque(), q0, dq0, steps=1, t_max=t_max, disturbance=dist, options=SimOptions(compile=False))
+    for key, dist in {
+        "none": None,
+        "friction": JointFriction(RABBIT_FRICTION),
+        "paper": JointFriction(RABBIT_FRICTION, paper_sign=True),
+    }.items():
+        res = simulate(
+            model, ZeroTorque(), q0, dq0, steps=1, t_max=t_max, disturbance=dist, options=SimOptions(compile=False)
+        )
         assert res.end_time > 0.07, res.fall_reason
         energies[key] = model.energy(res.q, res.dq)
     assert np.abs(energies["none"] - energies["none"][0]).max() < 1e-6
@@ -145,7 +149,13 @@ def test_hip_force_momentum_balance(model):
     ddq = model.forward_dynamics(q, dq, np.zeros(4), w_e[:5])
     grf = model.ground_reaction(q, dq, ddq, w_e)
     p = model.params
-    masses = {"stance_tibia": p.tibia_mass, "stance_femur": p.femur_mass, "torso": p.torso_mass, "swing_femur": p.femur_mass, "swing_tibia": p.tibia_mass}
+    masses = {
+        "stance_tibia": p.tibia_mass,
+        "stance_femur": p.femur_mass,
+        "torso": p.torso_mass,
+        "swing_femur": p.femur_mass,
+        "swing_tibia": p.tibia_mass,
+    }
     qs = model.sym.q
     com = sum(m * model.sym.coms[k] for k, m in masses.items()) / p.total_mass
     J = ca.Function("Jc", [qs], [ca.jacobian(com, qs)])
@@ -163,7 +173,10 @@ def test_hip_force_starts_at_start(model):
     assert np.allclose(np.asarray(ca.evalf(w)).ravel()[5:], [5.0, 0.0])
 
 
-@pytest.mark.parametrize("kwargs, field", [({"force": (1.0, 2.0, 3.0)}, "force"), ({"force": (np.inf, 0)}, "force"), ({"start": -1.0}, "start")])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [({"force": (1.0, 2.0, 3.0)}, "force"), ({"force": (np.inf, 0)}, "force"), ({"start": -1.0}, "start")],
+)
 def test_hip_force_bad_parameters(kwargs, field):
     with pytest.raises(ValueError, match=field):
         HipForce(**kwargs)
@@ -186,7 +199,16 @@ def test_impact_perturbation_in_simulation(model):
     from test_simulator import near_strike_state
 
     q0, dq0 = near_strike_state(model)
-    res = simulate(model, ZeroTorque(), q0, dq0, steps=1, t_max=0.5, disturbance=ImpactPerturbation(0.05), options=SimOptions(compile=False))
+    res = simulate(
+        model,
+        ZeroTorque(),
+        q0,
+        dq0,
+        steps=1,
+        t_max=0.5,
+        disturbance=ImpactPerturbation(0.05),
+        options=SimOptions(compile=False),
+    )
     assert res.steps == 1, res.fall_reason
     imp = model.impact(res.impact_q_minus[0], res.impact_dq_minus[0])
     assert np.allclose(res.impact_q_plus[0], imp.q, atol=1e-14)
@@ -243,7 +265,14 @@ def test_measurement_sine_bad_parameters(kwargs, field):
 
 
 def test_composite_combines_the_new_disturbances(model):
-    parts = [JointFriction(RABBIT_FRICTION), HipForce(), ImpactPerturbation(0.05), MeasurementSine(), RandomGeneralizedForce(1.0, 0.5, seed=3), NoDisturbance()]
+    parts = [
+        JointFriction(RABBIT_FRICTION),
+        HipForce(),
+        ImpactPerturbation(0.05),
+        MeasurementSine(),
+        RandomGeneralizedForce(1.0, 0.5, seed=3),
+        NoDisturbance(),
+    ]
     comp = CompositeDisturbance(parts)
     q = UPRIGHT + np.array([-0.1, 0.2, 0.1, 0.3, 0.2])
     dq = np.array([-0.5, 0.4, -0.3, 0.2, -0.1])

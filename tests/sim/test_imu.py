@@ -48,7 +48,18 @@ VM = SimOptions(compile=False)  # short runs: the CasADi VM is as fast as compil
 
 
 def run(model, sensor, dq0=(-1.0, 0, 0, 0, 0), seed=0, options=VM, **kw):
-    return simulate(model, PositionPD(Q0[1:]), Q0, np.asarray(dq0, dtype=float), steps=1, t_max=0.3, sensor=sensor, seed=seed, options=options, **kw)
+    return simulate(
+        model,
+        PositionPD(Q0[1:]),
+        Q0,
+        np.asarray(dq0, dtype=float),
+        steps=1,
+        t_max=0.3,
+        sensor=sensor,
+        seed=seed,
+        options=options,
+        **kw,
+    )
 
 
 def test_noise_free_imu_tracks_q1(model):
@@ -152,7 +163,9 @@ def test_unactuated_from_hip_is_rabbits_closed_form(model):
         p = model.points(q)["hip"] - model.points(q)["stance_foot"]
         assert imu.estimate_unactuated(model, np.concatenate([p, [0.0, 0.0]]), q) == pytest.approx(q[0], abs=1e-13)
         scaled = 0.7 * p  # only the direction of p matters
-        assert imu.estimate_unactuated(model, np.concatenate([scaled, [0.0, 0.0]]), q) == pytest.approx(np.arctan2(p[1], p[0]) - q[1] / 2, abs=1e-13)
+        assert imu.estimate_unactuated(model, np.concatenate([scaled, [0.0, 0.0]]), q) == pytest.approx(
+            np.arctan2(p[1], p[0]) - q[1] / 2, abs=1e-13
+        )
 
 
 def test_initial_state(model):

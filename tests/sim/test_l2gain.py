@@ -5,11 +5,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hinfwalk.control.output_feedback import design_output_feedback
-from hinfwalk.gait import load
-from hinfwalk.sim.l2gain import ClosedLoopLinearization, check_nonlinear, design_l2_gain, gain_operator, l2_gain, linearize_closed_loop
 from hinfwalk.control.config import controller_config
+from hinfwalk.control.output_feedback import design_output_feedback
 from hinfwalk.control.registry import build_controller
+from hinfwalk.gait import load
+from hinfwalk.sim.l2gain import (
+    ClosedLoopLinearization,
+    check_nonlinear,
+    design_l2_gain,
+    gain_operator,
+    l2_gain,
+    linearize_closed_loop,
+)
 
 
 def _lti(a: float, period: float = 1.0, M: int = 400, S: float = 1.0, E: float = 0.0):
@@ -24,8 +31,19 @@ def _lti(a: float, period: float = 1.0, M: int = 400, S: float = 1.0, E: float =
 
     (Phi, Gam), (Ph, Gh) = maps(h), maps(h / 2)
     return ClosedLoopLinearization(
-        t=t, Phi=Phi, Gam=Gam, Phi_half=Ph, Gam_half=Gh, C=np.ones((M, 1, 1)), Dz=np.zeros((M, 1, 2)), S=np.array([[S]]), E=np.array([[E]]),
-        channels=["w", "impact_map"], units=["1", "1"], output="speed", meta={"period": period, "kinds": ["force", "impact"]},
+        t=t,
+        Phi=Phi,
+        Gam=Gam,
+        Phi_half=Ph,
+        Gam_half=Gh,
+        C=np.ones((M, 1, 1)),
+        Dz=np.zeros((M, 1, 2)),
+        S=np.array([[S]]),
+        E=np.array([[E]]),
+        channels=["w", "impact_map"],
+        units=["1", "1"],
+        output="speed",
+        meta={"period": period, "kinds": ["force", "impact"]},
     )
 
 
@@ -51,9 +69,18 @@ def test_the_adjoint_is_exact():
     M, NX = 30, 4
     t = np.sort(np.concatenate([[0.0, 0.3], rng.uniform(0.0, 0.3, M - 1)]))
     lin = ClosedLoopLinearization(
-        t=t, Phi=rng.normal(size=(M, NX, NX)) * 0.5, Gam=rng.normal(size=(M, NX, 3)), Phi_half=rng.normal(size=(M, NX, NX)) * 0.5,
-        Gam_half=rng.normal(size=(M, NX, 3)), C=rng.normal(size=(M, 2, NX)), Dz=rng.normal(size=(M, 2, 3)),
-        S=rng.normal(size=(NX, NX)), E=rng.normal(size=(NX, 1)), channels=["a", "b", "impact_map"], units=["1"] * 3, output="eta",
+        t=t,
+        Phi=rng.normal(size=(M, NX, NX)) * 0.5,
+        Gam=rng.normal(size=(M, NX, 3)),
+        Phi_half=rng.normal(size=(M, NX, NX)) * 0.5,
+        Gam_half=rng.normal(size=(M, NX, 3)),
+        C=rng.normal(size=(M, 2, NX)),
+        Dz=rng.normal(size=(M, 2, 3)),
+        S=rng.normal(size=(NX, NX)),
+        E=rng.normal(size=(NX, 1)),
+        channels=["a", "b", "impact_map"],
+        units=["1"] * 3,
+        output="eta",
         meta={"period": 0.3, "kinds": ["force", "force", "impact"]},
     )
     for ch in ("a", ["a", "b"], "impact_map"):

@@ -4,8 +4,6 @@ import math
 
 import mujoco
 import numpy as np
-
-from hinfwalk.model.description import load_description
 import pytest
 
 from hinfwalk.control import ZeroTorque
@@ -14,6 +12,7 @@ from hinfwalk.experiments.metrics import run_metrics
 from hinfwalk.gait import load
 from hinfwalk.model import list_robots, rabbit
 from hinfwalk.model import load as load_robot
+from hinfwalk.model.description import load_description
 from hinfwalk.sim import HipForce, JointFriction, SimResult, Simulator, SlopeSequence
 from hinfwalk.sim.mujoco import (
     JOINT_NAMES,
@@ -25,7 +24,6 @@ from hinfwalk.sim.mujoco import (
     project_from_qpos,
     qpos_from_project,
     qpos_jacobian,
-
 )
 
 RABBIT_FRICTION = load_description("rabbit").disturbances.joint_friction  # (88)
@@ -87,11 +85,19 @@ def test_every_robot_mass_matrix_and_potential_equal_the_model(name):
             worst_M = max(worst_M, np.abs(T.T @ M @ T - m.extended_inertia(q)).max())
             worst_V = max(worst_V, abs(d.energy[0] - (m.potential_energy(q) + m.total_mass * m.gravity * foot[1])))
             q2, dq2, f2, fv2 = project_from_qpos(m, d.qpos, d.qvel, stance)
-            worst_x = max(worst_x, np.abs(q2 - q).max(), np.abs(dq2 - dq).max(), np.abs(f2 - foot).max(), np.abs(fv2 - foot_v).max())
+            worst_x = max(
+                worst_x,
+                np.abs(q2 - q).max(),
+                np.abs(dq2 - dq).max(),
+                np.abs(f2 - foot).max(),
+                np.abs(fv2 - foot_v).max(),
+            )
             # the feet where the model puts them
             pts = m.points(q)
             assert np.allclose(d.geom_xpos[mm.geom(f"foot{stance}").id][[0, 2]], foot, atol=1e-12)
-            assert np.allclose(d.geom_xpos[mm.geom(f"foot{1 - stance}").id][[0, 2]], foot + pts["swing_foot"], atol=1e-12)
+            assert np.allclose(
+                d.geom_xpos[mm.geom(f"foot{1 - stance}").id][[0, 2]], foot + pts["swing_foot"], atol=1e-12
+            )
     assert worst_M < 1e-8 and worst_V < 1e-8 and worst_x < 1e-12
 
 
@@ -198,7 +204,9 @@ def test_hip_force_maps_onto_the_root_slides(gait):
     fr = MuJoCoSimulator(gait.model, ZeroTorque(), disturbance=JointFriction(RABBIT_FRICTION))
     assert fr._force_per_step
     fr._apply_force(0.0, q, dq, 0)
-    w = JointFriction(RABBIT_FRICTION).torque(dq)  # generalized force on q2..q5; MuJoCo's hinges are -q, so the same with a minus sign
+    w = JointFriction(RABBIT_FRICTION).torque(
+        dq
+    )  # generalized force on q2..q5; MuJoCo's hinges are -q, so the same with a minus sign
     assert np.allclose(fr.data.qfrc_applied[[4, 3, 5, 6]], -w[1:], atol=1e-12)
 
 

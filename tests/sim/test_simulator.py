@@ -67,7 +67,9 @@ def test_impact_time_located_to_1e_9(model):
 
 
 def test_fall_is_reported_not_raised(model):
-    res = simulate(model, ZeroTorque(), UPRIGHT + np.array([-0.05, 0.1, 0.1, 0.0, 0.1]), np.zeros(5), steps=3, t_max=3.0)
+    res = simulate(
+        model, ZeroTorque(), UPRIGHT + np.array([-0.05, 0.1, 0.1, 0.0, 0.1]), np.zeros(5), steps=3, t_max=3.0
+    )
     assert res.status == "fall"
     assert not res.completed
     assert isinstance(res.fall_reason, str) and "t =" in res.fall_reason
@@ -94,7 +96,9 @@ def test_zero_order_hold_changes_torque_only_at_samples(model):
     times = np.array([c[0] for c in ctrl.calls])
     assert np.allclose(times, h * np.arange(len(times)), atol=1e-12)
     # between samples the torque is what the controller returned at the sample
-    assert np.allclose(res.torque[: len(times), 0][res.step[: len(times)] == 0], np.sin(40 * times)[res.step[: len(times)] == 0])
+    assert np.allclose(
+        res.torque[: len(times), 0][res.step[: len(times)] == 0], np.sin(40 * times)[res.step[: len(times)] == 0]
+    )
     # the plant sees piecewise-constant torque: compare with scipy over the first samples
     k = 10
     s = np.concatenate([res.q[0], res.dq[0]])
@@ -145,7 +149,9 @@ def test_compiled_and_python_paths_agree(model):
 def test_vm_and_compiled_chunks_agree(model):
     q0 = UPRIGHT + np.array([-0.02, 0.05, 0.02, -0.03, 0.04])
     a = simulate(model, JointPD(np.zeros(4), 300, 30), q0, np.zeros(5), steps=1, t_max=0.3)
-    b = simulate(model, JointPD(np.zeros(4), 300, 30), q0, np.zeros(5), steps=1, t_max=0.3, options=SimOptions(compile=False))
+    b = simulate(
+        model, JointPD(np.zeros(4), 300, 30), q0, np.zeros(5), steps=1, t_max=0.3, options=SimOptions(compile=False)
+    )
     assert np.abs(a.q - b.q).max() < 1e-12
 
 

@@ -73,7 +73,9 @@ def test_linearization_is_the_jacobian_of_the_transverse_dynamics(gait, lin):
     fx = lambda x, v=np.zeros(4), w=np.zeros(5): np.array(f(th, zs, dzs, x, v, w)).ravel()  # noqa: E731
     A_fd = np.column_stack([(fx(h * e) - fx(-h * e)) / (2 * h) for e in np.eye(9)])
     B2_fd = np.column_stack([(fx(np.zeros(9), h * e) - fx(np.zeros(9), -h * e)) / (2 * h) for e in np.eye(4)])
-    B1_fd = np.column_stack([(fx(np.zeros(9), np.zeros(4), h * e) - fx(np.zeros(9), np.zeros(4), -h * e)) / (2 * h) for e in np.eye(5)])
+    B1_fd = np.column_stack(
+        [(fx(np.zeros(9), np.zeros(4), h * e) - fx(np.zeros(9), np.zeros(4), -h * e)) / (2 * h) for e in np.eye(5)]
+    )
     assert np.allclose(lin.A[k], A_fd, atol=1e-6)
     assert np.allclose(lin.B2[k], B2_fd, atol=1e-6)
     assert np.allclose(lin.B1[k], B1_fd, atol=1e-6)

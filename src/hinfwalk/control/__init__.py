@@ -17,11 +17,24 @@ name (:data:`CONTROLLERS`, :func:`register_controller`, :func:`build_controller`
 """
 
 from .base import ConstantTorque, Controller, JointPD, ZeroTorque
-from .config import ControllerConfig, DisturbanceObserverConfig, HZDConfig, OutputFeedbackConfig, StateFeedbackConfig, controller_config
+from .config import (
+    ControllerConfig,
+    DisturbanceObserverConfig,
+    HZDConfig,
+    OutputFeedbackConfig,
+    StateFeedbackConfig,
+    controller_config,
+)
 from .contact import ContactLimits
 from .hzd import HZDController
 from .observer import ConstantSchedule, ObserverBasedController, TableSchedule
-from .output_feedback import HinfOutputFeedback, OutputFeedbackDesign, PDLuenberger, design_output_feedback, pd_luenberger_gains
+from .output_feedback import (
+    HinfOutputFeedback,
+    OutputFeedbackDesign,
+    PDLuenberger,
+    design_output_feedback,
+    pd_luenberger_gains,
+)
 from .registry import CONTROLLERS, build_controller, controller, register_controller
 from .state_feedback import HinfStateFeedback, StateFeedbackDesign, design_state_feedback
 from .synthesis import Syntheses

@@ -204,7 +204,13 @@ class ZeroTorque(_ModelFree):
     def casadi_update(self) -> ca.Function:
         n, nu = self._sizes()
         t, h, y, impact, z = _sym_inputs(2 * n, 0)
-        return ca.Function("zero_torque", [t, h, y, impact, z], [ca.DM.zeros(nu), z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
+        return ca.Function(
+            "zero_torque",
+            [t, h, y, impact, z],
+            [ca.DM.zeros(nu), z],
+            ["t", "h", "y", "impact", "z"],
+            ["torque", "z_next"],
+        )
 
 
 class ConstantTorque(_ModelFree):
@@ -222,7 +228,9 @@ class ConstantTorque(_ModelFree):
             raise ValueError(f"torque must have one entry per actuated joint ({nu}); got {len(self.torque)}")
         t, h, y, impact, z = _sym_inputs(2 * n, 0)
         tau = ca.DM(self.torque)
-        return ca.Function("constant_torque", [t, h, y, impact, z], [tau, z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
+        return ca.Function(
+            "constant_torque", [t, h, y, impact, z], [tau, z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"]
+        )
 
 
 def _continuous_from_update(ctrl: Controller) -> ca.Function:
@@ -257,4 +265,6 @@ class JointPD(_ModelFree):
         qa = ca.vertcat(*[y[i] for i in act])
         dqa = ca.vertcat(*[y[n + i] for i in act])
         tau = ca.DM(self.kp) * (ca.DM(self.q_ref) - qa) - ca.DM(self.kd) * dqa
-        return ca.Function("joint_pd", [t, h, y, impact, z], [tau, z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"])
+        return ca.Function(
+            "joint_pd", [t, h, y, impact, z], [tau, z], ["t", "h", "y", "impact", "z"], ["torque", "z_next"]
+        )

@@ -147,9 +147,16 @@ class DisturbanceObserverConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, ser_json_inf_nan="constants")
 
-    channels: dict[str, float] = Field(min_length=1, description="channel -> rate (unit/sqrt(s)), e.g. {hip_force_x = 300.0}")
-    time_constant: float = Field(math.inf, gt=0.0, description="s; the disturbance's correlation time (inf: a random walk, constant forces)")
-    at_impact: Literal["keep", "reset"] = Field("keep", description="the estimate across an impact: kept (mapped through the channels' impact map) or reset to 0")
+    channels: dict[str, float] = Field(
+        min_length=1, description="channel -> rate (unit/sqrt(s)), e.g. {hip_force_x = 300.0}"
+    )
+    time_constant: float = Field(
+        math.inf, gt=0.0, description="s; the disturbance's correlation time (inf: a random walk, constant forces)"
+    )
+    at_impact: Literal["keep", "reset"] = Field(
+        "keep",
+        description="the estimate across an impact: kept (mapped through the channels' impact map) or reset to 0",
+    )
 
     @field_validator("channels")
     @classmethod
@@ -167,7 +174,9 @@ class DisturbanceObserverConfig(BaseModel):
         DisturbanceModel
         """
         items = sorted(self.channels.items(), key=lambda kv: kv[0] == IMPACT_CHANNEL)
-        return DisturbanceModel(tuple(k for k, _ in items), tuple(float(v) for _, v in items), float(self.time_constant), self.at_impact)
+        return DisturbanceModel(
+            tuple(k for k, _ in items), tuple(float(v) for _, v in items), float(self.time_constant), self.at_impact
+        )
 
 
 #: What each named configuration sets (the "variant" layer of the precedence rule). The robust torque limit
@@ -224,9 +233,15 @@ class ControllerConfig(BaseModel):
 
     type: str = Field(DEFAULT_TYPE, description="a registered controller (hinfwalk control list)")
     variant: Literal["robust", "paper"] = Field("paper", description="named configuration the unset fields came from")
-    blend: float | None = Field(None, description="impact-aware reference: share of the step, in (0, 1], over which it blends; false: off")
-    contact_aware: bool = Field(False, description="replace the command by the nearest torque that keeps the stance foot on the ground")
-    mu_c: float = Field(0.45, gt=0, description="friction ratio the contact-aware torque allows (below the ground's mu)")
+    blend: float | None = Field(
+        None, description="impact-aware reference: share of the step, in (0, 1], over which it blends; false: off"
+    )
+    contact_aware: bool = Field(
+        False, description="replace the command by the nearest torque that keeps the stance foot on the ground"
+    )
+    mu_c: float = Field(
+        0.45, gt=0, description="friction ratio the contact-aware torque allows (below the ground's mu)"
+    )
     f_min: float = Field(40.0, ge=0, le=1e4, description="smallest normal force (N) the contact-aware torque allows")
     torque_limit: float | None = Field(None, description="limit of each joint torque (N m), in (0, 1000]; false: none")
 
@@ -259,7 +274,9 @@ class ControllerConfig(BaseModel):
         owner = config_class(v)  # an unknown name is an error listing the registered ones
         if cls is not ControllerConfig and owner is not cls:
             mine = [k for k, c in _CLASSES.items() if c is cls]
-            raise ValueError(f"type must be one of {', '.join(mine)} for {cls.__name__}; got {v!r} (configured by {owner.__name__})")
+            raise ValueError(
+                f"type must be one of {', '.join(mine)} for {cls.__name__}; got {v!r} (configured by {owner.__name__})"
+            )
         return v
 
     @field_validator("blend", mode="before")
@@ -397,7 +414,9 @@ class ControllerConfig(BaseModel):
         ControllerConfig
         """
         cfg = ControllerConfig.model_validate({**self.model_dump(), **changes})
-        object.__setattr__(cfg, "__pydantic_fields_set__", (self.model_fields_set | set(changes)) & set(type(cfg).model_fields))
+        object.__setattr__(
+            cfg, "__pydantic_fields_set__", (self.model_fields_set | set(changes)) & set(type(cfg).model_fields)
+        )
         return cfg
 
     def with_variant(self, variant: str, robot=None) -> "ControllerConfig":
@@ -434,7 +453,8 @@ class HZDConfig(ControllerConfig):
     kp: float = Field(400.0, gt=0, description="HZD only: PD gain on eta")
     kd: float = Field(40.0, gt=0, description="HZD only: PD gain on eta'")
     blend_from: Literal["measurement", "prediction"] = Field(
-        "measurement", description="restart the impact-aware reference from the first post-impact measurement, or from the impact map's prediction (soft impacts)"
+        "measurement",
+        description="restart the impact-aware reference from the first post-impact measurement, or from the impact map's prediction (soft impacts)",
     )
 
     @field_validator("kp", "kd")
@@ -446,13 +466,23 @@ class HZDConfig(ControllerConfig):
 class _RiccatiConfig(ControllerConfig):
     """Fields of the H-infinity syntheses (16), (17): the shared part of the state and output feedback."""
 
-    gamma: float = Field(DEFAULT_GAMMA, gt=0, le=1e8, description="attenuation level, in (0, 1e8] (beyond, the design is the gamma = infinity one to round-off)")
+    gamma: float = Field(
+        DEFAULT_GAMMA,
+        gt=0,
+        le=1e8,
+        description="attenuation level, in (0, 1e8] (beyond, the design is the gamma = infinity one to round-off)",
+    )
     eps: float = Field(DEFAULT_EPS, gt=0, le=1.0, description="epsilon of (16), (17)")
     rho: tuple[float, float, float] = Field(DEFAULT_RHO, description="(rho0, rho1, rho2) of (73)")
-    jump: Literal["impact", "blended"] = Field("impact", description="jump condition of (16): the impact map's, or for the blended reference")
-    terminal: Literal["eps", "steady"] = Field("eps", description="jump weight of (16): eps I, or also the mid-step cost of what the blend discards")
+    jump: Literal["impact", "blended"] = Field(
+        "impact", description="jump condition of (16): the impact map's, or for the blended reference"
+    )
+    terminal: Literal["eps", "steady"] = Field(
+        "eps", description="jump weight of (16): eps I, or also the mid-step cost of what the blend discards"
+    )
     channels: dict[str, float] | None = Field(
-        None, description="the synthesis' disturbance w_c on named physical channels, channel -> scale (N or N m per unit of w); default every generalized force (the paper's B1)"
+        None,
+        description="the synthesis' disturbance w_c on named physical channels, channel -> scale (N or N m per unit of w); default every generalized force (the paper's B1)",
     )
 
     @field_validator("rho")
@@ -478,7 +508,9 @@ class _RiccatiConfig(ControllerConfig):
                 raise ValueError("channels needs at least one channel (or leave it out: the paper's B1)")
             for name, sc in v.items():
                 if not (math.isfinite(sc) and 0 < sc <= 1e6):
-                    raise ValueError(f"the scale of channel {name!r} must be in (0, 1e6] (N or N m per unit of w); got {sc!r}")
+                    raise ValueError(
+                        f"the scale of channel {name!r} must be in (0, 1e6] (N or N m per unit of w); got {sc!r}"
+                    )
         return v
 
     @property
@@ -494,7 +526,15 @@ class _RiccatiConfig(ControllerConfig):
         tuple
         """
         ch = self.channel_spec
-        return ("state_feedback", self.gamma, self.eps, tuple(self.rho), self.jump, self.terminal, None if ch is None else tuple(ch.items()))
+        return (
+            "state_feedback",
+            self.gamma,
+            self.eps,
+            tuple(self.rho),
+            self.jump,
+            self.terminal,
+            None if ch is None else tuple(ch.items()),
+        )
 
 
 class StateFeedbackConfig(_RiccatiConfig):
@@ -518,7 +558,8 @@ class StateFeedbackConfig(_RiccatiConfig):
 
     type: str = "hinf_state_feedback"
     blend_from: Literal["measurement", "prediction"] = Field(
-        "measurement", description="restart the impact-aware reference from the first post-impact measurement, or from the impact map's prediction (soft impacts)"
+        "measurement",
+        description="restart the impact-aware reference from the first post-impact measurement, or from the impact map's prediction (soft impacts)",
     )
 
     def synthesis_key(self) -> tuple:
@@ -560,17 +601,25 @@ class OutputFeedbackConfig(_RiccatiConfig):
     type: str = "hinf_output_feedback"
     rho3: float = Field(DEFAULT_RHO3, gt=0, le=1e6, description="weight of (77)")
     sigma_y: tuple[float, ...] = Field(
-        (DEFAULT_SIGMA_Y,), description="unit of the measurement disturbance w_y (rad), one value or one per generalized coordinate (q1 first)"
+        (DEFAULT_SIGMA_Y,),
+        description="unit of the measurement disturbance w_y (rad), one value or one per generalized coordinate (q1 first)",
     )
-    sigma_c: float = Field(1.0, gt=0, le=1e4, description="unit of the generalized-force disturbance w_c (N m) in (16), (17)")
+    sigma_c: float = Field(
+        1.0, gt=0, le=1e4, description="unit of the generalized-force disturbance w_c (N m) in (16), (17)"
+    )
     reference: Literal["phase", "time", "surface", "surface_floor"] = Field(
-        "phase", description="the nominal state at the estimated phase (phase), at the time since the impact (time), on the zero-dynamics surface at the estimated phase velocity (surface), or there but never slower than the orbit (surface_floor)"
+        "phase",
+        description="the nominal state at the estimated phase (phase), at the time since the impact (time), on the zero-dynamics surface at the estimated phase velocity (surface), or there but never slower than the orbit (surface_floor)",
     )
     observer_substeps: int = Field(
-        1, ge=1, le=100, description="observer integration steps per sample; default 1 up to 10 ms, one per 2 ms beyond (an explicit step over a longer sample diverges)"
+        1,
+        ge=1,
+        le=100,
+        description="observer integration steps per sample; default 1 up to 10 ms, one per 2 ms beyond (an explicit step over a longer sample diverges)",
     )
     initial_positions: Literal["nominal", "measured"] = Field(
-        "nominal", description="the estimate's positions start at the initial estimate's (the paper's 5.4.1) or at the first measurement's"
+        "nominal",
+        description="the estimate's positions start at the initial estimate's (the paper's 5.4.1) or at the first measurement's",
     )
     disturbance_observer: DisturbanceObserverConfig | None = Field(
         None, description="estimate a persistent disturbance on named channels; false: the paper's filter (17)"
@@ -611,7 +660,14 @@ class OutputFeedbackConfig(_RiccatiConfig):
         tuple
         """
         dist = self.disturbance
-        return ("output_feedback", self.state_feedback_key(), self.rho3, tuple(self.sigma_y), self.sigma_c, None if dist is None else dist.key())
+        return (
+            "output_feedback",
+            self.state_feedback_key(),
+            self.rho3,
+            tuple(self.sigma_y),
+            self.sigma_c,
+            None if dist is None else dist.key(),
+        )
 
 
 def config_class(type_name: str) -> type:
@@ -770,12 +826,20 @@ def _size_sigma_y(out: dict, desc) -> None:
     if len(sig) == 1:
         out["sigma_y"] = tuple(sig) * desc.n
     elif len(sig) != desc.n:
-        raise ValueError(f"controller.sigma_y must have 1 or {desc.n} entries (one per generalized coordinate of {desc.name}); got {len(sig)}")
+        raise ValueError(
+            f"controller.sigma_y must have 1 or {desc.n} entries (one per generalized coordinate of {desc.name}); got {len(sig)}"
+        )
 
 
 def _check_channels(out: dict, desc) -> None:
     dob = out.get("disturbance_observer")
-    dob_channels = dob.channels if isinstance(dob, DisturbanceObserverConfig) else (dob or {}).get("channels", {}) if isinstance(dob, dict) else {}
+    dob_channels = (
+        dob.channels
+        if isinstance(dob, DisturbanceObserverConfig)
+        else (dob or {}).get("channels", {})
+        if isinstance(dob, dict)
+        else {}
+    )
     names = {"disturbance_observer.channels": dob_channels or {}, "channels": out.get("channels") or {}}
     if not any(names.values()):
         return
@@ -786,10 +850,20 @@ def _check_channels(out: dict, desc) -> None:
     for field, chans in names.items():
         bad = [nm for nm in chans if nm not in known and nm not in ("generalized", IMPACT_CHANNEL)]
         if bad:
-            raise ValueError(f"controller.{field}: unknown channel {bad[0]!r} for robot {desc.name!r}; known: {', '.join(known)}")
+            raise ValueError(
+                f"controller.{field}: unknown channel {bad[0]!r} for robot {desc.name!r}; known: {', '.join(known)}"
+            )
 
 
-def controller_config(type: str = DEFAULT_TYPE, robot=None, variant: str = "robust", *, scenario: dict | None = None, sample_time: float | None = None, **overrides) -> ControllerConfig:
+def controller_config(
+    type: str = DEFAULT_TYPE,
+    robot=None,
+    variant: str = "robust",
+    *,
+    scenario: dict | None = None,
+    sample_time: float | None = None,
+    **overrides,
+) -> ControllerConfig:
     """The configuration of a controller type, by the precedence rule (module docstring).
 
     Parameters

@@ -34,7 +34,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
-
 import numpy as np
 
 from .._casadi import spd_solve
@@ -74,10 +73,14 @@ class ContactLimits:
 
     def __post_init__(self):
         if not (self.mu_c == self.mu_c) or not 0.0 < self.mu_c < 10.0:
-            raise ValueError(f"contact mu_c must be in (0, 10) (and below the ground's friction coefficient); got {self.mu_c!r}")
+            raise ValueError(
+                f"contact mu_c must be in (0, 10) (and below the ground's friction coefficient); got {self.mu_c!r}"
+            )
         if not (self.f_min == self.f_min) or not 0.0 <= self.f_min < 1e5:
             raise ValueError(f"contact f_min must be in [0, 1e5) N; got {self.f_min!r}")
-        if self.torque_max is not None and (not (self.torque_max == self.torque_max) or not 0.0 < self.torque_max <= 1e5):
+        if self.torque_max is not None and (
+            not (self.torque_max == self.torque_max) or not 0.0 < self.torque_max <= 1e5
+        ):
             raise ValueError(f"contact torque_max must be in (0, 1e5] N m, or None; got {self.torque_max!r}")
         if int(self.iterations) != self.iterations or not 1 <= self.iterations <= 20:
             raise ValueError(f"contact iterations must be an integer in [1, 20]; got {self.iterations!r}")
@@ -250,7 +253,16 @@ def contact_aware_torque(model: HybridBipedModel, q, dq, tau_cmd, limits: Contac
     return tau, diag
 
 
-def shape_torque(model: HybridBipedModel, q, dq, tau_cmd, *, contact: ContactLimits | None = None, torque_limit: float | None = None, w_e=None):
+def shape_torque(
+    model: HybridBipedModel,
+    q,
+    dq,
+    tau_cmd,
+    *,
+    contact: ContactLimits | None = None,
+    torque_limit: float | None = None,
+    w_e=None,
+):
     """The torque a controller applies after its law: contact-aware QP, or plain saturation, or as commanded.
 
     With ``contact`` the QP uses ``contact.torque_max``, or ``torque_limit``
@@ -264,7 +276,9 @@ def shape_torque(model: HybridBipedModel, q, dq, tau_cmd, *, contact: ContactLim
         if torque_limit is not None:
             tmax = torque_limit if tmax is None else min(tmax, torque_limit)
         if tmax != contact.torque_max:
-            contact = ContactLimits(mu_c=contact.mu_c, f_min=contact.f_min, torque_max=tmax, iterations=contact.iterations)
+            contact = ContactLimits(
+                mu_c=contact.mu_c, f_min=contact.f_min, torque_max=tmax, iterations=contact.iterations
+            )
         return contact_aware_torque(model, q, dq, tau_cmd, contact, w_e=w_e)
     if torque_limit is not None:
         tau_cmd = ca.fmin(ca.fmax(tau_cmd, -torque_limit), torque_limit)

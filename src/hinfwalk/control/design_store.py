@@ -81,7 +81,11 @@ def package_source_digest(parts, suffixes=(".py",)) -> str:
     h = hashlib.sha256()
     for part in parts:
         p = root / part
-        files = sorted(f for f in p.rglob("*") if f.is_file() and f.suffix in suffixes and "__pycache__" not in f.parts) if p.is_dir() else [p]
+        files = (
+            sorted(f for f in p.rglob("*") if f.is_file() and f.suffix in suffixes and "__pycache__" not in f.parts)
+            if p.is_dir()
+            else [p]
+        )
         for f in files:
             h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
     return h.hexdigest()
@@ -99,7 +103,12 @@ def _versions() -> dict:
     import numpy
     import scipy
 
-    return {"numpy": numpy.__version__, "scipy": scipy.__version__, "casadi": casadi.__version__, "python": sys.version.split()[0]}
+    return {
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "casadi": casadi.__version__,
+        "python": sys.version.split()[0],
+    }
 
 
 def design_digest(kind: str, gait, key) -> str:

@@ -68,13 +68,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from ..model.channels import ChannelError, DisturbanceChannels, parse_channels
 from ..model.interface import HybridBipedModel
 
-__all__ = ["DisturbanceModel", "DetectabilityError", "IMPACT_CHANNEL", "augmented_filter_system", "check_detectability", "channel_matrix_along"]
+__all__ = [
+    "DisturbanceModel",
+    "DetectabilityError",
+    "IMPACT_CHANNEL",
+    "augmented_filter_system",
+    "check_detectability",
+    "channel_matrix_along",
+]
 
 
 #: The channel name of an impact-map (restitution) error.
@@ -112,17 +118,25 @@ class DisturbanceModel:
 
     def __post_init__(self):
         if len(self.channels) != len(self.rates) or not self.channels:
-            raise ValueError(f"disturbance observer: one rate per channel is needed; got {len(self.channels)} channels and {len(self.rates)} rates")
+            raise ValueError(
+                f"disturbance observer: one rate per channel is needed; got {len(self.channels)} channels and {len(self.rates)} rates"
+            )
         for nm, r in zip(self.channels, self.rates):
             if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
-                raise ValueError(f"disturbance observer: the rate of channel {nm!r} must be a finite number > 0 (unit/sqrt(s)); got {r!r}")
+                raise ValueError(
+                    f"disturbance observer: the rate of channel {nm!r} must be a finite number > 0 (unit/sqrt(s)); got {r!r}"
+                )
         tc = self.time_constant
         if isinstance(tc, bool) or not isinstance(tc, (int, float)) or not tc > 0 or tc != tc:
             raise ValueError(f"disturbance observer: time_constant must be > 0 s (inf: a random walk); got {tc!r}")
         if self.at_impact not in ("keep", "reset"):
             raise ValueError(f"disturbance observer: at_impact must be 'keep' or 'reset'; got {self.at_impact!r}")
-        if self.channels.count(IMPACT_CHANNEL) > 1 or (IMPACT_CHANNEL in self.channels and self.channels[-1] != IMPACT_CHANNEL):
-            raise ValueError(f"disturbance observer: {IMPACT_CHANNEL!r} may appear once, as the last channel; got {self.channels}")
+        if self.channels.count(IMPACT_CHANNEL) > 1 or (
+            IMPACT_CHANNEL in self.channels and self.channels[-1] != IMPACT_CHANNEL
+        ):
+            raise ValueError(
+                f"disturbance observer: {IMPACT_CHANNEL!r} may appear once, as the last channel; got {self.channels}"
+            )
 
     @property
     def size(self) -> int:
@@ -165,15 +179,24 @@ class DisturbanceModel:
         return (tuple(self.channels), tuple(float(r) for r in self.rates), float(self.time_constant), self.at_impact)
 
     def as_dict(self) -> dict:
-        return {"channels": list(self.channels), "rates": [float(r) for r in self.rates], "time_constant": float(self.time_constant), "at_impact": self.at_impact}
+        return {
+            "channels": list(self.channels),
+            "rates": [float(r) for r in self.rates],
+            "time_constant": float(self.time_constant),
+            "at_impact": self.at_impact,
+        }
 
 
-def channel_matrix_along(model: HybridBipedModel, channels: DisturbanceChannels, q_star: np.ndarray, *, inverse_inertia: bool = True) -> np.ndarray:
+def channel_matrix_along(
+    model: HybridBipedModel, channels: DisturbanceChannels, q_star: np.ndarray, *, inverse_inertia: bool = True
+) -> np.ndarray:
     """D(q*)^-1 G(q*) (or G(q*) alone) at each row of ``q_star`` (N, n): an array (N, n, k)."""
     return channels.along(model, q_star, inverse_inertia=inverse_inertia)
 
 
-def check_detectability(model: HybridBipedModel, dist: DisturbanceModel, q_star: np.ndarray, *, tol: float = 1e-8) -> dict:
+def check_detectability(
+    model: HybridBipedModel, dist: DisturbanceModel, q_star: np.ndarray, *, tol: float = 1e-8
+) -> dict:
     """Whether every disturbance combination moves the measured positions somewhere along the orbit.
 
     The stacked matrix [M(t_1); ...; M(t_N)], M = D(q*)^-1 G(q*) with each
@@ -228,7 +251,9 @@ def check_detectability(model: HybridBipedModel, dist: DisturbanceModel, q_star:
     return report
 
 
-def augmented_filter_system(err, model: HybridBipedModel, dist: DisturbanceModel, sigma_c: float = 1.0, B1: np.ndarray | None = None):
+def augmented_filter_system(
+    err, model: HybridBipedModel, dist: DisturbanceModel, sigma_c: float = 1.0, B1: np.ndarray | None = None
+):
     """The matrices of (17) on the augmented error system (module docstring).
 
     Parameters

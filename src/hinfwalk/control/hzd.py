@@ -58,7 +58,18 @@ class HZDController(FullStateBlend, Controller):
     name = "hzd"
     measures_velocities = True
 
-    def __init__(self, model: HybridBipedModel, gait: Gait, kp=400.0, kd=40.0, torque_limit: float | None = None, *, blend: float | None = None, contact: ContactLimits | None = None, blend_from: str = "measurement"):
+    def __init__(
+        self,
+        model: HybridBipedModel,
+        gait: Gait,
+        kp=400.0,
+        kd=40.0,
+        torque_limit: float | None = None,
+        *,
+        blend: float | None = None,
+        contact: ContactLimits | None = None,
+        blend_from: str = "measurement",
+    ):
         self.model = model
         self.gait = gait
         self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (model.n_u,)).copy()
@@ -92,7 +103,9 @@ class HZDController(FullStateBlend, Controller):
             tau, _, diag = self.law(q, dq, self._offset(q, b))
             outs = [tau, z_next] + ([diag] if self.diagnostic_names else [])
             names = ["torque", "z_next"] + (["diagnostics"] if self.diagnostic_names else [])
-            self._fns["update"] = ca.Function("hzd_update", [t, h, y, impact, z], outs, ["t", "h", "y", "impact", "z"], names)
+            self._fns["update"] = ca.Function(
+                "hzd_update", [t, h, y, impact, z], outs, ["t", "h", "y", "impact", "z"], names
+            )
         return self._fns["update"]
 
     def casadi_continuous(self) -> ca.Function:
@@ -103,7 +116,9 @@ class HZDController(FullStateBlend, Controller):
             y = ca.SX.sym("y", 2 * n)
             z = ca.SX.sym("z", self.n_state)
             tau, _, _ = self.law(y[:n], y[n:], self._offset(y[:n], z[: self._n_blend]))
-            self._fns["continuous"] = ca.Function("hzd_continuous", [t, y, z], [tau, ca.SX.zeros(self.n_state)], ["t", "y", "z"], ["torque", "dz"])
+            self._fns["continuous"] = ca.Function(
+                "hzd_continuous", [t, y, z], [tau, ca.SX.zeros(self.n_state)], ["t", "y", "z"], ["torque", "dz"]
+            )
         return self._fns["continuous"]
 
     def casadi_jump(self) -> ca.Function | None:

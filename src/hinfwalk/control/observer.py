@@ -75,7 +75,12 @@ class ConstantSchedule(GainSchedule):
     kind = "constant"
 
     def __init__(self, gains: dict):
-        self.gains = {k: np.atleast_2d(np.asarray(v, dtype=float)) if np.ndim(v) != 1 else np.asarray(v, dtype=float).reshape(-1, 1) for k, v in gains.items()}
+        self.gains = {
+            k: np.atleast_2d(np.asarray(v, dtype=float))
+            if np.ndim(v) != 1
+            else np.asarray(v, dtype=float).reshape(-1, 1)
+            for k, v in gains.items()
+        }
 
     def lookup(self, model, xh, tau_since) -> dict:
         return {k: ca.DM(v) for k, v in self.gains.items()}
@@ -231,10 +236,18 @@ class ObserverBasedController(Controller):
         if initial_positions not in ("nominal", "measured"):
             raise ValueError(f"initial_positions must be 'nominal' or 'measured'; got {initial_positions!r}")
         self.initial_positions = initial_positions
-        sig = np.zeros(model.n) if measurement_std is None else np.broadcast_to(np.asarray(measurement_std, dtype=float), (model.n,))
+        sig = (
+            np.zeros(model.n)
+            if measurement_std is None
+            else np.broadcast_to(np.asarray(measurement_std, dtype=float), (model.n,))
+        )
         if not np.all(np.isfinite(sig)) or np.any(sig < 0):
-            raise ValueError(f"measurement_std must be >= 0 and finite, one value per measured position; got {measurement_std!r}")
-        self._first_gain = INITIAL_POSITION_STD**2 / (INITIAL_POSITION_STD**2 + sig**2)  # weight of the first measurement
+            raise ValueError(
+                f"measurement_std must be >= 0 and finite, one value per measured position; got {measurement_std!r}"
+            )
+        self._first_gain = INITIAL_POSITION_STD**2 / (
+            INITIAL_POSITION_STD**2 + sig**2
+        )  # weight of the first measurement
         self.torque_limit = torque_limit
         self.blend = ImpactBlend(gait, blend) if blend is not None else None
         self.contact = contact
@@ -355,7 +368,9 @@ class ObserverBasedController(Controller):
         x_star = self._x_star(xh, tau_since, offset)
         w_hat, w_e = self._disturbance_forces(q, dh)
         tau_cmd, worst = self.law(self, xh, gains, offset, x_star, w_hat)
-        tau, diag = shape_torque(self.model, q, dq, tau_cmd, contact=self.contact, torque_limit=self.torque_limit, w_e=w_e)
+        tau, diag = shape_torque(
+            self.model, q, dq, tau_cmd, contact=self.contact, torque_limit=self.torque_limit, w_e=w_e
+        )
         return tau, gains["L"], worst, diag
 
     def _observer_rhs(self, xh, y, tau_applied, L, worst):
@@ -375,7 +390,9 @@ class ObserverBasedController(Controller):
         ddq = self.model.casadi.forward_dynamics(q, dq, tau_applied, ca.DM.zeros(n) if w_hat is None else w_hat)
         tc = self.disturbance.time_constant
         nf = self._nf
-        dd = ca.vertcat(-dh[:nf] / tc if (np.isfinite(tc) and nf) else ca.DM.zeros(nf), ca.DM.zeros(self._nd - nf))  # kappa: no flow
+        dd = ca.vertcat(
+            -dh[:nf] / tc if (np.isfinite(tc) and nf) else ca.DM.zeros(nf), ca.DM.zeros(self._nd - nf)
+        )  # kappa: no flow
         return ca.vertcat(dq, ddq + worst, dd) + L @ (y - q)
 
     def _rk4(self, x, y, tau, L, worst, dt):
@@ -416,12 +433,29 @@ class ObserverBasedController(Controller):
         else:
             # RK4 substeps as a loop in the generated code (not unrolled: compile time)
             nx = self._nx + self._nd
-            xs, ys, ts, Ls, ws, dts = (ca.SX.sym(nm, *shape) for nm, shape in (("x", (nx, 1)), ("y", (n, 1)), ("tau", (nu, 1)), ("L", (nx, n)), ("w", (n, 1)), ("dt", (1, 1))))
-            step = ca.Function("observer_rk4", [xs, ca.vertcat(ys, ts, ca.vec(Ls), ws, dts)], [self._rk4(xs, ys, ts, Ls, ws, dts)])
+            xs, ys, ts, Ls, ws, dts = (
+                ca.SX.sym(nm, *shape)
+                for nm, shape in (
+                    ("x", (nx, 1)),
+                    ("y", (n, 1)),
+                    ("tau", (nu, 1)),
+                    ("L", (nx, n)),
+                    ("w", (n, 1)),
+                    ("dt", (1, 1)),
+                )
+            )
+            step = ca.Function(
+                "observer_rk4", [xs, ca.vertcat(ys, ts, ca.vec(Ls), ws, dts)], [self._rk4(xs, ys, ts, Ls, ws, dts)]
+            )
             params = ca.vertcat(y, tau, ca.vec(L), worst, h / k)
             x = step.mapaccum("observer_substeps", k)(xa, ca.repmat(params, 1, k))[:, -1]
         nd = len(self.diagnostic_names)
-        parts = [tau, x, tau_since + h] + ([b] if b is not None else []) + ([ca.DM.ones(1)] if self._started else []) + ([diag] if nd else [])
+        parts = (
+            [tau, x, tau_since + h]
+            + ([b] if b is not None else [])
+            + ([ca.DM.ones(1)] if self._started else [])
+            + ([diag] if nd else [])
+        )
         outs = ca.cse(ca.vertcat(*parts))
         n_out = [outs[:nu], outs[nu : nu + self.n_state]] + ([outs[nu + self.n_state :]] if nd else [])
         names = ["torque", "z_next"] + (["diagnostics"] if nd else [])
@@ -438,7 +472,9 @@ class ObserverBasedController(Controller):
         xh, dh, tau_since, b = self._split(z)
         tau, L, worst, _ = self._torque(xh, tau_since, b, dh)
         xa = xh if dh is None else ca.vertcat(xh, dh)
-        dz = ca.vertcat(self._observer_rhs(xa, y, tau, L, worst), 1, ca.DM.zeros(self.n_state - self._nx - self._nd - 1))
+        dz = ca.vertcat(
+            self._observer_rhs(xa, y, tau, L, worst), 1, ca.DM.zeros(self.n_state - self._nx - self._nd - 1)
+        )
         fn = ca.Function(f"{self.name}_continuous", [t, y, z], [tau, dz], ["t", "y", "z"], ["torque", "dz"])
         self._fns["continuous"] = fn
         return fn
@@ -454,7 +490,9 @@ class ObserverBasedController(Controller):
             parts = [xp]
             if self._nd:
                 parts.append(ca.DM(self._disturbance_jump) @ z[2 * n : 2 * n + self._nd])
-            parts += [0] + ([self._blend_state(xp)] if self.blend is not None else []) + ([z[-1]] if self._started else [])
+            parts += (
+                [0] + ([self._blend_state(xp)] if self.blend is not None else []) + ([z[-1]] if self._started else [])
+            )
             self._fns["jump"] = ca.Function(f"{self.name}_jump", [z], [ca.vertcat(*parts)])
         return self._fns["jump"]
 

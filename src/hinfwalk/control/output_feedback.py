@@ -42,13 +42,35 @@ from ..gait.gait import Gait
 from ..model.channels import parse_channels
 from ..model.interface import HybridBipedModel
 from ..riccati import PeriodicRiccatiSolution, solve_periodic_filter_riccati, solve_periodic_riccati
-from ..transverse.error_system import ErrorLinearization, blended_error_jump, linearize_error_system, zero_dynamics_projection
+from ..transverse.error_system import (
+    ErrorLinearization,
+    blended_error_jump,
+    linearize_error_system,
+    zero_dynamics_projection,
+)
 from .config import DEFAULT_EPS, DEFAULT_GAMMA, DEFAULT_GRID, DEFAULT_RHO, DEFAULT_RHO3, DEFAULT_SIGMA_Y
 from .disturbance_observer import DisturbanceModel, augmented_filter_system, check_detectability
 from .observer import ConstantSchedule, ObserverBasedController, TableSchedule
-from .state_feedback import HinfStateFeedback, StateFeedbackDesign, check_jump, check_terminal, design_state_feedback, steady_jump_weight
+from .state_feedback import (
+    HinfStateFeedback,
+    StateFeedbackDesign,
+    check_jump,
+    check_terminal,
+    design_state_feedback,
+    steady_jump_weight,
+)
 
-__all__ = ["OutputFeedbackDesign", "design_output_feedback", "HinfOutputFeedback", "PDLuenberger", "pd_luenberger_gains", "DesignConditionError", "gamma_min_output_feedback", "OutputFeedbackGammaSearch", "error_input"]
+__all__ = [
+    "OutputFeedbackDesign",
+    "design_output_feedback",
+    "HinfOutputFeedback",
+    "PDLuenberger",
+    "pd_luenberger_gains",
+    "DesignConditionError",
+    "gamma_min_output_feedback",
+    "OutputFeedbackGammaSearch",
+    "error_input",
+]
 
 
 def _sigma_y(sigma_y, n: int) -> np.ndarray:
@@ -128,7 +150,15 @@ class OutputFeedbackDesign:
         return t, P, L, K
 
 
-def check_conditions(err: ErrorLinearization, P: PeriodicRiccatiSolution, Z: PeriodicRiccatiSolution, gamma: float, omega_norm: float = 1.0, jump_P: np.ndarray | None = None, jump_Z: np.ndarray | None = None) -> dict:
+def check_conditions(
+    err: ErrorLinearization,
+    P: PeriodicRiccatiSolution,
+    Z: PeriodicRiccatiSolution,
+    gamma: float,
+    omega_norm: float = 1.0,
+    jump_P: np.ndarray | None = None,
+    jump_Z: np.ndarray | None = None,
+) -> dict:
     """Conditions C1-C4 of Theorem 1 with their figures.
 
     C1: P_eps bounded, symmetric positive definite (min eigenvalue > 0).
@@ -152,9 +182,21 @@ def check_conditions(err: ErrorLinearization, P: PeriodicRiccatiSolution, Z: Per
     scale_v = max(1.0, float(np.abs(PT).max()))
     scale_w = max(1.0, float(np.abs(Zi_T).max()))
     out = {
-        "C1": {"ok": bool(P.eigenvalues.min() > 0), "min_eigenvalue": float(P.eigenvalues.min()), "max_eigenvalue": float(P.eigenvalues.max())},
-        "C2": {"ok": bool(Z.eigenvalues.min() > 0), "min_eigenvalue": float(Z.eigenvalues.min()), "max_eigenvalue": float(Z.eigenvalues.max())},
-        "C3": {"ok": bool(omega_norm <= gamma * np.sqrt(2) / 2), "omega_norm": omega_norm, "bound": gamma * np.sqrt(2) / 2},
+        "C1": {
+            "ok": bool(P.eigenvalues.min() > 0),
+            "min_eigenvalue": float(P.eigenvalues.min()),
+            "max_eigenvalue": float(P.eigenvalues.max()),
+        },
+        "C2": {
+            "ok": bool(Z.eigenvalues.min() > 0),
+            "min_eigenvalue": float(Z.eigenvalues.min()),
+            "max_eigenvalue": float(Z.eigenvalues.max()),
+        },
+        "C3": {
+            "ok": bool(omega_norm <= gamma * np.sqrt(2) / 2),
+            "omega_norm": omega_norm,
+            "bound": gamma * np.sqrt(2) / 2,
+        },
         "C4": {
             "ok": bool(c4_v >= -1e-9 * scale_v and c4_w >= -1e-9 * scale_w),
             "V_margin": c4_v,
@@ -240,7 +282,13 @@ def design_output_feedback(
     terminal = check_terminal(terminal)
     if not (isinstance(sigma_c, (int, float)) and np.isfinite(sigma_c) and sigma_c > 0):
         raise ValueError(f"sigma_c must be a finite number > 0 (N m); got {sigma_c!r}")
-    sf = state_feedback if state_feedback is not None else design_state_feedback(model, gait, rho=rho, eps=eps, gamma=gamma, n=n, jump=jump, terminal=terminal, channels=channels)
+    sf = (
+        state_feedback
+        if state_feedback is not None
+        else design_state_feedback(
+            model, gait, rho=rho, eps=eps, gamma=gamma, n=n, jump=jump, terminal=terminal, channels=channels
+        )
+    )
     sig = _sigma_y(sigma_y, model.n)
     err = linearize_error_system(model, gait, rho3=rho3, n=n)
     jump_P = err.jump if jump == "impact" else blended_error_jump(err, gait)
@@ -248,7 +296,9 @@ def design_output_feedback(
     B1 = (err.t, error_input(err, model, sigma_c, channels))
 
     def solve(W=None):
-        return solve_periodic_riccati(err.sampled("A"), B1, err.sampled("B2"), err.C1, err.period, jump_P, gamma, eps, jump_weight=W)
+        return solve_periodic_riccati(
+            err.sampled("A"), B1, err.sampled("B2"), err.C1, err.period, jump_P, gamma, eps, jump_weight=W
+        )
 
     if terminal == "steady":
         # what the blend discards of the pre-impact error: off the zero-dynamics surface at theta-
@@ -258,7 +308,9 @@ def design_output_feedback(
         P = solve()
     meta = {"terminal": terminal}
     if disturbance is None:
-        Z = solve_periodic_filter_riccati(err.sampled("A"), B1, err.sampled("B2"), err.C2 / sig[:, None], P, err.period, err.jump, gamma, eps)
+        Z = solve_periodic_filter_riccati(
+            err.sampled("A"), B1, err.sampled("B2"), err.C2 / sig[:, None], P, err.period, err.jump, gamma, eps
+        )
         jump_Z = None
     else:
         meta["detectability"] = check_detectability(model, disturbance, err.x_star[:, : model.n])
@@ -266,19 +318,41 @@ def design_output_feedback(
         jump_Z = aug["jump"]
         W = eps * np.eye(len(jump_Z)) + aug["jump_weight"]
         Z = solve_periodic_filter_riccati(
-            (err.t, aug["A"]), (err.t, aug["B1"]), (err.t, aug["B2"]), aug["C2"] / sig[:, None], P, err.period, jump_Z, gamma, eps, jump_weight=W
+            (err.t, aug["A"]),
+            (err.t, aug["B1"]),
+            (err.t, aug["B2"]),
+            aug["C2"] / sig[:, None],
+            P,
+            err.period,
+            jump_Z,
+            gamma,
+            eps,
+            jump_weight=W,
         )
     cond = check_conditions(err, P, Z, gamma, jump_P=jump_P, jump_Z=jump_Z)
     failed = [k for k, v in cond.items() if not v["ok"]]
     if failed and strict:
-        raise DesignConditionError(f"output-feedback design fails condition(s) {', '.join(failed)}: {[cond[k] for k in failed]}", cond)
+        raise DesignConditionError(
+            f"output-feedback design fails condition(s) {', '.join(failed)}: {[cond[k] for k in failed]}", cond
+        )
     if channels is not None:
         ch = parse_channels(model, channels)
         meta["channels"] = ch.describe()
         meta["channel_spec"] = dict(zip(ch.names, ch.scales))
     return OutputFeedbackDesign(
-        state_feedback=sf, error=err, P=P, Z=Z, gamma=float(gamma), eps=float(eps), rho3=float(rho3), sigma_y=sig, sigma_c=float(sigma_c),
-        conditions=cond, jump=jump, meta=meta, disturbance=disturbance,
+        state_feedback=sf,
+        error=err,
+        P=P,
+        Z=Z,
+        gamma=float(gamma),
+        eps=float(eps),
+        rho3=float(rho3),
+        sigma_y=sig,
+        sigma_c=float(sigma_c),
+        conditions=cond,
+        jump=jump,
+        meta=meta,
+        disturbance=disturbance,
     )
 
 
@@ -357,11 +431,22 @@ class HinfOutputFeedback(ObserverBasedController):
         t, P, L, K = design.tables()
         sf = design.state_feedback
         n = model.n
-        K_sf = np.stack([np.interp(t, sf.gain_t, sf.gain[:, i, j]) for i in range(sf.gain.shape[1]) for j in range(sf.gain.shape[2])], axis=1).reshape(len(t), *sf.gain.shape[1:])
+        K_sf = np.stack(
+            [
+                np.interp(t, sf.gain_t, sf.gain[:, i, j])
+                for i in range(sf.gain.shape[1])
+                for j in range(sf.gain.shape[2])
+            ],
+            axis=1,
+        ).reshape(len(t), *sf.gain.shape[1:])
         # only (P xi)_2 is ever used: the velocity rows of P
         kind = "time" if reference == "time" else "phase"
-        schedule = TableSchedule(gait, t, {"P": P[:, n:, :], "L": L, "K_sf": K_sf}, kind=kind, name=f"{self.name}_gains")
-        super().__init__(model, gait, schedule, hinf_law, reference=reference, name=self.name, disturbance=design.disturbance, **kw)
+        schedule = TableSchedule(
+            gait, t, {"P": P[:, n:, :], "L": L, "K_sf": K_sf}, kind=kind, name=f"{self.name}_gains"
+        )
+        super().__init__(
+            model, gait, schedule, hinf_law, reference=reference, name=self.name, disturbance=design.disturbance, **kw
+        )
         self.design = design
         self.transverse = HinfStateFeedback(model, gait, sf)
 
@@ -389,10 +474,16 @@ class PDLuenberger(ObserverBasedController):
 
     name = "pd_luenberger"
 
-    def __init__(self, model, gait, design: OutputFeedbackDesign, gains: dict | None = None, *, reference: str = "phase", **kw):
+    def __init__(
+        self, model, gait, design: OutputFeedbackDesign, gains: dict | None = None, *, reference: str = "phase", **kw
+    ):
         self.gains = gains if gains is not None else pd_luenberger_gains(design)
-        schedule = ConstantSchedule({"L": self.gains["L"], "K": self.gains["K"], "K_perp": -np.asarray(self.gains["K_perp"])})
-        super().__init__(model, gait, schedule, pd_law, reference=reference, name=self.name, disturbance=design.disturbance, **kw)
+        schedule = ConstantSchedule(
+            {"L": self.gains["L"], "K": self.gains["K"], "K_perp": -np.asarray(self.gains["K_perp"])}
+        )
+        super().__init__(
+            model, gait, schedule, pd_law, reference=reference, name=self.name, disturbance=design.disturbance, **kw
+        )
         self.design = design
         self.transverse = HinfStateFeedback(model, gait, design.state_feedback)
 

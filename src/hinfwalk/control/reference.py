@@ -78,7 +78,9 @@ class FullStateBlend:
         b_old = z[:nb]
         if self._n_memory:
             qm, dqm = z[nb : nb + n], z[nb + n : nb + 2 * n]
-            _, dq_pred, _, _ = self.model.casadi.impact(qm, dqm)  # the rigid impact map from the last pre-impact measurement
+            _, dq_pred, _, _ = self.model.casadi.impact(
+                qm, dqm
+            )  # the rigid impact map from the last pre-impact measurement
             b = ca.if_else(impact > 0.5, self._blend_state(q, dq_pred), b_old)
             return b, ca.vertcat(b, y[: 2 * n])
         b = ca.if_else(impact > 0.5, self._blend_state(q, dq), b_old)

@@ -33,11 +33,28 @@ from dataclasses import dataclass
 from typing import Callable
 
 from .base import Controller, check_controller_class
-from .config import ControllerConfig, HZDConfig, OutputFeedbackConfig, StateFeedbackConfig, controller_config, register_config_class, unregister_config_class
+from .config import (
+    ControllerConfig,
+    HZDConfig,
+    OutputFeedbackConfig,
+    StateFeedbackConfig,
+    controller_config,
+    register_config_class,
+    unregister_config_class,
+)
 from .contact import ContactLimits
 from .synthesis import Syntheses
 
-__all__ = ["ControllerEntry", "CONTROLLERS", "register_controller", "unregister_controller", "controller_entry", "controller_names", "build_controller", "controller"]
+__all__ = [
+    "ControllerEntry",
+    "CONTROLLERS",
+    "register_controller",
+    "unregister_controller",
+    "controller_entry",
+    "controller_names",
+    "build_controller",
+    "controller",
+]
 
 
 @dataclass(frozen=True)
@@ -126,7 +143,14 @@ def register_controller(
     if controller_class is not None:
         check_controller_class(controller_class)
     register_config_class(name, config)
-    entry = ControllerEntry(name=name, build=build, summary=summary, measures_velocities=measures_velocities, synthesis=synthesis, config=config)
+    entry = ControllerEntry(
+        name=name,
+        build=build,
+        summary=summary,
+        measures_velocities=measures_velocities,
+        synthesis=synthesis,
+        config=config,
+    )
     CONTROLLERS[name] = entry
     return entry
 
@@ -174,7 +198,9 @@ def controller_entry(name: str) -> ControllerEntry:
         raise ValueError(f"controller.type must be one of {', '.join(CONTROLLERS)}; got {name!r}") from None
 
 
-def build_controller(gait, config: ControllerConfig, designs: Syntheses | None = None, initial_estimate=None) -> Controller:
+def build_controller(
+    gait, config: ControllerConfig, designs: Syntheses | None = None, initial_estimate=None
+) -> Controller:
     """Build the controller a configuration describes, through its registry entry.
 
     Parameters
@@ -200,7 +226,9 @@ def build_controller(gait, config: ControllerConfig, designs: Syntheses | None =
     return entry.build(gait, config, designs, initial_estimate=initial_estimate)
 
 
-def controller(gait, type: str = "hinf_output_feedback", variant: str = "robust", *, designs: Syntheses | None = None, **overrides) -> Controller:
+def controller(
+    gait, type: str = "hinf_output_feedback", variant: str = "robust", *, designs: Syntheses | None = None, **overrides
+) -> Controller:
     """A controller for ``gait`` by name: the front door's :func:`hinfwalk.controller`.
 
     Parameters
@@ -227,7 +255,11 @@ def controller(gait, type: str = "hinf_output_feedback", variant: str = "robust"
 # ---- the shipped controllers -----------------------------------------------------------------
 def _shaping(config: ControllerConfig) -> dict:
     """Torque shaping common to every controller: limit, impact-aware reference, contact-aware torque."""
-    contact = ContactLimits(mu_c=config.mu_c, f_min=config.f_min, torque_max=config.torque_limit) if config.contact_aware else None
+    contact = (
+        ContactLimits(mu_c=config.mu_c, f_min=config.f_min, torque_max=config.torque_limit)
+        if config.contact_aware
+        else None
+    )
     return {"torque_limit": config.torque_limit, "blend": config.blend, "contact": contact}
 
 
@@ -245,13 +277,17 @@ def _build_hzd(gait, config: HZDConfig, designs, initial_estimate=None):
 def _build_state_feedback(gait, config: StateFeedbackConfig, designs, initial_estimate=None):
     from .state_feedback import HinfStateFeedback
 
-    return HinfStateFeedback(gait.model, gait, designs.state_feedback(config), blend_from=config.blend_from, **_shaping(config))
+    return HinfStateFeedback(
+        gait.model, gait, designs.state_feedback(config), blend_from=config.blend_from, **_shaping(config)
+    )
 
 
 def _build_output_feedback(gait, config: OutputFeedbackConfig, designs, initial_estimate=None):
     from .output_feedback import HinfOutputFeedback
 
-    return HinfOutputFeedback(gait.model, gait, designs.output_feedback(config), **_observer_kw(config, initial_estimate))
+    return HinfOutputFeedback(
+        gait.model, gait, designs.output_feedback(config), **_observer_kw(config, initial_estimate)
+    )
 
 
 def _build_pd_luenberger(gait, config: OutputFeedbackConfig, designs, initial_estimate=None):
@@ -274,5 +310,9 @@ register_controller(
     measures_velocities=False, synthesis="output_feedback", config=OutputFeedbackConfig,
 )  # fmt: skip
 register_controller(
-    "hzd", _build_hzd, summary="HZD input-output linearization with PD on eta (the baseline)", measures_velocities=True, config=HZDConfig
+    "hzd",
+    _build_hzd,
+    summary="HZD input-output linearization with PD on eta (the baseline)",
+    measures_velocities=True,
+    config=HZDConfig,
 )

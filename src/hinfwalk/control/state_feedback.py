@@ -35,7 +35,16 @@ from .contact import CONTACT_DIAGNOSTICS, ContactLimits, shape_torque
 from .reference import FullStateBlend
 from .tables import grid_table, phase_table
 
-__all__ = ["HinfStateFeedback", "StateFeedbackDesign", "design_state_feedback", "gamma_min_state_feedback", "steady_jump_weight", "transverse_input", "phase_table", "grid_table"]
+__all__ = [
+    "HinfStateFeedback",
+    "StateFeedbackDesign",
+    "design_state_feedback",
+    "gamma_min_state_feedback",
+    "steady_jump_weight",
+    "transverse_input",
+    "phase_table",
+    "grid_table",
+]
 
 
 @dataclass(frozen=True)
@@ -69,13 +78,17 @@ class StateFeedbackDesign:
 
 def check_jump(jump: str) -> str:
     if jump not in ("impact", "blended"):
-        raise ValueError(f"jump must be 'impact' (the impact map's jump, (23)) or 'blended' (for an impact-aware reference); got {jump!r}")
+        raise ValueError(
+            f"jump must be 'impact' (the impact map's jump, (23)) or 'blended' (for an impact-aware reference); got {jump!r}"
+        )
     return jump
 
 
 def check_terminal(terminal: str) -> str:
     if terminal not in ("eps", "steady"):
-        raise ValueError(f"terminal must be 'eps' (jump weight W = eps I, the paper's) or 'steady' (W also charges what the blend discards at the mid-step cost); got {terminal!r}")
+        raise ValueError(
+            f"terminal must be 'eps' (jump weight W = eps I, the paper's) or 'steady' (W also charges what the blend discards at the mid-step cost); got {terminal!r}"
+        )
     return terminal
 
 
@@ -154,7 +167,9 @@ def design_state_feedback(
         kw = dict(riccati_options)
         if W is not None:
             kw["jump_weight"] = W
-        return solve_periodic_riccati(lin.sampled("A"), (lin.t, B1), lin.sampled("B2"), lin.C1, lin.period, F, gamma, eps, **kw)
+        return solve_periodic_riccati(
+            lin.sampled("A"), (lin.t, B1), lin.sampled("B2"), lin.C1, lin.period, F, gamma, eps, **kw
+        )
 
     if terminal == "steady":
         discard = np.eye(lin.n)
@@ -167,7 +182,16 @@ def design_state_feedback(
     meta = {"terminal": terminal}
     if channels is not None:
         meta["channels"] = parse_channels(model, channels).describe()
-    return StateFeedbackDesign(linearization=lin, riccati=sol, gamma=float(gamma), eps=float(eps), gain_t=lin.t.copy(), gain=gain, jump=jump, meta=meta)
+    return StateFeedbackDesign(
+        linearization=lin,
+        riccati=sol,
+        gamma=float(gamma),
+        eps=float(eps),
+        gain_t=lin.t.copy(),
+        gain=gain,
+        jump=jump,
+        meta=meta,
+    )
 
 
 def transverse_input(lin: TransverseLinearization, model: HybridBipedModel, gait: Gait, channels=None) -> np.ndarray:
@@ -178,12 +202,34 @@ def transverse_input(lin: TransverseLinearization, model: HybridBipedModel, gait
     return parse_channels(model, channels).input_matrix(lin.B1, model, q_star)
 
 
-def gamma_min_state_feedback(model: HybridBipedModel, gait: Gait, *, rho=DEFAULT_RHO, eps: float = DEFAULT_EPS, n: int = DEFAULT_GRID, form: str = "exact", rtol: float = 1e-3, jump: str = "impact", channels=None, **kw):
+def gamma_min_state_feedback(
+    model: HybridBipedModel,
+    gait: Gait,
+    *,
+    rho=DEFAULT_RHO,
+    eps: float = DEFAULT_EPS,
+    n: int = DEFAULT_GRID,
+    form: str = "exact",
+    rtol: float = 1e-3,
+    jump: str = "impact",
+    channels=None,
+    **kw,
+):
     """gamma_min of the state-feedback design by bisection (:func:`hinfwalk.riccati.find_gamma_min`); ``channels`` as for :func:`design_state_feedback`."""
     jump = check_jump(jump)
     lin = linearize(model, gait, rho, n, form=form)
     F = lin.F if jump == "impact" else blended_jump(lin.F)
-    return find_gamma_min(lin.sampled("A"), (lin.t, transverse_input(lin, model, gait, channels)), lin.sampled("B2"), lin.C1, lin.period, F, eps, rtol=rtol, **kw), lin
+    return find_gamma_min(
+        lin.sampled("A"),
+        (lin.t, transverse_input(lin, model, gait, channels)),
+        lin.sampled("B2"),
+        lin.C1,
+        lin.period,
+        F,
+        eps,
+        rtol=rtol,
+        **kw,
+    ), lin
 
 
 class HinfStateFeedback(FullStateBlend, Controller):
@@ -210,7 +256,17 @@ class HinfStateFeedback(FullStateBlend, Controller):
     name = "hinf_state_feedback"
     measures_velocities = True
 
-    def __init__(self, model: HybridBipedModel, gait: Gait, design: StateFeedbackDesign, torque_limit: float | None = None, *, blend: float | None = None, contact: ContactLimits | None = None, blend_from: str = "measurement"):
+    def __init__(
+        self,
+        model: HybridBipedModel,
+        gait: Gait,
+        design: StateFeedbackDesign,
+        torque_limit: float | None = None,
+        *,
+        blend: float | None = None,
+        contact: ContactLimits | None = None,
+        blend_from: str = "measurement",
+    ):
         self.model = model
         self.gait = gait
         self.design = design
@@ -259,7 +315,9 @@ class HinfStateFeedback(FullStateBlend, Controller):
             tau, diag = shape_torque(self.model, q, dq, tau, contact=self.contact, torque_limit=self.torque_limit)
             outs = [tau, z_next] + ([diag] if self.diagnostic_names else [])
             names = ["torque", "z_next"] + (["diagnostics"] if self.diagnostic_names else [])
-            self._fns["update"] = ca.Function("hinf_sf_update", [t, h, y, impact, z], outs, ["t", "h", "y", "impact", "z"], names)
+            self._fns["update"] = ca.Function(
+                "hinf_sf_update", [t, h, y, impact, z], outs, ["t", "h", "y", "impact", "z"], names
+            )
         return self._fns["update"]
 
     def casadi_continuous(self) -> ca.Function:
@@ -271,7 +329,9 @@ class HinfStateFeedback(FullStateBlend, Controller):
             q, dq = y[:n], y[n:]
             tau, _, _ = self.law(q, dq, offset=self._offset(q, z[: self._n_blend]))
             tau, _ = shape_torque(self.model, q, dq, tau, contact=self.contact, torque_limit=self.torque_limit)
-            self._fns["continuous"] = ca.Function("hinf_sf_continuous", [t, y, z], [tau, ca.SX.zeros(self.n_state)], ["t", "y", "z"], ["torque", "dz"])
+            self._fns["continuous"] = ca.Function(
+                "hinf_sf_continuous", [t, y, z], [tau, ca.SX.zeros(self.n_state)], ["t", "y", "z"], ["torque", "dz"]
+            )
         return self._fns["continuous"]
 
     def casadi_jump(self) -> ca.Function | None:

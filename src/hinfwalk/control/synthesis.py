@@ -62,9 +62,21 @@ class Syntheses:
         key = config.state_feedback_key()
         if key not in self._designs:
             g = self.gait
-            self._designs[key] = load_or_design("state_feedback", g, key, lambda: design_state_feedback(
-                g.model, g, rho=config.rho, eps=config.eps, gamma=config.gamma, jump=config.jump, terminal=config.terminal, channels=config.channel_spec
-            ))
+            self._designs[key] = load_or_design(
+                "state_feedback",
+                g,
+                key,
+                lambda: design_state_feedback(
+                    g.model,
+                    g,
+                    rho=config.rho,
+                    eps=config.eps,
+                    gamma=config.gamma,
+                    jump=config.jump,
+                    terminal=config.terminal,
+                    channels=config.channel_spec,
+                ),
+            )
         return self._designs[key]
 
     def output_feedback(self, config: ControllerConfig):

@@ -150,7 +150,9 @@ class ExportedController:
         if name is None:
             found = [p for p in sorted(folder.glob("*.json")) if (folder / f"{p.stem}.h").is_file()]
             if len(found) != 1:
-                raise ExportError(f"{folder}: expected one exported controller (<name>.json beside <name>.h), found {len(found)}; pass name=")
+                raise ExportError(
+                    f"{folder}: expected one exported controller (<name>.json beside <name>.h), found {len(found)}; pass name="
+                )
             name = found[0].stem
         path = folder / f"{name}.json"
         if not path.is_file():
@@ -174,7 +176,9 @@ def check_c_name(name: str) -> str:
         Naming the rule.
     """
     if not isinstance(name, str) or not _C_NAME.match(name) or name in _C_KEYWORDS or name.lower().startswith("hwcg"):
-        raise ExportError(f"name must be a C identifier: a letter, then letters, digits or _ (at most 63), not a C keyword; got {name!r}")
+        raise ExportError(
+            f"name must be a C identifier: a letter, then letters, digits or _ (at most 63), not a C keyword; got {name!r}"
+        )
     return name
 
 
@@ -209,7 +213,14 @@ def _c_array(values, per_line: int = 4, indent: str = "    ") -> str:
 
 def _c_matrix(rows, width: int) -> str:
     """A C initializer of a 2-D array (rows of ``width`` doubles, at least one column)."""
-    return "{\n" + ",\n".join("    " + _c_array(np.ravel(r) if width else [0.0], per_line=8, indent="        ").replace("\n", "\n    ") for r in rows) + "}"
+    return (
+        "{\n"
+        + ",\n".join(
+            "    " + _c_array(np.ravel(r) if width else [0.0], per_line=8, indent="        ").replace("\n", "\n    ")
+            for r in rows
+        )
+        + "}"
+    )
 
 
 def _c_strings(labels) -> str:
@@ -261,7 +272,9 @@ def _tables(code: str) -> list[tuple[str, np.ndarray]]:
         tokens = [t.strip() for t in m.group(3).split(",") if t.strip()]
         vals = np.array([float(t.replace("casadi_inf", "inf")) for t in tokens], dtype=float)
         if len(vals) != int(m.group(2)):
-            raise ExportError(f"could not read table {m.group(1)} of the generated code ({len(vals)} of {m.group(2)} numbers)")
+            raise ExportError(
+                f"could not read table {m.group(1)} of the generated code ({len(vals)} of {m.group(2)} numbers)"
+            )
         out.append((m.group(1), vals))
     return out
 
@@ -321,20 +334,30 @@ def _check_update(controller: Controller, fn: ca.Function, n_y: int, n_u: int) -
     n_z = int(controller.n_state)
     n_d = len(tuple(controller.diagnostic_names))
     if fn.n_in() != 5:
-        raise ExportError(f"controller {name!r}: casadi_update must take (t, h, y, impact, z); it takes {fn.n_in()} inputs")
+        raise ExportError(
+            f"controller {name!r}: casadi_update must take (t, h, y, impact, z); it takes {fn.n_in()} inputs"
+        )
     want_in = [(1, 1), (1, 1), (n_y, 1), (1, 1), (n_z, 1)]
     for i, (label, shape) in enumerate(zip(("t", "h", "y", "impact", "z"), want_in)):
         got = (fn.size1_in(i), fn.size2_in(i))
         if got != shape and not (shape[0] == 0 and fn.numel_in(i) == 0):
-            raise ExportError(f"controller {name!r}: casadi_update input {label} is {got[0]}x{got[1]}, expected {shape[0]}x{shape[1]}")
+            raise ExportError(
+                f"controller {name!r}: casadi_update input {label} is {got[0]}x{got[1]}, expected {shape[0]}x{shape[1]}"
+            )
         if fn.numel_in(i) and not fn.sparsity_in(i).is_dense():
-            raise ExportError(f"controller {name!r}: casadi_update input {label} is sparse; the export needs dense inputs")
+            raise ExportError(
+                f"controller {name!r}: casadi_update input {label} is sparse; the export needs dense inputs"
+            )
     want_out = 3 if n_d else 2
     if fn.n_out() != want_out:
-        raise ExportError(f"controller {name!r}: casadi_update gives {fn.n_out()} outputs, expected {want_out} (torque, z_next{', diagnostics' if n_d else ''})")
+        raise ExportError(
+            f"controller {name!r}: casadi_update gives {fn.n_out()} outputs, expected {want_out} (torque, z_next{', diagnostics' if n_d else ''})"
+        )
     for i, (label, size) in enumerate(zip(("torque", "z_next", "diagnostics"), (n_u, n_z, n_d))):
         if i < fn.n_out() and fn.numel_out(i) != size:
-            raise ExportError(f"controller {name!r}: casadi_update output {label} has {fn.numel_out(i)} entries, expected {size}")
+            raise ExportError(
+                f"controller {name!r}: casadi_update output {label} has {fn.numel_out(i)} entries, expected {size}"
+            )
     return n_z, n_d
 
 
@@ -351,7 +374,9 @@ def _initial_state_form(controller: Controller, y_nominal: np.ndarray, n_z: int)
     if z_ref.shape != (n_z,):
         raise ExportError(f"controller {name!r}: initial_state gives {z_ref.size} entries, n_state is {n_z}")
     rng = np.random.default_rng(19)
-    probes = [(0.0, y_nominal)] + [(t0, y_nominal + 0.02 * rng.standard_normal(n_y)) for t0 in (0.0, 0.37) for _ in range(2)]
+    probes = [(0.0, y_nominal)] + [
+        (t0, y_nominal + 0.02 * rng.standard_normal(n_y)) for t0 in (0.0, 0.37) for _ in range(2)
+    ]
     z_probe = [np.asarray(controller.initial_state(t0, y.copy()), dtype=float).reshape(-1) for t0, y in probes]
     if n_z == 0 or all(np.array_equal(z, z_ref) for z in z_probe):
         return "constant", None, z_ref
@@ -362,17 +387,33 @@ def _initial_state_form(controller: Controller, y_nominal: np.ndarray, n_z: int)
     if callable(hook):
         f = hook()
         if f is not None:
-            candidates.append(("casadi_initial_state", ca.Function("hwcg_init", [t0s, y0s], [ca.densify(f(t0s, y0s))], ["t0", "y0"], ["z0"])))
+            candidates.append(
+                (
+                    "casadi_initial_state",
+                    ca.Function("hwcg_init", [t0s, y0s], [ca.densify(f(t0s, y0s))], ["t0", "y0"], ["z0"]),
+                )
+            )
     jump = controller.casadi_jump()
     if jump is not None and jump.n_in() == 2 and jump.numel_in(1) == n_y and jump.numel_out(0) == n_z:
-        candidates.append(("casadi_jump(z, y0)", ca.Function("hwcg_init", [t0s, y0s], [ca.densify(jump(ca.DM(z_ref), y0s))], ["t0", "y0"], ["z0"])))
+        candidates.append(
+            (
+                "casadi_jump(z, y0)",
+                ca.Function("hwcg_init", [t0s, y0s], [ca.densify(jump(ca.DM(z_ref), y0s))], ["t0", "y0"], ["z0"]),
+            )
+        )
     worst = {}
     for label, f in candidates:
-        err = max(float(np.max(np.abs(np.asarray(f(t0, y), dtype=float).ravel() - z) / (1.0 + np.abs(z)))) for (t0, y), z in zip(probes, z_probe))
+        err = max(
+            float(np.max(np.abs(np.asarray(f(t0, y), dtype=float).ravel() - z) / (1.0 + np.abs(z))))
+            for (t0, y), z in zip(probes, z_probe)
+        )
         worst[label] = err
         if err <= INIT_TOLERANCE:
             return label, f, z_ref
-    found = "; ".join(f"{k} differs by {v:.3g}" for k, v in worst.items()) or "it has neither casadi_initial_state() nor a jump (z, y+) -> z+"
+    found = (
+        "; ".join(f"{k} differs by {v:.3g}" for k, v in worst.items())
+        or "it has neither casadi_initial_state() nor a jump (z, y+) -> z+"
+    )
     raise ExportError(
         f"controller {name!r}: its initial_state depends on the first measurement and no CasADi form reproduces it ({found}); "
         "give the controller a casadi_initial_state() -> Function (t0, y0) -> z0"
@@ -383,20 +424,26 @@ def _renamed(fn: ca.Function, name: str) -> ca.Function:
     """``fn`` under another name with dense outputs (an MX call: the generated code of ``fn`` is unchanged)."""
     ins = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
     outs = [ca.densify(o) for o in fn.call(ins)]
-    return ca.Function(name, ins, outs, [fn.name_in(i) for i in range(fn.n_in())], [fn.name_out(i) for i in range(fn.n_out())])
+    return ca.Function(
+        name, ins, outs, [fn.name_in(i) for i in range(fn.n_in())], [fn.name_out(i) for i in range(fn.n_out())]
+    )
 
 
 def _forms(controller: Controller, gait: Gait) -> _Forms:
     model = gait.model
     fn = controller.casadi_update()
     if fn is None:
-        raise ExportError(f"controller {controller.name!r} has no CasADi form (casadi_update() is None): only CasADi controllers can be exported to C")
+        raise ExportError(
+            f"controller {controller.name!r} has no CasADi form (casadi_update() is None): only CasADi controllers can be exported to C"
+        )
     n = int(model.n)
     n_u = int(model.n_u)
     n_y = 2 * n if controller.measures_velocities else n
     n_z, n_d = _check_update(controller, fn, n_y, n_u)
     reset = controller.casadi_sample_reset()
-    if reset is not None and (reset.n_in() != 1 or reset.numel_in(0) != n_z or reset.n_out() != 1 or reset.numel_out(0) != n_z):
+    if reset is not None and (
+        reset.n_in() != 1 or reset.numel_in(0) != n_z or reset.n_out() != 1 or reset.numel_out(0) != n_z
+    ):
         raise ExportError(f"controller {controller.name!r}: casadi_sample_reset must map z ({n_z}) to z+ ({n_z})")
     y_nom = _nominal_measurement(gait, controller.measures_velocities)
     kind, init, z_default = _initial_state_form(controller, y_nom, n_z)
@@ -437,7 +484,9 @@ def _known_answer_test(forms: _Forms, y_nominal: np.ndarray, n: int, h: float) -
         d = np.asarray(out[2], dtype=float).ravel() if forms.n_diag else np.zeros(0)
         ts.append(t), ys.append(y), imps.append(impact), taus.append(tau), zs.append(z.copy()), ds.append(d)
     if not all(np.all(np.isfinite(v)) for v in (*taus, *zs)):
-        raise ExportError("the known-answer test of the export gave non-finite torques or states: the controller misbehaves near its nominal start")
+        raise ExportError(
+            "the known-answer test of the export gave non-finite torques or states: the controller misbehaves near its nominal start"
+        )
     return {"t0": 0.0, "y0": y0, "z0": z0, "t": ts, "y": ys, "impact": imps, "tau": taus, "z": zs, "diag": ds}
 
 
@@ -459,7 +508,11 @@ def _conventions(model, gait: Gait, measures_velocities: bool, torque_limit) -> 
     topo = getattr(model, "topology", None)  # a PlanarBiped's; another HybridBipedModel gives its labels only
     n, n_u = int(model.n), int(model.n_u)
     mirror = _mirror_joints(model) if topo is not None else {}
-    first = [topo.link_names[0]] + list(topo.coordinate_joints) if topo is not None else [lab.split(" ", 1)[-1] for lab in model.coordinate_labels]
+    first = (
+        [topo.link_names[0]] + list(topo.coordinate_joints)
+        if topo is not None
+        else [lab.split(" ", 1)[-1] for lab in model.coordinate_labels]
+    )
     labels = list(model.coordinate_labels)
     act = [int(i) for i in model.actuated]
     rows = []
@@ -470,31 +523,61 @@ def _conventions(model, gait: Gait, measures_velocities: bool, torque_limit) -> 
     lines = ["Coordinates q (the stance labels: q[0] is the stance foot's link, then the joints):",
              "    index  label                   physical (left leg in stance / right leg in stance)"]  # fmt: skip
     for k, lab, kind, left, right in rows:
-        lines.append(f"    q[{k}]   {lab:<23s} {kind} {left} / {right}" if left != right else f"    q[{k}]   {lab:<23s} {kind} {left}")
+        lines.append(
+            f"    q[{k}]   {lab:<23s} {kind} {left} / {right}"
+            if left != right
+            else f"    q[{k}]   {lab:<23s} {kind} {left}"
+        )
     lines.append("Absolute link angles (rad, counter-clockwise from +x; leg links measured towards the hip):")
     for i, lab in enumerate(topo.link_labels if topo is not None else ()):
-        terms = " ".join(f"{'+' if c > 0 else '-'} {'' if abs(c) == 1 else f'{abs(c):g} '}q{k + 1}" for k, c in enumerate(topo.T[i]) if c != 0).lstrip("+ ")
+        terms = " ".join(
+            f"{'+' if c > 0 else '-'} {'' if abs(c) == 1 else f'{abs(c):g} '}q{k + 1}"
+            for k, c in enumerate(topo.T[i])
+            if c != 0
+        ).lstrip("+ ")
         lines.append(f"    a({lab}) = {terms}")
     if measures_velocities:
         lines.append(f"Measurement y ({2 * n}): y[i] = q[i] (rad), y[{n} + i] = dq[i]/dt (rad/s), i = 0..{n - 1}.")
     else:
-        lines.append(f"Measurement y ({n}): y[i] = q[i] (rad), i = 0..{n - 1}: positions only (the controller estimates the velocities).")
-    lines.append(f"Torques tau ({n_u}, N m): tau[j] acts on q[k] (generalized force B tau), positive in the direction of increasing q[k]:")
+        lines.append(
+            f"Measurement y ({n}): y[i] = q[i] (rad), i = 0..{n - 1}: positions only (the controller estimates the velocities)."
+        )
+    lines.append(
+        f"Torques tau ({n_u}, N m): tau[j] acts on q[k] (generalized force B tau), positive in the direction of increasing q[k]:"
+    )
     for j, k in enumerate(act):
         left = first[k]
         lines.append(f"    tau[{j}] -> q[{k}] {model.torque_labels[j]:<14s} joint {left} / {mirror.get(left, left)}")
     R = np.asarray(model.relabel, dtype=float)
     Ru = np.asarray(model.torque_relabel, dtype=float)
-    lines.append("Impacts: when the swing foot touches down the legs swap roles. Pass impact = 1 at the first sample after the")
-    lines.append("    touchdown and give y in the new stance labels from that sample on; the library resets its own state (q+ = R q-,")
-    lines.append("    the impact map and its reference). Map tau to the physical joints by the current stance leg (table above).")
+    lines.append(
+        "Impacts: when the swing foot touches down the legs swap roles. Pass impact = 1 at the first sample after the"
+    )
+    lines.append(
+        "    touchdown and give y in the new stance labels from that sample on; the library resets its own state (q+ = R q-,"
+    )
+    lines.append(
+        "    the impact map and its reference). Map tau to the physical joints by the current stance leg (table above)."
+    )
     lines.append("    R = " + "; ".join(" ".join(f"{v:g}" for v in row) for row in R) + "  (rows; q+ = R q-)")
-    lines.append("    torque relabel = " + "; ".join(" ".join(f"{v:g}" for v in row) for row in Ru) + "  (a torque held across the impact)")
-    phase_terms = " ".join(f"{'+' if c > 0 else '-'} {'' if abs(c) == 1 else f'{abs(c):g} '}q{k + 1}" for k, c in enumerate(model.phase_row) if c != 0).lstrip("+ ")
+    lines.append(
+        "    torque relabel = "
+        + "; ".join(" ".join(f"{v:g}" for v in row) for row in Ru)
+        + "  (a torque held across the impact)"
+    )
+    phase_terms = " ".join(
+        f"{'+' if c > 0 else '-'} {'' if abs(c) == 1 else f'{abs(c):g} '}q{k + 1}"
+        for k, c in enumerate(model.phase_row)
+        if c != 0
+    ).lstrip("+ ")
     orb = gait.orbit()
-    lines.append(f"Phase theta = {phase_terms} (rad): the step runs from theta+ = {gait.theta_plus:.6g} to theta- = {gait.theta_minus:.6g}")
+    lines.append(
+        f"Phase theta = {phase_terms} (rad): the step runs from theta+ = {gait.theta_plus:.6g} to theta- = {gait.theta_minus:.6g}"
+    )
     lines.append(f"    (theta decreases walking forward); nominal step period {orb.period:.6g} s.")
-    lines.append(f"Motor limit: {f'{torque_limit:g} N m per joint' if torque_limit is not None else 'none given by the description (cfg.torque_limit = INFINITY)'}.")
+    lines.append(
+        f"Motor limit: {f'{torque_limit:g} N m per joint' if torque_limit is not None else 'none given by the description (cfg.torque_limit = INFINITY)'}."
+    )
 
     md = ["| index | coordinate | physical: left leg in stance | right leg in stance |", "|---|---|---|---|"]
     md += [f"| `q[{k}]` | {lab} | {kind} `{left}` | `{right}` |" for k, lab, kind, left, right in rows]
@@ -502,13 +585,18 @@ def _conventions(model, gait: Gait, measures_velocities: bool, torque_limit) -> 
     if measures_velocities:
         md.append(f"The measurement is `y = (q, dq/dt)` ({2 * n} entries, rad and rad/s), the full state.")
     else:
-        md.append(f"The measurement is `y = q` ({n} joint and foot-link angles, rad): the controller estimates the velocities.")
+        md.append(
+            f"The measurement is `y = q` ({n} joint and foot-link angles, rad): the controller estimates the velocities."
+        )
     md.append("Angles in rad, counter-clockwise from +x (x forward, y up); absolute link angles: "
               + ", ".join(ln.strip() for ln in lines if ln.startswith("    a(")) + ".")  # fmt: skip
     md.append("")
     md.append("| torque | acts on | joint (left leg in stance) | (right leg in stance) |")
     md.append("|---|---|---|---|")
-    md += [f"| `tau[{j}]` | `q[{k}]` {model.torque_labels[j]} | `{first[k]}` | `{mirror.get(first[k], first[k])}` |" for j, k in enumerate(act)]
+    md += [
+        f"| `tau[{j}]` | `q[{k}]` {model.torque_labels[j]} | `{first[k]}` | `{mirror.get(first[k], first[k])}` |"
+        for j, k in enumerate(act)
+    ]
     md.append("")
     md.append("Torques in N m, positive in the direction of increasing q (generalized force B τ). At a touchdown the legs swap roles: "
               "pass `impact = 1` at the first sample after it and give `y` in the new stance labels from that sample on; the library "
@@ -539,7 +627,12 @@ def _default_ranges(gait: Gait, n_y: int, position_margin: float, velocity_margi
         lo.append(dq.min(axis=0) - velocity_margin)
         hi.append(dq.max(axis=0) + velocity_margin)
     width = gait.theta_plus - gait.theta_minus
-    return np.concatenate(lo), np.concatenate(hi), gait.theta_minus - phase_margin * width, gait.theta_plus + phase_margin * width
+    return (
+        np.concatenate(lo),
+        np.concatenate(hi),
+        gait.theta_minus - phase_margin * width,
+        gait.theta_plus + phase_margin * width,
+    )
 
 
 def _plant_estimate_index(labels, n: int) -> list[int] | None:
@@ -612,7 +705,11 @@ def export_controller(
     h = float(sample_time)
     if not (np.isfinite(h) and 0.0 < h <= 0.1):
         raise ExportError(f"sample_time must be in (0, 0.1] s; got {sample_time!r}")
-    for label, v in (("position_margin", position_margin), ("velocity_margin", velocity_margin), ("phase_margin", phase_margin)):
+    for label, v in (
+        ("position_margin", position_margin),
+        ("velocity_margin", velocity_margin),
+        ("phase_margin", phase_margin),
+    ):
         if not (np.isfinite(v) and v >= 0):
             raise ExportError(f"{label} must be a finite number >= 0; got {v!r}")
     if int(max_hold_samples) != max_hold_samples or not (0 <= max_hold_samples <= 1_000_000):
@@ -631,7 +728,11 @@ def export_controller(
 
     forms = _forms(controller, gait)
     n, n_y, n_z, n_u, n_d = int(model.n), forms.n_y, forms.n_z, forms.n_u, forms.n_diag
-    fns = [forms.update] + ([forms.reset] if forms.reset is not None else []) + ([forms.init] if forms.init is not None else [])
+    fns = (
+        [forms.update]
+        + ([forms.reset] if forms.reset is not None else [])
+        + ([forms.init] if forms.init is not None else [])
+    )
     cg = ca.CodeGenerator(f"{name}_cg.c", {"with_header": False, "verbose": False})
     for f in fns:
         cg.add(f)
@@ -683,17 +784,24 @@ def export_controller(
         "HAS_PLANT_ESTIMATE": int(estimate_index is not None),
         "CHECKSUM": f"0x{checksum:016X}",
         "N_TABLE_VALUES": n_table_values,
-        "STATE_INDEX": "\n".join(f"#define {m} {i} /* {lab} */" for i, (m, lab) in enumerate(zip(_macro_names(state_labels, f"{PU}_Z_"), state_labels)))
+        "STATE_INDEX": "\n".join(
+            f"#define {m} {i} /* {lab} */"
+            for i, (m, lab) in enumerate(zip(_macro_names(state_labels, f"{PU}_Z_"), state_labels))
+        )
         or "/* (no internal state) */",
         "STATE_LABELS": _c_strings(state_labels),
-        "DIAG_INDEX": "\n".join(f"#define {m} {i} /* {lab} */" for i, (m, lab) in enumerate(zip(_macro_names(diag_labels, f"{PU}_DIAG_"), diag_labels)))
+        "DIAG_INDEX": "\n".join(
+            f"#define {m} {i} /* {lab} */"
+            for i, (m, lab) in enumerate(zip(_macro_names(diag_labels, f"{PU}_DIAG_"), diag_labels))
+        )
         or "/* (no diagnostics) */",
         "DIAG_LABELS": _c_strings(diag_labels),
         "MEASUREMENT_LABELS": _c_strings(meas_labels),
         "TORQUE_LABELS": _c_strings(torque_labels),
         "NOMINAL_Y0": _c_array(y_nom, per_line=len(y_nom) + 1),  # one line: a macro
         "INTERNAL_SIZES": "\n".join(
-            [f"#define {PU}_N_Z_ALLOC {nz_alloc}", f"#define {PU}_N_DIAG_ALLOC {nd_alloc}"] + [f"#define {PU}_{k.upper()} {v}" for k, v in sz.items()]
+            [f"#define {PU}_N_Z_ALLOC {nz_alloc}", f"#define {PU}_N_DIAG_ALLOC {nd_alloc}"]
+            + [f"#define {PU}_{k.upper()} {v}" for k, v in sz.items()]
         ),
         "TORQUE_LIMIT_TEXT": limit_text,
         "POSITION_MARGIN": f"{position_margin:g}",
@@ -702,7 +810,9 @@ def export_controller(
         "PHASE_MAX": f"{phase_max:.6g}",
         "PHASE_MARGIN_TEXT": f"{phase_margin:g} (theta+ - theta-) on each side",
         "MAX_HOLD": int(max_hold_samples),
-        "INIT_TEXT": "z0 = the design's initial state, which does not depend on y0" if forms.init is None else f"z0 from y0 ({forms.init_kind})",
+        "INIT_TEXT": "z0 = the design's initial state, which does not depend on y0"
+        if forms.init is None
+        else f"z0 from y0 ({forms.init_kind})",
         "CASADI_CODE": code,
         "HAS_RESET": int(forms.reset is not None),
         "INIT_FROM_MEASUREMENT": int(forms.init is not None),
@@ -789,4 +899,3 @@ def export_controller(
     atomic_write_text(folder / "README.md", _render(_template("README.md.in"), values))
     atomic_write_json(folder / f"{name}.json", manifest)
     return ExportedController(name=name, folder=folder, manifest=json.loads(json.dumps(manifest)))
-

@@ -30,7 +30,16 @@ from .._casadi import _compile_lock, _tmp_prefix, cache_dir, clean_stale_tempora
 from ..control.base import Controller
 from .export import ExportedController, ExportError
 
-__all__ = ["STATUS", "compile_library", "find_compiler", "ExportedLibrary", "LibraryInstance", "LibraryController", "DEFAULT_CFLAGS", "C_WARNINGS"]
+__all__ = [
+    "STATUS",
+    "compile_library",
+    "find_compiler",
+    "ExportedLibrary",
+    "LibraryInstance",
+    "LibraryController",
+    "DEFAULT_CFLAGS",
+    "C_WARNINGS",
+]
 
 #: The status codes of the exported C API (``<NAME>_OK`` = 0, ...), by name.
 STATUS = {
@@ -67,7 +76,14 @@ def _compiler_version(cc: str) -> str:
         return cc
 
 
-def compile_library(exported: ExportedController, *, cflags: tuple[str, ...] | None = None, cc: str | None = None, werror: bool = False, cache: bool = True) -> Path:
+def compile_library(
+    exported: ExportedController,
+    *,
+    cflags: tuple[str, ...] | None = None,
+    cc: str | None = None,
+    werror: bool = False,
+    cache: bool = True,
+) -> Path:
     """Compile an export into a shared library (``lib<name>.so``) with the system C compiler.
 
     Parameters
@@ -97,12 +113,16 @@ def compile_library(exported: ExportedController, *, cflags: tuple[str, ...] | N
     """
     cc = cc or find_compiler()
     if cc is None:
-        raise ExportError("no C compiler found (set CC, or install gcc, cc or clang) to compile the exported controller")
+        raise ExportError(
+            "no C compiler found (set CC, or install gcc, cc or clang) to compile the exported controller"
+        )
     flags = tuple(cflags) if cflags is not None else DEFAULT_CFLAGS
     cmd_flags = [*flags, *C_WARNINGS, *(["-Werror"] if werror else []), "-fPIC", "-shared"]
     name = exported.name
     source, header = exported.source.read_bytes(), exported.header.read_bytes()
-    digest = hashlib.sha256(b"\x00".join([source, header, " ".join(cmd_flags).encode(), _compiler_version(cc).encode()])).hexdigest()[:16]
+    digest = hashlib.sha256(
+        b"\x00".join([source, header, " ".join(cmd_flags).encode(), _compiler_version(cc).encode()])
+    ).hexdigest()[:16]
     folder = cache_dir() / "deploy" if cache else exported.folder
     folder.mkdir(parents=True, exist_ok=True)
     lib = folder / (f"lib{name}_{digest}.so" if cache else f"lib{name}.so")
@@ -120,7 +140,9 @@ def compile_library(exported: ExportedController, *, cflags: tuple[str, ...] | N
             cmd = [cc, *cmd_flags, str(tmp / exported.source.name), "-o", str(out), "-lm"]
             proc = subprocess.run(cmd, capture_output=True, text=True)
             if proc.returncode != 0:
-                raise ExportError(f"compiling {exported.source} failed ({' '.join(cmd[:-4])} ...): {proc.stderr.strip()[-2000:]}")
+                raise ExportError(
+                    f"compiling {exported.source} failed ({' '.join(cmd[:-4])} ...): {proc.stderr.strip()[-2000:]}"
+                )
             os.replace(out, lib)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -154,7 +176,9 @@ class ExportedLibrary:
         self.path = Path(path)
         self.manifest = manifest
         self.name = P = manifest["name"]
-        self.n_q, self.n_y, self.n_u, self.n_z, self.n_diag = (int(manifest[k]) for k in ("n_q", "n_y", "n_u", "n_z", "n_diag"))
+        self.n_q, self.n_y, self.n_u, self.n_z, self.n_diag = (
+            int(manifest[k]) for k in ("n_q", "n_y", "n_u", "n_z", "n_diag")
+        )
         lib = ctypes.CDLL(str(self.path))
         self._lib = lib
         n_u, n_y = self.n_u, self.n_y
@@ -196,7 +220,9 @@ class ExportedLibrary:
         self.state_size = int(self._state_size())
         want = int(manifest["table_checksum"], 16)
         if int(self._checksum()) != want:
-            raise ExportError(f"{self.path}: table checksum {int(self._checksum()):#018x} is not the manifest's {want:#018x} (a library of another export)")
+            raise ExportError(
+                f"{self.path}: table checksum {int(self._checksum()):#018x} is not the manifest's {want:#018x} (a library of another export)"
+            )
 
     @classmethod
     def build(cls, exported: ExportedController, **compile_options) -> "ExportedLibrary":
@@ -236,7 +262,9 @@ class ExportedLibrary:
             elif key == "max_hold_samples":
                 cfg.max_hold_samples = int(value)
             else:
-                raise ExportError(f"unknown configuration field {key!r} (sample_time, torque_limit, y_min, y_max, phase_min, phase_max, max_hold_samples)")
+                raise ExportError(
+                    f"unknown configuration field {key!r} (sample_time, torque_limit, y_min, y_max, phase_min, phase_max, max_hold_samples)"
+                )
         return cfg
 
     def instance(self) -> "LibraryInstance":
@@ -269,7 +297,9 @@ class LibraryInstance:
         self._z = np.zeros(max(1, library.n_z))
         self._d = np.zeros(max(1, library.n_diag))
         self._x = np.zeros(2 * library.n_q)
-        self._y_ptr, self._tau_ptr, self._z_ptr, self._d_ptr, self._x_ptr = (_ptr(a) for a in (self._y, self._tau, self._z, self._d, self._x))
+        self._y_ptr, self._tau_ptr, self._z_ptr, self._d_ptr, self._x_ptr = (
+            _ptr(a) for a in (self._y, self._tau, self._z, self._d, self._x)
+        )
 
     def init(self, t0: float, y0=None, z0=None, config=None) -> int:
         """``<name>_init``: from the first measurement ``y0`` (n_y), or the internal state ``z0`` (n_z).
@@ -283,7 +313,15 @@ class LibraryInstance:
         y = None if y0 is None else np.ascontiguousarray(np.asarray(y0, dtype=float).reshape(lib.n_y))
         z = None if z0 is None else np.ascontiguousarray(np.asarray(z0, dtype=float).reshape(lib.n_z))
         cfg = ctypes.byref(config) if config is not None else None
-        return int(lib._init(self._handle, cfg, float(t0), None if y is None else _ptr(y), None if z is None else _ptr(z if z.size else self._z)))
+        return int(
+            lib._init(
+                self._handle,
+                cfg,
+                float(t0),
+                None if y is None else _ptr(y),
+                None if z is None else _ptr(z if z.size else self._z),
+            )
+        )
 
     def step(self, t: float, y, impact: bool | int) -> tuple[int, np.ndarray]:
         """``<name>_step``: (status, torque (n_u,)) of one sample."""
@@ -371,7 +409,9 @@ class LibraryController(Controller):
         """Check that ``model`` is the robot the library was exported for."""
         m = self.library.manifest
         if model.n != m["n_q"] or model.n_u != m["n_u"] or model.description.digest() != m["robot_digest"]:
-            raise ValueError(f"the library {m['name']!r} was exported for robot {m['robot']!r} (digest {m['robot_digest'][:12]}), not for {model.description.name!r}")
+            raise ValueError(
+                f"the library {m['name']!r} was exported for robot {m['robot']!r} (digest {m['robot_digest'][:12]}), not for {model.description.name!r}"
+            )
         return self
 
     def initial_state(self, t0, y0) -> np.ndarray:
@@ -385,7 +425,9 @@ class LibraryController(Controller):
     def update(self, t, h, y, impact, z):
         """One ``<name>_step`` from the state ``z``: ``(torque (n_u,), z_next (n_state,))``."""
         if abs(float(h) - self.config.sample_time) > 1e-12 * self.config.sample_time:
-            raise ValueError(f"the library runs at h = {self.config.sample_time:g} s (its configuration); the simulator's sample time is {h:g} s")
+            raise ValueError(
+                f"the library runs at h = {self.config.sample_time:g} s (its configuration); the simulator's sample time is {h:g} s"
+            )
         if not self._initialized:
             status = self._instance.init(t, None, z, self.config)
             if status != 0:

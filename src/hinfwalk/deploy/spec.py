@@ -73,8 +73,19 @@ def export(
         except ValueError as exc:
             raise ExportError(str(exc)) from None
     if scenario is not None:
-        return _export_scenario(scenario, controller, variant, out=out, name=name, sample_time=sample_time, designs=designs, **options)
-    return _export_robot(robot or "rabbit", controller or DEFAULT_CONTROLLER, variant or DEFAULT_VARIANT, out=out, name=name, sample_time=sample_time, designs=designs, **options)
+        return _export_scenario(
+            scenario, controller, variant, out=out, name=name, sample_time=sample_time, designs=designs, **options
+        )
+    return _export_robot(
+        robot or "rabbit",
+        controller or DEFAULT_CONTROLLER,
+        variant or DEFAULT_VARIANT,
+        out=out,
+        name=name,
+        sample_time=sample_time,
+        designs=designs,
+        **options,
+    )
 
 
 def _export_robot(robot, controller, variant, *, out, name, sample_time, designs, **options):
@@ -90,19 +101,27 @@ def _export_robot(robot, controller, variant, *, out, name, sample_time, designs
         raise ExportError(f"robot: {exc}") from None
     robot_name = model.description.name
     if robot_name not in shipped_gaits():
-        raise ExportError(f"robot {robot!r} has no shipped gait (shipped: {', '.join(shipped_gaits())}); export a scenario that names a gait file")
+        raise ExportError(
+            f"robot {robot!r} has no shipped gait (shipped: {', '.join(shipped_gaits())}); export a scenario that names a gait file"
+        )
     gait = load_gait(robot_name)
     config = controller_config(controller, gait, variant)
     ctrl = build_controller(gait, config, designs)
     design = {**config.to_table(), "summary": controller_entry(controller).summary}
     return export_controller(
-        ctrl, gait, out, name=name or default_c_name(robot_name, controller, variant), sample_time=sample_time if sample_time is not None else 1e-3, design=design, **options
+        ctrl,
+        gait,
+        out,
+        name=name or default_c_name(robot_name, controller, variant),
+        sample_time=sample_time if sample_time is not None else 1e-3,
+        design=design,
+        **options,
     )
 
 
 def _export_scenario(scenario, controller, variant, *, out, name, sample_time, designs, **options):
-    from ..control.registry import controller_entry
     from ..control.config import retype_table
+    from ..control.registry import controller_entry
     from ..control.synthesis import Syntheses
     from ..experiments.runner import build, scenario_gait
     from ..experiments.schema import Scenario, ScenarioError, load_scenario, scenario_from_dict
@@ -123,5 +142,11 @@ def _export_scenario(scenario, controller, variant, *, out, name, sample_time, d
     resolved = sc.controller
     design = {**resolved.to_table(), "scenario": sc.name, "summary": controller_entry(resolved.type).summary}
     return export_controller(
-        ctrl, designs.gait, out, name=name or default_c_name(sc.name, resolved.type), sample_time=sample_time if sample_time is not None else sc.sample_time, design=design, **options
+        ctrl,
+        designs.gait,
+        out,
+        name=name or default_c_name(sc.name, resolved.type),
+        sample_time=sample_time if sample_time is not None else sc.sample_time,
+        design=design,
+        **options,
     )

@@ -27,9 +27,17 @@ __all__ = [
 ]
 
 _LAZY = {
-    "Scenario": ".schema", "ScenarioError": ".schema", "load_scenario": ".schema", "list_scenarios": ".schema", "scenario_from_dict": ".schema",
-    "run_scenario": ".runner", "ScenarioRun": ".runner",
-    "reproduce": ".reproduce", "validate": ".validate", "run_atlas": ".atlas", "animate": ".animate",
+    "Scenario": ".schema",
+    "ScenarioError": ".schema",
+    "load_scenario": ".schema",
+    "list_scenarios": ".schema",
+    "scenario_from_dict": ".schema",
+    "run_scenario": ".runner",
+    "ScenarioRun": ".runner",
+    "reproduce": ".reproduce",
+    "validate": ".validate",
+    "run_atlas": ".atlas",
+    "animate": ".animate",
 }
 
 

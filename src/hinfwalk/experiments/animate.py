@@ -207,9 +207,20 @@ def animate(
     (torso_line,) = ax.plot([], [], "-", color=_TORSO_COLOR, lw=4.0)
     (hip_dot,) = ax.plot([], [], "o", color="k", ms=5)
     labels = [ax.text(0, 0, f"{m:g} m", ha="center", va="top", fontsize=7, color="0.35") for m in metres]
-    info = ax.text(0.012, 0.975, "", transform=ax.transAxes, ha="left", va="top", fontsize=8, family="monospace",
-                   bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9))
-    lines = [ground, hatch, foot_marks] + ([trail_line] if trail else []) + [swing_line, stance_line, torso_line, hip_dot]
+    info = ax.text(
+        0.012,
+        0.975,
+        "",
+        transform=ax.transAxes,
+        ha="left",
+        va="top",
+        fontsize=8,
+        family="monospace",
+        bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9),
+    )
+    lines = (
+        [ground, hatch, foot_marks] + ([trail_line] if trail else []) + [swing_line, stance_line, torso_line, hip_dot]
+    )
     for a in lines + labels + [info]:
         dyn(a)
     canvas.draw()
@@ -229,8 +240,10 @@ def animate(
                 torso_line.set_data(*rel(*limbs["torso"]))
                 hip_dot.set_data([0.0], [float(hip[f, 1]) - cy])
                 ground.set_data(gx - cx, gy - cy)
-                hatch.set_data(np.c_[hx - cx, hx - cx - 0.04, np.full_like(hx, np.nan)].ravel(),
-                               np.c_[hy - cy, hy - cy - 0.04, np.full_like(hy, np.nan)].ravel())
+                hatch.set_data(
+                    np.c_[hx - cx, hx - cx - 0.04, np.full_like(hx, np.nan)].ravel(),
+                    np.c_[hy - cy, hy - cy - 0.04, np.full_like(hy, np.nan)].ravel(),
+                )
                 k = feet_t <= times[f] + 1e-12
                 foot_marks.set_data(feet[k, 0] - cx, feet[k, 1] - cy)
                 if trail:

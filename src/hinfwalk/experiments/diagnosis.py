@@ -39,22 +39,35 @@ DIAGNOSIS_CASES = {
 OBSERVER_CONTROLLERS = ("hinf_output_feedback", "pd_luenberger")
 
 
-def diagnosis_scenarios(variants=("robust", "paper"), controllers=OBSERVER_CONTROLLERS, *, steps: int = 10, cases=None) -> list[Scenario]:
+def diagnosis_scenarios(
+    variants=("robust", "paper"), controllers=OBSERVER_CONTROLLERS, *, steps: int = 10, cases=None
+) -> list[Scenario]:
     """One scenario per controller, variant and case (``diag_<case>_<type>[-paper]``), from the orbit."""
     out = []
     for case in cases or DIAGNOSIS_CASES:
         label, over = DIAGNOSIS_CASES[case]
         for v in variants:
             for t in controllers:
-                out.append(scenario_from_dict({
-                    "name": f"diag_{case}_{t}" + ("" if v == "robust" else f"-{v}"), "title": f"estimation diagnosis: {label}, {t} ({v})",
-                    "steps": int(steps), "controller": {"type": t, "variant": v}, **over,
-                }))
+                out.append(
+                    scenario_from_dict(
+                        {
+                            "name": f"diag_{case}_{t}" + ("" if v == "robust" else f"-{v}"),
+                            "title": f"estimation diagnosis: {label}, {t} ({v})",
+                            "steps": int(steps),
+                            "controller": {"type": t, "variant": v},
+                            **over,
+                        }
+                    )
+                )
     return out
 
 
 def _per_step(res: SimResult, values: np.ndarray) -> list[float]:
-    return [float(np.nanmean(values[res.step == k])) for k in range(int(res.step.max()) + 1) if np.any(res.step == k)] if len(res.t) else []
+    return (
+        [float(np.nanmean(values[res.step == k])) for k in range(int(res.step.max()) + 1) if np.any(res.step == k)]
+        if len(res.t)
+        else []
+    )
 
 
 def estimation_record(res: SimResult, *, first_steady_step: int = 2) -> dict:
@@ -64,11 +77,17 @@ def estimation_record(res: SimResult, *, first_steady_step: int = 2) -> dict:
     err = z[:, : 2 * n] - np.hstack([res.q, res.dq])
     per_step = {f"{'d' if i >= n else ''}q{i % n + 1}": _per_step(res, err[:, i]) for i in range(2 * n)}
     steady = res.step >= first_steady_step
-    mean_abs_steady = {k: (float(np.mean(np.abs(err[steady, i]))) if steady.any() else None) for i, k in enumerate(per_step)}
+    mean_abs_steady = {
+        k: (float(np.mean(np.abs(err[steady, i]))) if steady.any() else None) for i, k in enumerate(per_step)
+    }
     bias_steady = {k: (float(np.mean(err[steady, i])) if steady.any() else None) for i, k in enumerate(per_step)}
     rec = {
-        "status": res.status, "steps": int(res.steps), "fall_reason": res.fall_reason,
-        "error_per_step": per_step, "mean_abs_error_steady": mean_abs_steady, "bias_steady": bias_steady,
+        "status": res.status,
+        "steps": int(res.steps),
+        "fall_reason": res.fall_reason,
+        "error_per_step": per_step,
+        "mean_abs_error_steady": mean_abs_steady,
+        "bias_steady": bias_steady,
         "first_steady_step": int(first_steady_step),
         "max_abs_dq1_error": float(np.max(np.abs(err[:, n]))) if len(err) else None,
     }
@@ -116,8 +135,12 @@ def figure_estimation(runs: dict, path, *, title: str = "Estimation error of the
     cases = list(DIAGNOSIS_CASES)
     fig = Figure(figsize=(13, 7.5), layout="constrained")
     axes = fig.subplots(2, 3)
-    styles = {("hinf_output_feedback", "robust"): ("C3", "-"), ("hinf_output_feedback", "paper"): ("C3", "--"),
-              ("pd_luenberger", "robust"): ("k", "-"), ("pd_luenberger", "paper"): ("k", "--")}
+    styles = {
+        ("hinf_output_feedback", "robust"): ("C3", "-"),
+        ("hinf_output_feedback", "paper"): ("C3", "--"),
+        ("pd_luenberger", "robust"): ("k", "-"),
+        ("pd_luenberger", "paper"): ("k", "--"),
+    }
     for ax, case in zip(axes.flat[:4], cases):
         for (t, v), (color, ls) in styles.items():
             r = runs.get(f"diag_{case}_{t}" + ("" if v == "robust" else f"-{v}"))
@@ -125,7 +148,15 @@ def figure_estimation(runs: dict, path, *, title: str = "Estimation error of the
                 continue
             res = getattr(r, "result", r)
             e = estimation_record(res)["error_per_step"]["dq1"]
-            ax.plot(range(len(e)), e, ls, color=color, marker="o", ms=3, label=f"{t.replace('_', ' ')} ({v})" + ("" if res.completed else " fell"))
+            ax.plot(
+                range(len(e)),
+                e,
+                ls,
+                color=color,
+                marker="o",
+                ms=3,
+                label=f"{t.replace('_', ' ')} ({v})" + ("" if res.completed else " fell"),
+            )
         ax.axhline(0, color="0.6", lw=0.8)
         ax.set_title(DIAGNOSIS_CASES[case][0], fontsize=10)
         ax.set_xlabel("step")
@@ -141,7 +172,14 @@ def figure_estimation(runs: dict, path, *, title: str = "Estimation error of the
         real = np.abs(res.grf[:, 0]) / np.maximum(res.grf[:, 1], 1e-9)
         ax.plot(res.t, real, ls, color=color, lw=0.8, label=f"real, {t.replace('_', ' ')} ({v})")
         if "predicted_friction_ratio" in names:
-            ax.plot(res.t, res.diagnostics[:, names.index("predicted_friction_ratio")], ":", color=color, lw=1.2, label=f"predicted, {t.replace('_', ' ')} ({v})")
+            ax.plot(
+                res.t,
+                res.diagnostics[:, names.index("predicted_friction_ratio")],
+                ":",
+                color=color,
+                lw=1.2,
+                label=f"predicted, {t.replace('_', ' ')} ({v})",
+            )
     ax.set_ylim(0, 0.8)
     ax.axhline(0.6, color="0.4", lw=0.8)
     ax.set_title("12 N hip force: stance friction ratio |F_x/F_y|", fontsize=10)

@@ -38,19 +38,20 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
 import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from .._io import atomic_output
-from . import metrics as _metrics
 from ..gait.plots import draw_robot
 from ..sim.result import PHASE_WEIGHTS, SimResult
+from . import metrics as _metrics
 
 __all__ = [
     "RUN_COLORS",
@@ -228,14 +229,27 @@ def phase_plane(runs, gait, path=None, title: str | None = None, section: float 
             unmarked = _mark_fall(ax, res, res.theta[-1], res.dtheta[-1], _color(i), unmarked)
         # the impacts, from the exact pre-/post-impact states
         if len(res.impact_t):
-            seg_th = np.c_[res.impact_q_minus @ PHASE_WEIGHTS, res.impact_q_plus @ PHASE_WEIGHTS, np.full(res.steps, np.nan)]
-            seg_dth = np.c_[res.impact_dq_minus @ PHASE_WEIGHTS, res.impact_dq_plus @ PHASE_WEIGHTS, np.full(res.steps, np.nan)]
+            seg_th = np.c_[
+                res.impact_q_minus @ PHASE_WEIGHTS, res.impact_q_plus @ PHASE_WEIGHTS, np.full(res.steps, np.nan)
+            ]
+            seg_dth = np.c_[
+                res.impact_dq_minus @ PHASE_WEIGHTS, res.impact_dq_plus @ PHASE_WEIGHTS, np.full(res.steps, np.nan)
+            ]
             ax.plot(seg_th.ravel(), seg_dth.ravel(), ":", color=_color(i), lw=0.7, alpha=0.6)
     ax.plot(th_n, dth_n, "-", color=NOMINAL_COLOR, lw=2.2, label="nominal limit cycle")
     ax.plot([th_n[-1], th_n[0]], [dth_n[-1], dth_n[0]], ":", color=NOMINAL_COLOR, lw=1.2, label="impact jumps (dotted)")
     ax.axvline(section, color="k", ls="--", lw=1.2, label=f"Poincaré section θ = {section:.4f} rad")
     for i, (_, res) in enumerate(runs):
-        ax.plot(res.theta[0], res.dtheta[0], "s", color="k", ms=8, mfc="k", label="initial point" if i == 0 else None, zorder=5)
+        ax.plot(
+            res.theta[0],
+            res.dtheta[0],
+            "s",
+            color="k",
+            ms=8,
+            mfc="k",
+            label="initial point" if i == 0 else None,
+            zorder=5,
+        )
     ax.set_xlabel(r"$\theta = q_1 + q_2/2$ (rad)")
     ax.set_ylabel(r"$\dot\theta$ (rad/s)")
     ax.set_title(title or "Phase plane of θ: runs (red/black/magenta) vs nominal limit cycle (blue)")
@@ -271,7 +285,11 @@ def poincare_map(runs, gait, path=None, title: str | None = None, section: float
         _, xc, stp = res.poincare(section)
         dth = xc[:, res.n :] @ res.phase_row
         dev = _metrics.max_poincare_deviation(res, gait, section)
-        txt = f"max |Δθ̇| after the first impact = {dev:.3g} rad/s" if dev is not None else "no crossing after the first impact"
+        txt = (
+            f"max |Δθ̇| after the first impact = {dev:.3g} rad/s"
+            if dev is not None
+            else "no crossing after the first impact"
+        )
         lab = f"{label}: {txt}" if res.completed else f"{fall_label(label, res)}; {txt}"
         ax.plot(stp, dth, "o-", color=_color(i), ms=5, lw=1.2, label=lab)
         if len(dth):
@@ -324,7 +342,14 @@ def joint_positions(res: SimResult, gait, path=None, steps: int = 4, title: str 
         ax.grid(alpha=0.3)
     handles = [
         Line2D([], [], color="C0", lw=1.6, label="run (one colour per joint)"),
-        Line2D([], [], color="k", ls="--", lw=1.0, label=r"reference $\varphi_a(\theta(t))$; for q1: $\theta-\varphi_2(\theta)/2$"),
+        Line2D(
+            [],
+            [],
+            color="k",
+            ls="--",
+            lw=1.0,
+            label=r"reference $\varphi_a(\theta(t))$; for q1: $\theta-\varphi_2(\theta)/2$",
+        ),
         Line2D([], [], color="0.55", ls=":", lw=0.9, label="impact"),
     ]
     fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=9)
@@ -365,14 +390,19 @@ def riccati_eigenvalues(solution, path=None, steps: int = 2, title: str | None =
     ax.set_ylabel(f"eigenvalues of {name}(t) (mixed units of x⊥)")
     gam = getattr(solution, "gamma", None)
     gtxt = f", γ = {gam:.4g}" if gam is not None else ""
-    ax.set_title(title or f"Eigenvalues of the periodic Riccati solution {name}(t) ({n}×{n}{gtxt}) over {steps} steps; jumps at impacts")
+    ax.set_title(
+        title
+        or f"Eigenvalues of the periodic Riccati solution {name}(t) ({n}×{n}{gtxt}) over {steps} steps; jumps at impacts"
+    )
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, ncol=min(n + 1, 5), loc="best")
     return _finish(fig, path)
 
 
 # -- Figs. 9, 17: estimation ---------------------------------------------------------------
-def estimation_error(res: SimResult, error=None, path=None, which: str = "velocity", title: str | None = None) -> Figure:
+def estimation_error(
+    res: SimResult, error=None, path=None, which: str = "velocity", title: str | None = None
+) -> Figure:
     """Estimation errors vs time (Fig. 17: velocity errors xi_2 = dq^ - dq, 5 components).
 
     Parameters
@@ -405,7 +435,11 @@ def estimation_error(res: SimResult, error=None, path=None, which: str = "veloci
         raise ValueError(f"error must have shape ({len(res.t)}, {2 * n}); got {err.shape}")
     err[step_start_mask(res)] = np.nan
     t, err = _break_at_steps(res, res.t, err)
-    panels = {"velocity": [("velocity", slice(n, 2 * n))], "position": [("position", slice(0, n))], "both": [("position", slice(0, n)), ("velocity", slice(n, 2 * n))]}[which]
+    panels = {
+        "velocity": [("velocity", slice(n, 2 * n))],
+        "position": [("position", slice(0, n))],
+        "both": [("position", slice(0, n)), ("velocity", slice(n, 2 * n))],
+    }[which]
     fig = _new_figure((10.0, 4.2 * len(panels) + 0.6))
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0])
     for ax, (kind, sl) in zip(axes, panels):
@@ -432,7 +466,9 @@ def estimation_error(res: SimResult, error=None, path=None, which: str = "veloci
     return _finish(fig, path)
 
 
-def q1_estimate(res: SimResult, measured_q1, path=None, step: int = 0, estimate=None, title: str | None = None) -> Figure:
+def q1_estimate(
+    res: SimResult, measured_q1, path=None, step: int = 0, estimate=None, title: str | None = None
+) -> Figure:
     """Measured, estimated and true q1 along one step (Fig. 9).
 
     Parameters
@@ -500,7 +536,9 @@ def _log_floor(values, floor: float) -> float:
     return float(10.0 ** np.floor(np.log10(v.min()))) if len(v) else floor
 
 
-def cumulative_tracking_error(runs, gait, path=None, title: str | None = None, floor: float = TRACKING_ERROR_FLOOR) -> Figure:
+def cumulative_tracking_error(
+    runs, gait, path=None, title: str | None = None, floor: float = TRACKING_ERROR_FLOOR
+) -> Figure:
     """Cumulative tracking error E(t) of several runs (Fig. 19), with e(t) above it.
 
     Bottom panel: E(t) = int_0^t ||q_a - phi_a(theta)||_2 dt (rad s), dots at
@@ -539,7 +577,14 @@ def cumulative_tracking_error(runs, gait, path=None, title: str | None = None, f
         t_b, e_b = _break_at_steps(res, res.t, e)
         ax_e.plot(t_b, np.maximum(e_b, bottom), "-", color=c, lw=0.9, label=fall_label(label, res))
         what = f"E = {E[-1]:.4g} rad s after {res.steps} steps ({res.t[-1]:.2f} s)" if len(E) else "no samples"
-        ax_E.plot(res.t, E, "-", color=c, lw=1.6, label=f"{label}: {what}" if res.completed else f"{fall_label(label, res)}; {what}")
+        ax_E.plot(
+            res.t,
+            E,
+            "-",
+            color=c,
+            lw=1.6,
+            label=f"{label}: {what}" if res.completed else f"{fall_label(label, res)}; {what}",
+        )
         ax_E.plot(res.impact_t, per, "o", color=c, ms=4)
         if len(E):
             unmarked_e = _mark_fall(ax_e, res, res.t[-1], max(e[-1], bottom), c, unmarked_e)
@@ -601,7 +646,9 @@ def stick_figures(res: SimResult, model, path=None, every: float = 0.1, title: s
     fig = _new_figure((width, height))
     ax = fig.add_subplot()
     cmap = matplotlib.colormaps["viridis"]
-    norm = Normalize(vmin=float(res.t[idx[0]]), vmax=float(res.t[idx[-1]]) if len(idx) > 1 else float(res.t[idx[0]]) + 1)
+    norm = Normalize(
+        vmin=float(res.t[idx[0]]), vmax=float(res.t[idx[-1]]) if len(idx) > 1 else float(res.t[idx[0]]) + 1
+    )
     for i in idx:
         draw_robot(ax, model, res.q[i], origin=res.stance_foot[i], color=cmap(norm(res.t[i])), alpha=0.8, lw=1.5)
     gx, gy = _ground_line(feet, x_lo, x_hi)
@@ -615,7 +662,9 @@ def stick_figures(res: SimResult, model, path=None, every: float = 0.1, title: s
     ax.set_xlabel("x, forward (m)")
     ax.set_ylabel("y, up (m)")
     dist = float(res.stance_foot[-1, 0] - res.stance_foot[0, 0])
-    ax.set_title(title or f"Stick figures every {every:g} s: {res.steps} steps, {dist:.2f} m in {res.t[-1] - res.t[0]:.2f} s")
+    ax.set_title(
+        title or f"Stick figures every {every:g} s: {res.steps} steps, {dist:.2f} m in {res.t[-1] - res.t[0]:.2f} s"
+    )
     ax.legend(fontsize=8, loc="upper left")
     ax.grid(alpha=0.2)
     return _finish(fig, path)
@@ -671,8 +720,22 @@ def gain_profiles(profiles, path=None, title: str | None = None) -> Figure:
     ax_e, ax_i = fig.subplots(2, 1, sharex=True)
     for i, (label, p) in enumerate(profiles):
         inner = slice(0, len(p["s"]) - 1)
-        ax_e.plot(p["s"][inner], p["eta"][inner], "-", color=_color(i), lw=1.5, label=f"{label}: max/mid {p['eta_max_ratio']:.2f}")
-        ax_i.plot(p["s"][inner], np.maximum(p["I"][inner], 1e-6), "-", color=_color(i), lw=1.5, label=f"{label}: mid-step {p['I_mid']:.3g}")
+        ax_e.plot(
+            p["s"][inner],
+            p["eta"][inner],
+            "-",
+            color=_color(i),
+            lw=1.5,
+            label=f"{label}: max/mid {p['eta_max_ratio']:.2f}",
+        )
+        ax_i.plot(
+            p["s"][inner],
+            np.maximum(p["I"][inner], 1e-6),
+            "-",
+            color=_color(i),
+            lw=1.5,
+            label=f"{label}: mid-step {p['I_mid']:.3g}",
+        )
     ax_e.set_yscale("log")
     ax_e.set_ylabel(r"max $|K_{\eta}|$ (1/s$^2$)")
     ax_e.grid(alpha=0.3, which="both")

@@ -32,7 +32,7 @@ def _status(rec):
 
 
 def _last(rec, unit: str = "rad/s") -> str:
-    """", last |Δθ̇| x rad/s" for a run that completed; nothing for a run that fell (its last crossing is where the fall interrupted it)."""
+    """ ", last |Δθ̇| x rad/s" for a run that completed; nothing for a run that fell (its last crossing is where the fall interrupted it)."""
     if rec is None or not rec.get("completed") or rec.get("final_poincare_deviation") is None:
         return ""
     return f", last |Δθ̇| {_fmt(rec['final_poincare_deviation'])} {unit}"
@@ -40,7 +40,11 @@ def _last(rec, unit: str = "rad/s") -> str:
 
 def _verdict(base: str, matches=(), differs=()) -> dict:
     """A verdict with what matches the paper and what differs from it (both shown in report.md)."""
-    return {"verdict": base, "matches": "; ".join(m for m in matches if m), "differs": "; ".join(d for d in differs if d)}
+    return {
+        "verdict": base,
+        "matches": "; ".join(m for m in matches if m),
+        "differs": "; ".join(d for d in differs if d),
+    }
 
 
 def _same_magnitude(measured, paper, factor: float = 2.0) -> bool:
@@ -72,100 +76,203 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
         rows.append({"where": where, "claim": claim, "paper": paper, "measured": measured, **verdict})
 
     g = summary["gait"]
-    checks = [("period", g["period"], 0.56, 0.01, "s"), ("step length", g["step_length"], 0.45, 0.005, "m"), ("speed", g["speed"], 0.80, 0.01, "m/s")]
+    checks = [
+        ("period", g["period"], 0.56, 0.01, "s"),
+        ("step length", g["step_length"], 0.45, 0.005, "m"),
+        ("speed", g["speed"], 0.80, 0.01, "m/s"),
+    ]
     ok = [f"{n} {v:.4g} {u} (paper {p:g})" for n, v, p, tol, u in checks if abs(v - p) < tol]
     bad = [f"{n} {v:.4g} {u} against the paper's {p:g}" for n, v, p, tol, u in checks if abs(v - p) >= tol]
-    row("§5.4 gait", "period, step length, speed", "0.56 s, 0.45 m, 0.80 m/s",
+    row(
+        "§5.4 gait",
+        "period, step length, speed",
+        "0.56 s, 0.45 m, 0.80 m/s",
         f"{g['period']:.4f} s, {g['step_length']:.4f} m, {g['speed']:.4f} m/s (cost {g['cost']:.0f} N²·m·s/m, δ²Ψ = {_fmt(g.get('delta2_psi'))})",
-        _verdict(REPRODUCED if not bad else (PARTLY if ok else NOT), ok, bad))
+        _verdict(REPRODUCED if not bad else (PARTLY if ok else NOT), ok, bad),
+    )
     gm, gp = summary["gamma_min"], summary["gamma_min_printed"]
-    row("§5.4 state feedback", "γ_min at ε = 0.001, ρ = (1, 200, 10); γ = 10000 used", "γ_min ≈ 8000",
+    row(
+        "§5.4 state feedback",
+        "γ_min at ε = 0.001, ρ = (1, 200, 10); γ = 10000 used",
+        "γ_min ≈ 8000",
         f"γ_min = {gm:.4g} (exact linearization), {gp:.4g} (printed (68)); with C3 (‖ω‖ = 1 ≤ γ√2/2) γ ≥ {summary['gamma_min_with_C3']:.4g}; γ = {summary['gamma']:.0f} used",
-        _verdict(NOT + " (orders of magnitude lower; see the notes)" if gm < 800 else (REPRODUCED if _same_magnitude(gm, 8000.0) else NOT),
-                 [f"γ = {summary['gamma']:.0f} is feasible, as in the paper" if summary["gamma"] > gm else ""],
-                 [f"γ_min = {gm:.4g}, not ≈ 8000" if not _same_magnitude(gm, 8000.0) else ""]))
+        _verdict(
+            NOT + " (orders of magnitude lower; see the notes)"
+            if gm < 800
+            else (REPRODUCED if _same_magnitude(gm, 8000.0) else NOT),
+            [f"γ = {summary['gamma']:.0f} is feasible, as in the paper" if summary["gamma"] > gm else ""],
+            [f"γ_min = {gm:.4g}, not ≈ 8000" if not _same_magnitude(gm, 8000.0) else ""],
+        ),
+    )
     rs = summary["riccati"]["state_feedback"]
     distinct = rs.get("distinct_eigenvalues_mid_period")
     pos, jumps = rs["min_eigenvalue"] > 0, rs["jump_margin"] >= 0
-    matches = [f"positive definite along the period (λ_min = {rs['min_eigenvalue']:.3g})" if pos else "",
-               f"the jump condition at the impacts holds (margin {rs['jump_margin']:.3g})" if jumps else "",
-               f"{distinct} distinct eigenvalues at mid-period" if distinct == 4 else ""]
-    differs = [f"not positive definite (λ_min = {rs['min_eigenvalue']:.3g})" if not pos else "",
-               f"jump condition violated (margin {rs['jump_margin']:.3g})" if not jumps else "",
-               f"{distinct} distinct eigenvalues at mid-period (2 % clusters), not 4" if distinct not in (None, 4) else "",
-               "distinct eigenvalues not counted" if distinct is None else ""]
-    row("Fig. 3", "P(t) positive definite along the period, jumps at the impacts, 4 distinct eigenvalues of 9", "positive definite; 4 distinct",
+    matches = [
+        f"positive definite along the period (λ_min = {rs['min_eigenvalue']:.3g})" if pos else "",
+        f"the jump condition at the impacts holds (margin {rs['jump_margin']:.3g})" if jumps else "",
+        f"{distinct} distinct eigenvalues at mid-period" if distinct == 4 else "",
+    ]
+    differs = [
+        f"not positive definite (λ_min = {rs['min_eigenvalue']:.3g})" if not pos else "",
+        f"jump condition violated (margin {rs['jump_margin']:.3g})" if not jumps else "",
+        f"{distinct} distinct eigenvalues at mid-period (2 % clusters), not 4" if distinct not in (None, 4) else "",
+        "distinct eigenvalues not counted" if distinct is None else "",
+    ]
+    row(
+        "Fig. 3",
+        "P(t) positive definite along the period, jumps at the impacts, 4 distinct eigenvalues of 9",
+        "positive definite; 4 distinct",
         f"eigenvalues in [{rs['min_eigenvalue']:.3g}, {rs['max_eigenvalue']:.3g}]; jump margin λ_min(P(T⁻) − 𝓕ᵀP(0⁺)𝓕) = {rs['jump_margin']:.3g}; "
         + (f"{distinct} distinct at mid-period (2 % clusters)" if distinct is not None else "")
         + f"; closed-loop monodromy spectral radius {rs['spectral_radius']:.4f}",
-        _verdict(NOT if not (pos and jumps) else (REPRODUCED if distinct == 4 else PARTLY), matches, differs))
+        _verdict(NOT if not (pos and jumps) else (REPRODUCED if distinct == 4 else PARTLY), matches, differs),
+    )
     r = _run(summary, "undisturbed")
     if r is not None:
         dev = r["poincare_deviation"]
         conv = r["completed"] and len(dev) > 2 and dev[-1] < 0.1 * max(dev[0], 1e-12)
         first = f"first {dev[0]:.3g}, " if dev else ""
-        row("Figs. 4–6", "from 5 % off the orbit: converges to the limit cycle in 18 steps, joints periodic after step 1", "converges in 18 steps",
+        row(
+            "Figs. 4–6",
+            "from 5 % off the orbit: converges to the limit cycle in 18 steps, joints periodic after step 1",
+            "converges in 18 steps",
             f"{_status(r)}; |Δθ̇| on the section: {first}after step 1 max {_fmt(r['max_poincare_deviation'])}{_last(r)}; "
             f"closed-loop Poincaré map with the observer: spectral radius {_fmt(r.get('spectral_radius'), 4)}",
-            _verdict(REPRODUCED if conv else NOT,
-                     [f"converges: |Δθ̇| falls from {dev[0]:.3g} to {dev[-1]:.3g} rad/s in {r['steps']} steps" if conv else ""],
-                     ["" if conv else (f"does not converge ({_status(r)})"),
-                      "the joints' periodicity after step 1 is shown in Fig. 6, not measured"]))
+            _verdict(
+                REPRODUCED if conv else NOT,
+                [
+                    f"converges: |Δθ̇| falls from {dev[0]:.3g} to {dev[-1]:.3g} rad/s in {r['steps']} steps"
+                    if conv
+                    else ""
+                ],
+                [
+                    "" if conv else (f"does not converge ({_status(r)})"),
+                    "the joints' periodicity after step 1 is shown in Fig. 6, not measured",
+                ],
+            ),
+        )
     r1, r10 = _run(summary, "imu_1pct"), _run(summary, "imu_10pct")
     if r1 is not None and r10 is not None:
         stable = r1["completed"] and r10["completed"]
         m10 = r10["max_poincare_deviation"]
         same = _same_magnitude(m10, 0.23)
-        matches = ["both walk their 8 steps" if stable else "", f"max |Δθ̇| with 10 % noise {_fmt(m10)} rad/s, the paper's magnitude (0.23)" if same else ""]
-        differs = ["" if r1["completed"] else f"1 %: {_status(r1)}", "" if r10["completed"] else f"10 %: {_status(r10)}"]
+        matches = [
+            "both walk their 8 steps" if stable else "",
+            f"max |Δθ̇| with 10 % noise {_fmt(m10)} rad/s, the paper's magnitude (0.23)" if same else "",
+        ]
+        differs = [
+            "" if r1["completed"] else f"1 %: {_status(r1)}",
+            "" if r10["completed"] else f"10 %: {_status(r10)}",
+        ]
         if m10 is None:
             differs.append("no Poincaré crossing after the first impact with 10 % noise")
         elif not same:
             rel = f"{0.23 / m10:.2g}× smaller than" if m10 < 0.23 else f"{m10 / 0.23:.2g}× larger than"
             differs.append(f"max |Δθ̇| with 10 % noise {_fmt(m10)} rad/s, {rel} the paper's 0.23")
-        row("Figs. 8–10", "IMU 1 %: stable after 8 steps; 10 %: max deviation 0.23 rad/s on the Poincaré map", "stable; 0.23 rad/s",
+        row(
+            "Figs. 8–10",
+            "IMU 1 %: stable after 8 steps; 10 %: max deviation 0.23 rad/s on the Poincaré map",
+            "stable; 0.23 rad/s",
             f"1 %: {_status(r1)}, max |Δθ̇| {_fmt(r1['max_poincare_deviation'])} rad/s; 10 %: {_status(r10)}, max |Δθ̇| {_fmt(m10)} rad/s",
-            _verdict(REPRODUCED if stable and same else (PARTLY if stable else NOT), matches, differs))
+            _verdict(REPRODUCED if stable and same else (PARTLY if stable else NOT), matches, differs),
+        )
     sl = [(n, _run(summary, n)) for n in ("slope_5", "slope_m2_10", "slope_alternating_5")]
     if all(x[1] is not None for x in sl):
         parts = [f"{n}: {_status(x)}{_last(x)}" for n, x in sl]
         walked = [n for n, x in sl if x["completed"]]
         # back to the cycle once the slope ends (slope_5, slope_m2_10): the last deviation a tenth of the largest
-        back = [n for n, x in sl[:2] if x["completed"] and x["final_poincare_deviation"] is not None and x["max_poincare_deviation"]
-                and x["final_poincare_deviation"] < 0.1 * x["max_poincare_deviation"]]
+        back = [
+            n
+            for n, x in sl[:2]
+            if x["completed"]
+            and x["final_poincare_deviation"] is not None
+            and x["max_poincare_deviation"]
+            and x["final_poincare_deviation"] < 0.1 * x["max_poincare_deviation"]
+        ]
         ms = summary["scenarios"].get("max_slope", {}).get("hinf_output_feedback", {})
-        extra = f"; largest single-step slope survived (H∞): up {_fmt(ms.get('up', {}).get('max_deg'))}°, down {_fmt(ms.get('down', {}).get('max_deg'))}°" if ms else ""
+        extra = (
+            f"; largest single-step slope survived (H∞): up {_fmt(ms.get('up', {}).get('max_deg'))}°, down {_fmt(ms.get('down', {}).get('max_deg'))}°"
+            if ms
+            else ""
+        )
         fell = [n for n, x in sl if not x["completed"]]
         not_back = [n for n, _ in sl[:2] if n in walked and n not in back]
         ok = len(walked) == 3 and len(back) == 2
-        row("Fig. 12", "virtual slopes: 5° once; −2° then 10°; alternating ±5°: stable, back to the cycle when the slope ends", "all stable",
+        row(
+            "Fig. 12",
+            "virtual slopes: 5° once; −2° then 10°; alternating ±5°: stable, back to the cycle when the slope ends",
+            "all stable",
             "; ".join(parts) + extra,
-            _verdict(REPRODUCED if ok else (PARTLY if walked else NOT),
-                     [f"{', '.join(walked)} walk 12 steps" if walked else "", f"{', '.join(back)} back to the cycle (last |Δθ̇| < 1/10 of the largest)" if back else ""],
-                     [f"{', '.join(fell)} fell" if fell else "", f"{', '.join(not_back)} not back to the cycle within 12 steps" if not_back else ""]))
+            _verdict(
+                REPRODUCED if ok else (PARTLY if walked else NOT),
+                [
+                    f"{', '.join(walked)} walk 12 steps" if walked else "",
+                    f"{', '.join(back)} back to the cycle (last |Δθ̇| < 1/10 of the largest)" if back else "",
+                ],
+                [
+                    f"{', '.join(fell)} fell" if fell else "",
+                    f"{', '.join(not_back)} not back to the cycle within 12 steps" if not_back else "",
+                ],
+            ),
+        )
     r = _run(summary, "friction")
     if r is not None:
-        row("Fig. 13", "Coulomb friction: stable, new orbit", "stable, new orbit",
-            f"{_status(r)}" + (f"; settles {_fmt(r['final_poincare_deviation'])} rad/s from the nominal fixed point" if r["completed"] else ""),
-            _verdict(REPRODUCED if r["completed"] else NOT,
-                     [f"walks {r['steps']} steps on an orbit {_fmt(r['final_poincare_deviation'])} rad/s from the nominal fixed point" if r["completed"] else ""],
-                     ["" if r["completed"] else _status(r)]))
+        row(
+            "Fig. 13",
+            "Coulomb friction: stable, new orbit",
+            "stable, new orbit",
+            f"{_status(r)}"
+            + (
+                f"; settles {_fmt(r['final_poincare_deviation'])} rad/s from the nominal fixed point"
+                if r["completed"]
+                else ""
+            ),
+            _verdict(
+                REPRODUCED if r["completed"] else NOT,
+                [
+                    f"walks {r['steps']} steps on an orbit {_fmt(r['final_poincare_deviation'])} rad/s from the nominal fixed point"
+                    if r["completed"]
+                    else ""
+                ],
+                ["" if r["completed"] else _status(r)],
+            ),
+        )
     a, b = _run(summary, "sample_1ms"), _run(summary, "sample_10ms")
     if a is not None and b is not None:
         ma, mb = a["max_poincare_deviation"], b["max_poincare_deviation"]
         ok = a["completed"] and b["completed"] and (mb or 0) > (ma or 0)
-        row("Figs. 14–15", "sample time 1 ms: no visible deviation; 10 ms: degraded but bounded", "1 ms ≈ nominal; 10 ms bounded",
+        row(
+            "Figs. 14–15",
+            "sample time 1 ms: no visible deviation; 10 ms: degraded but bounded",
+            "1 ms ≈ nominal; 10 ms bounded",
             f"1 ms: {_status(a)}, max |Δθ̇| {_fmt(ma)} rad/s; 10 ms: {_status(b)}, max |Δθ̇| {_fmt(mb)} rad/s",
-            _verdict(REPRODUCED if ok else NOT,
-                     [f"both walk; 10 ms deviates more ({_fmt(mb)} vs {_fmt(ma)} rad/s)" if ok else ""],
-                     ["" if a["completed"] else f"1 ms: {_status(a)}", "" if b["completed"] else f"10 ms: {_status(b)}",
-                      "" if ok or not (a["completed"] and b["completed"]) else "10 ms does not deviate more than 1 ms"]))
+            _verdict(
+                REPRODUCED if ok else NOT,
+                [f"both walk; 10 ms deviates more ({_fmt(mb)} vs {_fmt(ma)} rad/s)" if ok else ""],
+                [
+                    "" if a["completed"] else f"1 ms: {_status(a)}",
+                    "" if b["completed"] else f"10 ms: {_status(b)}",
+                    "" if ok or not (a["completed"] and b["completed"]) else "10 ms does not deviate more than 1 ms",
+                ],
+            ),
+        )
     h, p = _run(summary, "persistent_hinf"), _run(summary, "persistent_pd")
     if h is not None:
-        row("Figs. 16–17", "persistent disturbances: bounded orbit near the nominal, estimation error bounded", "bounded", _status(h),
-            _verdict(REPRODUCED if h["completed"] else NOT,
-                     [f"walks {h['steps']} steps, max |Δθ̇| {_fmt(h['max_poincare_deviation'])} rad/s" if h["completed"] else ""],
-                     ["" if h["completed"] else _status(h)]))
+        row(
+            "Figs. 16–17",
+            "persistent disturbances: bounded orbit near the nominal, estimation error bounded",
+            "bounded",
+            _status(h),
+            _verdict(
+                REPRODUCED if h["completed"] else NOT,
+                [
+                    f"walks {h['steps']} steps, max |Δθ̇| {_fmt(h['max_poincare_deviation'])} rad/s"
+                    if h["completed"]
+                    else ""
+                ],
+                ["" if h["completed"] else _status(h)],
+            ),
+        )
     if h is not None and p is not None:
         hp, pp = _run(summary, "persistent_hinf_partial"), _run(summary, "persistent_pd_partial")
         txt = f"full disturbances: H∞ {_status(h)}; PD {_status(p)}"
@@ -173,9 +280,16 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
         if h["completed"] and p["completed"]:
             better = _hinf_better(h, p)
             verdict = REPRODUCED if better else NOT
-            (matches if better else differs).append("H∞ closer to the fixed point and lower E after 3 steps" if better else "H∞ not better than PD on both counts")
+            (matches if better else differs).append(
+                "H∞ closer to the fixed point and lower E after 3 steps"
+                if better
+                else "H∞ not better than PD on both counts"
+            )
         else:
-            differs.append("with the full disturbances " + ", ".join(f"{n} fell" for n, x in (("H∞", h), ("PD", p)) if not x["completed"]))
+            differs.append(
+                "with the full disturbances "
+                + ", ".join(f"{n} fell" for n, x in (("H∞", h), ("PD", p)) if not x["completed"])
+            )
         if hp is not None and pp is not None:
             txt += (
                 f". Variant with 5 N at the hip and the 5 % velocity-estimate error only: H∞ {_status(hp)}, max |Δθ̇| {_fmt(hp['max_poincare_deviation'])}, "
@@ -186,15 +300,24 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
                 verdict = PARTLY + " (on the variant only)"
                 matches.append("on the variant, H∞ is closer to the fixed point and has the lower E after 3 steps")
         nominal = 10 * summary["gait"]["period"]
-        for n, t, paper in (("nominal", nominal, 5.6), ("H∞", h.get("time_10_steps"), 4.6), ("PD", p.get("time_10_steps"), 3.69)):
+        for n, t, paper in (
+            ("nominal", nominal, 5.6),
+            ("H∞", h.get("time_10_steps"), 4.6),
+            ("PD", p.get("time_10_steps"), 3.69),
+        ):
             if t is None:
                 differs.append(f"no 10-step time for {n} (paper {paper:g} s)")
             elif abs(t - paper) <= 0.05 * paper:
                 matches.append(f"10 steps take {t:.3g} s {n} (paper {paper:g} s)")
             else:
                 differs.append(f"10 steps take {t:.3g} s {n}, the paper {paper:g} s")
-        row("Figs. 18–19", "H∞ vs PD: H∞ closer to the fixed point; lower cumulative tracking error after 3 steps; 10 steps take 5.6 s nominal, 4.6 s H∞, 3.69 s PD",
-            "H∞ better; 5.6 / 4.6 / 3.69 s", txt + f"; nominal 10 steps: {nominal:.3f} s", _verdict(verdict, matches, differs))
+        row(
+            "Figs. 18–19",
+            "H∞ vs PD: H∞ closer to the fixed point; lower cumulative tracking error after 3 steps; 10 steps take 5.6 s nominal, 4.6 s H∞, 3.69 s PD",
+            "H∞ better; 5.6 / 4.6 / 3.69 s",
+            txt + f"; nominal 10 steps: {nominal:.3f} s",
+            _verdict(verdict, matches, differs),
+        )
     return rows
 
 
@@ -280,8 +403,8 @@ def _robust_lines(summary: dict) -> list[str]:
     lines = []
     if rd:
         lines += [
-            "The robust default (`variant = \"robust\"`, what a scenario runs unless it says `variant = \"paper\"`): "
-            f"impact-aware reference blended over {rd.get('blend')} of the step, the jump of (16) for that reference (`jump = \"{rd.get('jump')}\"`), "
+            'The robust default (`variant = "robust"`, what a scenario runs unless it says `variant = "paper"`): '
+            f'impact-aware reference blended over {rd.get("blend")} of the step, the jump of (16) for that reference (`jump = "{rd.get("jump")}"`), '
             f"contact-aware torque (μ_c = {rd.get('mu_c')}, F_min = {rd.get('f_min')} N, |τ| ≤ {rd.get('torque_limit')} N·m), "
             f"ρ = {tuple(rd.get('rho', ()))}, γ = {_fmt(rd.get('gamma'))} (γ_min of the pair: state feedback {_fmt(rd.get('gamma_min_state_feedback'))}, "
             f"output feedback {_fmt(rd.get('gamma_min_output_feedback'))}); conditions C1–C4: "
@@ -292,7 +415,10 @@ def _robust_lines(summary: dict) -> list[str]:
     checks = [
         ("slope_alternating_5", "alternating −5°/+5° slopes, 12 steps, bounded near the cycle"),
         ("max_slope", "largest single-step slope: ≥ 6° down and ≥ 10° up, ahead of PD and HZD down"),
-        ("persistent_hinf", "persistent disturbances (5 N, +5 % impact map, 0.05 sin(2t) rad, 5 % velocity estimate): 10 steps, closer to nominal than PD"),
+        (
+            "persistent_hinf",
+            "persistent disturbances (5 N, +5 % impact map, 0.05 sin(2t) rad, 5 % velocity estimate): 10 steps, closer to nominal than PD",
+        ),
     ]
     lines += ["| check | measured | met |", "|---|---|---|"]
     for key, text in checks:
@@ -304,33 +430,57 @@ def _robust_lines(summary: dict) -> list[str]:
         elif key == "max_slope":
             m = f"H∞ output feedback: down {_fmt(a['down_deg'])}°, up {_fmt(a['up_deg'])}°; PD down {_fmt(a['pd_down_deg'])}°, HZD down {_fmt(a['hzd_down_deg'])}°"
         else:
-            m = f"H∞: {_short(a['hinf'])}; PD: {_short(a['pd'])}; largest sine amplitude survived (rad): " + ", ".join(
-                f"{c} {_fmt(v)}" for c, v in a["largest_sine_survived_rad"].items()
-            ) + ("; H∞ output feedback survives more than PD (same sensors)" if a.get("hinf_survives_more_than_pd")
-                 else "; H∞ output feedback survives as much as PD (same sensors; equal at the search's resolution)" if a.get("hinf_survives_at_least_pd")
-                 else "; H∞ output feedback does NOT survive as much as PD")
+            m = (
+                f"H∞: {_short(a['hinf'])}; PD: {_short(a['pd'])}; largest sine amplitude survived (rad): "
+                + ", ".join(f"{c} {_fmt(v)}" for c, v in a["largest_sine_survived_rad"].items())
+                + (
+                    "; H∞ output feedback survives more than PD (same sensors)"
+                    if a.get("hinf_survives_more_than_pd")
+                    else "; H∞ output feedback survives as much as PD (same sensors; equal at the search's resolution)"
+                    if a.get("hinf_survives_at_least_pd")
+                    else "; H∞ output feedback does NOT survive as much as PD"
+                )
+            )
         lines.append(f"| {_cell(text)} | {_cell(m)} | **{'yes' if a['ok'] else 'NO'}** |")
     lines.append("")
     ms_r, ms_p = summary["scenarios"].get("max_slope", {}), summary.get("scenarios_paper", {}).get("max_slope", {})
     if ms_r:
-        lines += ["Largest single-step virtual slope survived (degrees, 8 steps): every slope of a 1° scan up to it walks, then bisection to 0.25°; "
-                  "the reason of the first failure in parentheses:", "",
-                  "| controller | robust up | robust down | paper up | paper down |", "|---|---|---|---|---|"]
+        lines += [
+            "Largest single-step virtual slope survived (degrees, 8 steps): every slope of a 1° scan up to it walks, then bisection to 0.25°; "
+            "the reason of the first failure in parentheses:",
+            "",
+            "| controller | robust up | robust down | paper up | paper down |",
+            "|---|---|---|---|---|",
+        ]
         for c in ms_r:
+
             def cell(ms, lab):
                 r = ms.get(c, {}).get(lab, {})
                 return f"{_fmt(r.get('max_deg'))} ({(r.get('fall_reason') or '').split(' at t =')[0] or 'cap'})"
-            lines.append(f"| {c} | " + " | ".join(_cell(x) for x in (cell(ms_r, "up"), cell(ms_r, "down"), cell(ms_p, "up"), cell(ms_p, "down"))) + " |")
+
+            lines.append(
+                f"| {c} | "
+                + " | ".join(
+                    _cell(x) for x in (cell(ms_r, "up"), cell(ms_r, "down"), cell(ms_p, "up"), cell(ms_p, "down"))
+                )
+                + " |"
+            )
         lines.append("")
     sines = summary.get("measurement_sine")
     if sines:
-        lines += ["Largest amplitude a of the measurement disturbance a·sin(2t) rad (on every joint) survived for 10 steps, with the other persistent "
-                  "disturbances of §5.4.6 at their full size (every amplitude of a 0.01 rad scan up to it walks; bisection to 0.0025 rad):", "",
-                  "| controller | robust | paper | fall just beyond (robust) |", "|---|---|---|---|"]
+        lines += [
+            "Largest amplitude a of the measurement disturbance a·sin(2t) rad (on every joint) survived for 10 steps, with the other persistent "
+            "disturbances of §5.4.6 at their full size (every amplitude of a 0.01 rad scan up to it walks; bisection to 0.0025 rad):",
+            "",
+            "| controller | robust | paper | fall just beyond (robust) |",
+            "|---|---|---|---|",
+        ]
+
         def amp(r):
             if not r:
                 return "n/a"
             return "falls even without the sine" if r.get("max") is None else _fmt(r.get("max"))
+
         for c in sines.get("robust", {}):
             r, p = sines["robust"][c], sines.get("paper", {}).get(c, {})
             lines.append(f"| {c} | {amp(r)} | {amp(p)} | {_cell((r.get('fall_reason') or '').split(' at t =')[0])} |")
@@ -338,10 +488,14 @@ def _robust_lines(summary: dict) -> list[str]:
     bias = summary.get("measurement_bias")
     if bias:
         keys = sorted({k for v in bias.values() for k in v}, key=float)
-        lines += ["Why the sine is so hard: with a constant bias w on every measured joint the controllers enforce their virtual constraints "
-                  "on the biased angles, i.e. a different gait (the torso leans by 3w more than designed). Average speed of the last 5 of 20 steps "
-                  f"(nominal {summary['gait']['speed']:.2f} m/s):", "",
-                  "| controller | " + " | ".join(f"w = {k} rad" for k in keys) + " |", "|---|" + "---|" * len(keys)]
+        lines += [
+            "Why the sine is so hard: with a constant bias w on every measured joint the controllers enforce their virtual constraints "
+            "on the biased angles, i.e. a different gait (the torso leans by 3w more than designed). Average speed of the last 5 of 20 steps "
+            f"(nominal {summary['gait']['speed']:.2f} m/s):",
+            "",
+            "| controller | " + " | ".join(f"w = {k} rad" for k in keys) + " |",
+            "|---|" + "---|" * len(keys),
+        ]
         for c, row in bias.items():
             cells = []
             for k in keys:
@@ -356,37 +510,64 @@ def _robust_lines(summary: dict) -> list[str]:
         lines.append("")
     rec = summary.get("speed_recovery")
     if rec:
-        lines += [f"Speed recovery (steps until the speed of each step stays within 2 % of the nominal {rec['nominal_speed']:.3f} m/s; robust default of each controller):", "",
-                  "| controller | after a 10 N·s push at mid-step 1 | after one 5° up-slope step |", "|---|---|---|"]
+        lines += [
+            f"Speed recovery (steps until the speed of each step stays within 2 % of the nominal {rec['nominal_speed']:.3f} m/s; robust default of each controller):",
+            "",
+            "| controller | after a 10 N·s push at mid-step 1 | after one 5° up-slope step |",
+            "|---|---|---|",
+        ]
         for c in rec.get("push", {}):
+
             def cell(kind):
                 r = rec.get(kind, {}).get(c)
                 if r is None:
                     return "n/a"
                 if not r["completed"]:
                     return f"FELL after {r['steps']} steps"
-                return f"{r['recovery_steps']} steps" if r["recovery_steps"] is not None else "not within 2 % in 10 steps"
+                return (
+                    f"{r['recovery_steps']} steps" if r["recovery_steps"] is not None else "not within 2 % in 10 steps"
+                )
+
             lines.append(f"| {c} | {cell('push')} | {cell('slope')} |")
         lines.append("")
     gp = summary.get("gain_profiles")
     if gp:
-        lines += ["Gains near the impact: the largest η gain of K = B2ᵀP relative to its mid-step value (at s = t/T = 0.9 and 0.98, and its maximum):", "",
-                  "| design | jump | s = 0.9 | s = 0.98 | max | I gain mid-step |", "|---|---|---|---|---|---|"]
+        lines += [
+            "Gains near the impact: the largest η gain of K = B2ᵀP relative to its mid-step value (at s = t/T = 0.9 and 0.98, and its maximum):",
+            "",
+            "| design | jump | s = 0.9 | s = 0.98 | max | I gain mid-step |",
+            "|---|---|---|---|---|---|",
+        ]
         for k, p in gp.items():
-            lines.append(f"| {k} | {p['jump']} | {p['eta_ratio_0.9']:.2f} | {p['eta_ratio_0.98']:.2f} | {p['eta_max_ratio']:.2f} | {p['I_mid']:.3g} |")
+            lines.append(
+                f"| {k} | {p['jump']} | {p['eta_ratio_0.9']:.2f} | {p['eta_ratio_0.98']:.2f} | {p['eta_max_ratio']:.2f} | {p['I_mid']:.3g} |"
+            )
         lines.append("")
-    acts = [(n, r["contact_torque"]) for n, r in summary["scenarios"].items() if n != "max_slope" and r.get("contact_torque")]
+    acts = [
+        (n, r["contact_torque"])
+        for n, r in summary["scenarios"].items()
+        if n != "max_slope" and r.get("contact_torque")
+    ]
     if acts:
-        lines += ["How often and how much the contact-aware torque changed the command (robust default, unilateral contact):", "",
-                  "| scenario | samples changed | share | largest change (N·m) | mean change when acting (N·m) |", "|---|---|---|---|---|"]
+        lines += [
+            "How often and how much the contact-aware torque changed the command (robust default, unilateral contact):",
+            "",
+            "| scenario | samples changed | share | largest change (N·m) | mean change when acting (N·m) |",
+            "|---|---|---|---|---|",
+        ]
         for n, a in acts:
-            lines.append(f"| {n} | {a['samples_acted']} of {a['samples']} | {100 * a['fraction_acted']:.2f} % | {a['max_correction']:.3g} | {a['mean_correction_when_acting']:.3g} |")
+            lines.append(
+                f"| {n} | {a['samples_acted']} of {a['samples']} | {100 * a['fraction_acted']:.2f} % | {a['max_correction']:.3g} | {a['mean_correction_when_acting']:.3g} |"
+            )
         lines.append("")
     g = summary.get("gamma_min_output_feedback")
     if g:
-        lines += [f"γ_min of the output-feedback pair (16), (17) with the paper's unit measurement weight σ_y = {g['sigma_y']} rad (paper: {g['paper']:.0f} at ρ3 = 100): "
-                  + ", ".join(f"ρ3 = {k}: {_fmt(v, 4)}" for k, v in g["by_rho3"].items())
-                  + f"; state feedback: {_fmt(summary['gamma_min'], 4)} (paper ≈ 8000).", ""]
+        lines += [
+            f"γ_min of the output-feedback pair (16), (17) with the paper's unit measurement weight σ_y = {g['sigma_y']} rad (paper: {g['paper']:.0f} at ρ3 = 100): "
+            + ", ".join(f"ρ3 = {k}: {_fmt(v, 4)}" for k, v in g["by_rho3"].items())
+            + f"; state feedback: {_fmt(summary['gamma_min'], 4)} (paper ≈ 8000).",
+            "",
+        ]
     return lines
 
 
@@ -394,10 +575,12 @@ def _persistent_note(summary: dict) -> str:
     """The plain statement on the persistent disturbances, with the measured figures."""
     bias = summary.get("measurement_bias", {}).get("hinf_output_feedback", {})
     nominal = summary["gait"]["speed"]
-    txt = ("- **Persistent disturbances (Figs. 16–19).** Not reproduced, in either configuration: from joint positions alone, disturbed by "
-           "0.05 sin(2t) rad (with the 5 N push, the +5 % impact map and the 5 % velocity-estimate error) no controller walks 10 steps. "
-           "For a controller that enforces virtual constraints on the measured angles, a disturbance w on every joint is a slowly varying "
-           "change of the gait (the torso leans by 3w more than designed)")
+    txt = (
+        "- **Persistent disturbances (Figs. 16–19).** Not reproduced, in either configuration: from joint positions alone, disturbed by "
+        "0.05 sin(2t) rad (with the 5 N push, the +5 % impact map and the 5 % velocity-estimate error) no controller walks 10 steps. "
+        "For a controller that enforces virtual constraints on the measured angles, a disturbance w on every joint is a slowly varying "
+        "change of the gait (the torso leans by 3w more than designed)"
+    )
     walked = {float(k): r for k, r in bias.items() if r.get("completed") and r.get("speed")}
     fell = sorted(float(k) for k, r in bias.items() if not r.get("completed"))
     if walked:
@@ -408,28 +591,41 @@ def _persistent_note(summary: dict) -> str:
     sines = summary.get("measurement_sine", {}).get("robust", {})
     amp = lambda c: (sines.get(c) or {}).get("max")  # noqa: E731
     if sines:
-        txt += (f". Largest amplitudes survived (rad; robust defaults): H∞ output feedback {_fmt(amp('hinf_output_feedback'))}, "
-                f"PD + Luenberger {_fmt(amp('pd_luenberger'))} (both from positions only); H∞ state feedback {_fmt(amp('hinf_state_feedback'))}, "
-                f"HZD {_fmt(amp('hzd'))} (both also measure velocities, which carry the disturbance's rate)")
+        txt += (
+            f". Largest amplitudes survived (rad; robust defaults): H∞ output feedback {_fmt(amp('hinf_output_feedback'))}, "
+            f"PD + Luenberger {_fmt(amp('pd_luenberger'))} (both from positions only); H∞ state feedback {_fmt(amp('hinf_state_feedback'))}, "
+            f"HZD {_fmt(amp('hzd'))} (both also measure velocities, which carry the disturbance's rate)"
+        )
         if (amp("hinf_state_feedback") or 0) >= 0.05:
             txt += ": with velocities measured, the H∞ state feedback walks the paper's full disturbance set"
     parts = summary.get("persistent_parts") or {}
     if parts:
         walks = [k for k, r in parts.items() if r["completed"]]
         falls = [f"{k} (falls after {r['steps']})" for k, r in parts.items() if not r["completed"]]
-        txt += (". Taken apart (robust H∞ output feedback, 10 steps): it walks with " + (", ".join(walks) or "none of the variants")
-                + (" and falls with " + ", ".join(falls) if falls else ""))
+        txt += (
+            ". Taken apart (robust H∞ output feedback, 10 steps): it walks with "
+            + (", ".join(walks) or "none of the variants")
+            + (" and falls with " + ", ".join(falls) if falls else "")
+        )
         split = {"sine on q1 only", "sine on the joints (q2...) only", "no measurement sine"}
         if split <= set(walks):
-            txt += (". So neither the sine on q1 alone nor on the joints alone, nor the forces alone, defeat it: the same 0.05 sin(2t) rad "
-                    "on every measured angle does, with the force and the impact-map error on top. Read from positions it is a slow (3.1 s "
-                    "period, five steps) change of the whole measured posture (the measured torso angle q1 + q2 + q3 moves by 0.15 rad, the "
-                    "phase θ = q1 + q2/2 by 0.075 rad), inside the observer's bandwidth: a position-only estimator cannot tell it from motion")
+            txt += (
+                ". So neither the sine on q1 alone nor on the joints alone, nor the forces alone, defeat it: the same 0.05 sin(2t) rad "
+                "on every measured angle does, with the force and the impact-map error on top. Read from positions it is a slow (3.1 s "
+                "period, five steps) change of the whole measured posture (the measured torso angle q1 + q2 + q3 moves by 0.15 rad, the "
+                "phase θ = q1 + q2/2 by 0.075 rad), inside the observer's bandwidth: a position-only estimator cannot tell it from motion"
+            )
     return txt + "."
 
 
-_CHANNEL_LABELS = {"hip_force_x": "hip force x", "hip_force_y": "hip force y", "torso_moment": "torso moment", "ankle_moment": "ankle moment",
-                   "impact_map": "impact map", "measurement:1": "q1 measurement"}
+_CHANNEL_LABELS = {
+    "hip_force_x": "hip force x",
+    "hip_force_y": "hip force y",
+    "torso_moment": "torso moment",
+    "ankle_moment": "ankle moment",
+    "impact_map": "impact map",
+    "measurement:1": "q1 measurement",
+}
 
 
 def _estimation_lines(summary: dict) -> list[str]:
@@ -454,7 +650,12 @@ def _estimation_lines(summary: dict) -> list[str]:
             f"| {r['label']} | {r['controller']} | {r['variant']} | {end} | {_fmt(r['bias_steady'].get('dq1'))} | {_fmt(float(np.mean(vel)) if vel else None)} | "
             f"{_fmt(fr.get('max_predicted'))} / {_fmt(fr.get('max_real'))} | {_fmt(fr.get('max_real_minus_predicted'))} |"
         )
-    out += ["", "![fig_estimation_diagnosis](fig_estimation_diagnosis.png)" if "fig_estimation_diagnosis" in summary.get("figures", {}) else ""]
+    out += [
+        "",
+        "![fig_estimation_diagnosis](fig_estimation_diagnosis.png)"
+        if "fig_estimation_diagnosis" in summary.get("figures", {})
+        else "",
+    ]
     return out
 
 
@@ -484,8 +685,12 @@ def _l2_lines(summary: dict) -> list[str]:
             for c in r["gains"]["speed"]:
                 if c not in allc:
                     allc.append(c)
-        out += [f"**{var} configuration** (speed error per unit; η error in brackets)", "",
-                "| controller | " + " | ".join(_CHANNEL_LABELS.get(c, c) for c in allc) + " |", "|---|" + "---|" * len(allc)]
+        out += [
+            f"**{var} configuration** (speed error per unit; η error in brackets)",
+            "",
+            "| controller | " + " | ".join(_CHANNEL_LABELS.get(c, c) for c in allc) + " |",
+            "|---|" + "---|" * len(allc),
+        ]
         for c, r in items:
             cells = []
             for ch in allc:
@@ -496,14 +701,28 @@ def _l2_lines(summary: dict) -> list[str]:
         out.append("")
         checks = [(c, r["nonlinear"]) for c, r in items if r.get("nonlinear")]
         if checks:
-            out.append("Check on the nonlinear closed loop (the worst-case hip force at the given peak, continuous loop, from the orbit): "
-                       + "; ".join(f"{c}: ratio " + ", ".join(f"{x:.3g} at {a:g} N" for a, x in zip(nl["amplitudes"], nl["ratios"])) + f" (linear {nl['linear']:.3g})" for c, nl in checks) + ".")
+            out.append(
+                "Check on the nonlinear closed loop (the worst-case hip force at the given peak, continuous loop, from the orbit): "
+                + "; ".join(
+                    f"{c}: ratio "
+                    + ", ".join(f"{x:.3g} at {a:g} N" for a, x in zip(nl["amplitudes"], nl["ratios"]))
+                    + f" (linear {nl['linear']:.3g})"
+                    for c, nl in checks
+                )
+                + "."
+            )
             out.append("")
         des = (res.get("hinf_output_feedback") or {}).get("design")
         if des:
-            out.append(f"The H-inf output feedback's own claim (Theorem 1 on the design's linear model, w = (w_y, w_c) in the design's units σ_y, σ_c, "
-                       f"to z = (u, ρ3 q_a error), 3 steps): measured L2 gain {des['gain']:.4g} against γ = {des['gamma']:.4g}"
-                       + (" — the design keeps its claim." if des["gain"] < des["gamma"] else " — **the design exceeds its γ on its own linearization (a defect).**"))
+            out.append(
+                f"The H-inf output feedback's own claim (Theorem 1 on the design's linear model, w = (w_y, w_c) in the design's units σ_y, σ_c, "
+                f"to z = (u, ρ3 q_a error), 3 steps): measured L2 gain {des['gain']:.4g} against γ = {des['gamma']:.4g}"
+                + (
+                    " — the design keeps its claim."
+                    if des["gain"] < des["gamma"]
+                    else " — **the design exceeds its γ on its own linearization (a defect).**"
+                )
+            )
             out.append("")
     return out
 
@@ -516,8 +735,8 @@ def write_report(summary: dict, runs: dict | None = None) -> str:
         "Every number below was measured by `hinfwalk reproduce` on this machine; `summary.json` holds them all.",
         f"Total time: {summary.get('total_time', float('nan')):.0f} s.",
         "",
-        "Two configurations of every controller are run: the **robust default** (what a scenario runs unless it sets `variant = \"paper\"`) and "
-        "the **paper's exact configuration** (`variant = \"paper\"`). Both use realistic contact (a unilateral stance foot with μ = 0.6); "
+        'Two configurations of every controller are run: the **robust default** (what a scenario runs unless it sets `variant = "paper"`) and '
+        'the **paper\'s exact configuration** (`variant = "paper"`). Both use realistic contact (a unilateral stance foot with μ = 0.6); '
         "the table on the contact model shows what changes with a pinned stance foot.",
         "",
         "## The paper's claims beside hinfwalk's measurements: robust default",
@@ -525,15 +744,26 @@ def write_report(summary: dict, runs: dict | None = None) -> str:
         *_claims_lines(summary, runs),
     ]
     if "scenarios_paper" in summary:
-        lines += ["", "## The paper's claims beside hinfwalk's measurements: the paper's exact configuration", "", *_claims_lines(_paper_view(summary))]
+        lines += [
+            "",
+            "## The paper's claims beside hinfwalk's measurements: the paper's exact configuration",
+            "",
+            *_claims_lines(_paper_view(summary)),
+        ]
     robust = _robust_lines(summary) if "acceptance" in summary else []
     if robust:
         lines += ["", "## Robust walking", "", *robust]
     contact = _contact_lines(summary)
     if contact:
-        lines += ["", "## What depends on the contact model", "",
-                  "Unilateral: the stance foot only pushes and only inside the friction cone; a violation is a fall. "
-                  "Pinned: the stance foot never leaves the ground (forces computed and logged, violations counted, never a fall).", "", *contact]
+        lines += [
+            "",
+            "## What depends on the contact model",
+            "",
+            "Unilateral: the stance foot only pushes and only inside the friction cone; a violation is a fall. "
+            "Pinned: the stance foot never leaves the ground (forces computed and logged, violations counted, never a fall).",
+            "",
+            *contact,
+        ]
     est = _estimation_lines(summary)
     if est:
         lines += ["", "## Estimation under persistent disturbances", "", *est]
@@ -542,7 +772,12 @@ def write_report(summary: dict, runs: dict | None = None) -> str:
         lines += ["", "## Attenuation achieved: L2 gains per physical channel", "", *l2]
     val = summary.get("validation")
     if val and val.get("section_markdown"):
-        lines += ["", val["section_markdown"].strip().replace("\n## ", "\n### ") if val["section_markdown"].lstrip().startswith("## ") else val["section_markdown"].strip()]
+        lines += [
+            "",
+            val["section_markdown"].strip().replace("\n## ", "\n### ")
+            if val["section_markdown"].lstrip().startswith("## ")
+            else val["section_markdown"].strip(),
+        ]
         files = val.get("files") or {}
         for key in ("figure", "stiffness_figure"):
             if key in files:
@@ -553,14 +788,22 @@ def write_report(summary: dict, runs: dict | None = None) -> str:
         "## Synthesis",
         "",
         f"- Paper configuration: γ = {summary['gamma']:.0f}, ε = {summary['eps']}, ρ = {tuple(summary['rho'])}, ρ3 = {summary['rho3']}, σ_y = {summary['sigma_y']} rad (unit of the measurement disturbance).",
-        "- Conditions of Theorem 1: " + ", ".join(f"{k} {'holds' if v['ok'] else 'FAILS'}" for k, v in c.items()) + f" (C4 margins: V {c['C4']['V_margin']:.3g}, W {c['C4']['W_margin']:.3g}).",
+        "- Conditions of Theorem 1: "
+        + ", ".join(f"{k} {'holds' if v['ok'] else 'FAILS'}" for k, v in c.items())
+        + f" (C4 margins: V {c['C4']['V_margin']:.3g}, W {c['C4']['W_margin']:.3g}).",
         "- Closed-loop Poincaré maps at θ = π/2 (finite differences, idealized continuous loop), robust default: "
         + ", ".join(f"{k} spectral radius {v['spectral_radius']:.4f}" for k, v in summary["certificates"].items())
-        + ("; paper configuration: " + ", ".join(f"{k} {v['spectral_radius']:.4f}" for k, v in summary["certificates_paper"].items()) if "certificates_paper" in summary else "")
+        + (
+            "; paper configuration: "
+            + ", ".join(f"{k} {v['spectral_radius']:.4f}" for k, v in summary["certificates_paper"].items())
+            if "certificates_paper" in summary
+            else ""
+        )
         + ".",
         "- Largest single-step virtual slope survived (degrees, first step only): "
         + "; ".join(
-            f"{k}: up {_fmt(v['up'].get('max_deg'))}, down {_fmt(v['down'].get('max_deg'))}" for k, v in summary["scenarios"].get("max_slope", {}).items()
+            f"{k}: up {_fmt(v['up'].get('max_deg'))}, down {_fmt(v['down'].get('max_deg'))}"
+            for k, v in summary["scenarios"].get("max_slope", {}).items()
         )
         + ".",
         "",

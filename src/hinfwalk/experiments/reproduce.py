@@ -68,15 +68,23 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write_bytes, atomic_write_json, atomic_write_text, to_jsonable
+from ..control.config import DEFAULT_SIGMA_Y, ControllerConfig, controller_config, retype_table
 from ..control.output_feedback import gamma_min_output_feedback, pd_luenberger_gains
+from ..control.registry import build_controller
 from ..control.state_feedback import gamma_min_state_feedback
+from ..control.synthesis import Syntheses
 from ..sim import SimOptions, Simulator
 from ..sim.poincare import poincare_jacobian
 from .diagnosis import diagnosis_scenarios, estimation_table, figure_estimation
-from .robustness import contact_torque_activity, gain_profile, max_measurement_sine, max_slope, recovery_steps, speed_per_step, speed_recovery_scenarios
-from ..control.config import DEFAULT_SIGMA_Y, ControllerConfig, controller_config, retype_table
-from ..control.registry import build_controller
-from ..control.synthesis import Syntheses
+from .robustness import (
+    contact_torque_activity,
+    gain_profile,
+    max_measurement_sine,
+    max_slope,
+    recovery_steps,
+    speed_per_step,
+    speed_recovery_scenarios,
+)
 from .runner import ScenarioRun, load_gait, run_scenario, scenario_gait
 from .schema import Scenario, list_scenarios, scenario_from_dict
 
@@ -182,7 +190,14 @@ class _Progress:
         if self.callback is None:
             return
         if self.with_event:
-            ev = ProgressEvent(stage, int(done), int(total), event, elapsed=time.perf_counter() - self.t0.get(stage, time.perf_counter()), **kw)
+            ev = ProgressEvent(
+                stage,
+                int(done),
+                int(total),
+                event,
+                elapsed=time.perf_counter() - self.t0.get(stage, time.perf_counter()),
+                **kw,
+            )
             self.callback(stage, int(done), int(total), ev)
         else:
             self.callback(stage, int(done), int(total))
@@ -207,7 +222,9 @@ def variant_scenario(sc: Scenario, variant: str = "robust", contact: str = "unil
     ``observer_substeps``, ``eps``, ...) are kept.
     """
     d = sc.model_dump()
-    d["name"] = sc.name + ("" if variant == "robust" else f"-{variant}") + ("" if contact == "unilateral" else f"-{contact}")
+    d["name"] = (
+        sc.name + ("" if variant == "robust" else f"-{variant}") + ("" if contact == "unilateral" else f"-{contact}")
+    )
     if variant != sc.controller.variant:
         d["controller"] = sc.controller.with_variant(variant, sc.robot_description()).model_dump()
     d["contact"] = contact
@@ -308,24 +325,42 @@ def _task(kind: str, payload: dict, folder: str, designs: Syntheses | None = Non
         return run.metrics
     if kind == "max_slope":
         ctrl = _controller(designs, payload["controller"], payload["variant"])
-        return max_slope(ctrl, gait, direction=payload["direction"], tol_deg=payload["tol_deg"], scan_deg=payload["scan_deg"])
+        return max_slope(
+            ctrl, gait, direction=payload["direction"], tol_deg=payload["tol_deg"], scan_deg=payload["scan_deg"]
+        )
     if kind == "sine":
-        return max_measurement_sine(Scenario.model_validate(payload["scenario"]), designs, high=payload["high"], resolution=payload["resolution"], scan_step=payload["scan"])
+        return max_measurement_sine(
+            Scenario.model_validate(payload["scenario"]),
+            designs,
+            high=payload["high"],
+            resolution=payload["resolution"],
+            scan_step=payload["scan"],
+        )
     if kind == "certificate":
         # without the contact-aware torque and the torque limit: both are inactive in a neighbourhood of
         # the orbit (nominal F_y >= 153 N > F_min, |F_x/F_y| <= 0.40 < mu_c, |tau| <= 36 N m), so the
         # Jacobian is the same, and the continuous closed loop compiles 30x faster without the QP
         ctrl = _controller(designs, payload["controller"], payload["variant"], contact_aware=False, torque_limit=False)
         z_star = _nominal_controller_state(ctrl, gait)
-        opts = SimOptions(max_substep=2.5e-4) if payload["controller"] in ("hinf_output_feedback", "pd_luenberger") else SimOptions()
+        opts = (
+            SimOptions(max_substep=2.5e-4)
+            if payload["controller"] in ("hinf_output_feedback", "pd_luenberger")
+            else SimOptions()
+        )
         cert = poincare_jacobian(Simulator(gait.model, ctrl, mode="continuous", options=opts), gait, z_star=z_star)
         return cert.summary()
     if kind == "validation":
         from .validate import validate
 
         v = validate(Path(folder).parent / "validation", steps=payload["steps"], designs=designs)
-        return {"acceptance": v["acceptance"], "disagreements": v["disagreements"], "real_time_factor": v["real_time_factor"],
-                "section_markdown": v["section_markdown"], "files": {k: str(Path(f).name) for k, f in v["files"].items()}, "wall_time": v["wall_time"]}
+        return {
+            "acceptance": v["acceptance"],
+            "disagreements": v["disagreements"],
+            "real_time_factor": v["real_time_factor"],
+            "section_markdown": v["section_markdown"],
+            "files": {k: str(Path(f).name) for k, f in v["files"].items()},
+            "wall_time": v["wall_time"],
+        }
     if kind == "l2_gain":
         from ..sim.l2gain import closed_loop_gains, design_l2_gain
 
@@ -337,10 +372,24 @@ def _task(kind: str, payload: dict, folder: str, designs: Syntheses | None = Non
             out["design"] = design_l2_gain(d, gait, steps=3)
         return out
     if kind == "gamma_min_of":
-        r = gamma_min_output_feedback(gait.model, gait, rho3=payload["rho3"], sigma_y=payload["sigma_y"], jump=payload.get("jump", "impact"))
-        return {"gamma_min": r.gamma_min, "gamma_infeasible": r.gamma_infeasible, "rtol": r.rtol, "trials": len(r.history)}
+        r = gamma_min_output_feedback(
+            gait.model, gait, rho3=payload["rho3"], sigma_y=payload["sigma_y"], jump=payload.get("jump", "impact")
+        )
+        return {
+            "gamma_min": r.gamma_min,
+            "gamma_infeasible": r.gamma_infeasible,
+            "rtol": r.rtol,
+            "trials": len(r.history),
+        }
     if kind == "gamma_min_sf":
-        r, _ = gamma_min_state_feedback(gait.model, gait, rho=tuple(payload["rho"]), eps=payload["eps"], form=payload["form"], jump=payload.get("jump", "impact"))
+        r, _ = gamma_min_state_feedback(
+            gait.model,
+            gait,
+            rho=tuple(payload["rho"]),
+            eps=payload["eps"],
+            form=payload["form"],
+            jump=payload.get("jump", "impact"),
+        )
         return {"gamma_min": r.gamma_min, "gamma_infeasible": r.gamma_infeasible}
     raise ValueError(f"unknown task kind {kind!r}")
 
@@ -352,8 +401,16 @@ def _task(kind: str, payload: dict, folder: str, designs: Syntheses | None = Non
 #: sine searches 28 s against 14 s, but slope searches 19 s against 25 s. The validation stays
 #: compiled (70 s against 37 s): it reports the simulators' real-time factors. "cached": a library
 #: already in the compile cache is used, nothing is compiled.
-TASK_COMPILE = {"scenario": "cached", "certificate": "cached", "sine": "cached", "gamma_min_of": "cached", "gamma_min_sf": "cached",
-                "max_slope": "always", "validation": "always", "l2_gain": "cached"}
+TASK_COMPILE = {
+    "scenario": "cached",
+    "certificate": "cached",
+    "sine": "cached",
+    "gamma_min_of": "cached",
+    "gamma_min_sf": "cached",
+    "max_slope": "always",
+    "validation": "always",
+    "l2_gain": "cached",
+}
 
 
 def _timed_task(kind: str, payload: dict, folder: str, designs: Syntheses | None = None):
@@ -419,7 +476,9 @@ def _task_detail(kind: str, result) -> str:
         if kind == "scenario":
             if result["completed"]:
                 dev = result.get("max_poincare_deviation")
-                return f"completed {result['steps']} steps" + (f", max |dtheta| {dev:.3g} rad/s" if dev is not None else "")
+                return f"completed {result['steps']} steps" + (
+                    f", max |dtheta| {dev:.3g} rad/s" if dev is not None else ""
+                )
             return f"FELL after {result['steps']} steps: {(result.get('fall_reason') or '').split(' at t =')[0]}"
         if kind == "max_slope":
             return f"largest slope survived {result.get('max_deg')} deg"
@@ -439,7 +498,15 @@ def _task_detail(kind: str, result) -> str:
     return ""
 
 
-def _run_tasks(tasks: list[tuple[str, str, dict]], get_designs, folder: Path, cache: _Cache, n_workers: int, progress: _Progress, stage: str) -> tuple[dict, dict]:
+def _run_tasks(
+    tasks: list[tuple[str, str, dict]],
+    get_designs,
+    folder: Path,
+    cache: _Cache,
+    n_workers: int,
+    progress: _Progress,
+    stage: str,
+) -> tuple[dict, dict]:
     """Run ``(key, kind, payload)`` tasks, reusing the saved runs and cached results.
 
     ``get_designs(needed)`` is called once, before the stage starts, with
@@ -487,7 +554,10 @@ def _run_tasks(tasks: list[tuple[str, str, dict]], get_designs, folder: Path, ca
         if n_workers > 1:
             pool = make_pool(min(n_workers, len(todo)), designs)
             try:
-                futs = {pool.submit(_timed_task, kind, payload, str(folder)): (key, kind, payload) for key, kind, payload in todo}
+                futs = {
+                    pool.submit(_timed_task, kind, payload, str(folder)): (key, kind, payload)
+                    for key, kind, payload in todo
+                }
                 for f in as_completed(futs):
                     key, kind, payload = futs[f]
                     try:
@@ -512,17 +582,36 @@ def _run_tasks(tasks: list[tuple[str, str, dict]], get_designs, folder: Path, ca
                 finish(key, kind, payload, result, seconds)
     if failures:
         names = "; ".join(f"{k}: {type(e).__name__}: {e}" for k, e in failures)
-        raise RuntimeError(f"{len(failures)} of {total} tasks of {stage!r} failed ({names}); the others are saved, rerun to resume") from failures[0][1]
+        raise RuntimeError(
+            f"{len(failures)} of {total} tasks of {stage!r} failed ({names}); the others are saved, rerun to resume"
+        ) from failures[0][1]
     progress.end(stage, total, detail=f"{len(todo)} computed, {total - len(todo)} reused", cached=not todo)
     return results, loaded
 
 
 # -- what the syntheses and figures depend on --------------------------------------------------------------
 # (reproduce.py itself is in both: it holds the summary's formulas and the figures' titles and arguments)
-_SYNTHESIS_SOURCES = ("model", "gait", "transverse", "riccati", "control", "_casadi.py", "experiments/runner.py", "experiments/schema.py",
-                      "experiments/robustness.py", "experiments/reproduce.py")
-_FIGURE_SOURCES = ("experiments/figures.py", "experiments/animate.py", "experiments/metrics.py", "experiments/robustness.py", "gait/plots.py",
-                   "sim/result.py", "experiments/reproduce.py")
+_SYNTHESIS_SOURCES = (
+    "model",
+    "gait",
+    "transverse",
+    "riccati",
+    "control",
+    "_casadi.py",
+    "experiments/runner.py",
+    "experiments/schema.py",
+    "experiments/robustness.py",
+    "experiments/reproduce.py",
+)
+_FIGURE_SOURCES = (
+    "experiments/figures.py",
+    "experiments/animate.py",
+    "experiments/metrics.py",
+    "experiments/robustness.py",
+    "gait/plots.py",
+    "sim/result.py",
+    "experiments/reproduce.py",
+)
 
 
 def source_digest(parts) -> str:
@@ -536,7 +625,12 @@ def _versions() -> dict:
     import casadi
     import scipy
 
-    return {"numpy": np.__version__, "scipy": scipy.__version__, "casadi": casadi.__version__, "python": sys.version.split()[0]}
+    return {
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "casadi": casadi.__version__,
+        "python": sys.version.split()[0],
+    }
 
 
 def _json_digest(obj) -> str:
@@ -551,7 +645,13 @@ def _design_specs(gait) -> list[tuple[str, ControllerConfig, str]]:
     of = lambda v, **kw: controller_config("hinf_output_feedback", gait, v, **kw)  # noqa: E731
     out = [(v, of(v), "of") for v in VARIANTS_RUN]
     out += [(f"{v}, IMU sigma_y", of(v, sigma_y=IMU_SIGMA), "of") for v in VARIANTS_RUN]
-    out.append(("paper, blended jump (gain profile)", controller_config("hinf_state_feedback", gait, "paper", jump="blended"), "sf"))
+    out.append(
+        (
+            "paper, blended jump (gain profile)",
+            controller_config("hinf_state_feedback", gait, "paper", jump="blended"),
+            "sf",
+        )
+    )
     return out
 
 
@@ -568,8 +668,14 @@ class _Syntheses:
         self.force = force
         self.progress = progress
         self.specs = _design_specs(gait)
-        self.digest = _json_digest({"gait": gait.to_dict(), "specs": [(lab, s.to_table(), k) for lab, s, k in self.specs],
-                                    "versions": _versions(), "source": source_digest(_SYNTHESIS_SOURCES)})
+        self.digest = _json_digest(
+            {
+                "gait": gait.to_dict(),
+                "specs": [(lab, s.to_table(), k) for lab, s, k in self.specs],
+                "versions": _versions(),
+                "source": source_digest(_SYNTHESIS_SOURCES),
+            }
+        )
         self._designs: Syntheses | None = None
         self.seconds = 0.0
         self.reported = False
@@ -643,13 +749,20 @@ class _Syntheses:
         specs = {v: _config(designs, "hinf_output_feedback", v) for v in VARIANTS_RUN}
         of = {v: designs.output_feedback(specs[v]) for v in VARIANTS_RUN}
         sf = {v: designs.state_feedback(specs[v]) for v in VARIANTS_RUN}
-        profiles = {"paper": gain_profile(sf["paper"]), "robust": gain_profile(sf["robust"]),
-                    "paper_design_blended_jump": gain_profile(designs.state_feedback(_config(designs, "hinf_state_feedback", "paper", jump="blended")))}
+        profiles = {
+            "paper": gain_profile(sf["paper"]),
+            "robust": gain_profile(sf["robust"]),
+            "paper_design_blended_jump": gain_profile(
+                designs.state_feedback(_config(designs, "hinf_state_feedback", "paper", jump="blended"))
+            ),
+        }
         out = {
             "riccati": {
                 "state_feedback": {
                     **_riccati_summary(sf["paper"].riccati),
-                    "distinct_eigenvalues_mid_period": _distinct_count(np.linalg.eigvalsh(sf["paper"].riccati.P_at(0.5 * sf["paper"].riccati.period))),
+                    "distinct_eigenvalues_mid_period": _distinct_count(
+                        np.linalg.eigvalsh(sf["paper"].riccati.P_at(0.5 * sf["paper"].riccati.period))
+                    ),
                 },
                 "state_feedback_robust": _riccati_summary(sf["robust"].riccati),
                 "output_feedback_P": _riccati_summary(of["paper"].P),
@@ -660,7 +773,9 @@ class _Syntheses:
             "conditions": of["paper"].conditions,
             "robust_conditions": of["robust"].conditions,
             "pd_gains": {k: np.asarray(v).tolist() for k, v in pd_luenberger_gains(of["paper"]).items()},
-            "gain_profiles": {k: {kk: vv for kk, vv in p.items() if not isinstance(vv, np.ndarray)} for k, p in profiles.items()},
+            "gain_profiles": {
+                k: {kk: vv for kk, vv in p.items() if not isinstance(vv, np.ndarray)} for k, p in profiles.items()
+            },
         }
         out = json.loads(json.dumps(to_jsonable(out)))
         atomic_write_json(self.summary_path, {"digest": self.digest, "summary": out})
@@ -692,7 +807,11 @@ class _Figures:
             rec = json.loads((self.folder / f"{key}.json").read_text())
         except (OSError, ValueError):
             return False
-        return rec.get("digest") == self.digest(key, inputs) and rec.get("file") == f"{key}{suffix}" and (self.out / rec["file"]).is_file()
+        return (
+            rec.get("digest") == self.digest(key, inputs)
+            and rec.get("file") == f"{key}{suffix}"
+            and (self.out / rec["file"]).is_file()
+        )
 
     def save(self, key: str, inputs, draw, suffix: str = ".png", kind: str = "figure") -> None:
         """Draw ``draw(path)`` into ``<out>/<key><suffix>`` unless it is fresh; a failure is recorded, not raised."""
@@ -703,7 +822,9 @@ class _Figures:
         try:
             draw(path)
             self.files[key] = path.name
-            atomic_write_json(self.folder / f"{key}.json", {"digest": self.digest(key, inputs), "file": path.name, "inputs": inputs})
+            atomic_write_json(
+                self.folder / f"{key}.json", {"digest": self.digest(key, inputs), "file": path.name, "inputs": inputs}
+            )
             detail = path.name
         except Exception as exc:  # a figure must not sink the reproduction; the report says so
             self.files[key] = f"FAILED: {type(exc).__name__}: {exc}"
@@ -724,7 +845,15 @@ def _run_inputs(run: ScenarioRun | None, folder: Path) -> list | None:
     return [run.scenario.name, run.scenario.digest(), stamp]
 
 
-def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: int | None = None, animations: bool = True, validation: bool = True, progress=None) -> dict:
+def reproduce(
+    out: str | Path = "out/paper",
+    *,
+    force: bool = False,
+    workers: int | None = None,
+    animations: bool = True,
+    validation: bool = True,
+    progress=None,
+) -> dict:
     """Run the whole reproduction (see the module docstring); returns the summary dictionary.
 
     Parameters
@@ -773,7 +902,13 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
         first.append(("validation", "validation", {"steps": 20, "version": 1}))
     for v in VARIANTS_RUN:
         for ctype in ("hinf_output_feedback", "hinf_state_feedback", "hzd"):
-            first.append((f"cert/{v}/{ctype}", "certificate", {"controller": ctype, "variant": v, "design": _design_key(specs[v])}))
+            first.append(
+                (
+                    f"cert/{v}/{ctype}",
+                    "certificate",
+                    {"controller": ctype, "variant": v, "design": _design_key(specs[v])},
+                )
+            )
     for c in CONTACTS_RUN:
         for sc in scenarios:
             for v in VARIANTS_RUN:
@@ -784,41 +919,89 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
     for v in VARIANTS_RUN:
         for ctype in COMPARED:
             for label, sign in (("up", 1.0), ("down", -1.0)):
-                measurements.append((f"slope/{v}/{ctype}/{label}", "max_slope", {"controller": ctype, "variant": v, "direction": sign, "tol_deg": 0.25, "scan_deg": 1.0}))
+                measurements.append(
+                    (
+                        f"slope/{v}/{ctype}/{label}",
+                        "max_slope",
+                        {"controller": ctype, "variant": v, "direction": sign, "tol_deg": 0.25, "scan_deg": 1.0},
+                    )
+                )
         base = variant_scenario(next(s for s in scenarios if s.name == "persistent_hinf"), v)
         for ctype in CONTROLLER_TYPES:  # the persistent disturbances of 5.4.6, the sine amplitude searched
             d = base.model_dump()
             d["name"] = f"sine_{ctype}_{v}"
             d["controller"] = retype_table(d["controller"], ctype)
             if ctype in ("hzd", "hinf_state_feedback"):
-                d["initial"]["velocity_estimate_error"] = 0.0  # no observer: velocities measured (with the disturbance's rate)
-            measurements.append((f"sine/{v}/{ctype}", "sine", {"scenario": scenario_from_dict(d).model_dump(), "high": 0.1, "resolution": 0.0025, "scan": 0.01}))
+                d["initial"]["velocity_estimate_error"] = (
+                    0.0  # no observer: velocities measured (with the disturbance's rate)
+                )
+            measurements.append(
+                (
+                    f"sine/{v}/{ctype}",
+                    "sine",
+                    {"scenario": scenario_from_dict(d).model_dump(), "high": 0.1, "resolution": 0.0025, "scan": 0.01},
+                )
+            )
     diag_runs = diagnosis_scenarios()
     part_runs = persistent_parts(next(s for s in scenarios if s.name == "persistent_hinf"))
     for sc in (*diag_runs, *part_runs.values()):
         runs_u.append((sc.name, "scenario", sc.model_dump()))
     for v in VARIANTS_RUN:
         for ctype in CONTROLLER_TYPES:
-            measurements.append((f"l2/{v}/{ctype}", "l2_gain", {"controller": ctype, "variant": v, "steps": 10, "design": _design_key(specs[v]), "version": 1}))
+            measurements.append(
+                (
+                    f"l2/{v}/{ctype}",
+                    "l2_gain",
+                    {"controller": ctype, "variant": v, "steps": 10, "design": _design_key(specs[v]), "version": 1},
+                )
+            )
     for form in ("exact", "printed"):
-        gammas.append((f"gamma_sf/{form}", "gamma_min_sf", {"rho": list(paper_spec.rho), "eps": paper_spec.eps, "form": form}))
-    gammas.append(("gamma_sf/robust", "gamma_min_sf", {"rho": list(robust_spec.rho), "eps": robust_spec.eps, "form": "exact", "jump": robust_spec.jump}))
+        gammas.append(
+            (f"gamma_sf/{form}", "gamma_min_sf", {"rho": list(paper_spec.rho), "eps": paper_spec.eps, "form": form})
+        )
+    gammas.append(
+        (
+            "gamma_sf/robust",
+            "gamma_min_sf",
+            {"rho": list(robust_spec.rho), "eps": robust_spec.eps, "form": "exact", "jump": robust_spec.jump},
+        )
+    )
     for rho3 in (10.0, 100.0, 1000.0):
         gammas.append((f"gamma_of/{rho3:g}", "gamma_min_of", {"rho3": rho3, "sigma_y": 1.0}))
-    gammas.append(("gamma_of/robust", "gamma_min_of", {"rho3": robust_spec.rho3, "sigma_y": list(robust_spec.sigma_y), "jump": robust_spec.jump}))
+    gammas.append(
+        (
+            "gamma_of/robust",
+            "gamma_min_of",
+            {"rho3": robust_spec.rho3, "sigma_y": list(robust_spec.sigma_y), "jump": robust_spec.jump},
+        )
+    )
     tasks: list[tuple[str, str, dict]] = [*first, *runs_u, *measurements, *runs_p, *gammas]
 
     # the figures that need the designs themselves: drawn again only if their inputs changed
     fig_dir = out / "cache" / "figures"
     figs = _Figures(out, fig_dir, force, prog, total=0)
-    design_figures = {"fig03_riccati_eigenvalues": synth.digest, "fig03b_riccati_eigenvalues_robust": synth.digest, "fig_gains_near_impact": synth.digest}
+    design_figures = {
+        "fig03_riccati_eigenvalues": synth.digest,
+        "fig03b_riccati_eigenvalues_robust": synth.digest,
+        "fig_gains_near_impact": synth.digest,
+    }
     if synth.cached_summary() is None or not all(figs.fresh(k, v) for k, v in design_figures.items()):
         synth.get()  # the synthesis stage before the runs, as the user expects it
     synthesis_summary = synth.summary()
 
     t, s0 = time.perf_counter(), synth.seconds
-    results, loaded = _run_tasks(tasks, lambda needed: synth.get() if needed else synth.report_reused(), runs_dir, cache, n_workers, prog, "runs and measurements")
-    timings["runs_and_measurements"] = time.perf_counter() - t - (synth.seconds - s0)  # without a synthesis the tasks asked for
+    results, loaded = _run_tasks(
+        tasks,
+        lambda needed: synth.get() if needed else synth.report_reused(),
+        runs_dir,
+        cache,
+        n_workers,
+        prog,
+        "runs and measurements",
+    )
+    timings["runs_and_measurements"] = (
+        time.perf_counter() - t - (synth.seconds - s0)
+    )  # without a synthesis the tasks asked for
     timings["synthesis"] = synth.seconds  # 0 when the designs were not needed (everything they feed was cached)
     t = time.perf_counter()
     runs = {}
@@ -837,11 +1020,15 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
     main_runs = {sc.name: runs[sc.name] for sc in scenarios if runs.get(sc.name) is not None}
     paper_runs = {sc.name: runs[f"{sc.name}-paper"] for sc in scenarios if runs.get(f"{sc.name}-paper") is not None}
     diag = {sc.name: runs[sc.name] for sc in diag_runs if runs.get(sc.name) is not None}
-    jobs = _figure_jobs(gait, synth, main_runs, paper_runs, {sc.name: runs.get(sc.name) for sc in recovery}, runs_dir, diag)
+    jobs = _figure_jobs(
+        gait, synth, main_runs, paper_runs, {sc.name: runs.get(sc.name) for sc in recovery}, runs_dir, diag
+    )
     gif_names = [n for n in ("undisturbed", "persistent_hinf") if n in main_runs] if animations else []
     figs.total = len(jobs) + len(gif_names)
     gif_inputs = {n: [_run_inputs(main_runs[n], runs_dir), main_runs[n].scenario.title] for n in gif_names}
-    stale = sum(not figs.fresh(key, inputs) for key, inputs, _ in jobs) + sum(not figs.fresh(n, gif_inputs[n], ".gif") for n in gif_names)
+    stale = sum(not figs.fresh(key, inputs) for key, inputs, _ in jobs) + sum(
+        not figs.fresh(n, gif_inputs[n], ".gif") for n in gif_names
+    )
     figs.base = figs.total - stale
     prog.start("figures", figs.total, figs.base, detail=f"{figs.base} of {figs.total} up to date")
     for key, inputs, draw in jobs:
@@ -855,10 +1042,21 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
         t = time.perf_counter()
         for name in gif_names:
             run = main_runs[name]
-            figs.save(name, gif_inputs[name], lambda path, run=run: animate(run.result, gait.model, path, title=run.scenario.title), suffix=".gif", kind="animation")
+            figs.save(
+                name,
+                gif_inputs[name],
+                lambda path, run=run: animate(run.result, gait.model, path, title=run.scenario.title),
+                suffix=".gif",
+                kind="animation",
+            )
             gifs[name] = figs.files[name]
         timings["animations"] = time.perf_counter() - t
-    prog.end("figures", figs.total, detail=f"{figs.drawn} drawn, {figs.total - figs.drawn} up to date", cached=figs.drawn == 0)
+    prog.end(
+        "figures",
+        figs.total,
+        detail=f"{figs.drawn} drawn, {figs.total - figs.drawn} up to date",
+        cached=figs.drawn == 0,
+    )
 
     # ---- summary and report ---------------------------------------------------------------------
     t = time.perf_counter()
@@ -870,7 +1068,9 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
             if runs.get(name) is None:
                 continue
             rec = dict(runs[name].metrics)
-            rec["spectral_radius"] = results[f"cert/{variant}/hinf_output_feedback"]["spectral_radius"] if sc.name == "undisturbed" else None
+            rec["spectral_radius"] = (
+                results[f"cert/{variant}/hinf_output_feedback"]["spectral_radius"] if sc.name == "undisturbed" else None
+            )
             if contact == "pinned":
                 rec["contact_violations"] = runs[name].result.meta.get("contact_violations")
             act = contact_torque_activity(runs[name].result)
@@ -893,8 +1093,12 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
             if r is None:
                 continue
             v = speed_per_step(r.result)
-            recov[kind][ctype] = {"completed": r.result.completed, "steps": r.result.steps, "speed_per_step": v.tolist(),
-                                  "recovery_steps": recovery_steps(v, nominal_speed, after=1) if len(v) > 1 else None}
+            recov[kind][ctype] = {
+                "completed": r.result.completed,
+                "steps": r.result.steps,
+                "speed_per_step": v.tolist(),
+                "recovery_steps": recovery_steps(v, nominal_speed, after=1) if len(v) > 1 else None,
+            }
     sines = {v: {c: results[f"sine/{v}/{c}"] for c in CONTROLLER_TYPES} for v in VARIANTS_RUN}
     biases = {}
     for sc in bias_runs:
@@ -903,14 +1107,21 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
             continue
         v = speed_per_step(r.result)
         biases.setdefault(sc.controller.type, {})[f"{sc.disturbances.measurement_bias:g}"] = {
-            "completed": r.result.completed, "steps": r.result.steps, "fall_reason": r.result.fall_reason,
-            "speed": float(np.mean(v[-5:])) if len(v) >= 5 else None}
+            "completed": r.result.completed,
+            "steps": r.result.steps,
+            "fall_reason": r.result.fall_reason,
+            "speed": float(np.mean(v[-5:])) if len(v) >= 5 else None,
+        }
     diag_table = estimation_table({sc.name: runs.get(sc.name) for sc in diag_runs if runs.get(sc.name) is not None})
     parts = {}
     for label, sc in part_runs.items():
         r = runs.get(sc.name)
         if r is not None:
-            parts[label] = {"completed": r.result.completed, "steps": r.result.steps, "fall_reason": r.result.fall_reason}
+            parts[label] = {
+                "completed": r.result.completed,
+                "steps": r.result.steps,
+                "fall_reason": r.result.fall_reason,
+            }
     l2 = {v: {c: results.get(f"l2/{v}/{c}") for c in CONTROLLER_TYPES} for v in VARIANTS_RUN}
     summary = {
         "gait": {
@@ -927,7 +1138,9 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
         "gamma_min_output_feedback": {
             "sigma_y": 1.0,
             "paper": 9800.0,
-            "by_rho3": {k.split("/")[1]: results[k]["gamma_min"] for k in ("gamma_of/10", "gamma_of/100", "gamma_of/1000")},
+            "by_rho3": {
+                k.split("/")[1]: results[k]["gamma_min"] for k in ("gamma_of/10", "gamma_of/100", "gamma_of/1000")
+            },
         },
         "gamma": paper_spec.gamma,
         "eps": paper_spec.eps,
@@ -943,8 +1156,12 @@ def reproduce(out: str | Path = "out/paper", *, force: bool = False, workers: in
         "riccati": synthesis_summary["riccati"],
         "conditions": synthesis_summary["conditions"],
         "pd_gains": synthesis_summary["pd_gains"],
-        "certificates": {c: results[f"cert/robust/{c}"] for c in ("hinf_output_feedback", "hinf_state_feedback", "hzd")},
-        "certificates_paper": {c: results[f"cert/paper/{c}"] for c in ("hinf_output_feedback", "hinf_state_feedback", "hzd")},
+        "certificates": {
+            c: results[f"cert/robust/{c}"] for c in ("hinf_output_feedback", "hinf_state_feedback", "hzd")
+        },
+        "certificates_paper": {
+            c: results[f"cert/paper/{c}"] for c in ("hinf_output_feedback", "hinf_state_feedback", "hzd")
+        },
         "scenarios": scen,
         "scenarios_paper": scen_paper,
         "contact_pinned": {"robust": records("robust", "pinned"), "paper": records("paper", "pinned")},
@@ -1002,8 +1219,17 @@ def bias_scenarios(biases=BIASES, controller_types=("hinf_output_feedback", "hin
     for t in controller_types:
         for b in biases:
             tag = f"{b:+.3f}".replace("+", "p").replace("-", "m").replace(".", "_")
-            out.append(scenario_from_dict({"name": f"bias_{t}_{tag}", "title": f"constant bias {b:g} rad on every measured joint, {t}", "steps": 20,
-                                           "controller": {"type": t}, "disturbances": {"measurement_bias": b}}))
+            out.append(
+                scenario_from_dict(
+                    {
+                        "name": f"bias_{t}_{tag}",
+                        "title": f"constant bias {b:g} rad on every measured joint, {t}",
+                        "steps": 20,
+                        "controller": {"type": t},
+                        "disturbances": {"measurement_bias": b},
+                    }
+                )
+            )
     return out
 
 
@@ -1012,8 +1238,26 @@ def _design_key(config: ControllerConfig) -> dict:
 
 
 #: The fields of summary.json's ``robust_design``, in their order.
-_DESIGN_FIELDS = ("variant", "gamma", "eps", "rho", "rho3", "sigma_y", "sigma_c", "jump", "terminal", "blend", "contact_aware", "mu_c", "f_min",
-                  "torque_limit", "blend_from", "initial_positions", "disturbance_observer", "channels")
+_DESIGN_FIELDS = (
+    "variant",
+    "gamma",
+    "eps",
+    "rho",
+    "rho3",
+    "sigma_y",
+    "sigma_c",
+    "jump",
+    "terminal",
+    "blend",
+    "contact_aware",
+    "mu_c",
+    "f_min",
+    "torque_limit",
+    "blend_from",
+    "initial_positions",
+    "disturbance_observer",
+    "channels",
+)
 
 
 def _design_summary(output_feedback: ControllerConfig, state_feedback: ControllerConfig) -> dict:
@@ -1028,34 +1272,64 @@ def acceptance(summary: dict) -> dict:
     out = {}
     alt = sc.get("slope_alternating_5")
     if alt is not None:
-        out["slope_alternating_5"] = {"ok": bool(alt["completed"] and alt["steps"] >= 12), "steps": alt["steps"], "max_poincare_deviation": alt["max_poincare_deviation"]}
+        out["slope_alternating_5"] = {
+            "ok": bool(alt["completed"] and alt["steps"] >= 12),
+            "steps": alt["steps"],
+            "max_poincare_deviation": alt["max_poincare_deviation"],
+        }
     ms = sc["max_slope"]
     h = ms["hinf_output_feedback"]
     down, up = h["down"].get("max_deg"), h["up"].get("max_deg")
     others = [ms[c]["down"].get("max_deg") or 0.0 for c in ("pd_luenberger", "hzd")]
     out["max_slope"] = {
         "ok": bool(down is not None and up is not None and down >= 6.0 and up >= 10.0 and down > max(others)),
-        "down_deg": down, "up_deg": up, "pd_down_deg": ms["pd_luenberger"]["down"].get("max_deg"), "hzd_down_deg": ms["hzd"]["down"].get("max_deg"),
+        "down_deg": down,
+        "up_deg": up,
+        "pd_down_deg": ms["pd_luenberger"]["down"].get("max_deg"),
+        "hzd_down_deg": ms["hzd"]["down"].get("max_deg"),
     }
     ph, pp = sc.get("persistent_hinf"), sc.get("persistent_pd")
     if ph is not None and pp is not None:
         nominal = 10 * summary["gait"]["period"]
-        both = ph["completed"] and pp["completed"] and ph["time_10_steps"] is not None and pp["time_10_steps"] is not None
+        both = (
+            ph["completed"] and pp["completed"] and ph["time_10_steps"] is not None and pp["time_10_steps"] is not None
+        )
         closer = both and abs(ph["time_10_steps"] - nominal) < abs(pp["time_10_steps"] - nominal)
-        cte = both and len(ph["cumulative_tracking_error"]) >= 3 and ph["cumulative_tracking_error"][2] < pp["cumulative_tracking_error"][2]
+        cte = (
+            both
+            and len(ph["cumulative_tracking_error"]) >= 3
+            and ph["cumulative_tracking_error"][2] < pp["cumulative_tracking_error"][2]
+        )
         sines = summary.get("measurement_sine", {}).get("robust", {})
         largest = {c: (r.get("max") if r else None) for c, r in sines.items()}
         out["persistent_hinf"] = {
             "ok": bool(both and closer and cte and ph["steps"] >= 10),
-            "hinf": {"completed": ph["completed"], "steps": ph["steps"], "fall_reason": ph["fall_reason"], "time_10_steps": ph["time_10_steps"]},
-            "pd": {"completed": pp["completed"], "steps": pp["steps"], "fall_reason": pp["fall_reason"], "time_10_steps": pp["time_10_steps"]},
+            "hinf": {
+                "completed": ph["completed"],
+                "steps": ph["steps"],
+                "fall_reason": ph["fall_reason"],
+                "time_10_steps": ph["time_10_steps"],
+            },
+            "pd": {
+                "completed": pp["completed"],
+                "steps": pp["steps"],
+                "fall_reason": pp["fall_reason"],
+                "time_10_steps": pp["time_10_steps"],
+            },
             "largest_sine_survived_rad": largest,
             # the same sensors (joint positions only): H-inf output feedback against PD + Luenberger
-            "hinf_survives_more_than_pd": bool(largest and (largest.get("hinf_output_feedback") or 0.0) > (largest.get("pd_luenberger") or 0.0)),
-            "hinf_survives_at_least_pd": bool(largest and (largest.get("hinf_output_feedback") or 0.0) >= (largest.get("pd_luenberger") or 0.0)),
+            "hinf_survives_more_than_pd": bool(
+                largest and (largest.get("hinf_output_feedback") or 0.0) > (largest.get("pd_luenberger") or 0.0)
+            ),
+            "hinf_survives_at_least_pd": bool(
+                largest and (largest.get("hinf_output_feedback") or 0.0) >= (largest.get("pd_luenberger") or 0.0)
+            ),
             # any sensors: the largest amplitude is an H-infinity design's (state feedback measures velocities too)
-            "an_hinf_design_survives_the_largest": bool(largest and max((largest.get(c) or 0.0) for c in ("hinf_output_feedback", "hinf_state_feedback"))
-                                                        >= max((largest.get(c) or 0.0) for c in ("pd_luenberger", "hzd"))),
+            "an_hinf_design_survives_the_largest": bool(
+                largest
+                and max((largest.get(c) or 0.0) for c in ("hinf_output_feedback", "hinf_state_feedback"))
+                >= max((largest.get(c) or 0.0) for c in ("pd_luenberger", "hzd"))
+            ),
         }
     return out
 
@@ -1078,7 +1352,9 @@ def _riccati_summary(sol) -> dict:
     }
 
 
-def _figure_jobs(gait, synth: _Syntheses, runs: dict, paper_runs: dict, recovery: dict, runs_dir: Path, diagnosis: dict | None = None) -> list:
+def _figure_jobs(
+    gait, synth: _Syntheses, runs: dict, paper_runs: dict, recovery: dict, runs_dir: Path, diagnosis: dict | None = None
+) -> list:
     """``(key, inputs, draw)`` of every figure: ``draw(path)`` writes ``<key>.png``; ``inputs`` (JSON) is what its digest covers."""
     from . import figures as F
     from .robustness import gain_profile as _profile
@@ -1086,7 +1362,15 @@ def _figure_jobs(gait, synth: _Syntheses, runs: dict, paper_runs: dict, recovery
     jobs = []
 
     def job(key, inputs, fn, *args, **kw):
-        jobs.append((key, inputs, lambda path: fn(*(a() if callable(a) and getattr(a, "_lazy", False) else a for a in args), path=path, **kw)))
+        jobs.append(
+            (
+                key,
+                inputs,
+                lambda path: fn(
+                    *(a() if callable(a) and getattr(a, "_lazy", False) else a for a in args), path=path, **kw
+                ),
+            )
+        )
 
     def lazy(f):
         f._lazy = True
@@ -1101,45 +1385,188 @@ def _figure_jobs(gait, synth: _Syntheses, runs: dict, paper_runs: dict, recovery
     sf = lambda v: synth.get().state_feedback(controller_config("hinf_output_feedback", gait, v))  # noqa: E731
     paper_ric = lazy(lambda: sf("paper").riccati)
     robust_ric = lazy(lambda: sf("robust").riccati)
-    job("fig03_riccati_eigenvalues", synth.digest, F.riccati_eigenvalues, paper_ric, steps=2, title="Fig. 3: eigenvalues of P(t) over two steps (paper design)")
-    job("fig03b_riccati_eigenvalues_robust", synth.digest, F.riccati_eigenvalues, robust_ric, steps=2, title="Fig. 3, robust design (blended jump): eigenvalues of P(t) over two steps")
+    job(
+        "fig03_riccati_eigenvalues",
+        synth.digest,
+        F.riccati_eigenvalues,
+        paper_ric,
+        steps=2,
+        title="Fig. 3: eigenvalues of P(t) over two steps (paper design)",
+    )
+    job(
+        "fig03b_riccati_eigenvalues_robust",
+        synth.digest,
+        F.riccati_eigenvalues,
+        robust_ric,
+        steps=2,
+        title="Fig. 3, robust design (blended jump): eigenvalues of P(t) over two steps",
+    )
     if res("undisturbed") is not None:
-        job("fig04_phase_plane_undisturbed", ins(("undisturbed", runs)), F.phase_plane, [("H-inf output feedback", res("undisturbed"))], gait, title="Fig. 4: undisturbed, 5 % off the orbit, 18 steps")
-        pair = [("H-inf output feedback", res("undisturbed"))] + ([("paper configuration", res("undisturbed", paper_runs))] if res("undisturbed", paper_runs) is not None else [])
-        job("fig05_poincare_undisturbed", ins(("undisturbed", runs), ("undisturbed", paper_runs)), F.poincare_map, pair, gait, title="Fig. 5: Poincaré map at theta = pi/2, undisturbed")
-        job("fig06_joints_undisturbed", ins(("undisturbed", runs)), F.joint_positions, res("undisturbed"), gait, steps=4, title="Fig. 6: joint positions, first four steps")
+        job(
+            "fig04_phase_plane_undisturbed",
+            ins(("undisturbed", runs)),
+            F.phase_plane,
+            [("H-inf output feedback", res("undisturbed"))],
+            gait,
+            title="Fig. 4: undisturbed, 5 % off the orbit, 18 steps",
+        )
+        pair = [("H-inf output feedback", res("undisturbed"))] + (
+            [("paper configuration", res("undisturbed", paper_runs))]
+            if res("undisturbed", paper_runs) is not None
+            else []
+        )
+        job(
+            "fig05_poincare_undisturbed",
+            ins(("undisturbed", runs), ("undisturbed", paper_runs)),
+            F.poincare_map,
+            pair,
+            gait,
+            title="Fig. 5: Poincaré map at theta = pi/2, undisturbed",
+        )
+        job(
+            "fig06_joints_undisturbed",
+            ins(("undisturbed", runs)),
+            F.joint_positions,
+            res("undisturbed"),
+            gait,
+            steps=4,
+            title="Fig. 6: joint positions, first four steps",
+        )
     if res("imu_1pct") is not None:
-        job("fig08_phase_plane_imu_1pct", ins(("imu_1pct", runs)), F.phase_plane, [("IMU 1 %", res("imu_1pct"))], gait, title="Fig. 8: q1 from an IMU, 1 % noise, 8 steps")
+        job(
+            "fig08_phase_plane_imu_1pct",
+            ins(("imu_1pct", runs)),
+            F.phase_plane,
+            [("IMU 1 %", res("imu_1pct"))],
+            gait,
+            title="Fig. 8: q1 from an IMU, 1 % noise, 8 steps",
+        )
         r = res("imu_10pct")
         if r is not None:
-            job("fig09_q1_estimate_imu_10pct", ins(("imu_10pct", runs)), F.q1_estimate, r, r.measurement[:, 0], step=1, title="Fig. 9: q1 measured (IMU, 10 %), estimated and true, one step")
-            job("fig10_poincare_imu", ins(("imu_1pct", runs), ("imu_10pct", runs)), F.poincare_map, [("IMU 1 %", res("imu_1pct")), ("IMU 10 %", r)], gait, title="Fig. 10: Poincaré map with IMU noise")
-    labels = (("5 deg once", "slope_5"), ("-2 then 10 deg", "slope_m2_10"), ("alternating -5/5 deg", "slope_alternating_5"))
+            job(
+                "fig09_q1_estimate_imu_10pct",
+                ins(("imu_10pct", runs)),
+                F.q1_estimate,
+                r,
+                r.measurement[:, 0],
+                step=1,
+                title="Fig. 9: q1 measured (IMU, 10 %), estimated and true, one step",
+            )
+            job(
+                "fig10_poincare_imu",
+                ins(("imu_1pct", runs), ("imu_10pct", runs)),
+                F.poincare_map,
+                [("IMU 1 %", res("imu_1pct")), ("IMU 10 %", r)],
+                gait,
+                title="Fig. 10: Poincaré map with IMU noise",
+            )
+    labels = (
+        ("5 deg once", "slope_5"),
+        ("-2 then 10 deg", "slope_m2_10"),
+        ("alternating -5/5 deg", "slope_alternating_5"),
+    )
     slope_runs = [(lbl, res(n)) for lbl, n in labels if res(n) is not None]
     if slope_runs:
-        job("fig12_poincare_slopes", ins(*[(n, runs) for _, n in labels]), F.poincare_map, slope_runs, gait, title="Fig. 12: Poincaré maps on virtual slopes, 12 steps (robust default)")
+        job(
+            "fig12_poincare_slopes",
+            ins(*[(n, runs) for _, n in labels]),
+            F.poincare_map,
+            slope_runs,
+            gait,
+            title="Fig. 12: Poincaré maps on virtual slopes, 12 steps (robust default)",
+        )
     slope_paper = [(lbl, res(n, paper_runs)) for lbl, n in labels if res(n, paper_runs) is not None]
     if slope_paper:
-        job("fig12b_poincare_slopes_paper", ins(*[(n, paper_runs) for _, n in labels]), F.poincare_map, slope_paper, gait, title="Fig. 12, paper configuration: Poincaré maps on virtual slopes")
+        job(
+            "fig12b_poincare_slopes_paper",
+            ins(*[(n, paper_runs) for _, n in labels]),
+            F.poincare_map,
+            slope_paper,
+            gait,
+            title="Fig. 12, paper configuration: Poincaré maps on virtual slopes",
+        )
     if res("friction") is not None:
-        job("fig13_phase_plane_friction", ins(("friction", runs)), F.phase_plane, [("Coulomb friction", res("friction"))], gait, title="Fig. 13: Coulomb friction on the actuated joints")
+        job(
+            "fig13_phase_plane_friction",
+            ins(("friction", runs)),
+            F.phase_plane,
+            [("Coulomb friction", res("friction"))],
+            gait,
+            title="Fig. 13: Coulomb friction on the actuated joints",
+        )
     if res("sample_1ms") is not None:
-        job("fig14_phase_plane_1ms", ins(("sample_1ms", runs)), F.phase_plane, [("1 ms", res("sample_1ms"))], gait, title="Fig. 14: controller sample time 1 ms")
+        job(
+            "fig14_phase_plane_1ms",
+            ins(("sample_1ms", runs)),
+            F.phase_plane,
+            [("1 ms", res("sample_1ms"))],
+            gait,
+            title="Fig. 14: controller sample time 1 ms",
+        )
     if res("sample_10ms") is not None:
-        job("fig15_phase_plane_10ms", ins(("sample_10ms", runs)), F.phase_plane, [("10 ms", res("sample_10ms"))], gait, title="Fig. 15: controller sample time 10 ms")
+        job(
+            "fig15_phase_plane_10ms",
+            ins(("sample_10ms", runs)),
+            F.phase_plane,
+            [("10 ms", res("sample_10ms"))],
+            gait,
+            title="Fig. 15: controller sample time 10 ms",
+        )
     if res("persistent_hinf") is not None:
-        job("fig16_phase_plane_persistent", ins(("persistent_hinf", runs)), F.phase_plane, [("H-inf, persistent disturbances", res("persistent_hinf"))], gait, title="Fig. 16: persistent disturbances")
-        job("fig17_estimation_error_persistent", ins(("persistent_hinf", runs)), F.estimation_error, res("persistent_hinf"), which="velocity", title="Fig. 17: velocity estimation errors, persistent disturbances")
+        job(
+            "fig16_phase_plane_persistent",
+            ins(("persistent_hinf", runs)),
+            F.phase_plane,
+            [("H-inf, persistent disturbances", res("persistent_hinf"))],
+            gait,
+            title="Fig. 16: persistent disturbances",
+        )
+        job(
+            "fig17_estimation_error_persistent",
+            ins(("persistent_hinf", runs)),
+            F.estimation_error,
+            res("persistent_hinf"),
+            which="velocity",
+            title="Fig. 17: velocity estimation errors, persistent disturbances",
+        )
     names = (("H-inf", "persistent_hinf"), ("PD + Luenberger", "persistent_pd"))
     pair = [(lbl, res(n)) for lbl, n in names if res(n) is not None]
     if pair:
-        job("fig18_poincare_hinf_vs_pd", ins(*[(n, runs) for _, n in names]), F.poincare_map, pair, gait, title="Fig. 18: Poincaré maps, H-inf vs PD, persistent disturbances")
-        job("fig19_cumulative_tracking_error", ins(*[(n, runs) for _, n in names]), F.cumulative_tracking_error, pair, gait, title="Fig. 19: cumulative tracking error, H-inf vs PD")
+        job(
+            "fig18_poincare_hinf_vs_pd",
+            ins(*[(n, runs) for _, n in names]),
+            F.poincare_map,
+            pair,
+            gait,
+            title="Fig. 18: Poincaré maps, H-inf vs PD, persistent disturbances",
+        )
+        job(
+            "fig19_cumulative_tracking_error",
+            ins(*[(n, runs) for _, n in names]),
+            F.cumulative_tracking_error,
+            pair,
+            gait,
+            title="Fig. 19: cumulative tracking error, H-inf vs PD",
+        )
     names = (("H-inf", "persistent_hinf_partial"), ("PD + Luenberger", "persistent_pd_partial"))
     extra = [(lbl, res(n)) for lbl, n in names if res(n) is not None]
     if len(extra) == 2:
-        job("fig18b_poincare_hinf_vs_pd_partial", ins(*[(n, runs) for _, n in names]), F.poincare_map, extra, gait, title="Fig. 18 variant (5 N at the hip, 5 % velocity-estimate error): H-inf vs PD")
-        job("fig19b_cumulative_tracking_error_partial", ins(*[(n, runs) for _, n in names]), F.cumulative_tracking_error, extra, gait, title="Fig. 19 variant (5 N at the hip, 5 % velocity-estimate error): H-inf vs PD")
+        job(
+            "fig18b_poincare_hinf_vs_pd_partial",
+            ins(*[(n, runs) for _, n in names]),
+            F.poincare_map,
+            extra,
+            gait,
+            title="Fig. 18 variant (5 N at the hip, 5 % velocity-estimate error): H-inf vs PD",
+        )
+        job(
+            "fig19b_cumulative_tracking_error_partial",
+            ins(*[(n, runs) for _, n in names]),
+            F.cumulative_tracking_error,
+            extra,
+            gait,
+            title="Fig. 19 variant (5 N at the hip, 5 % velocity-estimate error): H-inf vs PD",
+        )
     labels = {"hinf_output_feedback": "H-inf output feedback", "pd_luenberger": "PD + Luenberger", "hzd": "HZD"}
     panels, used = [], []
     for kind, ptitle in (("push", "after a 10 N s push at mid-step 1"), ("slope", "after one 5° up-slope step")):
@@ -1149,10 +1576,27 @@ def _figure_jobs(gait, synth: _Syntheses, runs: dict, paper_runs: dict, recovery
         if rr:
             panels.append((ptitle, rr))
     if panels:
-        job("fig_speed_recovery", ins(*used), F.speed_recovery, panels, float(gait.speed), title="Speed recovery (robust default configuration of each controller)")
-    profiles = lazy(lambda: [("paper design (jump F)", _profile(sf("paper"))), ("robust design (jump Pi F)", _profile(sf("robust")))])
+        job(
+            "fig_speed_recovery",
+            ins(*used),
+            F.speed_recovery,
+            panels,
+            float(gait.speed),
+            title="Speed recovery (robust default configuration of each controller)",
+        )
+    profiles = lazy(
+        lambda: [
+            ("paper design (jump F)", _profile(sf("paper"))),
+            ("robust design (jump Pi F)", _profile(sf("robust"))),
+        ]
+    )
     job("fig_gains_near_impact", synth.digest, F.gain_profiles, profiles)
     if diagnosis:
         names = sorted(diagnosis)
-        job("fig_estimation_diagnosis", ins(*[(n, diagnosis) for n in names]), figure_estimation, {n: diagnosis[n].result for n in names})
+        job(
+            "fig_estimation_diagnosis",
+            ins(*[(n, diagnosis) for n in names]),
+            figure_estimation,
+            {n: diagnosis[n].result for n in names},
+        )
     return jobs

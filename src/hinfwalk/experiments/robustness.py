@@ -39,7 +39,13 @@ __all__ = [
 ]
 
 
-def largest_survived(survives: Callable[[float], tuple[bool, str | None]], *, high: float, resolution: float, scan_step: float | None = None) -> dict:
+def largest_survived(
+    survives: Callable[[float], tuple[bool, str | None]],
+    *,
+    high: float,
+    resolution: float,
+    scan_step: float | None = None,
+) -> dict:
     """Largest magnitude in [0, high] for which ``survives(m)`` holds, by bisection.
 
     Survival need not be monotone in the magnitude (a larger slope can be
@@ -78,7 +84,14 @@ def largest_survived(survives: Callable[[float], tuple[bool, str | None]], *, hi
 
     ok0, why0 = test(0.0)
     if not ok0:
-        return {"max": None, "first_failure": 0.0, "fall_reason": why0, "evaluations": len(seen), "resolution": resolution, "capped": False}
+        return {
+            "max": None,
+            "first_failure": 0.0,
+            "fall_reason": why0,
+            "evaluations": len(seen),
+            "resolution": resolution,
+            "capped": False,
+        }
     lo, hi, reason = 0.0, high, None
     if scan_step is not None:
         if not scan_step > 0:
@@ -94,7 +107,15 @@ def largest_survived(survives: Callable[[float], tuple[bool, str | None]], *, hi
     if reason is None:
         ok, why = test(high)
         if ok:
-            return {"max": high, "first_failure": None, "fall_reason": None, "evaluations": len(seen), "resolution": resolution, "capped": True, "scan_step": scan_step}
+            return {
+                "max": high,
+                "first_failure": None,
+                "fall_reason": None,
+                "evaluations": len(seen),
+                "resolution": resolution,
+                "capped": True,
+                "scan_step": scan_step,
+            }
         reason = why
     while hi - lo > resolution:
         mid = 0.5 * (lo + hi)
@@ -103,10 +124,28 @@ def largest_survived(survives: Callable[[float], tuple[bool, str | None]], *, hi
             lo = mid
         else:
             hi, reason = mid, why
-    return {"max": lo, "first_failure": hi, "fall_reason": reason, "evaluations": len(seen), "resolution": resolution, "capped": False, "scan_step": scan_step}
+    return {
+        "max": lo,
+        "first_failure": hi,
+        "fall_reason": reason,
+        "evaluations": len(seen),
+        "resolution": resolution,
+        "capped": False,
+        "scan_step": scan_step,
+    }
 
 
-def max_slope(controller, gait: Gait, *, direction: float, steps: int = 8, tol_deg: float = 0.25, hi_deg: float = 30.0, scan_deg: float | None = 1.0, options: SimOptions | None = None) -> dict:
+def max_slope(
+    controller,
+    gait: Gait,
+    *,
+    direction: float,
+    steps: int = 8,
+    tol_deg: float = 0.25,
+    hi_deg: float = 30.0,
+    scan_deg: float | None = 1.0,
+    options: SimOptions | None = None,
+) -> dict:
     """Largest single-step virtual slope (degrees; first step only, flat after) that ``controller`` survives.
 
     ``direction`` is +1 (up) or -1 (down); a run survives if it completes
@@ -125,7 +164,14 @@ def max_slope(controller, gait: Gait, *, direction: float, steps: int = 8, tol_d
         return res.completed, res.fall_reason
 
     r = largest_survived(survives, high=hi_deg, resolution=tol_deg, scan_step=scan_deg)
-    out = {"max_deg": r["max"], "first_failure_deg": r["first_failure"], "fall_reason": r["fall_reason"], "evaluations": r["evaluations"], "tolerance_deg": tol_deg, "scan_deg": scan_deg}
+    out = {
+        "max_deg": r["max"],
+        "first_failure_deg": r["first_failure"],
+        "fall_reason": r["fall_reason"],
+        "evaluations": r["evaluations"],
+        "tolerance_deg": tol_deg,
+        "scan_deg": scan_deg,
+    }
     if r["max"] is None:
         out["note"] = "falls on flat ground"
     elif r["capped"]:
@@ -133,7 +179,9 @@ def max_slope(controller, gait: Gait, *, direction: float, steps: int = 8, tol_d
     return out
 
 
-def max_measurement_sine(scenario: Scenario, designs, *, high: float = 0.1, resolution: float = 0.0025, scan_step: float | None = 0.01) -> dict:
+def max_measurement_sine(
+    scenario: Scenario, designs, *, high: float = 0.1, resolution: float = 0.0025, scan_step: float | None = 0.01
+) -> dict:
     """Largest amplitude (rad) of the measurement sine of ``scenario`` that it survives (``steps`` steps), the rest unchanged.
 
     Amplitudes 0, 0.01, 0.02, ... rad (``scan_step``) are tried up to the first failure, then bisected to ``resolution``.
@@ -152,19 +200,40 @@ def max_measurement_sine(scenario: Scenario, designs, *, high: float = 0.1, reso
     return r
 
 
-def speed_recovery_scenarios(controller_types=("hinf_output_feedback", "pd_luenberger", "hzd"), *, push: float = 10.0, slope_deg: float = 5.0, steps: int = 10, variant: str = "robust") -> list[Scenario]:
+def speed_recovery_scenarios(
+    controller_types=("hinf_output_feedback", "pd_luenberger", "hzd"),
+    *,
+    push: float = 10.0,
+    slope_deg: float = 5.0,
+    steps: int = 10,
+    variant: str = "robust",
+) -> list[Scenario]:
     """Scenarios ``recovery_push_<type>`` (a forward push of ``push`` N s at mid-step 1) and ``recovery_slope_<type>`` (one step ``slope_deg`` up)."""
     out = []
     for t in controller_types:
         ctrl = {"type": t, "variant": variant}
-        out.append(scenario_from_dict({
-            "name": f"recovery_push_{t}" + ("" if variant == "robust" else f"-{variant}"), "title": f"speed recovery after a {push:g} N s push, {t}",
-            "steps": steps, "controller": ctrl, "disturbances": {"push": [push, 0.0]},
-        }))
-        out.append(scenario_from_dict({
-            "name": f"recovery_slope_{t}" + ("" if variant == "robust" else f"-{variant}"), "title": f"speed recovery after one {slope_deg:g} degree up-slope step, {t}",
-            "steps": steps, "controller": ctrl, "terrain": {"slopes_deg": [slope_deg]},
-        }))
+        out.append(
+            scenario_from_dict(
+                {
+                    "name": f"recovery_push_{t}" + ("" if variant == "robust" else f"-{variant}"),
+                    "title": f"speed recovery after a {push:g} N s push, {t}",
+                    "steps": steps,
+                    "controller": ctrl,
+                    "disturbances": {"push": [push, 0.0]},
+                }
+            )
+        )
+        out.append(
+            scenario_from_dict(
+                {
+                    "name": f"recovery_slope_{t}" + ("" if variant == "robust" else f"-{variant}"),
+                    "title": f"speed recovery after one {slope_deg:g} degree up-slope step, {t}",
+                    "steps": steps,
+                    "controller": ctrl,
+                    "terrain": {"slopes_deg": [slope_deg]},
+                }
+            )
+        )
     return out
 
 
@@ -204,7 +273,11 @@ def gain_profile(design) -> dict:
     inner = slice(0, len(t) - 1)
     mid = float(np.interp(0.5, s[inner], eta[inner]))
     return {
-        "t": t, "s": s, "eta": eta, "deta": deta, "I": kI,
+        "t": t,
+        "s": s,
+        "eta": eta,
+        "deta": deta,
+        "I": kI,
         "eta_mid": mid,
         "eta_ratio_0.9": float(np.interp(0.9, s[inner], eta[inner]) / mid),
         "eta_ratio_0.98": float(np.interp(0.98, s[inner], eta[inner]) / mid),

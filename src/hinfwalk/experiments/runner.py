@@ -8,7 +8,7 @@ one reproduction share them.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,8 +18,16 @@ from ..control.base import Controller
 from ..control.registry import build_controller
 from ..control.synthesis import Syntheses
 from ..gait.gait import Gait, load
-from ..sim import SimOptions, Simulator, SimResult
-from ..sim.disturbances import CompositeDisturbance, HipForce, HipPush, ImpactPerturbation, JointFriction, MeasurementBias, MeasurementSine
+from ..sim import SimOptions, SimResult, Simulator
+from ..sim.disturbances import (
+    CompositeDisturbance,
+    HipForce,
+    HipPush,
+    ImpactPerturbation,
+    JointFriction,
+    MeasurementBias,
+    MeasurementSine,
+)
 from ..sim.sensors import IMUSensor, JointSensor
 from ..sim.terrain import FlatGround, SlopeSequence
 from .metrics import run_metrics
@@ -69,7 +77,9 @@ def plant_model(scenario: Scenario, gait: Gait):
     from ..model import load as load_model
 
     desc = gait.model.description.perturbed(
-        torso_mass_factor=1 + p.torso_mass_error, leg_length_factor=1 + p.leg_length_error, torso_inertia_factor=1 + p.torso_inertia_error
+        torso_mass_factor=1 + p.torso_mass_error,
+        leg_length_factor=1 + p.leg_length_error,
+        torso_inertia_factor=1 + p.torso_inertia_error,
     )
     return load_model(desc)
 
@@ -109,16 +119,27 @@ def build(scenario: Scenario, designs: Syntheses, *, controller_builder=None):
     if d.impact_perturbation != 0:
         parts.append(ImpactPerturbation(fraction=d.impact_perturbation))
     if d.measurement_amplitude > 0:
-        parts.append(MeasurementSine(amplitude=d.measurement_amplitude, omega=d.measurement_omega, joints=scenario.measurement_joints()))
+        parts.append(
+            MeasurementSine(
+                amplitude=d.measurement_amplitude, omega=d.measurement_omega, joints=scenario.measurement_joints()
+            )
+        )
     if d.measurement_bias != 0:
         parts.append(MeasurementBias(bias=d.measurement_bias, joints=scenario.measurement_joints()))
     disturbance = CompositeDisturbance(parts) if parts else None
     s = scenario.sensor
     if s.type == "imu":
         if ctrl.measures_velocities:
-            raise ValueError(f"sensor.type = 'imu' measures positions only; controller {scenario.controller.type!r} needs velocities")
+            raise ValueError(
+                f"sensor.type = 'imu' measures positions only; controller {scenario.controller.type!r} needs velocities"
+            )
         sensor = IMUSensor(
-            precision=s.precision, range_g=s.range_g, q1_noise=s.q1_noise, noise_mode=s.noise_mode, sample_time=scenario.sample_time, disturbance=disturbance
+            precision=s.precision,
+            range_g=s.range_g,
+            q1_noise=s.q1_noise,
+            noise_mode=s.noise_mode,
+            sample_time=scenario.sample_time,
+            disturbance=disturbance,
         )
     else:
         sensor = JointSensor(velocities=ctrl.measures_velocities, position_noise=s.position_noise)
@@ -155,7 +176,10 @@ class ScenarioRun:
         stem = stem or self.scenario.name
         folder.mkdir(parents=True, exist_ok=True)
         self.result.save(folder / stem)
-        return atomic_write_json(folder / f"{stem}.metrics.json", {"digest": self.scenario.digest(), "scenario": self.scenario.model_dump(), "metrics": self.metrics})
+        return atomic_write_json(
+            folder / f"{stem}.metrics.json",
+            {"digest": self.scenario.digest(), "scenario": self.scenario.model_dump(), "metrics": self.metrics},
+        )
 
     @classmethod
     def load(cls, folder: str | Path, scenario: Scenario) -> "ScenarioRun | None":
@@ -175,12 +199,18 @@ class ScenarioRun:
 
 def scenario_options(scenario: Scenario, **overrides) -> SimOptions:
     """Simulator options of a scenario: its contact model and ground friction, 3 s per step at most."""
-    kw = {"max_step_time": 3.0, "contact": scenario.contact, "friction_coefficient": scenario.terrain.friction_coefficient}
+    kw = {
+        "max_step_time": 3.0,
+        "contact": scenario.contact,
+        "friction_coefficient": scenario.terrain.friction_coefficient,
+    }
     kw.update(overrides)
     return SimOptions(**kw)
 
 
-def run_scenario(scenario: Scenario, designs: Syntheses | None = None, *, progress=None, options: SimOptions | None = None) -> ScenarioRun:
+def run_scenario(
+    scenario: Scenario, designs: Syntheses | None = None, *, progress=None, options: SimOptions | None = None
+) -> ScenarioRun:
     """Simulate one scenario (designs synthesized on demand and cached), on the engine it names.
 
     Parameters
@@ -207,8 +237,19 @@ def run_scenario(scenario: Scenario, designs: Syntheses | None = None, *, progre
         return run
     ctrl, sensor, dist, terrain, q0, dq0 = build(scenario, designs)
     opts = options if options is not None else scenario_options(scenario)
-    sim = Simulator(plant_model(scenario, designs.gait), ctrl, sample_time=scenario.sample_time, sensor=sensor, disturbance=dist, terrain=terrain, options=opts, mode=scenario.mode)
-    res = sim.run(q0, dq0, steps=scenario.steps, seed=scenario.seed, progress=progress, t_max=3.0 * scenario.steps + 2.0)
+    sim = Simulator(
+        plant_model(scenario, designs.gait),
+        ctrl,
+        sample_time=scenario.sample_time,
+        sensor=sensor,
+        disturbance=dist,
+        terrain=terrain,
+        options=opts,
+        mode=scenario.mode,
+    )
+    res = sim.run(
+        q0, dq0, steps=scenario.steps, seed=scenario.seed, progress=progress, t_max=3.0 * scenario.steps + 2.0
+    )
     run = ScenarioRun(scenario=scenario, result=res, metrics=run_metrics(res, designs.gait), controller=ctrl)
     _describe(run, scenario, designs.gait.model, "rigid")
     return run

@@ -40,7 +40,16 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_serial
 
 from ..control.config import RHO_MAX, ControllerConfig, resolve_table
 
-__all__ = ["Scenario", "load_scenario", "list_scenarios", "ScenarioError", "scenario_from_dict", "robot_description", "RHO_MAX", "MAX_SLOPES"]
+__all__ = [
+    "Scenario",
+    "load_scenario",
+    "list_scenarios",
+    "ScenarioError",
+    "scenario_from_dict",
+    "robot_description",
+    "RHO_MAX",
+    "MAX_SLOPES",
+]
 
 
 @functools.lru_cache(maxsize=64)
@@ -79,7 +88,9 @@ class InitialSpec(_Strict):
     """Initial condition: plant and observer."""
 
     deviation: float = Field(0.0, ge=0.0, le=0.3, description="relative deviation of the plant's start-of-step state")
-    velocity_estimate_error: float = Field(0.0, ge=-0.5, le=0.5, description="relative error of the observer's initial velocities")
+    velocity_estimate_error: float = Field(
+        0.0, ge=-0.5, le=0.5, description="relative error of the observer's initial velocities"
+    )
 
 
 class SensorSpec(_Strict):
@@ -96,20 +107,33 @@ class SensorSpec(_Strict):
 class DisturbanceSpec(_Strict):
     """Persistent disturbances (sections 5.4.4, 5.4.6) and a push."""
 
-    hip_force: tuple[float, float] = Field((0.0, 0.0), description="constant force at the hip (N) during single support")
+    hip_force: tuple[float, float] = Field(
+        (0.0, 0.0), description="constant force at the hip (N) during single support"
+    )
     push: tuple[float, float] = Field((0.0, 0.0), description="impulse (N s) of a short push at the hip")
     push_time: float = Field(0.84375, ge=0.0, le=1000.0, description="s; default: the middle of the second step")
     push_duration: float = Field(0.01, gt=0.0, le=1.0, description="s")
-    friction_scale: float = Field(1.0, ge=0.0, le=100.0, description="factor on the Coulomb coefficients (with friction = true)")
+    friction_scale: float = Field(
+        1.0, ge=0.0, le=100.0, description="factor on the Coulomb coefficients (with friction = true)"
+    )
     friction: bool = Field(False, description="Coulomb friction (88) on the actuated joints")
     friction_coefficients: tuple[float, ...] | None = Field(
-        None, description="Coulomb coefficients (N m) of (88), one per coordinate (q1 first); default: the robot's disturbances.joint_friction"
+        None,
+        description="Coulomb coefficients (N m) of (88), one per coordinate (q1 first); default: the robot's disturbances.joint_friction",
     )
-    impact_perturbation: float = Field(0.0, ge=-0.5, le=0.5, description="relative change of the post-impact velocities")
-    measurement_amplitude: float = Field(0.0, ge=0.0, le=1.0, description="w_y = A sin(omega t) on every measured position (rad)")
+    impact_perturbation: float = Field(
+        0.0, ge=-0.5, le=0.5, description="relative change of the post-impact velocities"
+    )
+    measurement_amplitude: float = Field(
+        0.0, ge=0.0, le=1.0, description="w_y = A sin(omega t) on every measured position (rad)"
+    )
     measurement_omega: float = Field(2.0, gt=0.0, le=1000.0, description="rad/s")
-    measurement_joints: tuple[int, ...] | None = Field(None, description="which measured positions (0 = q1) get the sine and the bias; default: all")
-    measurement_bias: float = Field(0.0, ge=-0.5, le=0.5, description="constant offset on the measured positions (rad): a sensor bias")
+    measurement_joints: tuple[int, ...] | None = Field(
+        None, description="which measured positions (0 = q1) get the sine and the bias; default: all"
+    )
+    measurement_bias: float = Field(
+        0.0, ge=-0.5, le=0.5, description="constant offset on the measured positions (rad): a sensor bias"
+    )
 
     @field_validator("hip_force", "push", "friction_coefficients")
     @classmethod
@@ -117,7 +141,9 @@ class DisturbanceSpec(_Strict):
         if v is not None and any(not math.isfinite(x) or abs(x) > 1e5 for x in v):
             raise ValueError(f"{info.field_name} entries must be finite numbers of magnitude <= 1e5; got {v}")
         if info.field_name == "friction_coefficients" and v is not None and any(x < 0 for x in v):
-            raise ValueError(f"friction_coefficients entries are Coulomb magnitudes (N m), >= 0 (the sign follows the motion); got {v}")
+            raise ValueError(
+                f"friction_coefficients entries are Coulomb magnitudes (N m), >= 0 (the sign follows the motion); got {v}"
+            )
         return v
 
     @field_validator("measurement_joints")
@@ -133,7 +159,12 @@ class TerrainSpec(_Strict):
 
     slopes_deg: tuple[float, ...] = ()
     repeat: bool = False
-    friction_coefficient: float | None = Field(None, gt=0.0, le=10.0, description="ground Coulomb coefficient mu; default the robot's contact.friction_coefficient")
+    friction_coefficient: float | None = Field(
+        None,
+        gt=0.0,
+        le=10.0,
+        description="ground Coulomb coefficient mu; default the robot's contact.friction_coefficient",
+    )
 
     @field_validator("slopes_deg")
     @classmethod
@@ -150,8 +181,12 @@ class PlantSpec(_Strict):
     """The simulated robot, when it differs from the controller's model (model mismatch)."""
 
     torso_mass_error: float = Field(0.0, gt=-0.9, le=5.0, description="relative change of the torso mass (0.1 = +10 %)")
-    torso_inertia_error: float = Field(0.0, gt=-0.9, le=10.0, description="relative change of the torso's inertia about its CoM (mass and CoM kept)")
-    leg_length_error: float = Field(0.0, ge=-0.5, le=0.5, description="relative change of the femur and tibia lengths (and their CoM distances)")
+    torso_inertia_error: float = Field(
+        0.0, gt=-0.9, le=10.0, description="relative change of the torso's inertia about its CoM (mass and CoM kept)"
+    )
+    leg_length_error: float = Field(
+        0.0, ge=-0.5, le=0.5, description="relative change of the femur and tibia lengths (and their CoM distances)"
+    )
 
 
 class Scenario(_Strict):
@@ -162,14 +197,26 @@ class Scenario(_Strict):
     description: str = ""
     paper: str = Field("", description="where in the paper (section, figures)")
     claim: str = Field("", description="what the paper reports for it")
-    robot: str = Field("rabbit", min_length=1, description="a shipped robot (hinfwalk robots list) or a robot description file (.toml, .urdf)")
-    gait: str | None = Field(None, min_length=1, description="a shipped gait name or a path to a gait JSON file; default: the robot's shipped gait")
+    robot: str = Field(
+        "rabbit",
+        min_length=1,
+        description="a shipped robot (hinfwalk robots list) or a robot description file (.toml, .urdf)",
+    )
+    gait: str | None = Field(
+        None,
+        min_length=1,
+        description="a shipped gait name or a path to a gait JSON file; default: the robot's shipped gait",
+    )
     steps: int = Field(10, ge=1, le=500, strict=True, description="steps to walk (an integer: true is not 1)")
     seed: int = Field(0, ge=0, strict=True)
     sample_time: float = Field(1e-3, description="controller sample time (s), in [1e-4, 0.1]")
     mode: Literal["sampled", "continuous"] = "sampled"
-    contact: Literal["unilateral", "pinned"] = Field("unilateral", description="stance contact: unilateral with friction (falls), or pinned (violations counted)")
-    engine: Literal["rigid", "mujoco"] = Field("rigid", description="the simulator: hinfwalk's rigid-impact one, or MuJoCo's soft contact")
+    contact: Literal["unilateral", "pinned"] = Field(
+        "unilateral", description="stance contact: unilateral with friction (falls), or pinned (violations counted)"
+    )
+    engine: Literal["rigid", "mujoco"] = Field(
+        "rigid", description="the simulator: hinfwalk's rigid-impact one, or MuJoCo's soft contact"
+    )
     controller: ControllerConfig = Field(
         default_factory=lambda: ControllerConfig.from_table({}, robot_description("rabbit")),
         description="the controller's configuration: its type, variant and fields (hinfwalk.control.config; unset fields by the precedence rule)",
@@ -212,7 +259,10 @@ class Scenario(_Strict):
         try:
             filled = ControllerConfig.from_table(table, desc, data.get("sample_time", 1e-3))
         except ValidationError:
-            return {**data, "controller": resolve_table(table, desc, data.get("sample_time", 1e-3))}  # validated again: the errors name the fields
+            return {
+                **data,
+                "controller": resolve_table(table, desc, data.get("sample_time", 1e-3)),
+            }  # validated again: the errors name the fields
         except ValueError as exc:
             raise ValueError(str(exc)) from None
         return {**data, "controller": filled}
@@ -240,7 +290,7 @@ class Scenario(_Strict):
         if name not in shipped_gaits():
             raise ValueError(
                 f"robot {robot!r} has no shipped gait (shipped: {shipped_gaits()}); optimize one with "
-                f"`hinfwalk gait optimize --robot {robot} --out gait.json` and set gait = \"gait.json\""
+                f'`hinfwalk gait optimize --robot {robot} --out gait.json` and set gait = "gait.json"'
             )
         return {**data, "gait": name}
 
@@ -270,11 +320,17 @@ class Scenario(_Strict):
         r = self.controller
         d = self.disturbances
         if d.friction_coefficients is not None and len(d.friction_coefficients) != n:
-            raise ValueError(f"disturbances.friction_coefficients must have {n} entries (one per coordinate of {desc.name}, q1 first); got {len(d.friction_coefficients)}")
+            raise ValueError(
+                f"disturbances.friction_coefficients must have {n} entries (one per coordinate of {desc.name}, q1 first); got {len(d.friction_coefficients)}"
+            )
         if d.friction and d.friction_coefficients is None and desc.disturbances.joint_friction is None:
-            raise ValueError(f"disturbances.friction = true needs disturbances.friction_coefficients ({n} values): robot {desc.name!r} gives no joint_friction")
+            raise ValueError(
+                f"disturbances.friction = true needs disturbances.friction_coefficients ({n} values): robot {desc.name!r} gives no joint_friction"
+            )
         if d.measurement_joints is not None and any(j >= n for j in d.measurement_joints):
-            raise ValueError(f"disturbances.measurement_joints must be indices in 0..{n - 1} (robot {desc.name!r} has {n} coordinates); got {d.measurement_joints}")
+            raise ValueError(
+                f"disturbances.measurement_joints must be indices in 0..{n - 1} (robot {desc.name!r} has {n} coordinates); got {d.measurement_joints}"
+            )
         from ..gait.gait import gait_robot
 
         try:
@@ -286,15 +342,25 @@ class Scenario(_Strict):
                 f"gait {self.gait!r} was designed for robot {gait_name!r}, not for robot {self.robot!r} (their descriptions differ): "
                 f"optimize a gait for it (`hinfwalk gait optimize --robot {self.robot} --out gait.json`)"
             )
-        mu = self.terrain.friction_coefficient if self.terrain.friction_coefficient is not None else desc.contact.friction_coefficient
+        mu = (
+            self.terrain.friction_coefficient
+            if self.terrain.friction_coefficient is not None
+            else desc.contact.friction_coefficient
+        )
         if r.contact_aware and r.mu_c >= mu:
-            raise ValueError(f"controller.mu_c = {r.mu_c} must be below the ground's friction coefficient mu = {mu} (terrain.friction_coefficient)")
+            raise ValueError(
+                f"controller.mu_c = {r.mu_c} must be below the ground's friction coefficient mu = {mu} (terrain.friction_coefficient)"
+            )
         if self.engine == "mujoco" and (self.contact == "pinned" or self.mode == "continuous"):
-            raise ValueError("engine = 'mujoco' needs contact = 'unilateral' and mode = 'sampled' (MuJoCo's contacts are unilateral, its loop is sampled)")
+            raise ValueError(
+                "engine = 'mujoco' needs contact = 'unilateral' and mode = 'sampled' (MuJoCo's contacts are unilateral, its loop is sampled)"
+            )
         from ..control.registry import controller_entry
 
         if self.sensor.type == "imu" and controller_entry(self.controller.type).measures_velocities:
-            raise ValueError(f"sensor.type = 'imu' measures positions only; controller.type = {self.controller.type!r} needs velocities (use hinf_output_feedback or pd_luenberger)")
+            raise ValueError(
+                f"sensor.type = 'imu' measures positions only; controller.type = {self.controller.type!r} needs velocities (use hinf_output_feedback or pd_luenberger)"
+            )
         return self
 
     def digest(self) -> str:

@@ -46,12 +46,12 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
 from .._io import atomic_write_json, atomic_write_text
+from ..control.synthesis import Syntheses
 from ..sim.mujoco import ContactSettings, MuJoCoOptions, MuJoCoSimulator
 from ..sim.result import SimResult
 from . import runner as _runner
 from .figures import save_figure
 from .metrics import run_metrics
-from ..control.synthesis import Syntheses
 from .runner import ScenarioRun, build, load_gait
 from .schema import Scenario, load_scenario, scenario_from_dict
 
@@ -130,9 +130,13 @@ def run_scenario_mujoco(
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     if scenario.mode != "sampled":
-        raise ValueError(f"scenario.mode must be 'sampled' on MuJoCo (the continuous-time loop has no MuJoCo counterpart); got {scenario.mode!r}")
+        raise ValueError(
+            f"scenario.mode must be 'sampled' on MuJoCo (the continuous-time loop has no MuJoCo counterpart); got {scenario.mode!r}"
+        )
     if getattr(scenario, "contact", "unilateral") == "pinned":
-        raise ValueError("scenario.contact = 'pinned' has no MuJoCo counterpart (MuJoCo's contacts are unilateral); use 'unilateral'")
+        raise ValueError(
+            "scenario.contact = 'pinned' has no MuJoCo counterpart (MuJoCo's contacts are unilateral); use 'unilateral'"
+        )
     if designs is None:
         designs = Syntheses(load_gait(scenario.gait))
     ctrl, sensor, dist, terrain, q0, dq0 = build(scenario, designs)
@@ -156,7 +160,9 @@ def run_scenario_mujoco(
         options=options if options is not None else MuJoCoOptions(max_step_time=3.0),
         torque_limit=limit,
     )
-    res = sim.run(q0, dq0, steps=scenario.steps, seed=scenario.seed, progress=progress, t_max=3.0 * scenario.steps + 2.0)
+    res = sim.run(
+        q0, dq0, steps=scenario.steps, seed=scenario.seed, progress=progress, t_max=3.0 * scenario.steps + 2.0
+    )
     return ScenarioRun(scenario=scenario, result=res, metrics=run_metrics(res, designs.gait), controller=ctrl)
 
 
@@ -249,13 +255,16 @@ def _compare(rigid: dict, mj: dict) -> dict:
         "mujoco_steps": mj["steps"],
         "period_diff_pct": _f(_pct(mj["period"], rigid["period"])),
         "step_length_diff_pct": _f(_pct(mj["step_length"], rigid["step_length"])),
-        "poincare_last_diff": _f(mj["poincare_last"] - rigid["poincare_last"]) if mj["poincare_last"] is not None and rigid["poincare_last"] is not None else None,
+        "poincare_last_diff": _f(mj["poincare_last"] - rigid["poincare_last"])
+        if mj["poincare_last"] is not None and rigid["poincare_last"] is not None
+        else None,
         "outcome_agrees": bool(agree),
     }
 
 
 def _explain(rigid: dict, mj: dict, r_res: SimResult, m_res: SimResult) -> str:
     """Why the engines disagree on the outcome: the fall reason and the contact evidence of both."""
+
     def forces(res: SimResult, t_end: float) -> str:
         g = res.grf
         sel = np.isfinite(g).all(axis=1) & (res.t <= t_end)
@@ -280,7 +289,9 @@ def _explain(rigid: dict, mj: dict, r_res: SimResult, m_res: SimResult) -> str:
             "may then slide, and the walk goes on as long as the slip stays below the fall threshold."
         )
     if mj["status"] == "fall" and "slipped" in (mj["fall_reason"] or ""):
-        lines.append("On MuJoCo the stance foot slid: the soft contact's impact (finite duration, torques during it) asks for more friction than the rigid impulse.")
+        lines.append(
+            "On MuJoCo the stance foot slid: the soft contact's impact (finite duration, torques during it) asks for more friction than the rigid impulse."
+        )
     return " ".join(lines)
 
 
@@ -399,7 +410,15 @@ def validate(
         comparisons.append(_compare(rr, mr))
         results[(typ, tuple(label.items()))] = (r.result, m.result)
         if not comparisons[-1]["outcome_agrees"]:
-            disagreements.append({**label, "controller": typ, "rigid": rr["status"], "mujoco": mr["status"], "why": _explain(rr, mr, r.result, m.result)})
+            disagreements.append(
+                {
+                    **label,
+                    "controller": typ,
+                    "rigid": rr["status"],
+                    "mujoco": mr["status"],
+                    "why": _explain(rr, mr, r.result, m.result),
+                }
+            )
 
     for typ in controllers:
         for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
@@ -432,7 +451,9 @@ def validate(
                     "step_length": mr["step_length"],
                     "period_diff_pct": _f(d_p),
                     "step_length_diff_pct": _f(d_l),
-                    "poincare_last_diff": _f(mr["poincare_last"] - rref["poincare_last"]) if mr["poincare_last"] is not None and rref["poincare_last"] is not None else None,
+                    "poincare_last_diff": _f(mr["poincare_last"] - rref["poincare_last"])
+                    if mr["poincare_last"] is not None and rref["poincare_last"] is not None
+                    else None,
                     "stance_slip_mm": mr["stance_slip_mm"],
                     "max_penetration_mm": mr["max_penetration_mm"],
                     "peak_normal_force": mr["peak_normal_force"],
@@ -456,7 +477,13 @@ def validate(
         for typ in controllers:
             for variant in soft_variants:
                 for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
-                    sc = _scenario(f"soft_{typ}_{variant}_{start}", typ, steps, dev, {**(controller_options or {}), "variant": variant})
+                    sc = _scenario(
+                        f"soft_{typ}_{variant}_{start}",
+                        typ,
+                        steps,
+                        dev,
+                        {**(controller_options or {}), "variant": variant},
+                    )
                     key = (typ, (("start", start),))
                     if variant == (controller_options or {}).get("variant", "robust") and key in results:
                         ref = results[key][0]
@@ -468,13 +495,25 @@ def validate(
                         say(f"soft impact {sc.name} timeconst={cs.timeconst:g} s dampratio={cs.dampratio:g}")
                         m = run_scenario_mujoco(sc, designs, cs).result
                         mr = run_record(m, g, engine="mujoco", controller=typ, start=start)
-                        soft_rows.append({
-                            "controller": typ, "variant": variant, "start": start, "timeconst": cs.timeconst, "dampratio": cs.dampratio,
-                            "status": mr["status"], "steps": mr["steps"], "fall_reason": mr["fall_reason"],
-                            "rigid_status": rref["status"], "rigid_steps": rref["steps"],
-                            "period_diff_pct": _f(_pct(mr["period"], rref["period"])), "stance_slip_mm": mr["stance_slip_mm"],
-                            "airborne_ms": mr["airborne_ms"], "peak_torque": mr["peak_torque"], "rigid_peak_torque": rref["peak_torque"],
-                        })
+                        soft_rows.append(
+                            {
+                                "controller": typ,
+                                "variant": variant,
+                                "start": start,
+                                "timeconst": cs.timeconst,
+                                "dampratio": cs.dampratio,
+                                "status": mr["status"],
+                                "steps": mr["steps"],
+                                "fall_reason": mr["fall_reason"],
+                                "rigid_status": rref["status"],
+                                "rigid_steps": rref["steps"],
+                                "period_diff_pct": _f(_pct(mr["period"], rref["period"])),
+                                "stance_slip_mm": mr["stance_slip_mm"],
+                                "airborne_ms": mr["airborne_ms"],
+                                "peak_torque": mr["peak_torque"],
+                                "rigid_peak_torque": rref["peak_torque"],
+                            }
+                        )
 
     # ---- real-time factors, acceptance ------------------------------------------------------------
     ctrl_runs = [r for r in runs if "start" in r]
@@ -486,7 +525,9 @@ def validate(
     ctrl_cmp = [c for c in comparisons if "start" in c]
     walked = [c for c in ctrl_cmp if c["mujoco_status"] == "completed" and c["mujoco_steps"] == steps]
     worst_p = max((abs(c["period_diff_pct"]) for c in ctrl_cmp if c["period_diff_pct"] is not None), default=None)
-    worst_l = max((abs(c["step_length_diff_pct"]) for c in ctrl_cmp if c["step_length_diff_pct"] is not None), default=None)
+    worst_l = max(
+        (abs(c["step_length_diff_pct"]) for c in ctrl_cmp if c["step_length_diff_pct"] is not None), default=None
+    )
     closes = None
     if len(stiff_rows) >= 2:
         gaps = [max(abs(r["period_diff_pct"] or np.inf), abs(r["step_length_diff_pct"] or np.inf)) for r in stiff_rows]
@@ -502,7 +543,9 @@ def validate(
     if soft_rows:
         ok = [r for r in soft_rows if r["status"] == "completed" and r["steps"] == steps]
         acceptance["soft_impacts_all_walk"] = len(ok) == len(soft_rows)
-        acceptance["soft_impacts_walked"] = f"{len(ok)} of {len(soft_rows)} soft-impact runs walk {steps} of {steps} steps"
+        acceptance["soft_impacts_walked"] = (
+            f"{len(ok)} of {len(soft_rows)} soft-impact runs walk {steps} of {steps} steps"
+        )
     summary = {
         "runs": runs,
         "comparisons": comparisons,
@@ -546,8 +589,10 @@ def _markdown(s: dict) -> tuple[str, str]:
     by = {}
     for r in runs:
         by[(r["controller"], r.get("start"), r.get("scenario"), r["engine"])] = r
-    rows = ["| controller | start / scenario | rigid | MuJoCo | period rigid (s) | period MuJoCo (s) | Δ period | step rigid (m) | step MuJoCo (m) | Δ step | θ̇ last rigid / MuJoCo (rad/s) | peak τ rigid / MuJoCo (N m) | slip (mm) | airborne (ms) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    rows = [
+        "| controller | start / scenario | rigid | MuJoCo | period rigid (s) | period MuJoCo (s) | Δ period | step rigid (m) | step MuJoCo (m) | Δ step | θ̇ last rigid / MuJoCo (rad/s) | peak τ rigid / MuJoCo (N m) | slip (mm) | airborne (ms) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for c in s["comparisons"]:
         lab = c.get("start") or c.get("scenario")
         r = by[(c["controller"], c.get("start"), c.get("scenario"), "rigid")]
@@ -558,8 +603,10 @@ def _markdown(s: dict) -> tuple[str, str]:
             f"{_num(r['poincare_last'], '{:.3f}')} / {_num(m['poincare_last'], '{:.3f}')} | {_num(r['peak_torque'], '{:.0f}')} / {_num(m['peak_torque'], '{:.0f}')} | "
             f"{_num(m['stance_slip_mm'], '{:.2f}')} | {_num(m['airborne_ms'], '{:.1f}')} |"
         )
-    st = ["| timeconst (ms) | timestep (ms) | status | Δ period | Δ step | slip (mm) | penetration (mm) | peak normal force (N) | airborne (ms) | peak τ (N m) |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
+    st = [
+        "| timeconst (ms) | timestep (ms) | status | Δ period | Δ step | slip (mm) | penetration (mm) | peak normal force (N) | airborne (ms) | peak τ (N m) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in s["stiffness"]:
         st.append(
             f"| {1e3 * r['timeconst']:.2f} | {1e3 * r['timestep']:.2f} | {r['status']} {r['steps']} | {_num(r['period_diff_pct'], '{:+.3f} %')} | "
@@ -569,7 +616,13 @@ def _markdown(s: dict) -> tuple[str, str]:
     c = s["contact"]
     a = s["acceptance"]
     rtf = s["real_time_factor"]
-    table = "# Validation on MuJoCo\n\n## Rigid simulator against MuJoCo, side by side\n\n" + "\n".join(rows) + "\n\n## Contact stiffness\n\n" + "\n".join(st) + "\n"
+    table = (
+        "# Validation on MuJoCo\n\n## Rigid simulator against MuJoCo, side by side\n\n"
+        + "\n".join(rows)
+        + "\n\n## Contact stiffness\n\n"
+        + "\n".join(st)
+        + "\n"
+    )
     soft_table, soft_text = _soft_markdown(s)
     table += soft_table
     dis = s["disagreements"]
@@ -606,7 +659,15 @@ def _markdown(s: dict) -> tuple[str, str]:
         r = by[(cmp["controller"], cmp["start"], None, "rigid")]
         m = by[(cmp["controller"], cmp["start"], None, "mujoco")]
         if r["peak_torque"] and m["peak_torque"]:
-            ratios.append((m["peak_torque"] / r["peak_torque"], cmp["controller"], cmp["start"], r["peak_torque"], m["peak_torque"]))
+            ratios.append(
+                (
+                    m["peak_torque"] / r["peak_torque"],
+                    cmp["controller"],
+                    cmp["start"],
+                    r["peak_torque"],
+                    m["peak_torque"],
+                )
+            )
     tq = max(ratios) if ratios else None
     torque_text = (
         f"- **Peak torques**: at most {tq[0]:.2f} times the rigid simulator's ({tq[1]} from the {tq[2]}: {tq[4]:.0f} N m on MuJoCo against {tq[3]:.0f}); "
@@ -616,7 +677,8 @@ def _markdown(s: dict) -> tuple[str, str]:
         else ""
     )
     gaps = ", ".join(
-        f"{1e3 * r['timeconst']:g} ms: {_num(r['period_diff_pct'], '{:+.2f} %')} / {_num(r['step_length_diff_pct'], '{:+.2f} %')}" for r in s["stiffness"]
+        f"{1e3 * r['timeconst']:g} ms: {_num(r['period_diff_pct'], '{:+.2f} %')} / {_num(r['step_length_diff_pct'], '{:+.2f} %')}"
+        for r in s["stiffness"]
     )
     air = [r for r in runs if r["engine"] == "mujoco" and "start" in r]
     air_max = max((r["airborne_ms"] or 0.0 for r in air), default=0.0)
@@ -631,27 +693,27 @@ def _markdown(s: dict) -> tuple[str, str]:
 The same controllers (compiled updates, one call per 1 ms sample, torques held), sensors, disturbances and terrain
 were run on MuJoCo {_mujoco_version()} with an MJCF generated from RABBIT's parameters (planar root at the hip,
 capsule links, rotor inertia as joint armature; mass matrix and potential energy equal to the project's model to
-round-off, checked by a test). Contact: time constant {1e3 * c['timeconst']:g} ms, damping ratio {c['dampratio']:g},
-friction {c['friction']:g}, {c['cone']} cone, MuJoCo step {1e3 * c['timestep']:g} ms, feet spheres of {1e3 * c['foot_radius']:g} mm.
+round-off, checked by a test). Contact: time constant {1e3 * c["timeconst"]:g} ms, damping ratio {c["dampratio"]:g},
+friction {c["friction"]:g}, {c["cone"]} cone, MuJoCo step {1e3 * c["timestep"]:g} ms, feet spheres of {1e3 * c["foot_radius"]:g} mm.
 A touchdown is the first MuJoCo step at which the swing foot's normal force exceeds 1 N; the controller learns of it
 (contact flag, impact reset of its observer) at the next sample, as on the rigid simulator.
 
-- **Walking**: {a['walked']}. Period within {_num(a['max_period_diff_pct'], '{:.2f}')} % and step length within
-  {_num(a['max_step_length_diff_pct'], '{:.2f}')} % of the rigid simulator (mean of the last {_LAST} steps).
+- **Walking**: {a["walked"]}. Period within {_num(a["max_period_diff_pct"], "{:.2f}")} % and step length within
+  {_num(a["max_step_length_diff_pct"], "{:.2f}")} % of the rigid simulator (mean of the last {_LAST} steps).
 - **Why they differ**: MuJoCo's impact lasts a few contact time constants instead of an instant. During it the
   stance foot sinks and slides (it arrives moving forward at about 2 m/s), the controllers already act with the
   new stance labels on a foot not yet at rest, and the impact is slightly elastic. All of these vanish as the
-  contact stiffens: period / step-length differences ({s['stiffness_controller']}, from the orbit) {gaps}.
-  {('The gap closes with stiffer contact.' if a['gap_closes_with_stiffer_contact'] else 'The gap does not close monotonically with stiffer contact.') if a['gap_closes_with_stiffer_contact'] is not None else ''}
+  contact stiffens: period / step-length differences ({s["stiffness_controller"]}, from the orbit) {gaps}.
+  {("The gap closes with stiffer contact." if a["gap_closes_with_stiffer_contact"] else "The gap does not close monotonically with stiffer contact.") if a["gap_closes_with_stiffer_contact"] is not None else ""}
 {torque_text}
 {air_text}
 - **Outcome disagreements** (one engine falls, the other walks):
 {dis_text}
 {both_text}
 {soft_text}
-- **Speed**: median real-time factor {_num(rtf['mujoco'], '{:.1f}')}x on MuJoCo against {_num(rtf['rigid'], '{:.1f}')}x for the rigid
+- **Speed**: median real-time factor {_num(rtf["mujoco"], "{:.1f}")}x on MuJoCo against {_num(rtf["rigid"], "{:.1f}")}x for the rigid
   simulator on the same walks (the rigid simulator compiles whole chunks of samples to C; MuJoCo steps
-  {1e3 * c['timestep']:g} ms at a time under a Python loop that calls the compiled controller once per sample).
+  {1e3 * c["timestep"]:g} ms at a time under a Python loop that calls the compiled controller once per sample).
 """
     return table, section
 
@@ -662,7 +724,11 @@ def _soft_markdown(s: dict) -> tuple[str, str]:
     if not rows:
         return "", ""
     contacts = sorted({(r["timeconst"], r["dampratio"]) for r in rows})
-    head = "| controller | configuration | start | " + " | ".join(f"{1e3 * tc:g} ms, ζ {dr:g}" for tc, dr in contacts) + " |"
+    head = (
+        "| controller | configuration | start | "
+        + " | ".join(f"{1e3 * tc:g} ms, ζ {dr:g}" for tc, dr in contacts)
+        + " |"
+    )
     lines = [head, "|" + "---|" * (3 + len(contacts))]
     keys = []
     for r in rows:
@@ -688,7 +754,9 @@ def _soft_markdown(s: dict) -> tuple[str, str]:
         "\n## Soft impacts\n\nSteps walked on MuJoCo at each contact (time constant, damping ratio ζ: 1 is critical, a landing foot "
         "rebounds; 3 is overdamped). The robust full-state controllers restart their impact-aware reference from the impact map's "
         "prediction (the last measurement before the touchdown through the rigid impact map), not from the velocities read in the "
-        "middle of the soft impact; the observer-based ones reset their estimate through the impact map.\n\n" + "\n".join(lines) + "\n"
+        "middle of the soft impact; the observer-based ones reset their estimate through the impact map.\n\n"
+        + "\n".join(lines)
+        + "\n"
     )
     if bad:
         worst = ", ".join(sorted({f"{r['controller']} ({r['variant']})" for r in bad}))
@@ -707,7 +775,12 @@ def _mujoco_version() -> str:
 # ----------------------------------------------------------------------------------------------
 # Figures
 # ----------------------------------------------------------------------------------------------
-_COLORS = {"hzd": "tab:blue", "hinf_state_feedback": "tab:orange", "hinf_output_feedback": "tab:green", "pd_luenberger": "tab:red"}
+_COLORS = {
+    "hzd": "tab:blue",
+    "hinf_state_feedback": "tab:orange",
+    "hinf_output_feedback": "tab:green",
+    "pd_luenberger": "tab:red",
+}
 
 
 def _new_figure(figsize) -> Figure:
@@ -728,9 +801,18 @@ def _figure_comparison(runs: list[dict], comparisons: list[dict], path: Path) ->
                 continue
             col = _COLORS[ctrl]
             lab = f"{ctrl} ({'rigid' if eng == 'rigid' else 'MuJoCo'})"
-            axes[0, 0].plot(np.arange(2, len(r["step_durations"]) + 2), r["step_durations"], ls, color=col, label=lab, lw=1.2)
+            axes[0, 0].plot(
+                np.arange(2, len(r["step_durations"]) + 2), r["step_durations"], ls, color=col, label=lab, lw=1.2
+            )
             axes[0, 1].plot(np.arange(1, len(r["step_lengths"]) + 1), r["step_lengths"], ls, color=col, lw=1.2)
-            axes[1, 0].plot(np.arange(len(r["poincare"])), r["poincare"], ls, marker="." if eng == "mujoco" else None, color=col, lw=1.2)
+            axes[1, 0].plot(
+                np.arange(len(r["poincare"])),
+                r["poincare"],
+                ls,
+                marker="." if eng == "mujoco" else None,
+                color=col,
+                lw=1.2,
+            )
     axes[0, 0].set(title="step durations, 5 % off the orbit", xlabel="step", ylabel="duration (s)")
     axes[0, 1].set(title="step lengths", xlabel="step", ylabel="length (m)")
     axes[1, 0].set(title="Poincaré section θ = π/2", xlabel="crossing", ylabel="θ̇ (rad/s)")
@@ -757,7 +839,9 @@ def _figure_stiffness(rows: list[dict], controller: str, path: Path) -> Path:
     if rows:
         tc = np.array([1e3 * r["timeconst"] for r in rows])
         dp = np.array([abs(r["period_diff_pct"]) if r["period_diff_pct"] is not None else np.nan for r in rows])
-        dl = np.array([abs(r["step_length_diff_pct"]) if r["step_length_diff_pct"] is not None else np.nan for r in rows])
+        dl = np.array(
+            [abs(r["step_length_diff_pct"]) if r["step_length_diff_pct"] is not None else np.nan for r in rows]
+        )
         a1.loglog(tc, np.maximum(dp, 1e-4), "o-", label="|Δ period|")
         a1.loglog(tc, np.maximum(dl, 1e-4), "s-", label="|Δ step length|")
         a1.axhline(1.0, color="k", lw=0.8, ls=":")
@@ -765,7 +849,11 @@ def _figure_stiffness(rows: list[dict], controller: str, path: Path) -> Path:
             ax.set_xticks(tc, [f"{v:g}" for v in tc])
             ax.xaxis.set_minor_formatter(NullFormatter())
         a1.invert_xaxis()
-        a1.set(xlabel="contact time constant (ms), stiffer →", ylabel="difference to rigid (%)", title=f"{controller}, from the orbit")
+        a1.set(
+            xlabel="contact time constant (ms), stiffer →",
+            ylabel="difference to rigid (%)",
+            title=f"{controller}, from the orbit",
+        )
         a1.legend(fontsize=8)
         a2.loglog(tc, [max(r["stance_slip_mm"] or 0, 1e-4) for r in rows], "o-", label="stance slip (mm)")
         a2.loglog(tc, [max(r["max_penetration_mm"] or 0, 1e-4) for r in rows], "s-", label="max penetration (mm)")

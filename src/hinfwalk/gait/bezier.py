@@ -101,7 +101,9 @@ def constraint_profile(alpha, s):
         return tuple(np.where(hi, e1, np.where(lo, e0, inner)) for inner, e0, e1 in zip((b, bs, bss), ends[0], ends[1]))
     import casadi as ca
 
-    return tuple(ca.if_else(s > 1.0, e1, ca.if_else(s < 0.0, e0, inner)) for inner, e0, e1 in zip((b, bs, bss), ends[0], ends[1]))
+    return tuple(
+        ca.if_else(s > 1.0, e1, ca.if_else(s < 0.0, e0, inner)) for inner, e0, e1 in zip((b, bs, bss), ends[0], ends[1])
+    )
 
 
 def _is_casadi(x) -> bool:

@@ -97,7 +97,11 @@ class ImpactBlend:
     @property
     def state_labels(self) -> tuple:
         """Names of the blend state's entries."""
-        return tuple([f"blend eta0_{i + 1}" for i in range(self.n_u)] + [f"blend deta0_{i + 1}/dtheta" for i in range(self.n_u)] + ["blend theta0"])
+        return tuple(
+            [f"blend eta0_{i + 1}" for i in range(self.n_u)]
+            + [f"blend deta0_{i + 1}/dtheta" for i in range(self.n_u)]
+            + ["blend theta0"]
+        )
 
     def nominal_state(self) -> np.ndarray:
         """The blend state on the orbit (no correction; theta0 = theta+)."""

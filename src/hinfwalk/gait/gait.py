@@ -16,7 +16,6 @@ from ..model.interface import HybridBipedModel
 from ..model.parameters import BipedParameters
 from .bezier import constraint_profile
 from .orbit import NominalOrbit, compute_orbit
-from .zero_dynamics import surface_state
 
 __all__ = ["Gait", "load", "shipped_gaits", "gait_robot", "model_for", "model_spec"]
 
@@ -39,7 +38,9 @@ def model_for(params: dict) -> HybridBipedModel:
 
             desc = RobotDescription.from_dict(params["description"])
             if "digest" in params and params["digest"] != desc.digest():
-                raise ValueError(f"gait file: the stored robot description does not match its digest {params['digest'][:12]}... (edited by hand?)")
+                raise ValueError(
+                    f"gait file: the stored robot description does not match its digest {params['digest'][:12]}... (edited by hand?)"
+                )
             m = load(desc)
         else:
             m = PlanarBiped(BipedParameters(**params))
@@ -66,7 +67,9 @@ def gait_robot(source: str | Path) -> tuple[str, str]:
             raise ValueError(f"{p} is not a gait file ({type(exc).__name__}: {exc})") from None
     else:
         if str(source) not in shipped_gaits():
-            raise ValueError(f"no shipped gait named {str(source)!r}; available: {shipped_gaits()} (or give a gait JSON file)")
+            raise ValueError(
+                f"no shipped gait named {str(source)!r}; available: {shipped_gaits()} (or give a gait JSON file)"
+            )
         params = json.loads((resources.files("hinfwalk.gait") / "data" / f"{source}.json").read_text())["model_params"]
     from ..model.description import RobotDescription, description_from_parameters
 
@@ -138,7 +141,9 @@ class Gait:
         object.__setattr__(self, "_orbits", {})
         n_u = self.model.n_u
         if alpha.shape[0] != n_u:
-            raise ValueError(f"alpha must have one row per actuated joint of the model ({n_u}); got shape {alpha.shape}")
+            raise ValueError(
+                f"alpha must have one row per actuated joint of the model ({n_u}); got shape {alpha.shape}"
+            )
 
     @property
     def degree(self) -> int:
@@ -227,7 +232,9 @@ class Gait:
             qs, dqs = (1 + sign * fraction) * q, (1 + sign * fraction) * dq
             if self.model.swing_foot_height(qs) >= 0.0:
                 return qs, dqs
-        raise ValueError(f"no admissible {100 * fraction:g} % deviation of the initial state (swing foot below ground both ways)")
+        raise ValueError(
+            f"no admissible {100 * fraction:g} % deviation of the initial state (swing foot below ground both ways)"
+        )
 
     def state_on_section(self, theta: float = np.pi / 2) -> tuple[np.ndarray, np.ndarray]:
         """The orbit's state where it crosses theta = const (the Poincaré fixed point)."""
@@ -279,7 +286,18 @@ class Gait:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Gait":
-        required = ("alpha", "theta_plus", "theta_minus", "dtheta_plus", "dtheta_minus", "period", "step_length", "speed", "cost", "model_params")
+        required = (
+            "alpha",
+            "theta_plus",
+            "theta_minus",
+            "dtheta_plus",
+            "dtheta_minus",
+            "period",
+            "step_length",
+            "speed",
+            "cost",
+            "model_params",
+        )
         missing = [k for k in required if k not in d]
         if missing:
             raise ValueError(f"gait file is missing the fields {missing}")
@@ -326,10 +344,14 @@ def _check_gait_numbers(d: dict) -> None:
     if vals["cost"] < 0:
         raise ValueError(f"gait file: cost must be >= 0; got {vals['cost']:g}")
     if not vals["theta_plus"] > vals["theta_minus"]:
-        raise ValueError(f"gait file: theta_plus ({vals['theta_plus']:g} rad) must exceed theta_minus ({vals['theta_minus']:g}): theta decreases over a step")
+        raise ValueError(
+            f"gait file: theta_plus ({vals['theta_plus']:g} rad) must exceed theta_minus ({vals['theta_minus']:g}): theta decreases over a step"
+        )
     for k in ("dtheta_plus", "dtheta_minus"):
         if not vals[k] < 0:
-            raise ValueError(f"gait file: {k} must be < 0 rad/s (theta decreases while walking forward); got {vals[k]:g}")
+            raise ValueError(
+                f"gait file: {k} must be < 0 rad/s (theta decreases while walking forward); got {vals[k]:g}"
+            )
     if abs(vals["speed"] * vals["period"] - vals["step_length"]) > 1e-6 * vals["step_length"]:
         raise ValueError(
             f"gait file: speed x period ({vals['speed']:g} m/s x {vals['period']:g} s) must equal step_length ({vals['step_length']:g} m)"
@@ -339,7 +361,9 @@ def _check_gait_numbers(d: dict) -> None:
     except (TypeError, ValueError):
         raise ValueError("gait file: alpha must be a matrix of numbers (one row per actuated joint)") from None
     if alpha.ndim != 2 or alpha.shape[1] < 4 or not np.all(np.isfinite(alpha)):
-        raise ValueError(f"gait file: alpha must be a finite matrix with one row per actuated joint and at least 4 columns; got shape {alpha.shape}")
+        raise ValueError(
+            f"gait file: alpha must be a finite matrix with one row per actuated joint and at least 4 columns; got shape {alpha.shape}"
+        )
 
 
 def shipped_gaits() -> list[str]:

@@ -134,7 +134,9 @@ class GaitSettings:
         if int(self.n_grid) != self.n_grid or not 10 <= self.n_grid <= 400 or self.n_grid % 2:
             raise ValueError(f"n_grid must be an even integer in [10, 400]; got {self.n_grid!r}")
         if int(self.degree) != self.degree or not 3 <= self.degree <= 12:
-            raise ValueError(f"degree must be an integer in [3, 12] (Bézier polynomials of the virtual constraints); got {self.degree!r}")
+            raise ValueError(
+                f"degree must be an integer in [3, 12] (Bézier polynomials of the virtual constraints); got {self.degree!r}"
+            )
 
 
 def initial_guesses(model: HybridBipedModel, settings: GaitSettings):
@@ -149,7 +151,12 @@ def initial_guesses(model: HybridBipedModel, settings: GaitSettings):
     guesses = []
     act = model.actuated
     M = int(settings.degree)
-    for k_imp, lean, k_mid_st, k_mid_sw, sw_mid in ((0.3, 0.2, 0.4, 0.6, 0.2), (0.4, 0.2, 0.4, 0.6, 0.2), (0.2, 0.2, 0.4, 0.6, 0.2), (0.3, 0.1, 0.3, 1.0, 0.0)):
+    for k_imp, lean, k_mid_st, k_mid_sw, sw_mid in (
+        (0.3, 0.2, 0.4, 0.6, 0.2),
+        (0.4, 0.2, 0.4, 0.6, 0.2),
+        (0.2, 0.2, 0.4, 0.6, 0.2),
+        (0.3, 0.1, 0.3, 1.0, 0.0),
+    ):
         l_eff = leg_line_length(model, k_imp)
         b = math.asin(min(0.95, settings.step_length / (2 * l_eff)))
         torso = math.pi / 2 - lean
@@ -211,15 +218,26 @@ def build_nlp(model: HybridBipedModel, settings: GaitSettings):
     b = -gb / ab
     span = thm - thp
     h = 1.0 / N
-    Psi, K = integrate_linear_zeta(span, [a[j] for j in range(N + 1)], [b[j] for j in range(N + 1)], [a[N + 1 + j] for j in range(N)], [b[N + 1 + j] for j in range(N)], h)
+    Psi, K = integrate_linear_zeta(
+        span,
+        [a[j] for j in range(N + 1)],
+        [b[j] for j in range(N + 1)],
+        [a[N + 1 + j] for j in range(N)],
+        [b[N + 1 + j] for j in range(N)],
+        h,
+    )
     stability = delta**2 * Psi[-1]
     zeta_m = K[-1] / (1 - stability)
     zeta_p = delta**2 * zeta_m
     zeta = ca.vertcat(*[Psi[j] * zeta_p + K[j] for j in range(N + 1)])
     ddth = a[: N + 1] * zeta + b[: N + 1]
     dth2 = 2 * zeta
-    tau = ca.horzcat(*[cols["torque_a"][j] * ddth[j] + cols["torque_b"][j] * dth2[j] + cols["torque_c"][j] for j in range(N + 1)])
-    grf = ca.horzcat(*[cols["grf_a"][j] * ddth[j] + cols["grf_b"][j] * dth2[j] + cols["grf_c"][j] for j in range(N + 1)])
+    tau = ca.horzcat(
+        *[cols["torque_a"][j] * ddth[j] + cols["torque_b"][j] * dth2[j] + cols["torque_c"][j] for j in range(N + 1)]
+    )
+    grf = ca.horzcat(
+        *[cols["grf_a"][j] * ddth[j] + cols["grf_b"][j] * dth2[j] + cols["grf_c"][j] for j in range(N + 1)]
+    )
     foot = ca.horzcat(*cols["swing_foot"][: N + 1])
     q = ca.horzcat(*cols["q"][: N + 1])
     w = np.ones(N + 1)
@@ -241,7 +259,12 @@ def build_nlp(model: HybridBipedModel, settings: GaitSettings):
         # the swing foot may pass under the ground only at x <= strike_min_x (straight legs);
         # ahead of it, it stays above (the simulator's rule): y + 10 max(0, x_min - x) >= 0
         x_min = float(model.strike_min_x)
-        clearance = ("swing foot above the ground ahead of strike_min_x", (foot[1, 1:N] + 10.0 * _smooth_positive(x_min - foot[0, 1:N], 1e-10)).T, 0.0, inf)
+        clearance = (
+            "swing foot above the ground ahead of strike_min_x",
+            (foot[1, 1:N] + 10.0 * _smooth_positive(x_min - foot[0, 1:N], 1e-10)).T,
+            0.0,
+            inf,
+        )
     else:
         clearance = ("swing-foot clearance", foot[1, 1:N].T - ca.DM(clear), 0.0, inf)
     groups = [
@@ -257,11 +280,25 @@ def build_nlp(model: HybridBipedModel, settings: GaitSettings):
     lo_q, hi_q = coordinate_limits(model)
     for i in range(model.n):  # the joint limits of the description (RABBIT: knees q2, q5 >= 0)
         if np.isfinite(lo_q[i]) or np.isfinite(hi_q[i]):
-            groups.append((f"joint limit of {model.coordinate_labels[i]} ({lo_q[i]:g} <= q{i + 1} <= {hi_q[i]:g})", q[i, :].T, float(lo_q[i]), float(hi_q[i])))
+            groups.append(
+                (
+                    f"joint limit of {model.coordinate_labels[i]} ({lo_q[i]:g} <= q{i + 1} <= {hi_q[i]:g})",
+                    q[i, :].T,
+                    float(lo_q[i]),
+                    float(hi_q[i]),
+                )
+            )
     if settings.torso_lean_max is not None:
         row = model.angle_map[list(model.link_names).index(model.description.links[0].name)]  # the root link (torso)
         lean = ca.mtimes(ca.DM(row).T, q) - np.pi / 2
-        groups.append((f"torso within {settings.torso_lean_max:g} rad of the vertical", lean.T, -settings.torso_lean_max, settings.torso_lean_max))
+        groups.append(
+            (
+                f"torso within {settings.torso_lean_max:g} rad of the vertical",
+                lean.T,
+                -settings.torso_lean_max,
+                settings.torso_lean_max,
+            )
+        )
     groups += [
         ("torque limits", ca.vec(tau), -settings.max_torque, settings.max_torque),
         ("virtual inertia alpha_bar away from zero", ab[: N + 1], settings.min_alpha_bar, inf),
@@ -282,7 +319,12 @@ def build_nlp(model: HybridBipedModel, settings: GaitSettings):
             F_j, L_j = imp_j * dth_j, lift_j * dth_j
             groups += [
                 (f"early strike at s = {s_nodes[j]:.3f}: impulse F_y > 0", F_j[1], 0.0, inf),
-                (f"early strike at s = {s_nodes[j]:.3f}: friction cone", ca.vertcat(F_j[0] - mu_i * F_j[1], -F_j[0] - mu_i * F_j[1]), -inf, 0.0),
+                (
+                    f"early strike at s = {s_nodes[j]:.3f}: friction cone",
+                    ca.vertcat(F_j[0] - mu_i * F_j[1], -F_j[0] - mu_i * F_j[1]),
+                    -inf,
+                    0.0,
+                ),
             ]
             if scuffing != "ignored":
                 groups.append((f"early strike at s = {s_nodes[j]:.3f}: lift-off", L_j[1], 0.0, inf))
@@ -373,11 +415,21 @@ def optimize_gait(
         xs = np.array(sol["x"]).ravel()
         gv, fv, thp, af = (np.array(v).ravel() for v in evaluate(xs))
         violations = _violations(groups, gv, lbg, ubg)
-        attempts.append({"start": k, "status": stats["return_status"], "iterations": stats["iter_count"], "cost": float(fv[0]), "solve_time": time.perf_counter() - t0})
+        attempts.append(
+            {
+                "start": k,
+                "status": stats["return_status"],
+                "iterations": stats["iter_count"],
+                "cost": float(fv[0]),
+                "solve_time": time.perf_counter() - t0,
+            }
+        )
         if stats["success"] and not violations:
             break
     else:
-        worst = ", ".join(f"{name} (violated by {v:.3g})" for name, v in sorted(violations.items(), key=lambda kv: -kv[1]))
+        worst = ", ".join(
+            f"{name} (violated by {v:.3g})" for name, v in sorted(violations.items(), key=lambda kv: -kv[1])
+        )
         raise GaitOptimizationError(
             f"no gait found for step_length = {settings.step_length} m, speed = {settings.speed} m/s: IPOPT status "
             f"{attempts[-1]['status']!r} after {len(attempts)} starting point(s); constraints that failed: {worst or 'none (no convergence)'}",
@@ -420,7 +472,14 @@ def _violations(groups, gv, lbg, ubg, tol=1e-6) -> dict:
     return out
 
 
-def finalize_gait(model: HybridBipedModel, alpha: np.ndarray, theta_plus: float, theta_minus: float, meta: dict | None = None, n: int = 2000) -> Gait:
+def finalize_gait(
+    model: HybridBipedModel,
+    alpha: np.ndarray,
+    theta_plus: float,
+    theta_minus: float,
+    meta: dict | None = None,
+    n: int = 2000,
+) -> Gait:
     """Build a :class:`Gait` from its coefficients, with every number from the dense orbit."""
     orb = compute_orbit(model, alpha, theta_plus, theta_minus, n=n)
     st = orb.step

@@ -45,12 +45,16 @@ def zero_dynamics_functions(model: HybridBipedModel, degree: int = 5) -> ZeroDyn
     return zd
 
 
-def evaluate_points(model: HybridBipedModel, alpha: np.ndarray, theta_plus: float, theta_minus: float, s: np.ndarray) -> dict:
+def evaluate_points(
+    model: HybridBipedModel, alpha: np.ndarray, theta_plus: float, theta_minus: float, s: np.ndarray
+) -> dict:
     """Zero-dynamics quantities at the phases s (vectorized); see :class:`ZeroDynamicsFunctions`."""
     zd = zero_dynamics_functions(model, np.asarray(alpha).shape[1] - 1)
     fn = zd.point
     n = len(s)
-    outs = fn.map(n)(np.tile(alpha.ravel(order="F")[:, None], (1, n)), theta_plus, theta_minus, np.asarray(s).reshape(1, -1))
+    outs = fn.map(n)(
+        np.tile(alpha.ravel(order="F")[:, None], (1, n)), theta_plus, theta_minus, np.asarray(s).reshape(1, -1)
+    )
     names = fn.name_out()
     res = {}
     for name, val in zip(names, outs):
@@ -195,7 +199,15 @@ class NominalOrbit:
         return ca.interpolant("time_star", "bspline", [self.theta[::-1].copy()], self.time[::-1].copy())
 
 
-def compute_orbit(model: HybridBipedModel, alpha: np.ndarray, theta_plus: float, theta_minus: float, *, n: int = 2000, extend: float = 0.2) -> NominalOrbit:
+def compute_orbit(
+    model: HybridBipedModel,
+    alpha: np.ndarray,
+    theta_plus: float,
+    theta_minus: float,
+    *,
+    n: int = 2000,
+    extend: float = 0.2,
+) -> NominalOrbit:
     """Integrate the hybrid zero dynamics of a gait exactly in theta.
 
     Parameters
@@ -303,7 +315,9 @@ def compute_orbit(model: HybridBipedModel, alpha: np.ndarray, theta_plus: float,
     zeta, time = zeta[sl], time[sl]
     dzeta = a_n[sl] * zeta + b_n[sl]
     dth2 = 2 * zeta
-    torque = pts["torque_a"][:N][sl] * dzeta[:, None] + pts["torque_b"][:N][sl] * dth2[:, None] + pts["torque_c"][:N][sl]
+    torque = (
+        pts["torque_a"][:N][sl] * dzeta[:, None] + pts["torque_b"][:N][sl] * dth2[:, None] + pts["torque_c"][:N][sl]
+    )
     grf = pts["grf_a"][:N][sl] * dzeta[:, None] + pts["grf_b"][:N][sl] * dth2[:, None] + pts["grf_c"][:N][sl]
     return NominalOrbit(
         s=s[sl],

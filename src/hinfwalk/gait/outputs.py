@@ -16,7 +16,6 @@ transformation (64). Used by the HZD baseline and the H-infinity controllers.
 from __future__ import annotations
 
 import casadi as ca
-
 import numpy as np
 
 from .._casadi import spd_solve
@@ -68,7 +67,16 @@ def outputs(gait: Gait, q, dq, offset=None):
     S[np.arange(m.n_u), act] = 1.0
     J = ca.DM(S) - dphi @ ca.DM(np.asarray(m.phase_row, dtype=float)).T
     deta = J @ dq
-    return {"eta": eta, "deta": deta, "theta": theta, "dtheta": dtheta, "phi": phi, "dphi": dphi, "ddphi": ddphi, "J": J}
+    return {
+        "eta": eta,
+        "deta": deta,
+        "theta": theta,
+        "dtheta": dtheta,
+        "phi": phi,
+        "dphi": dphi,
+        "ddphi": ddphi,
+        "J": J,
+    }
 
 
 def io_linearization(model: HybridBipedModel, gait: Gait, q, dq, v, w_assumed=None, offset=None):

@@ -106,7 +106,15 @@ def plot_gait(gait, path: str | Path | None = None):
     ax.set_xlabel("time since impact (s)")
     ax.set_ylabel("friction ratio |F_x / F_y| (1)")
     ax.set_title("friction use and swing-foot clearance")
-    ax.legend(lines, [ln.get_label() for ln in lines], fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3, borderaxespad=0.0)
+    ax.legend(
+        lines,
+        [ln.get_label() for ln in lines],
+        fontsize=8,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.15),
+        ncol=3,
+        borderaxespad=0.0,
+    )
     ax.grid(alpha=0.3)
 
     ax = axes[1, 2]

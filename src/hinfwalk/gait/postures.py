@@ -51,10 +51,21 @@ def leg_line_length(model: HybridBipedModel, flexion: float) -> float:
     m = len(lengths)
     rel = [0.0] + [flexion / (m - 1)] * (m - 1) if m > 1 else [0.0]
     cum = np.cumsum(rel)
-    return float(math.hypot(sum(l * math.cos(c) for l, c in zip(lengths, cum)), sum(l * math.sin(c) for l, c in zip(lengths, cum))))
+    return float(
+        math.hypot(
+            sum(l * math.cos(c) for l, c in zip(lengths, cum)), sum(l * math.sin(c) for l, c in zip(lengths, cum))
+        )
+    )
 
 
-def posture(model: HybridBipedModel, theta_stance: float, theta_swing: float, flexion_stance: float, flexion_swing: float, torso: float) -> np.ndarray:
+def posture(
+    model: HybridBipedModel,
+    theta_stance: float,
+    theta_swing: float,
+    flexion_stance: float,
+    flexion_swing: float,
+    torso: float,
+) -> np.ndarray:
     """q (n,) of the posture: the legs' foot -> hip line angles, knee flexions and the torso's absolute angle (rad)."""
     T, names, lengths = _structure(model)
     m = len(lengths)

@@ -13,9 +13,8 @@ conventions from), and RABBIT's constants ``RELABEL``, ``INPUT_MATRIX``,
 from .biped import CasadiBiped, ImpactResult, PlanarBiped, load, rabbit
 from .description import DescriptionError, RobotDescription, description_from_parameters, list_robots, load_description
 from .interface import HybridBipedModel
-from .parameters import BipedParameters, rabbit_parameters
+from .parameters import INPUT_MATRIX, POINT_NAMES, RELABEL, BipedParameters, rabbit_parameters
 from .topology import Topology, compile_topology
-from .parameters import INPUT_MATRIX, POINT_NAMES, RELABEL
 
 __all__ = [
     "load",

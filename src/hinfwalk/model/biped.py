@@ -15,8 +15,8 @@ Every stage after the model uses two faces of :class:`PlanarBiped`:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import json
+from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
@@ -24,7 +24,6 @@ import numpy as np
 
 from .._casadi import FastFunction, dense_function, spd_solve
 from .._validation import as_array
-from .interface import HybridBipedModel
 from .description import (
     RobotDescription,
     description_from_parameters,
@@ -32,6 +31,7 @@ from .description import (
     load_description,
     parameters_from_description,
 )
+from .interface import HybridBipedModel
 from .parameters import BipedParameters, rabbit_parameters
 from .symbolic import SymbolicBiped, derive
 from .topology import Topology, compile_topology
@@ -214,7 +214,9 @@ class PlanarBiped(HybridBipedModel):
             desc = load_description(source)
             self._params = parameters_from_description(desc)
         else:
-            raise TypeError(f"source must be a RobotDescription, BipedParameters, robot name or path; got {type(source).__name__}")
+            raise TypeError(
+                f"source must be a RobotDescription, BipedParameters, robot name or path; got {type(source).__name__}"
+            )
         self.description = desc
         self.topology = topo = compile_topology(desc)
         self.name = desc.name
@@ -302,7 +304,7 @@ class PlanarBiped(HybridBipedModel):
         i = names.index("hip")
         leg_links = set(self.description.legs.left) | set(self.description.legs.right)
         body = {pt.name for pt in self.description.points if pt.link not in leg_links} - {"hip"}
-        rest = names[i + 1:]
+        rest = names[i + 1 :]
         return {
             "stance": tuple(names[: i + 1]),
             "swing": ("hip",) + tuple(n for n in rest if n not in body),
@@ -338,7 +340,7 @@ class PlanarBiped(HybridBipedModel):
 
     @property
     def scuffing(self) -> str:
-        """"fall" (a swing-foot strike behind ``strike_min_x`` is a fall) or "ignored" (it passes through the ground)."""
+        """ "fall" (a swing-foot strike behind ``strike_min_x`` is a fall) or "ignored" (it passes through the ground)."""
         return self.description.contact.scuffing
 
     @property
@@ -500,9 +502,7 @@ class PlanarBiped(HybridBipedModel):
         """
         n = self.n
         w_ext_e = np.zeros(n + 2) if w_ext_e is None else w_ext_e
-        return self._call(
-            "ground_reaction", [(q, "q", n), (dq, "dq", n), (ddq, "ddq", n), (w_ext_e, "w_ext_e", n + 2)]
-        )
+        return self._call("ground_reaction", [(q, "q", n), (dq, "dq", n), (ddq, "ddq", n), (w_ext_e, "w_ext_e", n + 2)])
 
     def extended_inertia(self, q) -> np.ndarray:
         """Extended inertia matrix D_e(q) (n + 2, n + 2) in q_e = (q, x_st, y_st)."""

@@ -104,11 +104,15 @@ def parse_channels(model: HybridBipedModel, spec) -> "DisturbanceChannels":
         expanded = [f"generalized:{i + 1}" for i in range(model.n)] if name == "generalized" else [name]
         for nm in expanded:
             if nm not in known:
-                raise ChannelError(f"unknown disturbance channel {nm!r} for robot {model.name!r}; known: {', '.join(known)}")
+                raise ChannelError(
+                    f"unknown disturbance channel {nm!r} for robot {model.name!r}; known: {', '.join(known)}"
+                )
             if nm in names:
                 raise ChannelError(f"disturbance channel {nm!r} is given twice")
             if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not np.isfinite(scale) or scale <= 0:
-                raise ChannelError(f"the scale of disturbance channel {nm!r} must be a finite number > 0 (its unit: {_unit(nm)}); got {scale!r}")
+                raise ChannelError(
+                    f"the scale of disturbance channel {nm!r} must be a finite number > 0 (its unit: {_unit(nm)}); got {scale!r}"
+                )
             names.append(nm)
             scales.append(float(scale))
     if not names:

@@ -143,7 +143,9 @@ class JointSpec(_Strict):
     def _planar_axis(cls, v):
         x, y, z = v
         if not (x == 0.0 and y == 0.0 and abs(z) == 1.0):
-            raise ValueError(f"non-planar joint: the axis must be [0, 0, 1] or [0, 0, -1] (the normal of the x-y plane of the walk); got {list(v)}")
+            raise ValueError(
+                f"non-planar joint: the axis must be [0, 0, 1] or [0, 0, -1] (the normal of the x-y plane of the walk); got {list(v)}"
+            )
         return v
 
     @field_validator("origin")
@@ -266,7 +268,9 @@ class PhaseSpec(_Strict):
         if self.kind == "row" and self.row is None:
             raise ValueError("phase.row: required when phase.kind = 'row'")
         if self.kind == "foot_hip" and self.row is not None:
-            raise ValueError("phase.row: give it with phase.kind = 'row' (the default kind 'foot_hip' computes the row)")
+            raise ValueError(
+                "phase.row: give it with phase.kind = 'row' (the default kind 'foot_hip' computes the row)"
+            )
         if self.row is not None:
             _finite(self.row, "phase.row")
         return self
@@ -378,7 +382,9 @@ class RobotDescription(_Strict):
         _check_tree(self)
         jf = self.disturbances.joint_friction
         if jf is not None and len(jf) != len(self.links):
-            raise ValueError(f"disturbances.joint_friction must have one entry per generalized coordinate ({len(self.links)}); got {len(jf)}")
+            raise ValueError(
+                f"disturbances.joint_friction must have one entry per generalized coordinate ({len(self.links)}); got {len(jf)}"
+            )
         from .topology import compile_topology
 
         compile_topology(self)  # legs, points, phase: raises with field paths
@@ -421,7 +427,9 @@ class RobotDescription(_Strict):
         blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()
 
-    def perturbed(self, *, torso_mass_factor: float = 1.0, leg_length_factor: float = 1.0, torso_inertia_factor: float = 1.0) -> "RobotDescription":
+    def perturbed(
+        self, *, torso_mass_factor: float = 1.0, leg_length_factor: float = 1.0, torso_inertia_factor: float = 1.0
+    ) -> "RobotDescription":
         """A plant-mismatch copy: the torso's mass and inertia and the legs' geometry scaled.
 
         Parameters
@@ -443,7 +451,11 @@ class RobotDescription(_Strict):
         RobotDescription
             Validated (errors name the field).
         """
-        for name, v in (("torso_mass_factor", torso_mass_factor), ("leg_length_factor", leg_length_factor), ("torso_inertia_factor", torso_inertia_factor)):
+        for name, v in (
+            ("torso_mass_factor", torso_mass_factor),
+            ("leg_length_factor", leg_length_factor),
+            ("torso_inertia_factor", torso_inertia_factor),
+        ):
             if not (math.isfinite(v) and v > 0):
                 raise DescriptionError(f"{name} must be finite and > 0; got {v!r}")
         data = self.to_dict()
@@ -494,7 +506,9 @@ def _check_tree(d: RobotDescription) -> None:
         if lk.joint is None:
             raise ValueError(f"links[{i}].joint: required (the joint between {lk.name!r} and its parent {lk.parent!r})")
         if lk.joint.name in joints:
-            raise ValueError(f"links[{i}].joint.name: duplicate joint name {lk.joint.name!r} (also links[{joints[lk.joint.name]}].joint)")
+            raise ValueError(
+                f"links[{i}].joint.name: duplicate joint name {lk.joint.name!r} (also links[{joints[lk.joint.name]}].joint)"
+            )
         joints[lk.joint.name] = i
     # loops: follow parents from every link; a tree reaches the root within len(links) steps
     for i, lk in enumerate(d.links):
@@ -502,7 +516,7 @@ def _check_tree(d: RobotDescription) -> None:
         cur = lk
         while cur.parent is not None:
             if cur.parent in seen:
-                cycle = " -> ".join(seen[seen.index(cur.parent):] + [cur.parent])
+                cycle = " -> ".join(seen[seen.index(cur.parent) :] + [cur.parent])
                 raise ValueError(f"links[{i}].parent: kinematic loop {cycle}")
             seen.append(cur.parent)
             cur = d.links[index[cur.parent]]
@@ -526,7 +540,7 @@ def _format(exc: ValidationError, where: str) -> str:
     for err in exc.errors():
         msg = str(err.get("msg", ""))
         if msg.startswith("Value error, "):
-            msg = msg[len("Value error, "):]
+            msg = msg[len("Value error, ") :]
         loc = _loc(tuple(err.get("loc", ())))
         if err.get("type") == "missing":
             msg = "required field is missing"
@@ -559,7 +573,9 @@ def robot_path(name: str) -> Path:
     if not p.is_file():
         p = _robots_dir() / f"{name}.toml"
     if not p.is_file():
-        raise ValueError(f"unknown robot {name!r}; shipped robots: {list_robots()} (or give the path of a .toml or .urdf file)")
+        raise ValueError(
+            f"unknown robot {name!r}; shipped robots: {list_robots()} (or give the path of a .toml or .urdf file)"
+        )
     return Path(str(p))
 
 
@@ -618,7 +634,15 @@ def description_from_parameters(p, *, name: str = "rabbit", torque_limit: float 
     """
     rotor = {"rotor_inertia": p.rotor_inertia, "gear_ratio": p.gear_ratio}
     down = (0.0, 0.0, -1.0)
-    links = [{"name": "torso", "length": p.torso_length, "mass": p.torso_mass, "com": (p.torso_com, 0.0), "inertia": p.torso_inertia}]
+    links = [
+        {
+            "name": "torso",
+            "length": p.torso_length,
+            "mass": p.torso_mass,
+            "com": (p.torso_com, 0.0),
+            "inertia": p.torso_inertia,
+        }
+    ]
     for side in ("left", "right"):
         links.append(
             {
@@ -649,13 +673,22 @@ def description_from_parameters(p, *, name: str = "rabbit", torque_limit: float 
         "gravity": p.gravity,
         "rotor_inertia": p.use_rotor_inertia,
         "links": links,
-        "legs": {"left": ["left_femur", "left_tibia"], "right": ["right_femur", "right_tibia"], "foot": (p.tibia_length, 0.0)},
+        "legs": {
+            "left": ["left_femur", "left_tibia"],
+            "right": ["right_femur", "right_tibia"],
+            "foot": (p.tibia_length, 0.0),
+        },
         "points": [
             {"name": "knee", "link": "left_tibia", "position": (0.0, 0.0)},
             {"name": "hip", "link": "torso", "position": (0.0, 0.0)},
             {"name": "torso_top", "link": "torso", "position": (p.torso_length, 0.0)},
         ],
-        "contact": {"friction_coefficient": p.friction_coefficient, "fall_points": ["stance_knee", "swing_knee", "torso_top"], "scuffing": "fall", "strike_min_x": 0.0},
+        "contact": {
+            "friction_coefficient": p.friction_coefficient,
+            "fall_points": ["stance_knee", "swing_knee", "torso_top"],
+            "scuffing": "fall",
+            "strike_min_x": 0.0,
+        },
         "actuators": {"torque_limit": torque_limit},
     }
     if p.femur_length != p.tibia_length:  # today's phase row (the foot-hip angle only for equal lengths)
@@ -687,8 +720,20 @@ def parameters_from_description(d: RobotDescription):
         ok = hip.origin is not None and tuple(hip.origin) == (0.0, 0.0)
         ok = ok and _snap_angle(hip.angle) == math.pi and knee.angle == 0.0 and hip.sign == -1 and knee.sign == -1
         ok = ok and tuple(knee.origin if knee.origin is not None else (fem.length, 0.0)) == (fem.length, 0.0)
-        ok = ok and torso.com[1] == 0.0 and fem.com[1] == 0.0 and tib.com[1] == 0.0 and tuple(d.legs.foot) == (tib.length, 0.0)
-        ok = ok and hip.actuated and knee.actuated and hip.rotor_inertia == knee.rotor_inertia and hip.gear_ratio == knee.gear_ratio
+        ok = (
+            ok
+            and torso.com[1] == 0.0
+            and fem.com[1] == 0.0
+            and tib.com[1] == 0.0
+            and tuple(d.legs.foot) == (tib.length, 0.0)
+        )
+        ok = (
+            ok
+            and hip.actuated
+            and knee.actuated
+            and hip.rotor_inertia == knee.rotor_inertia
+            and hip.gear_ratio == knee.gear_ratio
+        )
         ok = ok and (d.phase.kind == "foot_hip" or list(d.phase.row) == [1.0, 0.5, 0.0, 0.0, 0.0])
         if not ok:
             return None

@@ -10,7 +10,15 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["BipedParameters", "rabbit_parameters", "RELABEL", "INPUT_MATRIX", "POINT_NAMES", "ANGLE_MAP", "PHASE_WEIGHTS"]
+__all__ = [
+    "BipedParameters",
+    "rabbit_parameters",
+    "RELABEL",
+    "INPUT_MATRIX",
+    "POINT_NAMES",
+    "ANGLE_MAP",
+    "PHASE_WEIGHTS",
+]
 
 
 class BipedParameters(BaseModel):

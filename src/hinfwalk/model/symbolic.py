@@ -35,7 +35,16 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-__all__ = ["SymbolicBiped", "derive", "derive_reference", "RELABEL", "INPUT_MATRIX", "POINT_NAMES", "ANGLE_MAP", "absolute_angles"]
+__all__ = [
+    "SymbolicBiped",
+    "derive",
+    "derive_reference",
+    "RELABEL",
+    "INPUT_MATRIX",
+    "POINT_NAMES",
+    "ANGLE_MAP",
+    "absolute_angles",
+]
 
 from .parameters import ANGLE_MAP, INPUT_MATRIX, POINT_NAMES, RELABEL  # noqa: E402,F401  (RABBIT's constants, for compatibility)
 
@@ -289,7 +298,9 @@ def derive(source, gravity: float | None = None, *, trig: str = "products") -> S
     De, He = _extended(topo, g0, q, dq, p0, coms, angles)
 
     zero2 = ca.DM.zeros(2)
-    potential = sum(masses[i] * g0 * ca.substitute(coms[label][1], p0, zero2) for i, label in enumerate(topo.link_labels))
+    potential = sum(
+        masses[i] * g0 * ca.substitute(coms[label][1], p0, zero2) for i, label in enumerate(topo.link_labels)
+    )
     return SymbolicBiped(
         q=q,
         dq=dq,

@@ -142,7 +142,9 @@ def compile_topology(d) -> Topology:
             want = root.name if i == 0 else chain[i - 1]
             if lk.parent != want:
                 what = f"a child of the torso {root.name!r}" if i == 0 else f"the child of {want!r}"
-                raise ValueError(f"legs.{side}[{i}]: {name!r} must be {what} (a leg is a chain from the hip to the foot); its parent is {lk.parent!r}")
+                raise ValueError(
+                    f"legs.{side}[{i}]: {name!r} must be {what} (a leg is a chain from the hip to the foot); its parent is {lk.parent!r}"
+                )
     if len(left) != len(right):
         raise ValueError(f"legs.right: the legs must be identical: {len(right)} links but legs.left has {len(left)}")
     both = set(left) & set(right)
@@ -151,7 +153,9 @@ def compile_topology(d) -> Topology:
     leg_of = {name: ("left", i) for i, name in enumerate(left)} | {name: ("right", i) for i, name in enumerate(right)}
     for i, lk in enumerate(d.links):
         if lk.name not in leg_of and lk.parent in leg_of:
-            raise ValueError(f"links[{i}].parent: {lk.name!r} hangs from the leg link {lk.parent!r} but is not in legs (a leg is a chain of links)")
+            raise ValueError(
+                f"links[{i}].parent: {lk.name!r} hangs from the leg link {lk.parent!r} but is not in legs (a leg is a chain of links)"
+            )
 
     def origin_of(lk) -> complex:
         if lk.joint.origin is not None:
@@ -175,10 +179,14 @@ def compile_topology(d) -> Topology:
         ]
         for field, va, vb in pairs:
             if va != vb:
-                raise ValueError(f"links[{index[b]}].{field}: the legs must be identical: {b}.{field} = {vb!r} but {a}.{field} = {va!r}")
+                raise ValueError(
+                    f"links[{index[b]}].{field}: the legs must be identical: {b}.{field} = {vb!r} but {a}.{field} = {va!r}"
+                )
     foot = complex(*d.legs.foot)
     if foot == 0:
-        raise ValueError("legs.foot: the foot must not be at the joint of the leg's last link (q1 is the angle of the foot -> joint direction)")
+        raise ValueError(
+            "legs.foot: the foot must not be at the joint of the leg's last link (q1 is the angle of the foot -> joint direction)"
+        )
 
     # -- model order -----------------------------------------------------------------------
     body = [lk.name for lk in d.links if lk.name not in leg_of and lk.parent is not None]
@@ -262,7 +270,9 @@ def compile_topology(d) -> Topology:
         if pt.name in names_seen:
             raise ValueError(f"points[{i}].name: duplicate point name {pt.name!r} (also points[{names_seen[pt.name]}])")
         if pt.name.startswith(("stance_", "swing_")):
-            raise ValueError(f"points[{i}].name: {pt.name!r}: the prefixes stance_ and swing_ are given by the model to the points of the legs")
+            raise ValueError(
+                f"points[{i}].name: {pt.name!r}: the prefixes stance_ and swing_ are given by the model to the points of the legs"
+            )
         names_seen[pt.name] = i
         if pt.link in leg_of:
             if pt.name == "foot":
@@ -344,7 +354,7 @@ def compile_topology(d) -> Topology:
         if lk.name in leg_of:
             side = leg_of[lk.name][0]
             role = leg_point_role(name, side)
-            stance = (k <= L)
+            stance = k <= L
             return ("stance " if stance else "swing ") + role.replace("_", " ")
         return name.replace("_", " ")
 
@@ -357,7 +367,9 @@ def compile_topology(d) -> Topology:
     if d.phase.kind == "row":
         row = np.array(d.phase.row, dtype=float)
         if row.shape != (n,):
-            raise ValueError(f"phase.row: must have n = {n} entries (one per coordinate {coordinate_labels}); got {len(d.phase.row)}")
+            raise ValueError(
+                f"phase.row: must have n = {n} entries (one per coordinate {coordinate_labels}); got {len(d.phase.row)}"
+            )
     else:
         z = complex(hip_row.sum())  # hip at a = 0 (zero joint angles, q1 = 0)
         g = np.array([(w / z).real for w in hip_row])

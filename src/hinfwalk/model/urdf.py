@@ -63,6 +63,7 @@ class URDFError(DescriptionError):
 
 _NO_TRANSFORM = np.eye(4)  # robot-independent: the identity homogeneous transform of URDF's 3-D frames
 
+
 def _f(x: float) -> str:
     return repr(float(x))
 
@@ -173,7 +174,13 @@ def to_urdf(d: RobotDescription) -> str:
         "point_order": " ".join(pt.name for pt in d.points),
     }
     # the optimizer's targets (not dynamics), so that a round trip keeps them
-    attrs.update({f"gait_{k}": _f(v) if isinstance(v, float) else str(v) for k, v in d.gait.model_dump().items() if v is not None})
+    attrs.update(
+        {
+            f"gait_{k}": _f(v) if isinstance(v, float) else str(v)
+            for k, v in d.gait.model_dump().items()
+            if v is not None
+        }
+    )
     if d.disturbances.joint_friction is not None:
         attrs["joint_friction"] = " ".join(_f(v) for v in d.disturbances.joint_friction)
     from xml.sax.saxutils import quoteattr
@@ -190,11 +197,15 @@ def _in_plane(T: np.ndarray, normal: int, what: str) -> tuple[float, float, floa
     """(u, v, angle) of a 4x4 transform in the plane (u, v) turned about the normal; URDFError otherwise."""
     R, p = T[:3, :3], T[:3, 3]
     if abs(p[normal]) > 1e-12:
-        raise URDFError(f"{what}: origin out of the plane ({'xyz'[normal]} = {p[normal]:g}); a planar biped needs every origin in the plane")
+        raise URDFError(
+            f"{what}: origin out of the plane ({'xyz'[normal]} = {p[normal]:g}); a planar biped needs every origin in the plane"
+        )
     n = np.zeros(3)
     n[normal] = 1.0
     if np.abs(R @ n - n).max() > 1e-9:
-        raise URDFError(f"{what}: rotation out of the plane (only a rotation about the plane's normal {'xyz'[normal]} is planar)")
+        raise URDFError(
+            f"{what}: rotation out of the plane (only a rotation about the plane's normal {'xyz'[normal]} is planar)"
+        )
     if normal == 2:
         return float(p[0]), float(p[1]), math.atan2(R[1, 0], R[0, 0])
     # x-z plane seen with z up: u = x, v = z; a rotation about +y by b turns x toward -z: angle = -b
@@ -214,10 +225,14 @@ def _check_link_references(xml, where: str) -> None:
             if ref is None:
                 raise URDFError(f"{where}: joint {name!r} (line {j.sourceline}): no <{role} link=...> element")
             if ref not in known:
-                raise URDFError(f"{where}: joint {name!r} (line {j.sourceline}): {role} link {ref!r} is not defined (links: {', '.join(sorted(known))})")
+                raise URDFError(
+                    f"{where}: joint {name!r} (line {j.sourceline}): {role} link {ref!r} is not defined (links: {', '.join(sorted(known))})"
+                )
         child = j.find("child").get("link")
         if child in parents:
-            raise URDFError(f"{where}: link {child!r} is the child of two joints, {parents[child]!r} and {name!r} (a URDF is a tree)")
+            raise URDFError(
+                f"{where}: link {child!r} is the child of two joints, {parents[child]!r} and {name!r} (a URDF is a tree)"
+            )
         parents[child] = name
 
 
@@ -270,7 +285,9 @@ def from_urdf(source, **overrides) -> RobotDescription:
         raise URDFError(f"{where}: the root element is <{xml.tag}>, not <robot> (not a URDF file)")
     _check_link_references(xml, where)
     try:
-        urdf = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False, load_meshes=False, load_collision_meshes=False)
+        urdf = yourdfpy.URDF.load(
+            io.BytesIO(data), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+        )
     except Exception as exc:  # the parser's own errors (missing attributes, bad numbers)
         raise URDFError(f"{where}: not a readable URDF: {' '.join(str(exc).split()) or type(exc).__name__}") from None
     robot = urdf.robot
@@ -279,9 +296,13 @@ def from_urdf(source, **overrides) -> RobotDescription:
     moving = [j for j in robot.joints if j.type != "fixed"]
     for j in robot.joints:
         if j.type not in ("revolute", "continuous", "fixed"):
-            raise URDFError(f"{where}: joint {j.name!r}: type {j.type!r} is not supported (only revolute or continuous joints about one axis, and fixed joints)")
+            raise URDFError(
+                f"{where}: joint {j.name!r}: type {j.type!r} is not supported (only revolute or continuous joints about one axis, and fixed joints)"
+            )
         if j.mimic is not None:
-            raise URDFError(f"{where}: joint {j.name!r}: <mimic> is not supported (every joint is a coordinate of the model)")
+            raise URDFError(
+                f"{where}: joint {j.name!r}: <mimic> is not supported (every joint is a coordinate of the model)"
+            )
         if j.dynamics is not None and ((j.dynamics.damping or 0.0) != 0.0 or (j.dynamics.friction or 0.0) != 0.0):
             raise URDFError(
                 f"{where}: joint {j.name!r}: <dynamics damping/friction> is not supported (the model has no joint friction; use the simulator's JointFriction disturbance)"
@@ -294,12 +315,16 @@ def from_urdf(source, **overrides) -> RobotDescription:
         a = a / np.linalg.norm(a)
         k = int(np.argmax(np.abs(a)))
         if abs(abs(a[k]) - 1.0) > 1e-12 or k == 0:
-            raise URDFError(f"{where}: joint {j.name!r}: axis {a.tolist()} is not the normal of a plane of the walk (z for the x-y plane, y for the x-z plane)")
+            raise URDFError(
+                f"{where}: joint {j.name!r}: axis {a.tolist()} is not the normal of a plane of the walk (z for the x-y plane, y for the x-z plane)"
+            )
         axes[j.name] = (k, float(np.sign(a[k])))
     normals = {k for k, _ in axes.values()}
     if len(normals) != 1:
         names = {k: [n for n, (kk, _) in axes.items() if kk == k] for k in normals}
-        raise URDFError(f"{where}: joints turn about different axes ({ {'xyz'[k]: v for k, v in names.items()} }): a planar robot has one")
+        raise URDFError(
+            f"{where}: joints turn about different axes ({ {'xyz'[k]: v for k, v in names.items()} }): a planar robot has one"
+        )
     normal = normals.pop()
 
     links = {lk.name: lk for lk in robot.links}
@@ -330,7 +355,9 @@ def from_urdf(source, **overrides) -> RobotDescription:
         if j.type != "fixed":
             continue
         if children.get(j.child):
-            raise URDFError(f"{where}: fixed joint {j.name!r}: its child link {j.child!r} has children (only frames and rigid masses may be fixed)")
+            raise URDFError(
+                f"{where}: fixed joint {j.name!r}: its child link {j.child!r} has children (only frames and rigid masses may be fixed)"
+            )
         u, v, ang = _in_plane(j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}")
         ine = inertial(links[j.child], f"{where}: link {j.child!r}")
         if ine is None:
@@ -377,12 +404,23 @@ def from_urdf(source, **overrides) -> RobotDescription:
                 cu, cv, izz = parts[0][1][0], parts[0][1][1], parts[0][2]
         else:
             mass, cu, cv, izz = 0.0, 0.0, 0.0, 0.0
-        ends = [abs(complex(*_in_plane(j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}")[:2])) for j in children.get(name, [])]
+        ends = [
+            abs(
+                complex(
+                    *_in_plane(
+                        j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}"
+                    )[:2]
+                )
+            )
+            for j in children.get(name, [])
+        ]
         length = max([e for e in ends if e > 0] or [2 * abs(complex(cu, cv)) or 0.1])
         entry = {"name": name, "length": length, "mass": mass, "com": [cu, cv], "inertia": izz}
         if name in parent_joint:
             j = parent_joint[name]
-            u, v, ang = _in_plane(j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}")
+            u, v, ang = _in_plane(
+                j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}"
+            )
             k, sgn = axes[j.name]
             sign = sgn if normal == 2 else -sgn  # about +y is clockwise in the x-z plane seen with z up
             entry["parent"] = j.parent
@@ -412,7 +450,9 @@ def from_urdf(source, **overrides) -> RobotDescription:
     else:
         feet = {side: frame_by_name.get(f"{side}_foot") for side in ("left", "right")}
         if feet["left"] is None or feet["right"] is None:
-            raise URDFError(f"{where}: no legs: name the feet's frames left_foot and right_foot (fixed joints to massless links on the legs' last links)")
+            raise URDFError(
+                f"{where}: no legs: name the feet's frames left_foot and right_foot (fixed joints to massless links on the legs' last links)"
+            )
         left, right = chain_to(feet["left"][0]), chain_to(feet["right"][0])
     foot_frame = frame_by_name.get("left_foot")
     if foot_frame is None or foot_frame[0] != left[-1]:

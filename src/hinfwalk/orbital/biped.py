@@ -55,12 +55,24 @@ def biped_system(gait: Gait) -> HybridSystem:
     foot = model.casadi.swing_foot(q)
     qp, dqp, _, _ = model.casadi.impact(q, dq)
     x = ca.vertcat(q, dq)
-    return hybrid_system(x, ca.vertcat(dq, ddq), foot[1], ca.vertcat(qp, dqp), u=v, w=w, enabled=foot[0], output=q,
-                         guard_direction=-1, name=f"biped:{getattr(model, 'name', 'model')}",
-                         state_names=tuple(f"q{i + 1}" for i in range(n)) + tuple(f"dq{i + 1}" for i in range(n)))
+    return hybrid_system(
+        x,
+        ca.vertcat(dq, ddq),
+        foot[1],
+        ca.vertcat(qp, dqp),
+        u=v,
+        w=w,
+        enabled=foot[0],
+        output=q,
+        guard_direction=-1,
+        name=f"biped:{getattr(model, 'name', 'model')}",
+        state_names=tuple(f"q{i + 1}" for i in range(n)) + tuple(f"dq{i + 1}" for i in range(n)),
+    )
 
 
-def biped_orbit(gait: Gait, system: HybridSystem | None = None, *, n_grid: int = 1000, tol: float = 1e-10) -> PeriodicOrbit:
+def biped_orbit(
+    gait: Gait, system: HybridSystem | None = None, *, n_grid: int = 1000, tol: float = 1e-10
+) -> PeriodicOrbit:
     """The gait's orbit found by shooting from the gait's post-impact state.
 
     Parameters

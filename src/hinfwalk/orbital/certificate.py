@@ -59,8 +59,17 @@ class FloquetCertificate:
         return self.spectral_radius < 1.0
 
 
-def closed_loop_return(system: HybridSystem, lin: TransverseLinearization, controller: OrbitalController | None, xi, e=None, *,
-                       dt: float = 1e-3, sample_time=None, t_max: float | None = None):
+def closed_loop_return(
+    system: HybridSystem,
+    lin: TransverseLinearization,
+    controller: OrbitalController | None,
+    xi,
+    e=None,
+    *,
+    dt: float = 1e-3,
+    sample_time=None,
+    t_max: float | None = None,
+):
     """One return of the closed loop from :math:`(\\xi, e)` on :math:`S(0)` (see the module).
 
     Returns
@@ -74,14 +83,27 @@ def closed_loop_return(system: HybridSystem, lin: TransverseLinearization, contr
         z0 = x0 + (np.zeros(nz) if e is None else np.asarray(e, float))
     t_max = 3.0 * lin.period if t_max is None else t_max
     if system.hybrid:
-        run = simulate(system, x0, controller=controller, t_final=t_max, impacts=1, dt=dt, sample_time=sample_time, z0=z0)
+        run = simulate(
+            system, x0, controller=controller, t_final=t_max, impacts=1, dt=dt, sample_time=sample_time, z0=z0
+        )
         if not run.impacts:
             return None
         xp, zp, tr = run.impacts[0]["x_plus"], run.impacts[0]["z_plus"], run.impacts[0]["t"]
         xi_next = lin.coordinate_jacobian[0] @ (xp - lin.x_star[0])
     else:
-        run = simulate(system, x0, controller=controller, t_final=t_max, crossings=1, section=(lin.x_star[0], lin.normal[0]),
-                       dt=dt, sample_time=sample_time, z0=z0, min_step_time=0.0, crossing_after=0.5 * lin.period)
+        run = simulate(
+            system,
+            x0,
+            controller=controller,
+            t_final=t_max,
+            crossings=1,
+            section=(lin.x_star[0], lin.normal[0]),
+            dt=dt,
+            sample_time=sample_time,
+            z0=z0,
+            min_step_time=0.0,
+            crossing_after=0.5 * lin.period,
+        )
         # the first recorded crossing may be the start itself (on the section): take the first one after a half period
         later = [c for c in run.crossings if c["t"] > 0.5 * lin.period]
         if not later:
@@ -92,8 +114,15 @@ def closed_loop_return(system: HybridSystem, lin: TransverseLinearization, contr
     return xi_next, e_next, tr
 
 
-def poincare_certificate(system: HybridSystem, lin: TransverseLinearization, controller: OrbitalController | None = None, *,
-                         step: float = 1e-5, dt: float = 1e-3, sample_time=None) -> FloquetCertificate:
+def poincare_certificate(
+    system: HybridSystem,
+    lin: TransverseLinearization,
+    controller: OrbitalController | None = None,
+    *,
+    step: float = 1e-5,
+    dt: float = 1e-3,
+    sample_time=None,
+) -> FloquetCertificate:
     """Closed-loop Poincaré-map Jacobian by central differences of simulated returns.
 
     Parameters
@@ -131,17 +160,26 @@ def poincare_certificate(system: HybridSystem, lin: TransverseLinearization, con
         for sign in (1.0, -1.0):
             v = np.zeros(m)
             v[i] = sign * step
-            out = closed_loop_return(system, lin, controller, v[: lin.n], v[lin.n:], dt=dt, sample_time=sample_time)
+            out = closed_loop_return(system, lin, controller, v[: lin.n], v[lin.n :], dt=dt, sample_time=sample_time)
             if out is None:
                 raise RuntimeError(f"a perturbation of coordinate {i} by {sign * step:g} does not return")
             cols.append(np.concatenate([out[0], out[1]]))
         J[:, i] = (cols[0] - cols[1]) / (2 * step)
     ev = np.linalg.eigvals(J)
     ev = ev[np.argsort(-np.abs(ev), kind="stable")]
-    return FloquetCertificate(matrix=J, eigenvalues=ev, spectral_radius=float(np.abs(ev[0])),
-                              fixed_point_residual=float(np.abs(p0).max()), step=step,
-                              meta={"controller": getattr(controller, "name", "none"), "dt": dt, "sample_time": sample_time,
-                                    "return_time": float(base[2])})
+    return FloquetCertificate(
+        matrix=J,
+        eigenvalues=ev,
+        spectral_radius=float(np.abs(ev[0])),
+        fixed_point_residual=float(np.abs(p0).max()),
+        step=step,
+        meta={
+            "controller": getattr(controller, "name", "none"),
+            "dt": dt,
+            "sample_time": sample_time,
+            "return_time": float(base[2]),
+        },
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,8 +206,19 @@ class DeviationCheck:
     trajectory: object = field(repr=False)
 
 
-def deviation_check(system: HybridSystem, lin: TransverseLinearization, controller: OrbitalController | None, *, fraction: float = 0.05,
-                    returns: int = 10, dt: float = 1e-3, sample_time=None, tol_ratio: float = 0.05, failure=None, x0=None) -> DeviationCheck:
+def deviation_check(
+    system: HybridSystem,
+    lin: TransverseLinearization,
+    controller: OrbitalController | None,
+    *,
+    fraction: float = 0.05,
+    returns: int = 10,
+    dt: float = 1e-3,
+    sample_time=None,
+    tol_ratio: float = 0.05,
+    failure=None,
+    x0=None,
+) -> DeviationCheck:
     """Run the closed loop from the orbit's start scaled by ``1 + fraction`` and measure the transverse deviation at each return.
 
     "5 % off the orbit" is the project's convention (``Gait.deviated_initial_state``): every
@@ -202,13 +251,33 @@ def deviation_check(system: HybridSystem, lin: TransverseLinearization, controll
     proj = SectionProjector(lin)
     t_final = (returns + 2) * lin.period * 3
     if system.hybrid:
-        run = simulate(system, start, controller=controller, t_final=t_final, impacts=returns, dt=dt, sample_time=sample_time, failure=failure)
+        run = simulate(
+            system,
+            start,
+            controller=controller,
+            t_final=t_final,
+            impacts=returns,
+            dt=dt,
+            sample_time=sample_time,
+            failure=failure,
+        )
         states = [start] + [i["x_plus"] for i in run.impacts]
         devs = [np.linalg.norm(lin.coordinate_jacobian[0] @ (s - xs)) for s in states]
         n_ret = len(run.impacts)
     else:
-        run = simulate(system, start, controller=controller, t_final=t_final, crossings=returns, section=(xs, lin.normal[0]), dt=dt,
-                       sample_time=sample_time, failure=failure, min_step_time=0.0, crossing_after=0.25 * lin.period)
+        run = simulate(
+            system,
+            start,
+            controller=controller,
+            t_final=t_final,
+            crossings=returns,
+            section=(xs, lin.normal[0]),
+            dt=dt,
+            sample_time=sample_time,
+            failure=failure,
+            min_step_time=0.0,
+            crossing_after=0.25 * lin.period,
+        )
         cr = run.crossings
         devs = [np.linalg.norm(proj.project(start)[1])] + [np.linalg.norm(lin.frame[0] @ (c["x"] - xs)) for c in cr]
         n_ret = len(cr)

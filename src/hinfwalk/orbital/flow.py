@@ -93,7 +93,9 @@ class FlowSegment:
         return out
 
 
-def saltation(reset_jacobian: np.ndarray, f_minus: np.ndarray, f_plus: np.ndarray | None, guard_gradient: np.ndarray) -> np.ndarray:
+def saltation(
+    reset_jacobian: np.ndarray, f_minus: np.ndarray, f_plus: np.ndarray | None, guard_gradient: np.ndarray
+) -> np.ndarray:
     """Jacobian of "flow to the guard, then reset" at a transversal crossing (the saltation matrix).
 
     .. math::
@@ -124,9 +126,20 @@ def saltation(reset_jacobian: np.ndarray, f_minus: np.ndarray, f_plus: np.ndarra
     return reset_jacobian @ (np.eye(f_minus.size) - np.outer(f_minus, guard_gradient) / gf)
 
 
-def integrate_segment(system: HybridSystem, x0, t_span, *, u=None, w=None, guard: Guard | None = None,
-                      variational: bool = False, rtol: float = 1e-12, atol: float = 1e-12, max_step: float = np.inf,
-                      ignore_before: float | None = None) -> FlowSegment:
+def integrate_segment(
+    system: HybridSystem,
+    x0,
+    t_span,
+    *,
+    u=None,
+    w=None,
+    guard: Guard | None = None,
+    variational: bool = False,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+    max_step: float = np.inf,
+    ignore_before: float | None = None,
+) -> FlowSegment:
     """Integrate from ``x0`` until the first enabled guard crossing or the end of ``t_span``.
 
     Parameters
@@ -180,6 +193,7 @@ def integrate_segment(system: HybridSystem, x0, t_span, *, u=None, w=None, guard
     pieces = []
     events = None
     if guard is not None:
+
         def ev(t, y):
             return guard.value(y[:n])[0]
 
@@ -208,14 +222,28 @@ def integrate_segment(system: HybridSystem, x0, t_span, *, u=None, w=None, guard
                 if tn >= t1:
                     break
                 continue
-            return FlowSegment(t0=t0, t_end=te, x0=x0, x_end=ye[:n].copy(), event=True,
-                               transition=ye[n:].reshape(n, n, order="F").copy() if variational else None, pieces=pieces)
+            return FlowSegment(
+                t0=t0,
+                t_end=te,
+                x0=x0,
+                x_end=ye[:n].copy(),
+                event=True,
+                transition=ye[n:].reshape(n, n, order="F").copy() if variational else None,
+                pieces=pieces,
+            )
         pieces.append((t_cur, float(sol.t[-1]), sol.sol))
         y = sol.y[:, -1]
         t_cur = float(sol.t[-1])
         break
-    return FlowSegment(t0=t0, t_end=t_cur, x0=x0, x_end=np.asarray(y[:n]).copy(), event=False,
-                       transition=np.asarray(y[n:]).reshape(n, n, order="F").copy() if variational else None, pieces=pieces)
+    return FlowSegment(
+        t0=t0,
+        t_end=t_cur,
+        x0=x0,
+        x_end=np.asarray(y[:n]).copy(),
+        event=False,
+        transition=np.asarray(y[n:]).reshape(n, n, order="F").copy() if variational else None,
+        pieces=pieces,
+    )
 
 
 def _refine(rhs, guard: Guard, ts: float, ys: np.ndarray, te: float, n: int, opts: dict):

@@ -17,7 +17,15 @@ import numpy as np
 from .._validation import check_positive, check_range
 from .system import HybridSystem, hybrid_system, smooth_system
 
-__all__ = ["rimless_wheel", "RimlessWheelExact", "simplest_walker", "compass_gait", "CompassGaitParameters", "cart_pole", "lagrangian_dynamics"]
+__all__ = [
+    "rimless_wheel",
+    "RimlessWheelExact",
+    "simplest_walker",
+    "compass_gait",
+    "CompassGaitParameters",
+    "cart_pole",
+    "lagrangian_dynamics",
+]
 
 
 def lagrangian_dynamics(q, dq, masses, positions, height, *, inertias=(), angles=()):
@@ -98,7 +106,9 @@ class RimlessWheelExact:
     eigenvalue: float
 
 
-def rimless_wheel(*, alpha: float = np.pi / 8, slope: float = 0.08, g_over_l: float = 9.81) -> tuple[HybridSystem, RimlessWheelExact]:
+def rimless_wheel(
+    *, alpha: float = np.pi / 8, slope: float = 0.08, g_over_l: float = 9.81
+) -> tuple[HybridSystem, RimlessWheelExact]:
     """The planar rimless wheel rolling down a slope (point mass at the hub), and its exact step-to-step answer.
 
     State :math:`x = (\\theta, \\omega)`, :math:`\\theta` the stance spoke's angle from the vertical
@@ -125,12 +135,23 @@ def rimless_wheel(*, alpha: float = np.pi / 8, slope: float = 0.08, g_over_l: fl
     x = ca.SX.sym("x", 2)
     flow = ca.vertcat(x[1], g_over_l * ca.sin(x[0]))
     c2 = np.cos(2 * alpha) ** 2
-    sys = hybrid_system(x, flow, x[0] - (slope + alpha), ca.vertcat(x[0] - 2 * alpha, np.cos(2 * alpha) * x[1]),
-                        guard_direction=1, name="rimless_wheel", state_names=("theta", "omega"))
+    sys = hybrid_system(
+        x,
+        flow,
+        x[0] - (slope + alpha),
+        ca.vertcat(x[0] - 2 * alpha, np.cos(2 * alpha) * x[1]),
+        guard_direction=1,
+        name="rimless_wheel",
+        state_names=("theta", "omega"),
+    )
     omega = float(np.sqrt(4 * g_over_l * np.sin(alpha) * np.sin(slope) * c2 / (1 - c2)))
     if 0.5 * omega**2 <= g_over_l * (1 - np.cos(slope - alpha)):
-        raise ValueError(f"with alpha = {alpha:g} and slope = {slope:g} the wheel's fixed point does not pass over the spoke: choose a steeper slope")
-    return sys, RimlessWheelExact(alpha=alpha, slope=slope, g_over_l=g_over_l, omega_star=omega, theta_plus=slope - alpha, eigenvalue=float(c2))
+        raise ValueError(
+            f"with alpha = {alpha:g} and slope = {slope:g} the wheel's fixed point does not pass over the spoke: choose a steeper slope"
+        )
+    return sys, RimlessWheelExact(
+        alpha=alpha, slope=slope, g_over_l=g_over_l, omega_star=omega, theta_plus=slope - alpha, eigenvalue=float(c2)
+    )
 
 
 def simplest_walker(slope: float = 0.009) -> HybridSystem:
@@ -164,8 +185,16 @@ def simplest_walker(slope: float = 0.009) -> HybridSystem:
     flow = ca.vertcat(dth, ca.sin(th - g), dph, ca.sin(th - g) + dth**2 * ca.sin(ph) - ca.cos(th - g) * ca.sin(ph))
     c = ca.cos(2 * th)
     reset = ca.vertcat(-th, c * dth, -2 * th, c * (1 - c) * dth)
-    return hybrid_system(x, flow, ph - 2 * th, reset, enabled=-ph - 0.05, guard_direction=1, name="simplest_walker",
-                         state_names=("theta", "dtheta", "phi", "dphi"))
+    return hybrid_system(
+        x,
+        flow,
+        ph - 2 * th,
+        reset,
+        enabled=-ph - 0.05,
+        guard_direction=1,
+        name="simplest_walker",
+        state_names=("theta", "dtheta", "phi", "dphi"),
+    )
 
 
 @dataclass(frozen=True)
@@ -198,8 +227,13 @@ class CompassGaitParameters:
         return self.a + self.b
 
 
-def compass_gait(slope: float = np.radians(3.0), params: CompassGaitParameters | None = None, *, hip_torque: bool = True,
-                 disturbance: bool = True) -> HybridSystem:
+def compass_gait(
+    slope: float = np.radians(3.0),
+    params: CompassGaitParameters | None = None,
+    *,
+    hip_torque: bool = True,
+    disturbance: bool = True,
+) -> HybridSystem:
     """The compass-gait walker on a slope, with an optional hip torque.
 
     Coordinates :math:`q = (\\theta_{st}, \\theta_{sw})`: absolute angles from the vertical of the
@@ -263,9 +297,19 @@ def compass_gait(slope: float = np.radians(3.0), params: CompassGaitParameters |
     dq_plus = ca.substitute(dq_plus, foot, ca.DM.zeros(2))
     reset = ca.vertcat(q[1], q[0], dq_plus[1], dq_plus[0])
     guard = swing[1] + swing[0] * np.tan(slope)
-    return hybrid_system(x, ca.vertcat(dq, ddq), guard, reset, u=u if hip_torque else None, w=w if disturbance else None,
-                         enabled=swing[0] - 0.1 * l, output=q, guard_direction=-1, name="compass_gait",
-                         state_names=("theta_st", "theta_sw", "dtheta_st", "dtheta_sw"))
+    return hybrid_system(
+        x,
+        ca.vertcat(dq, ddq),
+        guard,
+        reset,
+        u=u if hip_torque else None,
+        w=w if disturbance else None,
+        enabled=swing[0] - 0.1 * l,
+        output=q,
+        guard_direction=-1,
+        name="compass_gait",
+        state_names=("theta_st", "theta_sw", "dtheta_st", "dtheta_sw"),
+    )
 
 
 def cart_pole(*, cart_mass: float = 1.0, pole_mass: float = 0.2, length: float = 0.5, g: float = 9.81) -> HybridSystem:
@@ -290,7 +334,11 @@ def cart_pole(*, cart_mass: float = 1.0, pole_mass: float = 0.2, length: float =
     -------
     HybridSystem
     """
-    mc, mp, l = check_positive(cart_mass, "cart_mass"), check_positive(pole_mass, "pole_mass"), check_positive(length, "length")
+    mc, mp, l = (
+        check_positive(cart_mass, "cart_mass"),
+        check_positive(pole_mass, "pole_mass"),
+        check_positive(length, "length"),
+    )
     q = ca.SX.sym("q", 2)
     dq = ca.SX.sym("dq", 2)
     cart = ca.vertcat(q[0], 0)
@@ -299,5 +347,12 @@ def cart_pole(*, cart_mass: float = 1.0, pole_mass: float = 0.2, length: float =
     u = ca.SX.sym("u", 1)
     w = ca.SX.sym("w", 2)
     ddq = ca.solve(M, ca.vertcat(u[0], 0) + w - h - G)
-    return smooth_system(ca.vertcat(q, dq), ca.vertcat(dq, ddq), u=u, w=w, output=q, name="cart_pole",
-                         state_names=("x_cart", "theta", "dx_cart", "dtheta"))
+    return smooth_system(
+        ca.vertcat(q, dq),
+        ca.vertcat(dq, ddq),
+        u=u,
+        w=w,
+        output=q,
+        name="cart_pole",
+        state_names=("x_cart", "theta", "dx_cart", "dtheta"),
+    )

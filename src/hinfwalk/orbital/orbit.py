@@ -116,13 +116,30 @@ class PeriodicOrbit:
     def save(self, path) -> Path:
         """Write ``<path>.npz`` and ``<path>.json`` atomically; returns the ``.npz`` path."""
         stem = result_stem(path)
-        arrays = dict(t=self.t, x=self.x, u=self.u, f=self.f, x0=self.x0, x_minus=self.x_minus,
-                      return_jacobian=self.return_jacobian, multipliers=self.multipliers)
+        arrays = dict(
+            t=self.t,
+            x=self.x,
+            u=self.u,
+            f=self.f,
+            x0=self.x0,
+            x_minus=self.x_minus,
+            return_jacobian=self.return_jacobian,
+            multipliers=self.multipliers,
+        )
         if self.section_normal is not None:
             arrays["section_normal"] = self.section_normal
         npz = atomic_save_npz(stem.with_name(stem.name + ".npz"), **arrays)
-        atomic_write_json(stem.with_name(stem.name + ".json"), {"format": _FORMAT, "period": self.period, "residual": self.residual,
-                                                                  "hybrid": self.hybrid, "autonomous": self.autonomous, "meta": self.meta})
+        atomic_write_json(
+            stem.with_name(stem.name + ".json"),
+            {
+                "format": _FORMAT,
+                "period": self.period,
+                "residual": self.residual,
+                "hybrid": self.hybrid,
+                "autonomous": self.autonomous,
+                "meta": self.meta,
+            },
+        )
         return npz
 
     @classmethod
@@ -135,16 +152,31 @@ class PeriodicOrbit:
         with np.load(stem.with_name(stem.name + ".npz")) as d:
             arrays = {k: d[k] for k in d.files}
         arrays.setdefault("section_normal", None)
-        return cls(**arrays, period=info["period"], residual=info["residual"], hybrid=info["hybrid"],
-                   autonomous=info["autonomous"], meta=info["meta"])
+        return cls(
+            **arrays,
+            period=info["period"],
+            residual=info["residual"],
+            hybrid=info["hybrid"],
+            autonomous=info["autonomous"],
+            meta=info["meta"],
+        )
 
 
 def _section_guard(x_s: np.ndarray, normal: np.ndarray) -> Guard:
     return Guard(value=lambda x: (float(normal @ (x - x_s)), normal), direction=1)
 
 
-def return_map(system: HybridSystem, x0, *, feedforward=None, section=None, t_max: float = 100.0, rtol: float = 1e-12,
-               atol: float = 1e-12, variational: bool = True):
+def return_map(
+    system: HybridSystem,
+    x0,
+    *,
+    feedforward=None,
+    section=None,
+    t_max: float = 100.0,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+    variational: bool = True,
+):
     """One application of the return map and its Jacobian.
 
     Parameters
@@ -173,9 +205,13 @@ def return_map(system: HybridSystem, x0, *, feedforward=None, section=None, t_ma
         if section is None:
             raise ValueError("section=(x_s, normal) is required for a smooth system")
         guard = _section_guard(*section)
-    seg = integrate_segment(system, x0, (0.0, t_max), u=feedforward, guard=guard, variational=variational, rtol=rtol, atol=atol)
+    seg = integrate_segment(
+        system, x0, (0.0, t_max), u=feedforward, guard=guard, variational=variational, rtol=rtol, atol=atol
+    )
     if not seg.event:
-        raise OrbitError(f"no {'impact' if system.hybrid else 'section crossing'} within t_max = {t_max:g} s from x0 = {np.round(seg.x0, 6).tolist()}")
+        raise OrbitError(
+            f"no {'impact' if system.hybrid else 'section crossing'} within t_max = {t_max:g} s from x0 = {np.round(seg.x0, 6).tolist()}"
+        )
     xm = seg.x_end
     um = None if feedforward is None else feedforward(seg.t_end)
     f_minus = system.flow(xm, um)
@@ -198,8 +234,19 @@ def _nontrivial(jac: np.ndarray, f0: np.ndarray) -> np.ndarray:
     return ev[np.argsort(-np.abs(ev), kind="stable")]
 
 
-def periodic_orbit(system: HybridSystem, x0, *, feedforward=None, section=None, n_grid: int = 2001, t_max: float = 100.0,
-                   rtol: float = 1e-12, atol: float = 1e-12, tol: float = 1e-8, meta: dict | None = None) -> PeriodicOrbit:
+def periodic_orbit(
+    system: HybridSystem,
+    x0,
+    *,
+    feedforward=None,
+    section=None,
+    n_grid: int = 2001,
+    t_max: float = 100.0,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+    tol: float = 1e-8,
+    meta: dict | None = None,
+) -> PeriodicOrbit:
     """The orbit through ``x0`` (already a fixed point of the return map), sampled on a grid.
 
     Parameters
@@ -222,7 +269,9 @@ def periodic_orbit(system: HybridSystem, x0, *, feedforward=None, section=None, 
     if int(n_grid) != n_grid or n_grid < 11:
         raise ValueError(f"n_grid must be an integer >= 11; got {n_grid!r}")
     x0 = np.asarray(x0, dtype=float).reshape(system.n_x)
-    x_next, jac, seg = return_map(system, x0, feedforward=feedforward, section=section, t_max=t_max, rtol=rtol, atol=atol)
+    x_next, jac, seg = return_map(
+        system, x0, feedforward=feedforward, section=section, t_max=t_max, rtol=rtol, atol=atol
+    )
     residual = float(np.abs(x_next - x0).max())
     if residual > tol:
         raise OrbitError(f"the motion from x0 is not periodic: |P(x0) - x0| = {residual:.3g} > tol = {tol:g}")
@@ -230,19 +279,48 @@ def periodic_orbit(system: HybridSystem, x0, *, feedforward=None, section=None, 
     t = np.linspace(0.0, T, int(n_grid))
     x = seg.state(t)
     x[0], x[-1] = x0, seg.x_end
-    u = np.array([feedforward(tk) for tk in t]).reshape(len(t), system.n_u) if feedforward is not None else np.zeros((len(t), system.n_u))
+    u = (
+        np.array([feedforward(tk) for tk in t]).reshape(len(t), system.n_u)
+        if feedforward is not None
+        else np.zeros((len(t), system.n_u))
+    )
     f = np.array([system.flow(xk, uk) for xk, uk in zip(x, u)])
     autonomous = feedforward is None
     mult = _nontrivial(jac, f[0]) if autonomous else np.sort_complex(np.linalg.eigvals(jac))[::-1]
     if not autonomous:
         mult = mult[np.argsort(-np.abs(mult), kind="stable")]
-    return PeriodicOrbit(t=t, x=x, u=u, f=f, period=float(T), x0=x0, x_minus=seg.x_end.copy(), return_jacobian=jac,
-                         multipliers=mult, residual=residual, hybrid=system.hybrid, autonomous=autonomous,
-                         section_normal=None if section is None else np.asarray(section[1], float), meta=dict(meta or {}, rtol=rtol, atol=atol))
+    return PeriodicOrbit(
+        t=t,
+        x=x,
+        u=u,
+        f=f,
+        period=float(T),
+        x0=x0,
+        x_minus=seg.x_end.copy(),
+        return_jacobian=jac,
+        multipliers=mult,
+        residual=residual,
+        hybrid=system.hybrid,
+        autonomous=autonomous,
+        section_normal=None if section is None else np.asarray(section[1], float),
+        meta=dict(meta or {}, rtol=rtol, atol=atol),
+    )
 
 
-def find_orbit(system: HybridSystem, x0, *, feedforward=None, section_normal=None, fixed=(), tol: float = 1e-11,
-               max_iter: int = 30, n_grid: int = 2001, t_max: float = 100.0, rtol: float = 1e-12, atol: float = 1e-12) -> PeriodicOrbit:
+def find_orbit(
+    system: HybridSystem,
+    x0,
+    *,
+    feedforward=None,
+    section_normal=None,
+    fixed=(),
+    tol: float = 1e-11,
+    max_iter: int = 30,
+    n_grid: int = 2001,
+    t_max: float = 100.0,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+) -> PeriodicOrbit:
     """Periodic orbit by Newton shooting on the return map, from a guess ``x0``.
 
     Parameters
@@ -288,13 +366,25 @@ def find_orbit(system: HybridSystem, x0, *, feedforward=None, section_normal=Non
         section = (x.copy(), normal / nn)
     history = []
     for it in range(int(max_iter) + 1):
-        x_next, jac, _ = return_map(system, x, feedforward=feedforward, section=section, t_max=t_max, rtol=rtol, atol=atol)
+        x_next, jac, _ = return_map(
+            system, x, feedforward=feedforward, section=section, t_max=t_max, rtol=rtol, atol=atol
+        )
         r = x_next - x
         err = float(np.abs(r).max())
         history.append(err)
         if err <= tol:
-            return periodic_orbit(system, x, feedforward=feedforward, section=section, n_grid=n_grid, t_max=t_max,
-                                  rtol=rtol, atol=atol, tol=max(10 * tol, 1e-10), meta={"iterations": it, "history": history})
+            return periodic_orbit(
+                system,
+                x,
+                feedforward=feedforward,
+                section=section,
+                n_grid=n_grid,
+                t_max=t_max,
+                rtol=rtol,
+                atol=atol,
+                tol=max(10 * tol, 1e-10),
+                meta={"iterations": it, "history": history},
+            )
         if it == max_iter:
             break
         G = (jac - np.eye(n))[:, free]
@@ -305,11 +395,22 @@ def find_orbit(system: HybridSystem, x0, *, feedforward=None, section_normal=Non
             trial = x.copy()
             trial[free] += lam * step
             try:
-                xn2, _, _ = return_map(system, trial, feedforward=feedforward, section=section, t_max=t_max, rtol=rtol, atol=atol, variational=False)
+                xn2, _, _ = return_map(
+                    system,
+                    trial,
+                    feedforward=feedforward,
+                    section=section,
+                    t_max=t_max,
+                    rtol=rtol,
+                    atol=atol,
+                    variational=False,
+                )
                 if np.abs(xn2 - trial).max() < err or lam < 0.1:
                     break
             except OrbitError:
                 pass
             lam *= 0.5
         x = trial
-    raise OrbitError(f"shooting did not converge in {max_iter} iterations: |P(x0) - x0| = {history[-1]:.3g} > tol = {tol:g} (history {['%.2g' % h for h in history]})")
+    raise OrbitError(
+        f"shooting did not converge in {max_iter} iterations: |P(x0) - x0| = {history[-1]:.3g} > tol = {tol:g} (history {['%.2g' % h for h in history]})"
+    )

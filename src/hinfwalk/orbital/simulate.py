@@ -93,10 +93,25 @@ def _locate(fun, t, y, h, gfun, n):
     return d, yd
 
 
-def simulate(system: HybridSystem, x0, *, controller: OrbitalController | None = None, t_final: float = 10.0,
-             impacts: int | None = None, crossings: int | None = None, section=None, dt: float = 1e-3,
-             sample_time: float | None = None, z0=None, disturbance=None, measurement_noise=None, failure=None,
-             bound: float = 1e6, min_step_time: float = 1e-6, crossing_after: float = 0.0) -> Trajectory:
+def simulate(
+    system: HybridSystem,
+    x0,
+    *,
+    controller: OrbitalController | None = None,
+    t_final: float = 10.0,
+    impacts: int | None = None,
+    crossings: int | None = None,
+    section=None,
+    dt: float = 1e-3,
+    sample_time: float | None = None,
+    z0=None,
+    disturbance=None,
+    measurement_noise=None,
+    failure=None,
+    bound: float = 1e6,
+    min_step_time: float = 1e-6,
+    crossing_after: float = 0.0,
+) -> Trajectory:
     """Simulate from ``x0`` until ``t_final``, a number of impacts or of section crossings.
 
     Parameters
@@ -142,7 +157,11 @@ def simulate(system: HybridSystem, x0, *, controller: OrbitalController | None =
     check_positive(t_final, "t_final")
     ctrl = controller
     nz = ctrl.n_z if ctrl is not None else 0
-    z = (ctrl.initial_state(x) if z0 is None else np.asarray(z0, float).reshape(nz)) if ctrl is not None else np.zeros(0)
+    z = (
+        (ctrl.initial_state(x) if z0 is None else np.asarray(z0, float).reshape(nz))
+        if ctrl is not None
+        else np.zeros(0)
+    )
     m = system.n_u
     zero_w = np.zeros(system.n_w)
     wf = (lambda t: zero_w) if disturbance is None else disturbance
@@ -158,6 +177,7 @@ def simulate(system: HybridSystem, x0, *, controller: OrbitalController | None =
         return y if measurement_noise is None else y + measurement_noise(t)
 
     if sample_time is None:
+
         def fun(t, y):
             xx, zz = y[:n], y[n:]
             if ctrl is None:
@@ -165,6 +185,7 @@ def simulate(system: HybridSystem, x0, *, controller: OrbitalController | None =
             meas = measure(t, xx)
             uu = ctrl.control(t, zz, meas)
             return np.concatenate([flow(xx, uu, wf(t)), ctrl.derivative(t, zz, meas, uu)])
+
     held = {"u": np.zeros(m), "y": None}
 
     def fun_held(t, y):
@@ -193,7 +214,11 @@ def simulate(system: HybridSystem, x0, *, controller: OrbitalController | None =
             held["u"] = ctrl.control(t, y[n:], held["y"]) if ctrl is not None else np.zeros(m)
         h = min(dt, t_final - t)
         y_new = _rk4(f_step, t, y, h)
-        u_now = held["u"] if sample_time is not None else (ctrl.control(t, y[n:], measure(t, y[:n])) if ctrl is not None else np.zeros(m))
+        u_now = (
+            held["u"]
+            if sample_time is not None
+            else (ctrl.control(t, y[n:], measure(t, y[:n])) if ctrl is not None else np.zeros(m))
+        )
         event = None
         if guard is not None and t + h - t_last_event > min_step_time:
             g0, _ = guard(y[:n])
@@ -242,6 +267,14 @@ def simulate(system: HybridSystem, x0, *, controller: OrbitalController | None =
             if why:
                 status, reason = "failed", f"{why} at t = {t:.4g} s"
                 break
-    return Trajectory(t=np.array(T), x=np.array(X), u=np.array(U).reshape(len(T), m), z=np.array(Z).reshape(len(T), nz),
-                      impacts=imp, crossings=crs, status=status, reason=reason,
-                      meta={"dt": dt, "sample_time": sample_time, "controller": getattr(ctrl, "name", None)})
+    return Trajectory(
+        t=np.array(T),
+        x=np.array(X),
+        u=np.array(U).reshape(len(T), m),
+        z=np.array(Z).reshape(len(T), nz),
+        impacts=imp,
+        crossings=crs,
+        status=status,
+        reason=reason,
+        meta={"dt": dt, "sample_time": sample_time, "controller": getattr(ctrl, "name", None)},
+    )

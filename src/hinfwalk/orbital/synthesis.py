@@ -51,13 +51,30 @@ from scipy.linalg import sqrtm
 
 from .._io import atomic_save_npz, atomic_write_json, result_stem
 from .._validation import check_positive
-from ..riccati import (GammaSearch, PeriodicRiccatiSolution, RiccatiError, find_gamma_min, solve_periodic_dre, solve_periodic_filter_riccati,
-                       solve_periodic_riccati)
+from ..riccati import (
+    GammaSearch,
+    PeriodicRiccatiSolution,
+    RiccatiError,
+    find_gamma_min,
+    solve_periodic_dre,
+    solve_periodic_filter_riccati,
+    solve_periodic_riccati,
+)
 from .system import HybridSystem
 from .transverse import TransverseLinearization
 
-__all__ = ["TransverseDesign", "OutputFeedbackDesign", "OutputFeedbackGammaSearch", "design_state_feedback", "design_lqr", "design_hinf",
-           "gamma_min", "design_output_feedback", "gamma_min_output_feedback", "METHODS"]
+__all__ = [
+    "TransverseDesign",
+    "OutputFeedbackDesign",
+    "OutputFeedbackGammaSearch",
+    "design_state_feedback",
+    "design_lqr",
+    "design_hinf",
+    "gamma_min",
+    "design_output_feedback",
+    "gamma_min_output_feedback",
+    "METHODS",
+]
 
 METHODS = ("lqr", "hinf")
 _FORMAT = "hinfwalk.orbital.TransverseDesign/1"
@@ -126,9 +143,13 @@ class TransverseDesign:
         stem = result_stem(path)
         self.linearization.save(stem.with_name(stem.name + "_linearization"))
         self.riccati.save(stem.with_name(stem.name + "_riccati"))
-        npz = atomic_save_npz(stem.with_name(stem.name + ".npz"), gain=self.gain, Q=self.Q, R=self.R, multipliers=self.multipliers)
-        atomic_write_json(stem.with_name(stem.name + ".json"), {"format": _FORMAT, "method": self.method, "gamma": self.gamma,
-                                                                  "sigma_w": self.sigma_w, "meta": self.meta})
+        npz = atomic_save_npz(
+            stem.with_name(stem.name + ".npz"), gain=self.gain, Q=self.Q, R=self.R, multipliers=self.multipliers
+        )
+        atomic_write_json(
+            stem.with_name(stem.name + ".json"),
+            {"format": _FORMAT, "method": self.method, "gamma": self.gamma, "sigma_w": self.sigma_w, "meta": self.meta},
+        )
         return npz
 
     @classmethod
@@ -140,9 +161,15 @@ class TransverseDesign:
             raise ValueError(f"{path} is not a saved TransverseDesign (format {info.get('format')!r})")
         with np.load(stem.with_name(stem.name + ".npz")) as d:
             arrays = {k: d[k] for k in d.files}
-        return cls(linearization=TransverseLinearization.load(stem.with_name(stem.name + "_linearization")),
-                   riccati=PeriodicRiccatiSolution.load(stem.with_name(stem.name + "_riccati")),
-                   method=info["method"], gamma=info["gamma"], sigma_w=info["sigma_w"], meta=info["meta"], **arrays)
+        return cls(
+            linearization=TransverseLinearization.load(stem.with_name(stem.name + "_linearization")),
+            riccati=PeriodicRiccatiSolution.load(stem.with_name(stem.name + "_riccati")),
+            method=info["method"],
+            gamma=info["gamma"],
+            sigma_w=info["sigma_w"],
+            meta=info["meta"],
+            **arrays,
+        )
 
 
 def _disturbance_input(lin: TransverseLinearization, sigma_w: float) -> np.ndarray:
@@ -152,15 +179,31 @@ def _disturbance_input(lin: TransverseLinearization, sigma_w: float) -> np.ndarr
 
 
 def _finish(lin, sol, Q, R, method, gamma, sigma_w, meta) -> TransverseDesign:
-    P = sol.P if sol.t.size == lin.t.size and np.allclose(sol.t, lin.t) else sol.P_at(np.clip(lin.t, 0, lin.period * (1 - 1e-15)))
+    P = (
+        sol.P
+        if sol.t.size == lin.t.size and np.allclose(sol.t, lin.t)
+        else sol.P_at(np.clip(lin.t, 0, lin.period * (1 - 1e-15)))
+    )
     Rinv = np.linalg.inv(R)
     gain = np.einsum("ij,kli,klm->kjm", Rinv, lin.B, P)
     mult = lin.multipliers(gain)
-    return TransverseDesign(linearization=lin, riccati=sol, gain=gain, method=method, Q=Q, R=R, gamma=gamma, sigma_w=sigma_w,
-                            multipliers=mult, meta=meta)
+    return TransverseDesign(
+        linearization=lin,
+        riccati=sol,
+        gain=gain,
+        method=method,
+        Q=Q,
+        R=R,
+        gamma=gamma,
+        sigma_w=sigma_w,
+        multipliers=mult,
+        meta=meta,
+    )
 
 
-def design_lqr(lin: TransverseLinearization, *, Q=None, R=None, jump_weight=None, **riccati_options) -> TransverseDesign:
+def design_lqr(
+    lin: TransverseLinearization, *, Q=None, R=None, jump_weight=None, **riccati_options
+) -> TransverseDesign:
     """Periodic LQR on the transverse linearization (see the module).
 
     Parameters
@@ -186,9 +229,27 @@ def design_lqr(lin: TransverseLinearization, *, Q=None, R=None, jump_weight=None
     Rm = _weight(R, m, "R")
     Rinv = np.linalg.inv(Rm)
     S = -np.einsum("kij,jl,kml->kim", lin.B, Rinv, lin.B)
-    sol = solve_periodic_dre(lin.sampled("A"), Qm, (lin.t, S), lin.period, lin.F, direction="backward",
-                             jump_weight=jump_weight, grid=lin.t, **riccati_options)
-    return _finish(lin, sol, Qm, Rm, "lqr", None, 1.0, {"jump_weight": None if jump_weight is None else np.asarray(jump_weight).tolist()})
+    sol = solve_periodic_dre(
+        lin.sampled("A"),
+        Qm,
+        (lin.t, S),
+        lin.period,
+        lin.F,
+        direction="backward",
+        jump_weight=jump_weight,
+        grid=lin.t,
+        **riccati_options,
+    )
+    return _finish(
+        lin,
+        sol,
+        Qm,
+        Rm,
+        "lqr",
+        None,
+        1.0,
+        {"jump_weight": None if jump_weight is None else np.asarray(jump_weight).tolist()},
+    )
 
 
 def _hinf_data(lin, Q, R, sigma_w):
@@ -203,8 +264,16 @@ def _hinf_data(lin, Q, R, sigma_w):
     return Qm, Rm, sigma_w, (lin.t, _disturbance_input(lin, sigma_w)), (lin.t, B2), C1
 
 
-def design_hinf(lin: TransverseLinearization, gamma: float, *, Q=None, R=None, sigma_w: float = 1.0, eps: float = 1e-6,
-                **riccati_options) -> TransverseDesign:
+def design_hinf(
+    lin: TransverseLinearization,
+    gamma: float,
+    *,
+    Q=None,
+    R=None,
+    sigma_w: float = 1.0,
+    eps: float = 1e-6,
+    **riccati_options,
+) -> TransverseDesign:
     """H-infinity state feedback on the transverse linearization (eq. (16) with (23)).
 
     Parameters
@@ -226,12 +295,15 @@ def design_hinf(lin: TransverseLinearization, gamma: float, *, Q=None, R=None, s
     TransverseDesign
     """
     Qm, Rm, sigma_w, B1, B2, C1 = _hinf_data(lin, Q, R, sigma_w)
-    sol = solve_periodic_riccati(lin.sampled("A"), B1, B2, C1, lin.period, lin.F, gamma, eps, grid=lin.t, **riccati_options)
+    sol = solve_periodic_riccati(
+        lin.sampled("A"), B1, B2, C1, lin.period, lin.F, gamma, eps, grid=lin.t, **riccati_options
+    )
     return _finish(lin, sol, Qm, Rm, "hinf", float(gamma), sigma_w, {"eps": eps})
 
 
-def gamma_min(lin: TransverseLinearization, *, Q=None, R=None, sigma_w: float = 1.0, eps: float = 1e-6, rtol: float = 1e-3,
-              **kw) -> GammaSearch:
+def gamma_min(
+    lin: TransverseLinearization, *, Q=None, R=None, sigma_w: float = 1.0, eps: float = 1e-6, rtol: float = 1e-3, **kw
+) -> GammaSearch:
     """Smallest attenuation level with a stabilizing periodic solution of (16) (:func:`hinfwalk.riccati.find_gamma_min`).
 
     Parameters
@@ -252,7 +324,9 @@ def gamma_min(lin: TransverseLinearization, *, Q=None, R=None, sigma_w: float = 
     return find_gamma_min(lin.sampled("A"), B1, B2, C1, lin.period, lin.F, eps, rtol=rtol, grid=lin.t, **kw)
 
 
-def design_state_feedback(lin: TransverseLinearization, *, method: str = "lqr", gamma: float | None = None, **kw) -> TransverseDesign:
+def design_state_feedback(
+    lin: TransverseLinearization, *, method: str = "lqr", gamma: float | None = None, **kw
+) -> TransverseDesign:
     """State feedback by ``method``: ``"lqr"`` (:func:`design_lqr`) or ``"hinf"`` (:func:`design_hinf`, needs ``gamma``).
 
     Parameters
@@ -331,14 +405,30 @@ def _lift(design: TransverseDesign) -> PeriodicRiccatiSolution:
     Px = 0.5 * (Px + np.swapaxes(Px, 1, 2))
     dPx = CubicSpline(lin.t, Px, axis=0)(lin.t, 1)
     n = Px.shape[1]
-    return PeriodicRiccatiSolution(t=lin.t, P=Px, dPdt=dPx, period=lin.period, jump=lin.reset_jacobian, jump_weight=np.zeros((n, n)),
-                                   direction="backward", method=design.riccati.method, gamma=design.gamma, eps=design.riccati.eps,
-                                   iterations=0, converged=True, residual=float("nan"), periodicity_residual=float("nan"),
-                                   jump_margin=float("nan"), spectral_radius=design.riccati.spectral_radius, monodromy=np.eye(n))
+    return PeriodicRiccatiSolution(
+        t=lin.t,
+        P=Px,
+        dPdt=dPx,
+        period=lin.period,
+        jump=lin.reset_jacobian,
+        jump_weight=np.zeros((n, n)),
+        direction="backward",
+        method=design.riccati.method,
+        gamma=design.gamma,
+        eps=design.riccati.eps,
+        iterations=0,
+        converged=True,
+        residual=float("nan"),
+        periodicity_residual=float("nan"),
+        jump_margin=float("nan"),
+        spectral_radius=design.riccati.spectral_radius,
+        monodromy=np.eye(n),
+    )
 
 
-def design_output_feedback(system: HybridSystem, state: TransverseDesign, *, sigma_y=1e-3, eps: float | None = None,
-                           **riccati_options) -> OutputFeedbackDesign:
+def design_output_feedback(
+    system: HybridSystem, state: TransverseDesign, *, sigma_y=1e-3, eps: float | None = None, **riccati_options
+) -> OutputFeedbackDesign:
     """H-infinity output feedback from ``y = h(x)`` (see the module).
 
     Parameters
@@ -385,8 +475,19 @@ def design_output_feedback(system: HybridSystem, state: TransverseDesign, *, sig
     B2x = lin.B_full @ Rs
     C2 = H / sig[None, :, None]
     J = lin.reset_jacobian
-    Z = solve_periodic_filter_riccati((lin.t, lin.A_full), (lin.t, B1x), (lin.t, B2x), (lin.t, C2), lifted, lin.period, J,
-                                      state.gamma, eps, grid=lin.t, **riccati_options)
+    Z = solve_periodic_filter_riccati(
+        (lin.t, lin.A_full),
+        (lin.t, B1x),
+        (lin.t, B2x),
+        (lin.t, C2),
+        lifted,
+        lin.period,
+        J,
+        state.gamma,
+        eps,
+        grid=lin.t,
+        **riccati_options,
+    )
     Zg = Z.P if Z.t.size == lin.t.size else Z.P_at(lin.t)
     Lgain = np.einsum("kij,klj->kil", Zg, H) / sig[None, None, :] ** 2
     worst = np.einsum("kji,kjl->kil", B1x, lifted.P) / state.gamma**2
@@ -397,14 +498,29 @@ def design_output_feedback(system: HybridSystem, state: TransverseDesign, *, sig
     M = Zi_T - J.T @ Zi_0 @ J
     c4w = float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
     conditions = {
-        "C1": {"ok": bool(state.riccati.eigenvalues.min() > 0), "min_eigenvalue": float(state.riccati.eigenvalues.min())},
+        "C1": {
+            "ok": bool(state.riccati.eigenvalues.min() > 0),
+            "min_eigenvalue": float(state.riccati.eigenvalues.min()),
+        },
         "C2": {"ok": bool(Z.eigenvalues.min() > 0), "min_eigenvalue": float(Z.eigenvalues.min())},
-        "C4": {"ok": bool(c4v >= -1e-9 * max(1.0, np.abs(PT).max()) and c4w >= -1e-9 * max(1.0, np.abs(Zi_T).max())),
-               "V_margin": c4v, "W_margin": c4w},
+        "C4": {
+            "ok": bool(c4v >= -1e-9 * max(1.0, np.abs(PT).max()) and c4w >= -1e-9 * max(1.0, np.abs(Zi_T).max())),
+            "V_margin": c4v,
+            "W_margin": c4w,
+        },
     }
-    return OutputFeedbackDesign(state=state, lifted=lifted, filter=Z, observer_gain=Lgain, worst_case_gain=worst,
-                                disturbance=disturbance, sigma_y=sig, output_jacobian=H, conditions=conditions,
-                                meta={"eps": eps, "filter_spectral_radius": Z.spectral_radius})
+    return OutputFeedbackDesign(
+        state=state,
+        lifted=lifted,
+        filter=Z,
+        observer_gain=Lgain,
+        worst_case_gain=worst,
+        disturbance=disturbance,
+        sigma_y=sig,
+        output_jacobian=H,
+        conditions=conditions,
+        meta={"eps": eps, "filter_spectral_radius": Z.spectral_radius},
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -440,9 +556,20 @@ class OutputFeedbackGammaSearch:
     converged: bool = True
 
 
-def gamma_min_output_feedback(system: HybridSystem, lin: TransverseLinearization, *, Q=None, R=None, sigma_w: float = 1.0,
-                              sigma_y=1e-3, eps: float = 1e-6, rtol: float = 1e-2, max_iter: int = 60,
-                              gamma_ceiling: float = 1e12, **riccati_options) -> OutputFeedbackGammaSearch:
+def gamma_min_output_feedback(
+    system: HybridSystem,
+    lin: TransverseLinearization,
+    *,
+    Q=None,
+    R=None,
+    sigma_w: float = 1.0,
+    sigma_y=1e-3,
+    eps: float = 1e-6,
+    rtol: float = 1e-2,
+    max_iter: int = 60,
+    gamma_ceiling: float = 1e12,
+    **riccati_options,
+) -> OutputFeedbackGammaSearch:
     """Smallest attenuation level of the H-infinity output feedback from ``y = h(x)`` (Theorems 1 and 4).
 
     Feasible at :math:`\\gamma` means: :func:`design_hinf` (equation (16) with the jump (23)) and
@@ -508,14 +635,24 @@ def gamma_min_output_feedback(system: HybridSystem, lin: TransverseLinearization
     best = trial(hi)
     while best is None:
         if hi >= gamma_ceiling:
-            raise RiccatiError("no_convergence", f"no feasible gamma up to {gamma_ceiling:g} for the output feedback; last: {history[-1][2]}",
-                               gamma=hi)
+            raise RiccatiError(
+                "no_convergence",
+                f"no feasible gamma up to {gamma_ceiling:g} for the output feedback; last: {history[-1][2]}",
+                gamma=hi,
+            )
         lo, hi = hi, min(2.0 * hi, gamma_ceiling)
         best = trial(hi)
     if lo is None:
         # (16) alone is the bound and the output feedback already meets it
-        return OutputFeedbackGammaSearch(gamma_min=hi, gamma_infeasible=state_search.gamma_infeasible, state_gamma_min=state_search.gamma_min,
-                                         rtol=rtol, history=history, design=best, converged=state_search.converged)
+        return OutputFeedbackGammaSearch(
+            gamma_min=hi,
+            gamma_infeasible=state_search.gamma_infeasible,
+            state_gamma_min=state_search.gamma_min,
+            rtol=rtol,
+            history=history,
+            design=best,
+            converged=state_search.converged,
+        )
     converged = True
     for _ in range(int(max_iter)):
         if hi / lo <= 1.0 + rtol:
@@ -528,5 +665,12 @@ def gamma_min_output_feedback(system: HybridSystem, lin: TransverseLinearization
             hi, best = mid, of
     else:
         converged = hi / lo <= 1.0 + rtol
-    return OutputFeedbackGammaSearch(gamma_min=hi, gamma_infeasible=lo, state_gamma_min=state_search.gamma_min, rtol=rtol,
-                                     history=history, design=best, converged=converged)
+    return OutputFeedbackGammaSearch(
+        gamma_min=hi,
+        gamma_infeasible=lo,
+        state_gamma_min=state_search.gamma_min,
+        rtol=rtol,
+        history=history,
+        design=best,
+        converged=converged,
+    )

@@ -33,7 +33,11 @@ def _column(expr, name: str):
     if isinstance(expr, (ca.SX, ca.MX, ca.DM)):
         e = expr
     else:
-        e = ca.vertcat(*[ca.SX(v) if not isinstance(v, (ca.SX, ca.MX)) else v for v in np.ravel(expr)]) if not np.isscalar(expr) else ca.SX(expr)
+        e = (
+            ca.vertcat(*[ca.SX(v) if not isinstance(v, (ca.SX, ca.MX)) else v for v in np.ravel(expr)])
+            if not np.isscalar(expr)
+            else ca.SX(expr)
+        )
     if e.size2() != 1:
         if e.size1() == 1:
             e = e.T
@@ -110,7 +114,12 @@ class HybridSystem:
     def jacobians(self, x, u=None, w=None):
         """``(f, f_x, f_u, f_w)`` at one point: shapes (n_x,), (n_x, n_x), (n_x, n_u), (n_x, n_w)."""
         f, fx, fu, fw = self.fast["flow_jacobians"](np.asarray(x, float), self._u(u), self._w(w))
-        return np.atleast_1d(f), np.reshape(fx, (self.n_x, self.n_x)), np.reshape(fu, (self.n_x, self.n_u)), np.reshape(fw, (self.n_x, self.n_w))
+        return (
+            np.atleast_1d(f),
+            np.reshape(fx, (self.n_x, self.n_x)),
+            np.reshape(fu, (self.n_x, self.n_u)),
+            np.reshape(fw, (self.n_x, self.n_w)),
+        )
 
     def guard(self, x) -> tuple[float, np.ndarray]:
         """``(g(x), dg/dx)`` (hybrid systems only)."""
@@ -173,7 +182,9 @@ def _build(name, x, u, w, flow, guard, reset, enabled, output, guard_direction, 
         raise ValueError(f"state_names must have {n} entries; got {len(names)}")
     fns = {
         "flow": _function("flow", [x, u, w], [f]),
-        "flow_jacobians": _function("flow_jacobians", [x, u, w], [f, ca.jacobian(f, x), ca.jacobian(f, u), ca.jacobian(f, w)]),
+        "flow_jacobians": _function(
+            "flow_jacobians", [x, u, w], [f, ca.jacobian(f, x), ca.jacobian(f, u), ca.jacobian(f, w)]
+        ),
     }
     if guard is not None:
         g = _column(guard, "guard")
@@ -197,12 +208,32 @@ def _build(name, x, u, w, flow, guard, reset, enabled, output, guard_direction, 
         h = _column(output, "output")
         n_y = h.size1()
         fns["output"] = _function("output", [x], [h, ca.jacobian(h, x)])
-    return HybridSystem(name=name, n_x=n, n_u=u.size1(), n_w=w.size1(), n_y=n_y, state_names=names,
-                        guard_direction=int(guard_direction), functions=fns)
+    return HybridSystem(
+        name=name,
+        n_x=n,
+        n_u=u.size1(),
+        n_w=w.size1(),
+        n_y=n_y,
+        state_names=names,
+        guard_direction=int(guard_direction),
+        functions=fns,
+    )
 
 
-def hybrid_system(x, flow, guard, reset, *, u=None, w=None, enabled=None, output=None, guard_direction: int = -1,
-                  name: str = "hybrid", state_names=None) -> HybridSystem:
+def hybrid_system(
+    x,
+    flow,
+    guard,
+    reset,
+    *,
+    u=None,
+    w=None,
+    enabled=None,
+    output=None,
+    guard_direction: int = -1,
+    name: str = "hybrid",
+    state_names=None,
+) -> HybridSystem:
     """A hybrid system with impacts from CasADi expressions.
 
     .. math::

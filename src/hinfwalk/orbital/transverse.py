@@ -61,8 +61,23 @@ __all__ = ["TransverseLinearization", "linearize_transverse", "transport_frames"
 
 SECTIONS = ("orthogonal", "phase")
 _FORMAT = "hinfwalk.orbital.TransverseLinearization/1"
-_ARRAYS = ("t", "x_star", "u_star", "f_star", "normal", "frame", "coordinate_jacobian", "A", "B", "Bw", "F",
-           "A_full", "B_full", "Bw_full", "reset_jacobian")
+_ARRAYS = (
+    "t",
+    "x_star",
+    "u_star",
+    "f_star",
+    "normal",
+    "frame",
+    "coordinate_jacobian",
+    "A",
+    "B",
+    "Bw",
+    "F",
+    "A_full",
+    "B_full",
+    "Bw_full",
+    "reset_jacobian",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,8 +177,16 @@ class TransverseLinearization:
         """Write ``<path>.npz`` and ``<path>.json`` atomically; returns the ``.npz`` path."""
         stem = result_stem(path)
         npz = atomic_save_npz(stem.with_name(stem.name + ".npz"), **{k: getattr(self, k) for k in _ARRAYS})
-        atomic_write_json(stem.with_name(stem.name + ".json"), {"format": _FORMAT, "period": self.period, "section": self.section,
-                                                                  "hybrid": self.hybrid, "meta": self.meta})
+        atomic_write_json(
+            stem.with_name(stem.name + ".json"),
+            {
+                "format": _FORMAT,
+                "period": self.period,
+                "section": self.section,
+                "hybrid": self.hybrid,
+                "meta": self.meta,
+            },
+        )
         return npz
 
     @classmethod
@@ -209,7 +232,9 @@ def transport_frames(normal: np.ndarray) -> np.ndarray:
         a, b = normal[k], normal[k + 1]
         c = float(a @ b)
         if c <= -0.9:
-            raise ValueError(f"the section normal turns by more than 150 degrees between grid points {k} and {k + 1}: refine the grid")
+            raise ValueError(
+                f"the section normal turns by more than 150 degrees between grid points {k} and {k + 1}: refine the grid"
+            )
         W = np.outer(b, a) - np.outer(a, b)
         E = (eye + W + W @ W / (1.0 + c)) @ E
         if k % 64 == 63:  # re-orthonormalize against round-off (polar factor keeps the transport)
@@ -235,7 +260,9 @@ def _phase_gradient(phase, n: int):
     return lambda xk: (c[:, None], np.zeros((n, n)))
 
 
-def linearize_transverse(system: HybridSystem, orbit: PeriodicOrbit, *, section: str = "orthogonal", phase=None) -> TransverseLinearization:
+def linearize_transverse(
+    system: HybridSystem, orbit: PeriodicOrbit, *, section: str = "orthogonal", phase=None
+) -> TransverseLinearization:
     """Transverse linearization of ``orbit`` on moving sections (see the module).
 
     Parameters
@@ -294,7 +321,9 @@ def linearize_transverse(system: HybridSystem, orbit: PeriodicOrbit, *, section:
     proj = np.eye(N)[None] - np.einsum("ki,kj->kij", Fs, nrm) / nf[:, None, None]  # I - f n^T / n^T f
     Lx = Pi @ proj
     nA = np.einsum("ki,kij->kj", nrm, A) + dn
-    A_perp = dPi @ PiT + Pi @ A @ PiT - np.einsum("ki,kj->kij", Pf, np.einsum("kj,kjl->kl", nA, PiT)) / nf[:, None, None]
+    A_perp = (
+        dPi @ PiT + Pi @ A @ PiT - np.einsum("ki,kj->kij", Pf, np.einsum("kj,kjl->kl", nA, PiT)) / nf[:, None, None]
+    )
     B_perp = Lx @ B
     Bw_perp = Lx @ Bw
     if system.hybrid:
@@ -307,8 +336,23 @@ def linearize_transverse(system: HybridSystem, orbit: PeriodicOrbit, *, section:
         S = np.eye(N)
     F = Lx[0] @ S @ PiT[-1]
     return TransverseLinearization(
-        t=t.copy(), x_star=X.copy(), u_star=U.copy(), f_star=Fs.copy(), normal=nrm, frame=Pi, coordinate_jacobian=Lx,
-        A=A_perp, B=B_perp, Bw=Bw_perp, F=F, A_full=A, B_full=B, Bw_full=Bw, reset_jacobian=dreset,
-        period=float(orbit.period), section=section, hybrid=system.hybrid,
+        t=t.copy(),
+        x_star=X.copy(),
+        u_star=U.copy(),
+        f_star=Fs.copy(),
+        normal=nrm,
+        frame=Pi,
+        coordinate_jacobian=Lx,
+        A=A_perp,
+        B=B_perp,
+        Bw=Bw_perp,
+        F=F,
+        A_full=A,
+        B_full=B,
+        Bw_full=Bw,
+        reset_jacobian=dreset,
+        period=float(orbit.period),
+        section=section,
+        hybrid=system.hybrid,
         meta={"grid": int(K), "orbit_residual": float(orbit.residual)},
     )

@@ -60,8 +60,17 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-__all__ = ["EscapeError", "MagnusFlow", "OdeFlow", "compose", "expm_batched", "first_escape", "gauss_points",
-           "lft_apply", "sym"]
+__all__ = [
+    "EscapeError",
+    "MagnusFlow",
+    "OdeFlow",
+    "compose",
+    "expm_batched",
+    "first_escape",
+    "gauss_points",
+    "lft_apply",
+    "sym",
+]
 
 _C1 = 0.5 - math.sqrt(3.0) / 6.0
 _C2 = 0.5 + math.sqrt(3.0) / 6.0
@@ -316,8 +325,10 @@ class MagnusFlow:
             return
         t = 0.5 * (self.tt[k] + self.tt[k + 1])
         self.certain_escape = EscapeError(
-            float(t), f"||P|| -> inf; the solution from P = 0 at t = {self.tt[k1]:.4g} s escapes, "
-            "so does every positive semidefinite one")
+            float(t),
+            f"||P|| -> inf; the solution from P = 0 at t = {self.tt[k1]:.4g} s escapes, "
+            "so does every positive semidefinite one",
+        )
 
     def _descend(self, lev: int, idx: int, X, levels) -> int | None:
         """Leaf where the flow through tree node ``(lev, idx)`` from terminal ``X`` escapes (latest one)."""
@@ -525,8 +536,7 @@ def compose(m1, m2):
             a, b, g, sign = _compose(*m1, *m2)
         except np.linalg.LinAlgError:
             return None, False
-        ok = bool(np.all(sign > 0) and np.all(np.isfinite(a)) and np.all(np.isfinite(b))
-                  and np.all(np.isfinite(g)))
+        ok = bool(np.all(sign > 0) and np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(np.isfinite(g)))
     return (a, b, g), ok
 
 
@@ -620,7 +630,7 @@ class OdeFlow:
     def _rhs_scattering(self, s, y):
         n, m = self.n, self.m
         a = self._unvech(y[:m])
-        b = y[m:m + n * n].reshape(n, n)
+        b = y[m : m + n * n].reshape(n, n)
         A, Q, S = self._coeffs(s)
         Aa = A.T @ a
         da = -(Aa + Aa.T + Q + a @ S @ a)
@@ -658,12 +668,15 @@ class OdeFlow:
             y0 = np.concatenate([np.zeros(m), np.eye(n).ravel(), np.zeros(m)])
             try:
                 y = self._integrate(self._rhs_scattering, y0, 1.0).y[:, -1]
-                self._pm = (self._unvech(y[:m]), y[m:m + n * n].reshape(n, n), self._unvech(y[m + n * n:]))
+                self._pm = (self._unvech(y[:m]), y[m : m + n * n].reshape(n, n), self._unvech(y[m + n * n :]))
             except EscapeError as exc:
                 self._pm = None
                 if self.q_psd:
-                    self._pm = EscapeError(exc.time, f"{exc.detail}; the solution from P = 0 at t = "
-                                           f"{self.tt[-1]:.4g} s escapes, so does every positive semidefinite one")
+                    self._pm = EscapeError(
+                        exc.time,
+                        f"{exc.detail}; the solution from P = 0 at t = "
+                        f"{self.tt[-1]:.4g} s escapes, so does every positive semidefinite one",
+                    )
         if isinstance(self._pm, EscapeError):
             raise self._pm
         return self._pm
@@ -678,7 +691,7 @@ class OdeFlow:
                 raise self.locate(X) from None
         sol = self._solve(X)
         y = sol.y[:, -1]
-        return self._unvech(y[: self.m]), y[self.m:].reshape(self.n, self.n)
+        return self._unvech(y[: self.m]), y[self.m :].reshape(self.n, self.n)
 
     def locate(self, X) -> EscapeError:
         """Where the flow from ``X`` escapes (for the error message)."""

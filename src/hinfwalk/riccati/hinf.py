@@ -65,15 +65,42 @@ class _HinfProblem:
         g2 = 1.0 / gamma**2
         return Combined(lambda b1, b2: g2 * b1 - b2, [self.BB1, self.BB2], "S", (self.n, self.n))
 
-    def solve(self, gamma, jump, *, jump_weight=None, n_grid=2000, grid=None, method="magnus", tol=1e-11,
-              max_iter=60, bound=1e12, ode_options=None) -> PeriodicRiccatiSolution:
+    def solve(
+        self,
+        gamma,
+        jump,
+        *,
+        jump_weight=None,
+        n_grid=2000,
+        grid=None,
+        method="magnus",
+        tol=1e-11,
+        max_iter=60,
+        bound=1e12,
+        ode_options=None,
+    ) -> PeriodicRiccatiSolution:
         gamma = check_positive(gamma, "gamma")
         if jump_weight is None:
             jump_weight = self.eps * np.eye(self.n)
-        return solve_riccati_flow(self.A, self.Q, self.S(gamma), self.period, jump, direction="backward",
-                           jump_weight=jump_weight, n_grid=n_grid, grid=grid, method=method, tol=tol,
-                           max_iter=max_iter, bound=bound, ode_options=ode_options, gamma=gamma, eps=self.eps,
-                           q_psd=True)
+        return solve_riccati_flow(
+            self.A,
+            self.Q,
+            self.S(gamma),
+            self.period,
+            jump,
+            direction="backward",
+            jump_weight=jump_weight,
+            n_grid=n_grid,
+            grid=grid,
+            method=method,
+            tol=tol,
+            max_iter=max_iter,
+            bound=bound,
+            ode_options=ode_options,
+            gamma=gamma,
+            eps=self.eps,
+            q_psd=True,
+        )
 
 
 def solve_periodic_riccati(A, B1, B2, C1, period, jump, gamma, eps, **kw) -> PeriodicRiccatiSolution:
@@ -254,9 +281,24 @@ class GammaSearch:
     converged: bool = True
 
 
-def find_gamma_min(A, B1, B2, C1, period, jump, eps, *, gamma_low=None, gamma_high=None, rtol=1e-3, max_iter=60,
-                   progress: Callable[[float, bool], object] | None = None, gamma_floor=1e-9, gamma_ceiling=1e12,
-                   **kw) -> GammaSearch:
+def find_gamma_min(
+    A,
+    B1,
+    B2,
+    C1,
+    period,
+    jump,
+    eps,
+    *,
+    gamma_low=None,
+    gamma_high=None,
+    rtol=1e-3,
+    max_iter=60,
+    progress: Callable[[float, bool], object] | None = None,
+    gamma_floor=1e-9,
+    gamma_ceiling=1e12,
+    **kw,
+) -> GammaSearch:
     """Smallest attenuation level ``gamma`` for which (16) has a valid periodic solution.
 
     Geometric bisection (on ``log gamma``) between a feasible and an infeasible
@@ -329,8 +371,9 @@ def find_gamma_min(A, B1, B2, C1, period, jump, eps, *, gamma_low=None, gamma_hi
     infeasible = None
     while best is None:
         if hi >= gamma_ceiling:
-            raise RiccatiError(err.kind, f"no feasible gamma up to {gamma_ceiling:g}; last: {err.detail}",
-                               time=err.time, gamma=hi)
+            raise RiccatiError(
+                err.kind, f"no feasible gamma up to {gamma_ceiling:g}; last: {err.detail}", time=err.time, gamma=hi
+            )
         infeasible, hi = hi, min(hi * 10.0, gamma_ceiling)
         best, err = trial(hi)
     # infeasible lower end (unless the expansion already found one)
@@ -356,5 +399,11 @@ def find_gamma_min(A, B1, B2, C1, period, jump, eps, *, gamma_low=None, gamma_hi
             best, hi = sol, mid
         steps += 1
     converged = infeasible is not None and hi / infeasible <= 1.0 + rtol and not floor_hit
-    return GammaSearch(gamma_min=float(hi), gamma_infeasible=None if infeasible is None else float(infeasible),
-                       rtol=rtol, history=history, solution=best, converged=converged)
+    return GammaSearch(
+        gamma_min=float(hi),
+        gamma_infeasible=None if infeasible is None else float(infeasible),
+        rtol=rtol,
+        history=history,
+        solution=best,
+        converged=converged,
+    )

@@ -180,9 +180,24 @@ def solve_periodic_dre(
         raise ValueError(f"A must be square, shape (n, n); got shape {A_c.shape}")
     Q_c = as_coefficient(Q, "Q", (n, n), period)
     S_c = as_coefficient(S, "S", (n, n), period)
-    return solve_riccati_flow(A_c, Q_c, S_c, period, jump, direction=direction, jump_weight=jump_weight,
-                       n_grid=n_grid, grid=grid, method=method, tol=tol, max_iter=max_iter,
-                       bound=bound, ode_options=ode_options, gamma=None, eps=None)
+    return solve_riccati_flow(
+        A_c,
+        Q_c,
+        S_c,
+        period,
+        jump,
+        direction=direction,
+        jump_weight=jump_weight,
+        n_grid=n_grid,
+        grid=grid,
+        method=method,
+        tol=tol,
+        max_iter=max_iter,
+        bound=bound,
+        ode_options=ode_options,
+        gamma=None,
+        eps=None,
+    )
 
 
 # --------------------------------------------------------------------------- helpers
@@ -276,8 +291,9 @@ def _locate_vi(flow, chain, X, periods, start, locate=True):
             pass
     exc = flow.locate(X)
     if periods:
-        return EscapeError(exc.time, f"{exc.detail}; in period {periods + 1} of the value iteration "
-                           f"backward from P(T-) = {start}")
+        return EscapeError(
+            exc.time, f"{exc.detail}; in period {periods + 1} of the value iteration backward from P(T-) = {start}"
+        )
     return exc
 
 
@@ -411,16 +427,35 @@ def _fixed_point(flow, J, W, P, tol, max_iter, monotone, start, locate=True):
     raise RiccatiError("no_convergence", f"{max_iter} Newton iterations, last relative step {step:.2e}")
 
 
-def solve_riccati_flow(A_c: Coefficient, Q_c: Coefficient, S_c: Coefficient, period, jump, *, direction, jump_weight,
-                n_grid, grid, method, tol, max_iter, bound, ode_options, gamma, eps, q_psd=None):
+def solve_riccati_flow(
+    A_c: Coefficient,
+    Q_c: Coefficient,
+    S_c: Coefficient,
+    period,
+    jump,
+    *,
+    direction,
+    jump_weight,
+    n_grid,
+    grid,
+    method,
+    tol,
+    max_iter,
+    bound,
+    ode_options,
+    gamma,
+    eps,
+    q_psd=None,
+):
     """Solve the periodic DRE given validated coefficients (in the direction's own clock).
 
     ``q_psd``: True if ``Q(t) >= 0`` is known (then escapes from 0 prove infeasibility);
     None to check on the evaluation points.
     """
     n = A_c.shape[0]
-    J, W, tt, tol, max_iter, bound = _parse_options(period, n, jump, direction, jump_weight, n_grid, grid,
-                                                    method, tol, max_iter, bound)
+    J, W, tt, tol, max_iter, bound = _parse_options(
+        period, n, jump, direction, jump_weight, n_grid, grid, method, tol, max_iter, bound
+    )
     forward = direction == "forward"
     T = period
     if forward:  # time reversal tau = T - t onto the backward form, J -> J^T
@@ -508,9 +543,23 @@ def solve_riccati_flow(A_c: Coefficient, Q_c: Coefficient, S_c: Coefficient, per
     per_res = float(np.linalg.norm(gap - W) / max(np.linalg.norm(ref), np.finfo(float).tiny))
     margin = float(np.linalg.eigvalsh(sym(gap))[0])
     return PeriodicRiccatiSolution(
-        t=tt, P=Pt, dPdt=dPdt, period=T, jump=J, jump_weight=W, direction=direction, method=method,
-        gamma=gamma, eps=eps, iterations=int(iters), converged=True, residual=float(np.max(res)),
-        periodicity_residual=per_res, jump_margin=margin, spectral_radius=rho, monodromy=mono,
+        t=tt,
+        P=Pt,
+        dPdt=dPdt,
+        period=T,
+        jump=J,
+        jump_weight=W,
+        direction=direction,
+        method=method,
+        gamma=gamma,
+        eps=eps,
+        iterations=int(iters),
+        converged=True,
+        residual=float(np.max(res)),
+        periodicity_residual=per_res,
+        jump_margin=margin,
+        spectral_radius=rho,
+        monodromy=mono,
     )
 
 
@@ -540,8 +589,11 @@ def _validate(flow, X, Psi, Jb, W, tb, bound, fail):
 
     per = periodicity(Pg)
     if not per <= _PERIODICITY_GUARD:
-        raise fail("no_convergence", f"the grid solution is periodic only to {per:.2e} (relative); "
-                   "the problem is too ill-conditioned (gamma too close to its optimum?)")
+        raise fail(
+            "no_convergence",
+            f"the grid solution is periodic only to {per:.2e} (relative); "
+            "the problem is too ill-conditioned (gamma too close to its optimum?)",
+        )
     return Pg
 
 

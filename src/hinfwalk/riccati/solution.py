@@ -223,8 +223,15 @@ class PeriodicRiccatiSolution:
         """
         base = _base(path)
         npz = base.with_name(base.name + ".npz")
-        atomic_save_npz(npz, t=self.t, P=self.P, dPdt=self.dPdt, jump=self.jump,
-                        jump_weight=self.jump_weight, monodromy=self.monodromy)
+        atomic_save_npz(
+            npz,
+            t=self.t,
+            P=self.P,
+            dPdt=self.dPdt,
+            jump=self.jump,
+            jump_weight=self.jump_weight,
+            monodromy=self.monodromy,
+        )
         meta = {
             "format": _FORMAT,
             "period": self.period,

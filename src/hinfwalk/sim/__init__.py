@@ -11,6 +11,7 @@ Public surface: :func:`simulate`, :class:`Simulator`, :class:`SimOptions`,
 """
 
 from .disturbances import (
+    ChannelSignal,
     CompositeDisturbance,
     Disturbance,
     HipForce,
@@ -21,7 +22,6 @@ from .disturbances import (
     MeasurementSine,
     NoDisturbance,
     RandomGeneralizedForce,
-    ChannelSignal,
 )
 from .poincare import PoincareJacobian, poincare_jacobian, poincare_map
 from .result import SimResult

@@ -62,7 +62,6 @@ def _cas(v):
     return v if isinstance(v, (ca.SX, ca.MX)) else ca.DM(np.asarray(v, dtype=float))
 
 
-
 def _planar_vector(value, name: str, what: str) -> np.ndarray:
     """``value`` as 2 finite floats; ValueError naming ``name`` and ``what`` (components and unit) otherwise."""
     try:
@@ -72,6 +71,7 @@ def _planar_vector(value, name: str, what: str) -> np.ndarray:
     if v.shape != (2,) or not np.all(np.isfinite(v)):
         raise ValueError(f"{name} must be 2 finite numbers {what}; got {value!r}")
     return v
+
 
 class Disturbance(Magnitudes):
     """No effect; subclasses override what they disturb.
@@ -184,7 +184,9 @@ class RandomGeneralizedForce(Disturbance):
         win = lib.sin(np.pi * t / self.duration) ** 2
         rows = []
         for i in range(self.n):
-            rows.append(sum(self.a[i, k] * lib.sin(self.omega[i, k] * t + self.phi[i, k]) for k in range(self.a.shape[1])))
+            rows.append(
+                sum(self.a[i, k] * lib.sin(self.omega[i, k] * t + self.phi[i, k]) for k in range(self.a.shape[1]))
+            )
         w = ca.vertcat(*rows) if lib is ca else np.array(rows)
         active = (t < self.duration) if lib is np else ca.if_else(t < self.duration, 1, 0)
         return w * win * active
@@ -215,8 +217,16 @@ class ChannelSignal(Disturbance):
     def __init__(self, channel: str, t, values):
         t = np.asarray(t, dtype=float).ravel()
         v = np.asarray(values, dtype=float).ravel()
-        if t.size < 2 or v.shape != t.shape or not np.all(np.isfinite(t)) or not np.all(np.isfinite(v)) or np.any(np.diff(t) <= 0):
-            raise ValueError(f"ChannelSignal needs increasing finite times and as many finite values (K >= 2); got {t.size} times, {v.size} values")
+        if (
+            t.size < 2
+            or v.shape != t.shape
+            or not np.all(np.isfinite(t))
+            or not np.all(np.isfinite(v))
+            or np.any(np.diff(t) <= 0)
+        ):
+            raise ValueError(
+                f"ChannelSignal needs increasing finite times and as many finite values (K >= 2); got {t.size} times, {v.size} values"
+            )
         self.channel = str(channel)
         self.t = t
         self.values = v
@@ -320,7 +330,9 @@ class JointFriction(Disturbance):
     def generalized_force(self, model, t, q, dq):
         n_c = self.coefficients.shape[0] if isinstance(self.coefficients, np.ndarray) else self.coefficients.numel()
         if n_c != model.n:
-            raise ValueError(f"JointFriction coefficients must have one entry per coordinate of the model ({model.n}); got {n_c}")
+            raise ValueError(
+                f"JointFriction coefficients must have one entry per coordinate of the model ({model.n}); got {n_c}"
+            )
         return ca.vertcat(self.torque(ca.SX(dq) if not _is_symbolic(dq) else dq), ca.SX.zeros(2))
 
 

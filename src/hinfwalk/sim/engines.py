@@ -81,7 +81,9 @@ def simulator(controller: Controller, *, engine: str = "rigid", model=None, **se
         raise TypeError(f"controller must be a hinfwalk.control.Controller, got {type(controller).__name__}")
     plant = model if model is not None else getattr(controller, "model", None)
     if plant is None:
-        raise ValueError(f"controller {controller.name!r} does not know its robot: pass model= (e.g. hinfwalk.load_robot('rabbit'))")
+        raise ValueError(
+            f"controller {controller.name!r} does not know its robot: pass model= (e.g. hinfwalk.load_robot('rabbit'))"
+        )
     return engine_class(engine)(plant, controller, **settings)
 
 
@@ -141,4 +143,12 @@ def simulate(
     except (TypeError, ValueError):
         raise ValueError("initial_state must be a pair (q0, dq0) of arrays, e.g. gait.initial_state()") from None
     sim = simulator(controller, engine=engine, model=model, **settings)
-    return sim.run(np.asarray(q0, dtype=float), np.asarray(dq0, dtype=float), steps=steps, t_max=t_max, seed=seed, z0=z0, progress=progress)
+    return sim.run(
+        np.asarray(q0, dtype=float),
+        np.asarray(dq0, dtype=float),
+        steps=steps,
+        t_max=t_max,
+        seed=seed,
+        z0=z0,
+        progress=progress,
+    )

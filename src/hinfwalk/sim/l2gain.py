@@ -60,8 +60,19 @@ from ..gait.gait import Gait
 from ..gait.outputs import outputs, phase_of
 from ..model.channels import parse_channels
 
-__all__ = ["OUTPUTS", "ClosedLoopLinearization", "L2Gain", "linearize_closed_loop", "gain_operator", "l2_gain", "check_nonlinear", "design_l2_gain",
-           "closed_loop_gains", "GAIN_CHANNELS", "GAIN_OUTPUTS"]
+__all__ = [
+    "OUTPUTS",
+    "ClosedLoopLinearization",
+    "L2Gain",
+    "linearize_closed_loop",
+    "gain_operator",
+    "l2_gain",
+    "check_nonlinear",
+    "design_l2_gain",
+    "closed_loop_gains",
+    "GAIN_CHANNELS",
+    "GAIN_OUTPUTS",
+]
 
 #: Performance outputs: name -> unit.
 OUTPUTS = {"speed": "rad/s", "eta": "rad", "torque": "N m"}
@@ -163,8 +174,15 @@ class L2Gain:
     nonlinear: dict | None = None
 
     def summary(self) -> dict:
-        out = {"channel": self.channel, "unit": self.unit, "output": self.output, "output_unit": self.output_unit, "gain": self.gain,
-               "steps": self.steps, "iterations": self.iterations}
+        out = {
+            "channel": self.channel,
+            "unit": self.unit,
+            "output": self.output,
+            "output_unit": self.output_unit,
+            "gain": self.gain,
+            "steps": self.steps,
+            "iterations": self.iterations,
+        }
         if self.nonlinear is not None:
             out["nonlinear"] = self.nonlinear
         return out
@@ -197,7 +215,9 @@ def _unit(name):
     return "N" if name.startswith("hip_force") else "N m"
 
 
-def linearize_closed_loop(controller, gait: Gait, channels, output: str = "speed", *, grid: int = 600) -> ClosedLoopLinearization:
+def linearize_closed_loop(
+    controller, gait: Gait, channels, output: str = "speed", *, grid: int = 600
+) -> ClosedLoopLinearization:
     """Linearize the continuous closed loop of ``controller`` along the orbit of ``gait`` (module docstring).
 
     Parameters
@@ -226,7 +246,9 @@ def linearize_closed_loop(controller, gait: Gait, channels, output: str = "speed
     kinds, chans = _channel_columns(model, controller, names)
     cont = controller.casadi_continuous()
     if cont is None:
-        raise ValueError(f"controller {controller.name!r} has no continuous form (casadi_continuous): no closed-loop linearization")
+        raise ValueError(
+            f"controller {controller.name!r} has no continuous form (casadi_continuous): no closed-loop linearization"
+        )
     nz = int(controller.n_state)
     m = len(names)
     X = ca.SX.sym("X", 2 * n + nz)
@@ -259,15 +281,23 @@ def linearize_closed_loop(controller, gait: Gait, channels, output: str = "speed
         zout = outputs(gait, q, dq)["eta"]
     else:
         zout = tau
-    lin = ca.Function("closed_loop_jacobians", [t, X, w], [ca.jacobian(F, X), ca.jacobian(F, w), ca.jacobian(zout, X), ca.jacobian(zout, w), F, zout])
+    lin = ca.Function(
+        "closed_loop_jacobians",
+        [t, X, w],
+        [ca.jacobian(F, X), ca.jacobian(F, w), ca.jacobian(zout, X), ca.jacobian(zout, w), F, zout],
+    )
     T = float(orb.period)
     tg = np.linspace(0.0, T, int(grid) + 1)
     theta = orb.theta_at(tg)
-    Xs = np.array([np.concatenate([*gait.state_on_section(float(th_)), controller.nominal_state(float(th_))]) for th_ in theta])
+    Xs = np.array(
+        [np.concatenate([*gait.state_on_section(float(th_)), controller.nominal_state(float(th_))]) for th_ in theta]
+    )
     # interval midpoints
     tm = 0.5 * (tg[:-1] + tg[1:])
     thm = orb.theta_at(tm)
-    Xm = np.array([np.concatenate([*gait.state_on_section(float(th_)), controller.nominal_state(float(th_))]) for th_ in thm])
+    Xm = np.array(
+        [np.concatenate([*gait.state_on_section(float(th_)), controller.nominal_state(float(th_))]) for th_ in thm]
+    )
     linm = lin.map(len(tm))
     A_m, B_m = (np.array(o) for o in linm(tm, Xm.T, np.zeros((m, len(tm))))[:2])
     NX = 2 * n + nz
@@ -277,13 +307,32 @@ def linearize_closed_loop(controller, gait: Gait, channels, output: str = "speed
     p = int(outs[5].shape[0])
     C = np.array(outs[2]).reshape(p, len(tm), NX).transpose(1, 0, 2)
     Dz = np.array(outs[3]).reshape(p, len(tm), m).transpose(1, 0, 2)
-    residual = float(np.abs(np.array(lin.map(len(tg))(tg, Xs.T, np.zeros((m, len(tg))))[5])).max())  # the output vanishes on the orbit
+    residual = float(
+        np.abs(np.array(lin.map(len(tg))(tg, Xs.T, np.zeros((m, len(tg))))[5])).max()
+    )  # the output vanishes on the orbit
     Phi, Gam, Phi_h, Gam_h = _interval_maps(A_m, B_m, tg)
     S, Ej = _saltation(controller, model, Xs[-1], Xs[0], cont)
     # an impact-map channel acts only at the impact: its flow columns are zero
     return ClosedLoopLinearization(
-        t=tg, Phi=Phi, Gam=Gam, Phi_half=Phi_h, Gam_half=Gam_h, C=C, Dz=Dz, S=S, E=Ej, channels=names, units=[_unit(nm) for nm in names], output=output,
-        meta={"orbit_output_residual": residual, "controller": controller.name, "grid": int(grid), "period": T, "kinds": [k for k, _ in kinds]},
+        t=tg,
+        Phi=Phi,
+        Gam=Gam,
+        Phi_half=Phi_h,
+        Gam_half=Gam_h,
+        C=C,
+        Dz=Dz,
+        S=S,
+        E=Ej,
+        channels=names,
+        units=[_unit(nm) for nm in names],
+        output=output,
+        meta={
+            "orbit_output_residual": residual,
+            "controller": controller.name,
+            "grid": int(grid),
+            "period": T,
+            "kinds": [k for k, _ in kinds],
+        },
     )
 
 
@@ -427,6 +476,7 @@ def l2_gain(lin: ClosedLoopLinearization, channel: str, *, steps: int = 10, tol:
         def g(x):
             count["n"] += 1
             return f(x)
+
         return g
 
     op_c = LinearOperator(op.shape, matvec=counted(op.matvec), rmatvec=counted(op.rmatvec), dtype=float)
@@ -441,8 +491,17 @@ def l2_gain(lin: ClosedLoopLinearization, channel: str, *, steps: int = 10, tol:
         worst = u / np.tile(sqrt_h, steps)
     if worst[np.argmax(np.abs(worst))] < 0:
         worst = -worst
-    return L2Gain(channel=channel, unit=lin.units[c], output=lin.output, output_unit=OUTPUTS[lin.output], gain=sigma, steps=int(steps),
-                  t=wt, worst_input=worst, iterations=count["n"])
+    return L2Gain(
+        channel=channel,
+        unit=lin.units[c],
+        output=lin.output,
+        output_unit=OUTPUTS[lin.output],
+        gain=sigma,
+        steps=int(steps),
+        t=wt,
+        worst_input=worst,
+        iterations=count["n"],
+    )
 
 
 def _output_samples(res, gait: Gait, output: str, controller=None):
@@ -486,7 +545,14 @@ def check_nonlinear(gain: L2Gain, controller, gait: Gait, *, amplitudes=(1.0, 0.
     for a in amplitudes:
         sig = gain.worst_input * (float(a) / peak)
         dist = ChannelSignal(gain.channel, gain.t, sig)
-        sim = Simulator(gait.model, controller, sample_time=sample_time, disturbance=dist, mode="continuous", options=SimOptions(max_step_time=3.0))
+        sim = Simulator(
+            gait.model,
+            controller,
+            sample_time=sample_time,
+            disturbance=dist,
+            mode="continuous",
+            options=SimOptions(max_step_time=3.0),
+        )
         res = sim.run(q0, dq0, steps=gain.steps, t_max=gain.t[-1] + 2.0)
         status.append(res.status)
         mask = res.t <= gain.t[-1] + (gain.t[1] - gain.t[0])
@@ -555,7 +621,9 @@ def design_l2_gain(design, gait: Gait, inputs: np.ndarray | None = None, *, step
     C2 = err.C2 / sig[:, None]
     if inputs is None:
         Bw = B1d
-        Dw = np.hstack([np.eye(model.n), np.zeros((model.n, B1d.shape[2] - model.n))]) / sig[:, None]  # w_y enters y only
+        Dw = (
+            np.hstack([np.eye(model.n), np.zeros((model.n, B1d.shape[2] - model.n))]) / sig[:, None]
+        )  # w_y enters y only
     else:
         Bw = np.asarray(inputs, dtype=float)
         Dw = np.zeros((C2.shape[0], Bw.shape[2]))
@@ -584,8 +652,19 @@ def design_l2_gain(design, gait: Gait, inputs: np.ndarray | None = None, *, step
     S[nx : nx + nx, :nx] = JP - err.jump  # xi+ = J_P x - J (x - xi): the estimation error jumps with J
     Phi, Gam, Phi_h, Gam_h = _interval_maps(0.5 * (A_cl[:-1] + A_cl[1:]), 0.5 * (B_cl[:-1] + B_cl[1:]), t)
     lin = ClosedLoopLinearization(
-        t=t, Phi=Phi, Gam=Gam, Phi_half=Phi_h, Gam_half=Gam_h, C=0.5 * (C_cl[:-1] + C_cl[1:]), Dz=np.zeros((N - 1, err.C1.shape[0], m)), S=S, E=np.zeros((NX, 1)),
-        channels=[f"w{i}" for i in range(m)], units=["design"] * m, output="design", meta={"period": float(err.period), "kinds": ["force"] * m},
+        t=t,
+        Phi=Phi,
+        Gam=Gam,
+        Phi_half=Phi_h,
+        Gam_half=Gam_h,
+        C=0.5 * (C_cl[:-1] + C_cl[1:]),
+        Dz=np.zeros((N - 1, err.C1.shape[0], m)),
+        S=S,
+        E=np.zeros((NX, 1)),
+        channels=[f"w{i}" for i in range(m)],
+        units=["design"] * m,
+        output="design",
+        meta={"period": float(err.period), "kinds": ["force"] * m},
     )
     gain, _ = _largest_singular(gain_operator(lin, lin.channels, steps), tol=1e-6, seed=seed)
     return {"gain": gain, "gamma": float(design.gamma), "steps": int(steps)}
@@ -606,8 +685,17 @@ GAIN_CHANNELS = ("hip_force_x", "hip_force_y", "torso_moment", "ankle_moment", "
 GAIN_OUTPUTS = ("speed", "eta")
 
 
-def closed_loop_gains(controller, gait: Gait, *, channels=GAIN_CHANNELS, outputs=GAIN_OUTPUTS, steps: int = 10, grid: int = 400,
-                      check: str | None = "hip_force_x", check_amplitudes=(1.0, 0.25)) -> dict:
+def closed_loop_gains(
+    controller,
+    gait: Gait,
+    *,
+    channels=GAIN_CHANNELS,
+    outputs=GAIN_OUTPUTS,
+    steps: int = 10,
+    grid: int = 400,
+    check: str | None = "hip_force_x",
+    check_amplitudes=(1.0, 0.25),
+) -> dict:
     """Every (channel, output) gain of a controller's closed loop over ``steps`` steps, and one nonlinear check.
 
     Measurement channels are left out for a controller that measures
@@ -628,5 +716,9 @@ def closed_loop_gains(controller, gait: Gait, *, channels=GAIN_CHANNELS, outputs
             g = l2_gain(lin, c, steps=steps)
             out["gains"][o][c] = {"gain": g.gain, "unit": f"{g.output_unit} per {g.unit}"}
             if check is not None and c == check and o == "speed":
-                out["nonlinear"] = {"channel": c, "output": o, **check_nonlinear(g, controller, gait, amplitudes=check_amplitudes)}
+                out["nonlinear"] = {
+                    "channel": c,
+                    "output": o,
+                    **check_nonlinear(g, controller, gait, amplitudes=check_amplitudes),
+                }
     return out

@@ -28,7 +28,9 @@ class Magnitudes:
 
     def parameter_values(self) -> np.ndarray:
         """The magnitudes, flattened in ``parameter_fields`` order (arrays column-major, as ``casadi.reshape`` reads them)."""
-        vals = [np.atleast_1d(np.asarray(getattr(self, f), dtype=float)).ravel(order="F") for f in self.parameter_fields]
+        vals = [
+            np.atleast_1d(np.asarray(getattr(self, f), dtype=float)).ravel(order="F") for f in self.parameter_fields
+        ]
         return np.concatenate(vals) if vals else np.zeros(0)
 
     @property

@@ -148,7 +148,9 @@ _INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4")
 _CONES = ("pyramidal", "elliptic")
 
 
-def _check_number(value, name: str, low: float, high: float, *, low_open: bool = False, high_open: bool = False) -> float:
+def _check_number(
+    value, name: str, low: float, high: float, *, low_open: bool = False, high_open: bool = False
+) -> float:
     """``value`` as a finite float in the given range, or a ValueError naming ``name`` and the range."""
     try:
         v = float(value)
@@ -243,8 +245,14 @@ class ContactSettings:
         _check_number(self.friction, "contact.friction", 0.0, 10.0, low_open=True)
         _check_number(self.foot_radius, "contact.foot_radius", 0.0, 0.05, low_open=True)
         _check_number(self.impratio, "contact.impratio", 1.0, 1000.0)
-        if isinstance(self.noslip_iterations, bool) or int(self.noslip_iterations) != self.noslip_iterations or not 0 <= self.noslip_iterations <= 1000:
-            raise ValueError(f"contact.noslip_iterations must be an integer in [0, 1000]; got {self.noslip_iterations!r}")
+        if (
+            isinstance(self.noslip_iterations, bool)
+            or int(self.noslip_iterations) != self.noslip_iterations
+            or not 0 <= self.noslip_iterations <= 1000
+        ):
+            raise ValueError(
+                f"contact.noslip_iterations must be an integer in [0, 1000]; got {self.noslip_iterations!r}"
+            )
         if self.cone not in _CONES:
             raise ValueError(f"contact.cone must be one of {list(_CONES)}; got {self.cone!r}")
         if self.integrator not in _INTEGRATORS:
@@ -345,14 +353,16 @@ class _Layout:
     """
 
     def __init__(self, model):
-        from ..model.topology import leg_point_role, exact_unit
+        from ..model.topology import exact_unit, leg_point_role
 
         if isinstance(model, BipedParameters):
             model = PlanarBiped(model)
         elif isinstance(model, RobotDescription):
             model = PlanarBiped(model)
         if not isinstance(model, PlanarBiped):
-            raise TypeError(f"params must be a PlanarBiped, RobotDescription or BipedParameters, got {type(model).__name__}")
+            raise TypeError(
+                f"params must be a PlanarBiped, RobotDescription or BipedParameters, got {type(model).__name__}"
+            )
         d, topo = model.description, model.topology
         self.model, self.description, self.topology = model, d, topo
         n = topo.n
@@ -395,7 +405,9 @@ class _Layout:
         self.unit = {name: exact_unit(a) for name, a in self.delta.items()}
         self.qidx = {d.link(name).joint.name: 3 + i for i, name in enumerate(order[1:])}  # qpos index of each joint
         self.jsign = {lk.joint.name: lk.joint.sign for lk in d.links if lk.joint is not None}
-        self.joint_names = ("rootx", "rootz", "rooty") + tuple(self.joint_name[d.link(nm).joint.name] for nm in order[1:])
+        self.joint_names = ("rootx", "rootz", "rooty") + tuple(
+            self.joint_name[d.link(nm).joint.name] for nm in order[1:]
+        )
         # the model's coordinates for each MuJoCo stance leg
         jm = {}
         for a, b in zip(*legs):
@@ -447,7 +459,11 @@ class _Layout:
                 steps.append((self.qidx[lk.joint.name], lk.joint.angle, float(o[0]), float(o[1])))
             self.chains.append(steps)
         # the hip relative to the root, in the torso's description frame (the legs' attachment by default)
-        self.hip_local = complex(*next((p.position for p in d.points if p.name == "hip"), d.link(legs[0][0]).joint.origin or (root.length, 0.0)))
+        self.hip_local = complex(
+            *next(
+                (p.position for p in d.points if p.name == "hip"), d.link(legs[0][0]).joint.origin or (root.length, 0.0)
+            )
+        )
         # motors: one per actuated joint in qpos order; command = sign * tau[torque index of its coordinate]
         self.motors = [d.link(nm).joint.name for nm in order[1:] if d.link(nm).joint.actuated]
         act = [k for k in range(1, n) if topo.B[k].any()]
@@ -457,12 +473,18 @@ class _Layout:
             coord_of = {j: k + 1 for k, j in enumerate(self.coord_joint[s])}
             self.ctrl_index.append(np.array([col[coord_of[j]] for j in self.motors], dtype=int))
             self.ctrl_sign.append(np.array([float(self.jsign[j]) for j in self.motors]))
-        cj = list(topo.coordinate_joints)  # every joint is a coordinate (the left leg's as stance, the right's as swing)
-        self.armature = {lk.joint.name: float(topo.rotor[1 + cj.index(lk.joint.name)]) for lk in d.links if lk.joint is not None}
+        cj = list(
+            topo.coordinate_joints
+        )  # every joint is a coordinate (the left leg's as stance, the right's as swing)
+        self.armature = {
+            lk.joint.name: float(topo.rotor[1 + cj.index(lk.joint.name)]) for lk in d.links if lk.joint is not None
+        }
         self.scuffing, self.strike_min_x = model.scuffing, model.strike_min_x
         # link geoms: touching the ground is a fall (the legs' last links excepted when scuffing is ignored)
         self.last_links = {legs[0][-1], legs[1][-1]}
-        self.link_geoms = tuple(self.body_name[nm] for nm in order if not (self.scuffing == "ignored" and nm in self.last_links))
+        self.link_geoms = tuple(
+            self.body_name[nm] for nm in order if not (self.scuffing == "ignored" and nm in self.last_links)
+        )
 
     # -- state maps ---------------------------------------------------------------------------
     def root_rel(self, q):
@@ -556,7 +578,9 @@ def _layout(model) -> _Layout:
 
         key = description_from_parameters(model).digest()
     else:
-        raise TypeError(f"params must be a PlanarBiped, RobotDescription or BipedParameters, got {type(model).__name__}")
+        raise TypeError(
+            f"params must be a PlanarBiped, RobotDescription or BipedParameters, got {type(model).__name__}"
+        )
     lay = _LAYOUTS.get(key)
     if lay is None:
         lay = _LAYOUTS[key] = _Layout(model)
@@ -646,7 +670,9 @@ def make_mjcf(params, contact: ContactSettings | None = None, *, torque_limit: f
 
     px, py, pz = _PATCH_HALF
     sx, sy, sz = _SEGMENT_HALF
-    motors = "\n".join(f'    <motor name="{lay.joint_name[j]}" joint="{lay.joint_name[j]}" gear="1"{lim}/>' for j in lay.motors)
+    motors = "\n".join(
+        f'    <motor name="{lay.joint_name[j]}" joint="{lay.joint_name[j]}" gear="1"{lim}/>' for j in lay.motors
+    )
     links = "\n".join(f'    <contact name="touch_{g}" geom1="{g}" data="found" num="1"/>' for g in lay.link_geoms)
     tree = body(lay.root, 4).rstrip("\n")
     return f"""<mujoco model="hinfwalk_{d.name}">
@@ -679,7 +705,9 @@ def make_mjcf(params, contact: ContactSettings | None = None, *, torque_limit: f
 """
 
 
-def build_model(params, contact: ContactSettings | None = None, *, torque_limit: float | None = None) -> tuple[str, mujoco.MjModel]:
+def build_model(
+    params, contact: ContactSettings | None = None, *, torque_limit: float | None = None
+) -> tuple[str, mujoco.MjModel]:
     """The MJCF (:func:`make_mjcf`) and its compiled ``mujoco.MjModel``.
 
     Returns
@@ -716,7 +744,9 @@ def qpos_jacobian(params, q, stance: int) -> np.ndarray:
     return lay.qpos_jacobian(q, _check_stance(stance))
 
 
-def qpos_from_project(params, q, dq, stance: int, foot=(0.0, 0.0), foot_velocity=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+def qpos_from_project(
+    params, q, dq, stance: int, foot=(0.0, 0.0), foot_velocity=(0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """MuJoCo's (qpos, qvel) (n + 2,), (n + 2,) of a project state.
 
     Parameters
@@ -880,7 +910,9 @@ class MuJoCoSimulator:
         self.layout = _layout(model)
         self.controller = controller.bind(model)
         self.h = h
-        self.sensor = (sensor if sensor is not None else JointSensor(velocities=controller.measures_velocities)).bind(model)
+        self.sensor = (sensor if sensor is not None else JointSensor(velocities=controller.measures_velocities)).bind(
+            model
+        )
         if self.sensor.measures_velocities != controller.measures_velocities:
             raise ValueError(
                 f"sensor gives {'q, dq' if self.sensor.measures_velocities else 'q only'} but controller "
@@ -899,8 +931,12 @@ class MuJoCoSimulator:
         self.xml, self.mj = build_model(model, contact, torque_limit=torque_limit)
         self.data = mujoco.MjData(self.mj)
         mj = self.mj
-        self._geom = {name: mj.geom(name).id for name in ("patch0", "patch1", "ground_ahead", "ground_behind", "foot0", "foot1")}
-        self._mocap = {name: int(mj.body(name).mocapid[0]) for name in ("patch0", "patch1", "ground_ahead", "ground_behind")}
+        self._geom = {
+            name: mj.geom(name).id for name in ("patch0", "patch1", "ground_ahead", "ground_behind", "foot0", "foot1")
+        }
+        self._mocap = {
+            name: int(mj.body(name).mocapid[0]) for name in ("patch0", "patch1", "ground_ahead", "ground_behind")
+        }
         self.n_z = int(controller.n_state)
         self.n_s = int(self.sensor.n_state)
         self.n_noise = int(self.sensor.n_noise)
@@ -922,7 +958,9 @@ class MuJoCoSimulator:
         if ctrl_fn is not None:
             n_y = ctrl_fn.size1_in(2)
             if n_y != self.sensor.n_y:
-                raise ValueError(f"controller {self.controller.name!r} takes y of length {n_y}, sensor gives {self.sensor.n_y}")
+                raise ValueError(
+                    f"controller {self.controller.name!r} takes y of length {n_y}, sensor gives {self.sensor.n_y}"
+                )
             self._ctrl = FastFunction(compile_function(ctrl_fn) if compile_ else ctrl_fn)
         else:
             self._ctrl = None
@@ -1077,7 +1115,18 @@ class MuJoCoSimulator:
         log = {k: [] for k in ("t", "x", "tau", "grf", "step", "foot", "z", "y", "d")}
         imp = {k: [] for k in ("t", "qm", "dqm", "qp", "dqp", "impulse", "slope")}
         sec = {"t": [], "x": [], "step": []}
-        diag = {"slip": [], "ds_ms": [], "td_force": [], "airborne": 0.0, "airborne_events": 0, "pen": 0.0, "fn": 0.0, "fine": 0, "unloaded": 0, "readings": 0}
+        diag = {
+            "slip": [],
+            "ds_ms": [],
+            "td_force": [],
+            "airborne": 0.0,
+            "airborne_events": 0,
+            "pen": 0.0,
+            "fn": 0.0,
+            "fine": 0,
+            "unloaded": 0,
+            "readings": 0,
+        }
         status, reason = "completed", None
         t, k, step, t_step_start, flag = 0.0, 0, 0, 0.0, 0.0
         # A foot is "on the ground" from its first positive normal force until its force has been
@@ -1127,7 +1176,9 @@ class MuJoCoSimulator:
             proj = None
             if flag and touch_state is not None and self.n_s:
                 t_td, x_td = touch_state
-                s = np.asarray(self.sensor.on_impact(self.model, s, x_td, x, dt_after=min(max(t - t_td, 0.0), h)), dtype=float).reshape(self.n_s)
+                s = np.asarray(
+                    self.sensor.on_impact(self.model, s, x_td, x, dt_after=min(max(t - t_td, 0.0), h)), dtype=float
+                ).reshape(self.n_s)
             noise = rng.standard_normal(self.n_noise) if self.n_noise else np.zeros(0)
             y, s_next = self._sensor(t, x, taup, s, noise, flag, zero5 if self._offset_zero else self._offset(t))
             y = np.atleast_1d(np.asarray(y, dtype=float))
@@ -1188,7 +1239,10 @@ class MuJoCoSimulator:
                     mujoco.mj_step(mj, d, nsub - 1)
                 F1 = np.array([[-sd[0], -sd[2]], [-sd[3], -sd[5]]])
                 if d.warning[bad_qacc].number > 0 or not math.isfinite(float(d.qpos.sum())):
-                    status, reason = "fall", f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {t:.4f} s"
+                    status, reason = (
+                        "fall",
+                        f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {t:.4f} s",
+                    )
                     break
                 diag["fn"] = max(diag["fn"], fn0, float(F1[0, 1]), float(F1[1, 1]))
                 diag["readings"] += 2
@@ -1208,11 +1262,16 @@ class MuJoCoSimulator:
                     if j and not on[w]:
                         # the swing foot's patch follows it at the polyline's height while it is off the ground
                         fwj = p.foot_state(d.qpos, d.qvel, w)
-                        self._follow(w, fwj, p.foot_state(d.qpos, d.qvel, stance)[0] if p.scuffing == "ignored" else 0.0)
+                        self._follow(
+                            w, fwj, p.foot_state(d.qpos, d.qvel, stance)[0] if p.scuffing == "ignored" else 0.0
+                        )
                     pre_pos, pre_vel = d.qpos.copy(), d.qvel.copy()
                     mujoco.mj_step(mj, d)
                     if d.warning[bad_qacc].number > 0 or not np.all(np.isfinite(d.qpos)):
-                        status, reason = "fall", f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {tj:.4f} s"
+                        status, reason = (
+                            "fall",
+                            f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {tj:.4f} s",
+                        )
                         break
                     # ground forces (F_x, F_y) (N) on foot 0 and foot 1 at t_j (the state before this step)
                     F = -d.sensordata[:6].reshape(2, 3)[:, (0, 2)]
@@ -1248,7 +1307,10 @@ class MuJoCoSimulator:
                             if done:
                                 break
                         elif ds_lift is None and tj + dt - ds_start > opts.max_double_support:
-                            status, reason = "fall", f"new swing foot does not lift off ({1e3 * opts.max_double_support:.0f} ms after the touchdown at t = {ds_start:.4f} s)"
+                            status, reason = (
+                                "fall",
+                                f"new swing foot does not lift off ({1e3 * opts.max_double_support:.0f} ms after the touchdown at t = {ds_start:.4f} s)",
+                            )
                             break
                     elif section is not None:
                         # Poincaré section theta = q1 + q2/2 = a_T + hip_s + knee_s/2, between MuJoCo steps
@@ -1273,7 +1335,10 @@ class MuJoCoSimulator:
                     if fwj[0] - fs[0] <= p.strike_min_x:
                         if p.scuffing == "ignored":
                             continue  # not an impact: the swing foot passes (its patch is hidden there)
-                        status, reason = "fall", f"swing foot struck the ground behind the stance foot at t = {tj:.4f} s"
+                        status, reason = (
+                            "fall",
+                            f"swing foot struck the ground behind the stance foot at t = {tj:.4f} s",
+                        )
                         break
                     diag["td_force"].append(float(fn[w]))
                     diag["slip"].append(slip_max)
@@ -1327,13 +1392,19 @@ class MuJoCoSimulator:
                 if fw[0] - fe[0] > p.strike_min_x and fw[1] < self._ground_height(fw[0]) - _BURIED:
                     buried = fw
             if slip_max > opts.max_slip:
-                status, reason = "fall", f"stance foot slipped {1e3 * slip_max:.1f} mm (> {1e3 * opts.max_slip:.1f} mm) at t = {t:.4f} s"
+                status, reason = (
+                    "fall",
+                    f"stance foot slipped {1e3 * slip_max:.1f} mm (> {1e3 * opts.max_slip:.1f} mm) at t = {t:.4f} s",
+                )
             elif hip_h < self.hip_min:
                 status, reason = "fall", f"hip below {self.hip_min:.3f} m (at {hip_h:.3f} m) at t = {t:.4f} s"
             elif link is not None:
                 status, reason = "fall", f"{link} touched the ground at t = {t:.4f} s"
             elif buried is not None:
-                status, reason = "fall", f"swing foot inside the ground ahead of strike_min_x = {p.strike_min_x:g} m (scuffing is ignored only behind it) at t = {t:.4f} s"
+                status, reason = (
+                    "fall",
+                    f"swing foot inside the ground ahead of strike_min_x = {p.strike_min_x:g} m (scuffing is ignored only behind it) at t = {t:.4f} s",
+                )
             elif t + h > t_max + 1e-12:
                 status, reason = "t_max", None
             elif t + h - t_step_start > opts.max_step_time:

@@ -63,11 +63,22 @@ def _section_simulator(sim: Simulator, section: float) -> Simulator:
     if sim.mode != "continuous" or sim.options.section != section:
         opts = sim.options
         new_opts = SimOptions(**{**opts.__dict__, "section": section})
-        sim = Simulator(sim.model, sim.controller, sample_time=sim.h, sensor=sim.sensor, disturbance=sim.disturbance, terrain=sim.terrain, options=new_opts, mode="continuous")
+        sim = Simulator(
+            sim.model,
+            sim.controller,
+            sample_time=sim.h,
+            sensor=sim.sensor,
+            disturbance=sim.disturbance,
+            terrain=sim.terrain,
+            options=new_opts,
+            mode="continuous",
+        )
     return sim
 
 
-def poincare_map(sim: Simulator, gait: Gait, x_perp: np.ndarray, z: np.ndarray | None = None, *, section: float = np.pi / 2):
+def poincare_map(
+    sim: Simulator, gait: Gait, x_perp: np.ndarray, z: np.ndarray | None = None, *, section: float = np.pi / 2
+):
     """One application of the Poincaré map: (x_perp, z) on the section -> the next crossing.
 
     Returns
@@ -134,7 +145,12 @@ def poincare_jacobian(
     ev = np.linalg.eigvals(J)
     ev = ev[np.argsort(-np.abs(ev))]
     n_u = (k - 1) // 2
-    labels = ["I"] + [f"eta{i}" for i in range(1, n_u + 1)] + [f"deta{i}" for i in range(1, n_u + 1)] + [f"z{i}" for i in range(nz)]
+    labels = (
+        ["I"]
+        + [f"eta{i}" for i in range(1, n_u + 1)]
+        + [f"deta{i}" for i in range(1, n_u + 1)]
+        + [f"z{i}" for i in range(nz)]
+    )
     return PoincareJacobian(
         matrix=J,
         eigenvalues=ev,

@@ -329,7 +329,14 @@ class SimResult:
         cols.update({f"q{i + 1}": self.q[:, i] for i in range(self.n)})
         cols.update({f"dq{i + 1}": self.dq[:, i] for i in range(self.n)})
         cols.update({f"tau{i + 1}": self.torque[:, i] for i in range(self.torque.shape[1])})
-        cols.update({"Fx": self.grf[:, 0], "Fy": self.grf[:, 1], "foot_x": self.stance_foot[:, 0], "foot_y": self.stance_foot[:, 1]})
+        cols.update(
+            {
+                "Fx": self.grf[:, 0],
+                "Fy": self.grf[:, 1],
+                "foot_x": self.stance_foot[:, 0],
+                "foot_y": self.stance_foot[:, 1],
+            }
+        )
         return {k: np.asarray(v) for k, v in cols.items()}
 
     def table_units(self) -> dict[str, str]:
@@ -357,7 +364,9 @@ class SimResult:
             "sample_time": f"{meta.get('sample_time', '')}",
             "status": self.status,
             "fall_reason": self.fall_reason or "",
-            "coordinates": "; ".join(lab if lab.startswith(f"q{i + 1} ") else f"q{i + 1}: {lab}" for i, lab in enumerate(labels)),
+            "coordinates": "; ".join(
+                lab if lab.startswith(f"q{i + 1} ") else f"q{i + 1}: {lab}" for i, lab in enumerate(labels)
+            ),
         }
         if torques:
             info["torques"] = "; ".join(f"tau{i + 1}: {lab}" for i, lab in enumerate(torques))
@@ -407,7 +416,10 @@ class SimResult:
                 import pyarrow as pa
                 import pyarrow.parquet as pq
 
-                fields = [pa.field(k, pa.from_numpy_dtype(np.asarray(v).dtype), metadata={"unit": units[k]}) for k, v in table.items()]
+                fields = [
+                    pa.field(k, pa.from_numpy_dtype(np.asarray(v).dtype), metadata={"unit": units[k]})
+                    for k, v in table.items()
+                ]
                 schema = pa.schema(fields, metadata={"hinfwalk": json.dumps(info)})
                 pq.write_table(pa.table({k: np.asarray(v) for k, v in table.items()}, schema=schema), tmp)
         return path
@@ -425,7 +437,9 @@ class SimResult:
         try:
             import pandas as pd
         except ImportError:
-            raise ImportError("SimResult.to_pandas needs pandas: pip install 'hinfwalk[pandas]' (or pip install pandas)") from None
+            raise ImportError(
+                "SimResult.to_pandas needs pandas: pip install 'hinfwalk[pandas]' (or pip install pandas)"
+            ) from None
         df = pd.DataFrame(self.to_table())
         df.attrs.update({"units": self.table_units(), **self.table_metadata()})
         return df
@@ -498,7 +512,9 @@ class SimResult:
 
         ax = axes[1, 0]
         for i in range(n_u):
-            ax.plot(self.t, self.torque[:, i], lw=0.9, label=torque_labels[i] if i < len(torque_labels) else f"tau{i + 1}")
+            ax.plot(
+                self.t, self.torque[:, i], lw=0.9, label=torque_labels[i] if i < len(torque_labels) else f"tau{i + 1}"
+            )
         limit = meta.get("torque_limit")
         if limit:
             ax.axhline(limit, color="r", ls=":", lw=0.8, label=f"motor limit {limit:g} N m")
@@ -513,7 +529,11 @@ class SimResult:
         ax.plot(self.t, fx, lw=0.9, color="m", label="F_x (tangential)")
         clipped = _clip_force_axis(ax, fx, fy)
         ax.set_ylabel("stance ground force (N)")
-        ax.set_title("stance foot force" + (f" (impact peaks up to {clipped / 1000:.3g} kN off the scale)" if clipped is not None else ""), fontsize=10 if clipped is None else 9)
+        ax.set_title(
+            "stance foot force"
+            + (f" (impact peaks up to {clipped / 1000:.3g} kN off the scale)" if clipped is not None else ""),
+            fontsize=10 if clipped is None else 9,
+        )
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
 
         ax = axes[1, 2]
@@ -575,7 +595,13 @@ class SimResult:
         if "diagnostics" not in arrays:  # written before diagnostics existed
             arrays["diagnostics"] = np.zeros((len(arrays["t"]), 0))
         info = json.loads(stem.with_suffix(".json").read_text())
-        return cls(**arrays, status=info["status"], fall_reason=info["fall_reason"], end_time=info["end_time"], meta=info["meta"])
+        return cls(
+            **arrays,
+            status=info["status"],
+            fall_reason=info["fall_reason"],
+            end_time=info["end_time"],
+            meta=info["meta"],
+        )
 
     def __eq__(self, other) -> bool:  # arrays compare elementwise; define equality as "same data"
         if not isinstance(other, SimResult):

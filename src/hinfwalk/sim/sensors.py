@@ -16,9 +16,8 @@ accelerometer, paper section 5.4.2).
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-
 import math
+from abc import ABC, abstractmethod
 
 import casadi as ca
 import numpy as np
@@ -96,7 +95,9 @@ class Sensor(Magnitudes, ABC):
         """Sensor state at t = 0."""
         return np.zeros(self.n_state)
 
-    def on_impact(self, model, s: np.ndarray, x_minus: np.ndarray, x_plus: np.ndarray, dt_after: float | None = None) -> np.ndarray:
+    def on_impact(
+        self, model, s: np.ndarray, x_minus: np.ndarray, x_plus: np.ndarray, dt_after: float | None = None
+    ) -> np.ndarray:
         """Sensor state just after an impact (called by the simulator at the impact instant).
 
         ``x_minus``/``x_plus`` are the plant states (q, dq) just before and just
@@ -127,7 +128,9 @@ def _inputs(model, n_s: int, n_noise: int):
 
 def _sensor_function(name: str, inputs, y, s_next) -> ca.Function:
     """The sensor interface's CasADi signature (see the module docstring)."""
-    return ca.Function(name, list(inputs), [y, s_next], ["t", "x", "torque_prev", "s", "noise", "impact", "offset"], ["y", "s_next"])
+    return ca.Function(
+        name, list(inputs), [y, s_next], ["t", "x", "torque_prev", "s", "noise", "impact", "offset"], ["y", "s_next"]
+    )
 
 
 class JointSensor(Sensor):
@@ -164,7 +167,9 @@ class JointSensor(Sensor):
 
     def _n(self) -> int:
         if getattr(self, "model", None) is None:
-            raise ValueError("JointSensor does not know its robot yet: pass model= or call bind(model) (a Simulator does) first")
+            raise ValueError(
+                "JointSensor does not know its robot yet: pass model= or call bind(model) (a Simulator does) first"
+            )
         return self.model.n
 
     def expressions(self, model, t, x, tau, s, noise, impact, offset) -> tuple:
@@ -344,7 +349,9 @@ class IMUSensor(Sensor):
         self.noise_mode = noise_mode
         self.q1_noise = check_positive(q1_noise, "q1_noise", strict=False)
         if noise_mode == "relative" and self.q1_noise > 1:
-            raise ValueError(f"q1_noise must be in [0, 1] (a fraction of |q1|) with noise_mode='relative'; got {q1_noise!r}")
+            raise ValueError(
+                f"q1_noise must be in [0, 1] (a fraction of |q1|) with noise_mode='relative'; got {q1_noise!r}"
+            )
         h = check_positive(sample_time, "sample_time")
         if h > 0.1:
             raise ValueError(f"sample_time must be in (0, 0.1] s; got {sample_time!r}")

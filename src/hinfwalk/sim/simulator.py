@@ -75,6 +75,7 @@ __all__ = ["SimOptions", "Simulator", "simulate", "integrate_swing", "offset_exp
 #: Longest sample (in plant substeps) compiled to C; longer ones run in CasADi's VM.
 COMPILE_MAX_SUBSTEPS = 10
 
+
 @dataclass(frozen=True)
 class SimOptions:
     """Numerical settings of the simulator.
@@ -297,7 +298,9 @@ class Simulator:
         mode: str = "sampled",
     ):
         if not isinstance(model, HybridBipedModel):
-            raise TypeError(f"model must be a hinfwalk.model.HybridBipedModel (e.g. hinfwalk.model.load('rabbit')), got {type(model).__name__}")
+            raise TypeError(
+                f"model must be a hinfwalk.model.HybridBipedModel (e.g. hinfwalk.model.load('rabbit')), got {type(model).__name__}"
+            )
         if not isinstance(controller, Controller):
             raise TypeError(f"controller must be a hinfwalk.control.Controller, got {type(controller).__name__}")
         h = check_positive(sample_time, "sample_time")
@@ -315,7 +318,9 @@ class Simulator:
         self.controller = controller.bind(model)
         self.h = h
         self.mode = mode
-        self.sensor = (sensor if sensor is not None else JointSensor(velocities=controller.measures_velocities)).bind(model)
+        self.sensor = (sensor if sensor is not None else JointSensor(velocities=controller.measures_velocities)).bind(
+            model
+        )
         if self.sensor.measures_velocities != controller.measures_velocities:
             raise ValueError(
                 f"sensor gives {'q, dq' if self.sensor.measures_velocities else 'q only'} but controller "
@@ -335,7 +340,11 @@ class Simulator:
         self.scuffing = str(getattr(model, "scuffing", "fall"))
         self.strike_min_x = float(getattr(model, "strike_min_x", 0.0))
         self.hip_min = self.options.hip_min if self.options.hip_min is not None else 0.5 * float(model.leg_length)
-        self.mu = float(self.options.friction_coefficient if self.options.friction_coefficient is not None else model.friction_coefficient)
+        self.mu = float(
+            self.options.friction_coefficient
+            if self.options.friction_coefficient is not None
+            else model.friction_coefficient
+        )
         self.pinned = self.options.contact == "pinned"
         limits = getattr(controller, "contact", None)
         if limits is not None and hasattr(limits, "check_ground"):
@@ -352,7 +361,9 @@ class Simulator:
                 raise ValueError("mode='continuous' needs a noise-free sensor without internal state")
             if controller.casadi_continuous() is None:
                 raise ValueError(f"controller {controller.name!r} has no continuous-time form (casadi_continuous)")
-        self.layout = _Layout(self.n, self.n_u, self.n_z, self.n_s, int(self.sensor.n_y), self.n_diag, len(self.fall_points))
+        self.layout = _Layout(
+            self.n, self.n_u, self.n_z, self.n_s, int(self.sensor.n_y), self.n_diag, len(self.fall_points)
+        )
         self.n_acc = self.layout.n_acc
         self.n_X = 2 * self.n + (self.n_z if self.continuous else 0)  # integrated state
         self.n_p_dist = int(self.disturbance.n_parameters)
@@ -429,7 +440,9 @@ class Simulator:
 
     def _measure(self, sensor, dist, t, x):
         """Continuous mode: what the (stateless, noise-free) sensor gives at (t, x)."""
-        y, _ = sensor.expressions(self.model, t, x, ca.SX.zeros(self.n_u), ca.SX.zeros(0), ca.SX.zeros(0), 0, offset_expr_at(dist, t, self.n))
+        y, _ = sensor.expressions(
+            self.model, t, x, ca.SX.zeros(self.n_u), ca.SX.zeros(0), ca.SX.zeros(0), 0, offset_expr_at(dist, t, self.n)
+        )
         return y
 
     def _torque_expr(self, sensor, dist, t, X):
@@ -483,12 +496,22 @@ class Simulator:
         slope = ca.if_else(x_sw > 0, ca.tan(alpha[0]), ca.tan(alpha[1]))
         theta_rate = ca.mtimes(ca.DM(self.phase_row).T, x[n:])
         rates = ca.Function("rates", [x, alpha], [ca.vertcat(v_sw[1] - slope * v_sw[0], theta_rate)])
-        swing_foot = ca.Function("swing_foot_position", [x], [self.model.casadi.points(x[:n])[:, names.index("swing_foot")]])
+        swing_foot = ca.Function(
+            "swing_foot_position", [x], [self.model.casadi.points(x[:n])[:, names.index("swing_foot")]]
+        )
         # the event functions (impact and section location, refined samples) are compiled with the chunk
         events = [aux, rates, swing_foot, self._plant_function(self.n_sub)]
         self._set_event_functions(events)
         self._offset = FastFunction(ca.Function("offset", [t, p], [offset_expr_at(dist, t, n)]))
-        sens_in = (t, x, ca.SX.sym("torque_prev", self.n_u), ca.SX.sym("s", self.n_s), ca.SX.sym("noise", self.n_noise), ca.SX.sym("impact"), ca.SX.sym("offset", 2 * n))
+        sens_in = (
+            t,
+            x,
+            ca.SX.sym("torque_prev", self.n_u),
+            ca.SX.sym("s", self.n_s),
+            ca.SX.sym("noise", self.n_noise),
+            ca.SX.sym("impact"),
+            ca.SX.sym("offset", 2 * n),
+        )
         y_s, s_next_s = sensor.expressions(self.model, *sens_in)
         self._sensor = FastFunction(ca.Function("sensor", [*sens_in, p], [ca.densify(y_s), ca.densify(s_next_s)]))
         if self.continuous:
@@ -505,7 +528,9 @@ class Simulator:
         if self._ctrl_fn is not None:
             n_y = self._ctrl_fn.size1_in(2)
             if n_y != self.sensor.n_y:
-                raise ValueError(f"controller {self.controller.name!r} takes y of length {n_y}, sensor gives {self.sensor.n_y}")
+                raise ValueError(
+                    f"controller {self.controller.name!r} takes y of length {n_y}, sensor gives {self.sensor.n_y}"
+                )
 
         self._chunk = None
         self._chunk_fn = None
@@ -571,10 +596,18 @@ class Simulator:
         if n_sub <= 2:
             return integrate_fixed(lambda tt, XX: f(tt, XX, tau), t, X, h, n_sub, rtol=opts.rtol, atol=opts.atol)
         nX = X.numel()
-        Xs, ts, taus, dts, es = ca.SX.sym("X", nX), ca.SX.sym("t"), ca.SX.sym("tau", self.n_u), ca.SX.sym("dt"), ca.SX.sym("e")
+        Xs, ts, taus, dts, es = (
+            ca.SX.sym("X", nX),
+            ca.SX.sym("t"),
+            ca.SX.sym("tau", self.n_u),
+            ca.SX.sym("dt"),
+            ca.SX.sym("e"),
+        )
         X1, e1 = dopri5_step(lambda tt, XX: f(tt, XX, taus), ts, Xs, dts, rtol=opts.rtol, atol=opts.atol)
         # the run-time magnitudes p are free symbols of f: pass them to the substep as parameters
-        step = ca.Function("dopri5_substep", [ca.vertcat(Xs, es), ca.vertcat(ts, taus, dts, p)], [ca.vertcat(X1, ca.fmax(es, e1))])
+        step = ca.Function(
+            "dopri5_substep", [ca.vertcat(Xs, es), ca.vertcat(ts, taus, dts, p)], [ca.vertcat(X1, ca.fmax(es, e1))]
+        )
         dt = h / n_sub
         params = ca.horzcat(*[ca.vertcat(t + i * dt, tau, dt, p) for i in range(n_sub)])
         out = step.mapaccum("dopri5_substeps", n_sub)(ca.vertcat(X, 0), params)[:, -1]
@@ -707,7 +740,17 @@ class Simulator:
         -------
         SimResult
         """
-        run = self._start(q0, dq0, steps=steps, t_max=t_max, seed=seed, z0=z0, stop_after_sections=stop_after_sections, disturbance=disturbance, sensor=sensor)
+        run = self._start(
+            q0,
+            dq0,
+            steps=steps,
+            t_max=t_max,
+            seed=seed,
+            z0=z0,
+            stop_after_sections=stop_after_sections,
+            disturbance=disturbance,
+            sensor=sensor,
+        )
         N = int(self.options.chunk)
         while run.status is None:
             if self._chunk is not None:
@@ -763,7 +806,9 @@ class Simulator:
             ``meta["wall_time"]`` each run's share of the batch's wall time.
         """
         if self._chunk is None:
-            raise ValueError("run_batch needs a controller with a CasADi form (casadi_update); call run() for each initial state")
+            raise ValueError(
+                "run_batch needs a controller with a CasADi form (casadi_update); call run() for each initial state"
+            )
         q0 = np.asarray(q0, dtype=float)
         dq0 = np.asarray(dq0, dtype=float)
         lengths = [len(x) for x in (seeds, disturbances, sensors) if x is not None]
@@ -774,10 +819,14 @@ class Simulator:
         if z0 is not None and np.ndim(z0) == 2:
             lengths.append(np.shape(z0)[0])
         if not lengths:
-            raise ValueError("run_batch needs several runs: give q0/dq0 of shape (B, n), or seeds, disturbances or sensors of length B")
+            raise ValueError(
+                "run_batch needs several runs: give q0/dq0 of shape (B, n), or seeds, disturbances or sensors of length B"
+            )
         B = lengths[0]
         if any(k != B for k in lengths):
-            raise ValueError(f"run_batch: the per-run inputs have different lengths {sorted(set(lengths))}; give one entry per run")
+            raise ValueError(
+                f"run_batch: the per-run inputs have different lengths {sorted(set(lengths))}; give one entry per run"
+            )
         if B < 1:
             raise ValueError("run_batch needs at least one run")
 
@@ -838,7 +887,9 @@ class Simulator:
         dq0 = as_vector(dq0, "dq0", n)
         if int(steps) != steps or steps < 0:
             raise ValueError(f"steps must be a non-negative integer; got {steps!r}")
-        if stop_after_sections is not None and (int(stop_after_sections) != stop_after_sections or stop_after_sections < 1):
+        if stop_after_sections is not None and (
+            int(stop_after_sections) != stop_after_sections or stop_after_sections < 1
+        ):
             raise ValueError(f"stop_after_sections must be a positive integer or None; got {stop_after_sections!r}")
         if int(seed) != seed:
             raise ValueError(f"seed must be an integer; got {seed!r}")
@@ -865,7 +916,9 @@ class Simulator:
         r.flag = 0.0
         r.alpha = np.array([self.terrain.slope(0), 0.0])
         r.foot = np.zeros(2)
-        r.clearance = 0.0  # swing-foot clearance at the current state (ignored scuffing: strikes are downward crossings)
+        r.clearance = (
+            0.0  # swing-foot clearance at the current state (ignored scuffing: strikes are downward crossings)
+        )
         if self.scuffing == "ignored":
             r.clearance = float(self._quantities(0.0, self._X(r), r.taup, r.alpha, r.p)[_Layout.CLEARANCE])
         r.log = _Log(self.layout)
@@ -958,7 +1011,11 @@ class Simulator:
                 # the sample's start (the chunk need not be cut for them).
                 for j in np.flatnonzero(cross[i]):
                     j = int(j)
-                    Xj = np.concatenate([acc_start[lay.x, i, j], acc_start[lay.z, i, j]]) if self.continuous else acc_start[lay.x, i, j]
+                    Xj = (
+                        np.concatenate([acc_start[lay.x, i, j], acc_start[lay.z, i, j]])
+                        if self.continuous
+                        else acc_start[lay.x, i, j]
+                    )
                     self._maybe_section(r, t_start[i, j], Xj, outs[lay.out_tau, i, j], h, section, th1=theta_end[i, j])
                     if r.stop is not None and len(r.sections.rows) >= r.stop:
                         r.log.add_block(acc_start[:, i, : j + 1], outs[:, i, : j + 1], r.step, r.foot)
@@ -976,7 +1033,15 @@ class Simulator:
                 r.flag = 0.0
             if k < N:
                 o = outs[:, i, k]
-                self._special_sample(r, o[lay.out_tau].copy(), o[lay.out_grf].copy(), acc_out[lay.z, i, k].copy(), acc_out[lay.s, i, k].copy(), o[lay.out_y], o[lay.out_diag])
+                self._special_sample(
+                    r,
+                    o[lay.out_tau].copy(),
+                    o[lay.out_grf].copy(),
+                    acc_out[lay.z, i, k].copy(),
+                    acc_out[lay.s, i, k].copy(),
+                    o[lay.out_y],
+                    o[lay.out_diag],
+                )
 
     def _strike(self, runs, quant, clear_end) -> np.ndarray:
         """Samples (B, N) whose end shows a swing-foot strike (or, with ``scuffing = "fall"``, any swing foot below the ground)."""
@@ -999,7 +1064,10 @@ class Simulator:
             if grf_k[1] <= 0.0:
                 return self._fall(r, f"stance foot lifted off (F_y = {grf_k[1]:.3g} N <= 0) at t = {t:.4f} s")
             if opts.check_friction and abs(grf_k[0]) > self.mu * grf_k[1]:
-                return self._fall(r, f"stance foot slipped (|F_x/F_y| = {abs(grf_k[0]) / grf_k[1]:.3f} > mu = {self.mu}) at t = {t:.4f} s")
+                return self._fall(
+                    r,
+                    f"stance foot slipped (|F_x/F_y| = {abs(grf_k[0]) / grf_k[1]:.3f} > mu = {self.mu}) at t = {t:.4f} s",
+                )
         if t + h > r.t_max + 1e-12:
             r.status = "t_max"
             return
@@ -1014,7 +1082,9 @@ class Simulator:
             r.n_tol_fail += 1
         quant = self._quantities(t + h, X_next, tau_k, r.alpha, p)
         t_seg, X_seg = t, X  # start of the remaining smooth segment of this sample
-        strike = quant[0] < 0.0 and (self.scuffing != "ignored" or (r.clearance >= 0.0 and quant[_Layout.SWING_X] > self.strike_min_x))
+        strike = quant[0] < 0.0 and (
+            self.scuffing != "ignored" or (r.clearance >= 0.0 and quant[_Layout.SWING_X] > self.strike_min_x)
+        )
         if strike:
             out = self._impact(r, t, X, tau_k, grf_k, s_next)
             if out is None:  # the run ended at the impact
@@ -1037,7 +1107,9 @@ class Simulator:
         if self.fall_points:
             low = int(np.argmin(quant[_Layout.FALL0 : lay.THETA]))
             if quant[_Layout.FALL0 + low] < 0.0:
-                return self._fall(r, f"{_fall_point_label(self.fall_points[low])} touched the ground at t = {t + h:.4f} s")
+                return self._fall(
+                    r, f"{_fall_point_label(self.fall_points[low])} touched the ground at t = {t + h:.4f} s"
+                )
         r.t, r.taup, r.s = t + h, tau_k, s_next
         r.clearance = float(quant[0])
         if self.continuous:
@@ -1076,15 +1148,23 @@ class Simulator:
             r.violations["impact_lift_off"] += int(check_lift and imp.lift_velocity[1] < -1e-9)
         elif fn <= 0 or abs(ft) > self.mu * fn:
             r.log.add(t_hit, x_minus, z_now, tau_k, grf_k, r.step, r.foot)
-            return self._fall(r, f"impact impulse outside the friction cone (F_t/F_n = {ft / max(fn, 1e-300):.3f}, F_n = {fn:.3g}) at t = {t_hit:.4f} s")
+            return self._fall(
+                r,
+                f"impact impulse outside the friction cone (F_t/F_n = {ft / max(fn, 1e-300):.3f}, F_n = {fn:.3g}) at t = {t_hit:.4f} s",
+            )
         elif check_lift and imp.lift_velocity[1] < -1e-9:
             r.log.add(t_hit, x_minus, z_now, tau_k, grf_k, r.step, r.foot)
-            return self._fall(r, f"new swing foot does not lift off (vertical velocity {imp.lift_velocity[1]:.3g} m/s) at t = {t_hit:.4f} s")
+            return self._fall(
+                r,
+                f"new swing foot does not lift off (vertical velocity {imp.lift_velocity[1]:.3g} m/s) at t = {t_hit:.4f} s",
+            )
         q_p, dq_p = r.disturbance.impact(r.step, imp.q, imp.dq)
         r.impacts.add(t_hit, q_m, dq_m, q_p, dq_p, imp.impulse, r.alpha[0])
         x_plus = np.concatenate([q_p, dq_p])
         if self.n_s:
-            s_next = np.asarray(r.sensor.on_impact(model, s_next, x_minus, x_plus, dt_after=t + h - t_hit), dtype=float).reshape(self.n_s)
+            s_next = np.asarray(
+                r.sensor.on_impact(model, s_next, x_minus, x_plus, dt_after=t + h - t_hit), dtype=float
+            ).reshape(self.n_s)
         r.foot = r.foot + swing_foot
         r.step += 1
         r.t_step_start = t_hit
@@ -1094,7 +1174,9 @@ class Simulator:
             if self._jump is None:
                 z_plus = z_minus
             elif self._jump_takes_y:
-                y_plus, _ = self._sensor(t_hit, x_plus, tau_k, s_next, np.zeros(self.n_noise), 1.0, self._offset(t_hit, p), p)
+                y_plus, _ = self._sensor(
+                    t_hit, x_plus, tau_k, s_next, np.zeros(self.n_noise), 1.0, self._offset(t_hit, p), p
+                )
                 z_plus = np.asarray(self._jump(z_minus, np.atleast_1d(y_plus)), dtype=float).reshape(self.n_z)
             else:
                 z_plus = np.asarray(self._jump(z_minus), dtype=float).reshape(self.n_z)
@@ -1104,7 +1186,15 @@ class Simulator:
             X_plus = x_plus
             tau_held = self.torque_relabel @ tau_k
         if r.step >= r.steps:
-            r.log.add(t_hit, x_plus, X_plus[2 * n :] if self.continuous else r.z, self._tau_at(t_hit, X_plus, tau_held, p), grf_k, r.step, r.foot)
+            r.log.add(
+                t_hit,
+                x_plus,
+                X_plus[2 * n :] if self.continuous else r.z,
+                self._tau_at(t_hit, X_plus, tau_held, p),
+                grf_k,
+                r.step,
+                r.foot,
+            )
             r.t = t_hit
             r.status = "completed"
             return None
@@ -1163,7 +1253,13 @@ class Simulator:
             "wall_time": wall,
         }
         return SimResult(
-            **arrays, **r.impacts.arrays(), **r.sections.arrays(), status=r.status, fall_reason=r.reason, end_time=float(r.t), meta=meta
+            **arrays,
+            **r.impacts.arrays(),
+            **r.sections.arrays(),
+            status=r.status,
+            fall_reason=r.reason,
+            end_time=float(r.t),
+            meta=meta,
         )
 
 
@@ -1184,7 +1280,9 @@ class _SectionLog:
         self.rows = []
 
     def add(self, t, x, z, step):
-        self.rows.append((float(t), np.array(x, dtype=float), None if z is None else np.array(z, dtype=float), int(step)))
+        self.rows.append(
+            (float(t), np.array(x, dtype=float), None if z is None else np.array(z, dtype=float), int(step))
+        )
 
     def arrays(self) -> dict:
         k = len(self.rows)
@@ -1192,7 +1290,9 @@ class _SectionLog:
         return {
             "section_t": np.array([r[0] for r in self.rows], dtype=float),
             "section_x": np.array([r[1] for r in self.rows], dtype=float).reshape(k, self.n_x),
-            "section_z": np.array([r[2] for r in self.rows], dtype=float).reshape(k, self.n_z) if has_z else np.zeros((k, 0)),
+            "section_z": np.array([r[2] for r in self.rows], dtype=float).reshape(k, self.n_z)
+            if has_z
+            else np.zeros((k, 0)),
             "section_step": np.array([r[3] for r in self.rows], dtype=int),
         }
 
@@ -1260,7 +1360,9 @@ class _ImpactLog:
         self.rows = []
 
     def add(self, t, qm, dqm, qp, dqp, impulse, slope):
-        self.rows.append((float(t), np.array(qm), np.array(dqm), np.array(qp), np.array(dqp), np.array(impulse), float(slope)))
+        self.rows.append(
+            (float(t), np.array(qm), np.array(dqm), np.array(qp), np.array(dqp), np.array(impulse), float(slope))
+        )
 
     def arrays(self) -> dict:
         k, n = len(self.rows), self.n
@@ -1302,7 +1404,14 @@ def simulate(
         Sampled trajectory, impacts and how the run ended.
     """
     sim = Simulator(
-        model, controller, sample_time=sample_time, sensor=sensor, disturbance=disturbance, terrain=terrain, options=options, mode=mode
+        model,
+        controller,
+        sample_time=sample_time,
+        sensor=sensor,
+        disturbance=disturbance,
+        terrain=terrain,
+        options=options,
+        mode=mode,
     )
     return sim.run(q0, dq0, steps=steps, t_max=t_max, seed=seed, z0=z0, progress=progress)
 

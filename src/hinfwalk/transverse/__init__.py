@@ -9,7 +9,14 @@ the 10-state error system: :func:`linearize_error_system`,
 
 from .coordinates import TransverseCoordinates
 from .error_system import ErrorLinearization, blended_error_jump, linearize_error_system
-from .linearization import TransverseLinearization, blended_jump, impact_jump, linearize, output_matrices, transverse_dynamics
+from .linearization import (
+    TransverseLinearization,
+    blended_jump,
+    impact_jump,
+    linearize,
+    output_matrices,
+    transverse_dynamics,
+)
 
 __all__ = [
     "TransverseCoordinates",

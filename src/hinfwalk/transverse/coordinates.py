@@ -70,7 +70,9 @@ class TransverseCoordinates:
         qa = g.phi(theta) + eta
         arg = 2 * float(self.orbit.zeta_at(theta)) + I
         if arg <= 0:
-            raise ValueError(f"I = {I:.4g} is below -theta'*^2 = {-2 * float(self.orbit.zeta_at(theta)):.4g}: no such state")
+            raise ValueError(
+                f"I = {I:.4g} is below -theta'*^2 = {-2 * float(self.orbit.zeta_at(theta)):.4g}: no such state"
+            )
         dtheta = -np.sqrt(arg)
         dqa = g.dphi(theta) * dtheta + deta
         q, _, _ = surface_state(self.model, theta, qa)

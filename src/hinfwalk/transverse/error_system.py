@@ -29,7 +29,14 @@ from ..gait.gait import Gait
 from ..gait.orbit import evaluate_points
 from ..model.interface import HybridBipedModel
 
-__all__ = ["ErrorLinearization", "linearize_error_system", "error_output_matrices", "nominal_state_table", "blended_error_jump", "zero_dynamics_projection"]
+__all__ = [
+    "ErrorLinearization",
+    "linearize_error_system",
+    "error_output_matrices",
+    "nominal_state_table",
+    "blended_error_jump",
+    "zero_dynamics_projection",
+]
 
 
 @dataclass(frozen=True)
@@ -118,7 +125,9 @@ def nominal_state_table(model: HybridBipedModel, gait: Gait, t: np.ndarray):
     return q, dq, ddq, theta
 
 
-def linearize_error_system(model: HybridBipedModel, gait: Gait, rho3: float = 100.0, n: int = 1000) -> ErrorLinearization:
+def linearize_error_system(
+    model: HybridBipedModel, gait: Gait, rho3: float = 100.0, n: int = 1000
+) -> ErrorLinearization:
     """Linearize (76) at x = 0 along the nominal motion (79)-(85).
 
     Parameters

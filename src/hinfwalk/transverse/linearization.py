@@ -48,7 +48,14 @@ from ..gait.outputs import io_linearization, phase_of
 from ..model.interface import HybridBipedModel
 from .coordinates import TransverseCoordinates
 
-__all__ = ["TransverseLinearization", "linearize", "impact_jump", "blended_jump", "transverse_dynamics", "output_matrices"]
+__all__ = [
+    "TransverseLinearization",
+    "linearize",
+    "impact_jump",
+    "blended_jump",
+    "transverse_dynamics",
+    "output_matrices",
+]
 
 
 @dataclass(frozen=True)
@@ -104,8 +111,21 @@ class TransverseLinearization:
     def save(self, path: str | Path) -> tuple[Path, Path]:
         """Write ``<path>.npz`` and ``<path>.json``."""
         stem = result_stem(path)
-        npz = atomic_save_npz(stem.with_suffix(".npz"), t=self.t, theta=self.theta, A=self.A, B1=self.B1, B2=self.B2, C1=self.C1, D12=self.D12, F=self.F)
-        js = atomic_write_json(stem.with_suffix(".json"), {"period": self.period, "rho": list(self.rho), "form": self.form, "meta": self.meta})
+        npz = atomic_save_npz(
+            stem.with_suffix(".npz"),
+            t=self.t,
+            theta=self.theta,
+            A=self.A,
+            B1=self.B1,
+            B2=self.B2,
+            C1=self.C1,
+            D12=self.D12,
+            F=self.F,
+        )
+        js = atomic_write_json(
+            stem.with_suffix(".json"),
+            {"period": self.period, "rho": list(self.rho), "form": self.form, "meta": self.meta},
+        )
         return npz, js
 
     @classmethod
@@ -150,7 +170,13 @@ def transverse_dynamics(model: HybridBipedModel, gait: Gait) -> ca.Function:
     dI = 2 * dtheta * (ddtheta - dzs)
     ddeta = o["J"] @ ddq - o["ddphi"] * dtheta**2
     rhs = ca.vertcat(dI, x[1 + nu : m], ddeta)
-    return ca.Function("transverse_dynamics", [theta, zs, dzs, x, v, w], [rhs], ["theta", "zeta_star", "dzeta_star", "x_perp", "v", "w"], ["dx_perp"])
+    return ca.Function(
+        "transverse_dynamics",
+        [theta, zs, dzs, x, v, w],
+        [rhs],
+        ["theta", "zeta_star", "dzeta_star", "x_perp", "v", "w"],
+        ["dx_perp"],
+    )
 
 
 def _printed_matrices(model: HybridBipedModel, zd: dict, zeta: np.ndarray):
@@ -238,7 +264,10 @@ def linearize(
         jac = ca.Function(
             "transverse_jacobians",
             [th, zs, dzs],
-            [ca.substitute(J, ca.vertcat(x, v, w), ca.DM.zeros(mt + nu + nq)) for J in (ca.jacobian(rhs, x), ca.jacobian(rhs, w), ca.jacobian(rhs, v), rhs)],
+            [
+                ca.substitute(J, ca.vertcat(x, v, w), ca.DM.zeros(mt + nu + nq))
+                for J in (ca.jacobian(rhs, x), ca.jacobian(rhs, w), ca.jacobian(rhs, v), rhs)
+            ],
         )
         Jm = jac.map(len(t))
         Aa, B1a, B2a, r0 = (np.array(o) for o in Jm(theta.reshape(1, -1), zeta.reshape(1, -1), dzeta.reshape(1, -1)))
@@ -344,13 +373,14 @@ def impact_jump(model: HybridBipedModel, gait: Gait, method: str = "ad") -> np.n
     Lc_0 = L_c(zeta_p, qpl, dqpl)
     E = np.array(model.swing_foot_jacobian_e(qm))[1, :nq]
     m_vec = np.concatenate([E, np.zeros(nq)])  # normal of the guard F(q) = 0 in (q, dq) space
-    P_minus = (np.eye(2 * nq) - np.outer(n_T, m_vec) / (n_T @ m_vec)) @ np.linalg.solve(np.vstack([Lc_T, n_T]), np.vstack([np.eye(mt), np.zeros((1, mt))]))
+    P_minus = (np.eye(2 * nq) - np.outer(n_T, m_vec) / (n_T @ m_vec)) @ np.linalg.solve(
+        np.vstack([Lc_T, n_T]), np.vstack([np.eye(mt), np.zeros((1, mt))])
+    )
     P_plus = Lc_0 @ (np.eye(2 * nq) - np.outer(n_0, n_0) / (n_0 @ n_0))
     qi, dqi = ca.SX.sym("q", nq), ca.SX.sym("dq", nq)
     qo, dqo, _, _ = c.impact(qi, dqi)
     dmu = np.array(ca.Function("dmu", [qi, dqi], [ca.jacobian(ca.vertcat(qo, dqo), ca.vertcat(qi, dqi))])(qm, dqm))
     return P_plus @ dmu @ P_minus
-
 
 
 def blended_jump(F: np.ndarray) -> np.ndarray:

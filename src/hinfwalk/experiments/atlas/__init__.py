@@ -36,9 +36,19 @@ __all__ = [
 
 # imported on first use: ``hinfwalk.experiments.atlas.cli`` (mounted by the command line) stays light
 _LAZY = {
-    "AtlasError": ".execute", "FAMILIES": ".families", "Family": ".families", "family_names": ".families", "make_plan": ".plan",
-    "AtlasResult": ".run", "run_atlas": ".run", "show_atlas": ".run",
-    "AtlasSpec": ".spec", "AtlasSpecError": ".spec", "list_specs": ".spec", "load_spec": ".spec", "spec_from_dict": ".spec",
+    "AtlasError": ".execute",
+    "FAMILIES": ".families",
+    "Family": ".families",
+    "family_names": ".families",
+    "make_plan": ".plan",
+    "AtlasResult": ".run",
+    "run_atlas": ".run",
+    "show_atlas": ".run",
+    "AtlasSpec": ".spec",
+    "AtlasSpecError": ".spec",
+    "list_specs": ".spec",
+    "load_spec": ".spec",
+    "spec_from_dict": ".spec",
 }
 
 

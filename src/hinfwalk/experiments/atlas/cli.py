@@ -45,7 +45,9 @@ def _fail(exc: Exception) -> None:
     from rich.markup import escape
 
     msg = " ".join(str(exc).split())
-    Console(stderr=True).print(f"[red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True)  # "designs[x]" is not markup
+    Console(stderr=True).print(
+        f"[red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True
+    )  # "designs[x]" is not markup
     raise typer.Exit(2)
 
 
@@ -53,8 +55,14 @@ def _fail(exc: Exception) -> None:
 def atlas_run(
     spec: str = typer.Argument(..., help="A shipped atlas spec (paper, design_space, smoke) or a TOML file."),
     out: Path = typer.Option(..., "--out", help="Output folder (rerunning into it resumes)."),
-    scheduler: str = typer.Option(None, "--scheduler", help="Address of a Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, else a local cluster)."),
-    workers: int = typer.Option(None, "--workers", help="Worker processes of the local cluster (default: one per core)."),
+    scheduler: str = typer.Option(
+        None,
+        "--scheduler",
+        help="Address of a Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, else a local cluster).",
+    ),
+    workers: int = typer.Option(
+        None, "--workers", help="Worker processes of the local cluster (default: one per core)."
+    ),
     progress: str = typer.Option("auto", "--progress", help="auto, bar, lines or none."),
     timeout: float = typer.Option(10.0, "--timeout", help="Seconds to reach the scheduler."),
 ):
@@ -70,7 +78,9 @@ def atlas_run(
     except (AtlasSpecError, AtlasError) as exc:
         _fail(exc)
     show_atlas(res.out, console=console)
-    reused = f"; {res.reused_rows} reused from earlier sweeps into {res.out} or identical cases" if res.reused_rows else ""
+    reused = (
+        f"; {res.reused_rows} reused from earlier sweeps into {res.out} or identical cases" if res.reused_rows else ""
+    )
     console.print(f"wrote {res.out}/atlas.md, max_magnitude.parquet, runs/", highlight=False, soft_wrap=True)
     console.print(f"{res.executed} runs simulated in {res.wall_time:.0f} s{reused}", highlight=False, soft_wrap=True)
 
@@ -103,14 +113,21 @@ def atlas_specs():
     width = min(console.width, 100)
 
     def say(text: str, indent: str = "") -> None:
-        for line in textwrap.wrap(text, width=width, initial_indent=indent, subsequent_indent=indent, break_on_hyphens=False) or [indent]:
+        for line in textwrap.wrap(
+            text, width=width, initial_indent=indent, subsequent_indent=indent, break_on_hyphens=False
+        ) or [indent]:
             console.print(escape(line), highlight=False, soft_wrap=True)
 
     console.print("[bold]shipped atlas specs[/] (hinfwalk atlas NAME --out DIR)", highlight=False)
     for name in list_specs():
         s = load_spec(name)
         grids = ", ".join(f"{g.name} ({len(g.x.values)} x {len(g.y.values)})" for g in s.grids)
-        console.print(f"[bold]{escape(name)}[/]  {len(s.designs)} design{'s' if len(s.designs) != 1 else ''}" + (f"; grids {escape(grids)}" if grids else ""), highlight=False, soft_wrap=True)
+        console.print(
+            f"[bold]{escape(name)}[/]  {len(s.designs)} design{'s' if len(s.designs) != 1 else ''}"
+            + (f"; grids {escape(grids)}" if grids else ""),
+            highlight=False,
+            soft_wrap=True,
+        )
         say(s.title, "    ")
         say("families: " + ", ".join(s.families), "    ")
     console.print("")
@@ -119,6 +136,8 @@ def atlas_specs():
     for fam in FAMILIES.values():
         claim = "" if fam.claim is None else f"; paper {fam.claim:g}"
         console.print(
-            f"[bold]{escape(fam.name):<{fw}}[/]  [{fam.lo:g}, {fam.hi:g}] {escape(fam.unit)} by {fam.resolution:g}, {fam.direction}{claim}", highlight=False, soft_wrap=True
+            f"[bold]{escape(fam.name):<{fw}}[/]  [{fam.lo:g}, {fam.hi:g}] {escape(fam.unit)} by {fam.resolution:g}, {fam.direction}{claim}",
+            highlight=False,
+            soft_wrap=True,
         )
         say(fam.label, "    ")

@@ -62,7 +62,9 @@ class AtlasError(RuntimeError):
 # ---- clusters ---------------------------------------------------------------------------------------
 
 
-def connect(scheduler: str | None = None, workers: int | None = None, *, timeout: float = 10.0, worker_timeout: float = 30.0):
+def connect(
+    scheduler: str | None = None, workers: int | None = None, *, timeout: float = 10.0, worker_timeout: float = 30.0
+):
     """A Dask client (and the LocalCluster it owns, or None), checked to be able to run the atlas.
 
     Parameters
@@ -87,18 +89,24 @@ def connect(scheduler: str | None = None, workers: int | None = None, *, timeout
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     if address:
         if workers is not None:
-            raise AtlasError("workers: applies to the embedded cluster only; an existing scheduler has the workers it has")
+            raise AtlasError(
+                "workers: applies to the embedded cluster only; an existing scheduler has the workers it has"
+            )
         if "://" not in address and ":" not in address:
             raise AtlasError(f"scheduler: {address!r} is not an address (expected tcp://HOST:PORT)")
         try:
             client = Client(address, timeout=f"{timeout}s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
-            raise AtlasError(f"scheduler: cannot reach {address} within {timeout:g} s ({type(exc).__name__}: {exc}); start one with `dask scheduler`") from None
+            raise AtlasError(
+                f"scheduler: cannot reach {address} within {timeout:g} s ({type(exc).__name__}: {exc}); start one with `dask scheduler`"
+            ) from None
         try:
             client.wait_for_workers(1, timeout=worker_timeout)
         except (TimeoutError, OSError):
             client.close()
-            raise AtlasError(f"scheduler: {address} has no workers after {worker_timeout:g} s; start one with `dask worker {address}`") from None
+            raise AtlasError(
+                f"scheduler: {address} has no workers after {worker_timeout:g} s; start one with `dask worker {address}`"
+            ) from None
         cluster, desc = None, f"scheduler {address}"
     else:
         n = int(workers) if workers is not None else max(1, os.cpu_count() or 1)
@@ -137,9 +145,18 @@ def _local_cluster(n: int):
     import warnings
 
     try:
-        with warnings.catch_warnings():  # "Port 8787 is already in use": the scheduler's HTTP server takes another port, as it should
+        with (
+            warnings.catch_warnings()
+        ):  # "Port 8787 is already in use": the scheduler's HTTP server takes another port, as it should
             warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
-            return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, scheduler_port=0, silence_logs=logging.ERROR)
+            return LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                scheduler_port=0,
+                silence_logs=logging.ERROR,
+            )
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
@@ -150,7 +167,9 @@ def _check_workers(client) -> dict:
     try:
         infos = client.run(worker_info)
     except Exception as exc:
-        raise AtlasError(f"scheduler: its workers cannot run hinfwalk ({type(exc).__name__}: {exc}); install hinfwalk where the workers run") from None
+        raise AtlasError(
+            f"scheduler: its workers cannot run hinfwalk ({type(exc).__name__}: {exc}); install hinfwalk where the workers run"
+        ) from None
     bad = {w: i["code_version"] for w, i in infos.items() if i["code_version"] != mine}
     if bad:
         raise AtlasError(f"scheduler: workers run other hinfwalk code than this process ({mine}): {bad}")
@@ -193,11 +212,24 @@ class _Bar(_Reporter):
 
     def __init__(self):
         from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         self.console = Console(stderr=True)
         self.progress = Progress(
-            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(), console=self.console, transient=False
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=self.console,
+            transient=False,
         )
         self.task = None
 
@@ -214,7 +246,9 @@ class _Bar(_Reporter):
 
     def basin_done(self, basin, design, rows):
         ok = sum(1 for r in rows if r["survived"])
-        self.progress.console.print(f"basin {basin} x {design}: {ok}/{len(rows)} points survived", markup=False, highlight=False)
+        self.progress.console.print(
+            f"basin {basin} x {design}: {ok}/{len(rows)} points survived", markup=False, highlight=False
+        )
 
     def close(self):
         self.progress.stop()
@@ -234,7 +268,15 @@ class _Callback(_Reporter):
         self.fn({"event": "search_done", **s.result()})
 
     def basin_done(self, basin, design, rows):
-        self.fn({"event": "basin_done", "basin": basin, "design": design, "points": len(rows), "survived": sum(1 for r in rows if r["survived"])})
+        self.fn(
+            {
+                "event": "basin_done",
+                "basin": basin,
+                "design": design,
+                "points": len(rows),
+                "survived": sum(1 for r in rows if r["survived"]),
+            }
+        )
 
 
 def make_reporter(progress) -> _Reporter:
@@ -262,10 +304,19 @@ def describe_search(s: Search) -> str:
         return head + f"falls at the safe end ({r['fall_reason']}); {r['evaluations']} runs"
     if r["capped"]:
         sign = ">=" if r["direction"] == "max" else "<="
-        return head + f"{sign} {r['max_magnitude']:g}{u} (the far end of the interval survives); {r['evaluations']} runs"
+        return (
+            head + f"{sign} {r['max_magnitude']:g}{u} (the far end of the interval survives); {r['evaluations']} runs"
+        )
     word = "largest" if r["direction"] == "max" else "smallest"
-    again = f" (survives again at {', '.join(f'{m:g}' for m in r['survived_beyond'])}{u})" if r.get("survived_beyond") else ""
-    return head + f"{word} survived {r['max_magnitude']:g}{u}, fails at {r['first_failure']:g}{u}{again}: {r['fall_reason']}; {r['evaluations']} runs"
+    again = (
+        f" (survives again at {', '.join(f'{m:g}' for m in r['survived_beyond'])}{u})"
+        if r.get("survived_beyond")
+        else ""
+    )
+    return (
+        head
+        + f"{word} survived {r['max_magnitude']:g}{u}, fails at {r['first_failure']:g}{u}{again}: {r['fall_reason']}; {r['evaluations']} runs"
+    )
 
 
 # ---- the driver -------------------------------------------------------------------------------------
@@ -288,7 +339,9 @@ class Driver:
         self.load_at_start = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
         self.results: dict[str, dict] = {d: _outcome_of_row(r) for d, r in store.by_digest.items()}
         self.waiting: dict[str, list] = {}
-        self.deferred: dict[str, list[list]] = defaultdict(list)  # design -> groups of (case, cb) waiting for its baseline
+        self.deferred: dict[str, list[list]] = defaultdict(
+            list
+        )  # design -> groups of (case, cb) waiting for its baseline
         self.ready_designs: set[str] = set()
         self.ready: deque = deque()
         self.alias_rows: list[dict] = []
@@ -356,7 +409,9 @@ class Driver:
             self.want_many(group)
 
     def _advance(self, s: Search) -> None:
-        items = [(self.plan.search_case(s, kind, m), lambda c, o, s=s, m=m: self._fed(s, m, o)) for kind, m in s.requests()]
+        items = [
+            (self.plan.search_case(s, kind, m), lambda c, o, s=s, m=m: self._fed(s, m, o)) for kind, m in s.requests()
+        ]
         if items:
             self.want_many(items)
         if s.done and not getattr(s, "_reported", False):
@@ -444,7 +499,9 @@ class Driver:
                 raise RuntimeError(f"{len(outcomes)} outcomes for {len(digests)} cases")
         except Exception as exc:  # the task itself failed (a worker died twice, ...)
             reason = f"error: task failed: {type(exc).__name__}: {exc}"[:500]
-            outcomes = [{"digest": d, "survived": False, "status": "error", "steps": 0, "fall_reason": reason} for d in digests]
+            outcomes = [
+                {"digest": d, "survived": False, "status": "error", "steps": 0, "fall_reason": reason} for d in digests
+            ]
         finally:
             fut.release()
         rows, ready = [], []
@@ -482,9 +539,31 @@ class Driver:
 
 
 def _outcome_of_row(r: dict) -> dict:
-    keys = ("survived", "status", "steps", "fall_reason", "max_poincare_deviation", "final_poincare_deviation", "time_10_steps", "end_time",
-            "min_normal_force", "max_friction_ratio", "max_torque", "worker", "engine", "code_version", "task_time", "synthesis_time", "compile_time", "sim_time", "cpu_time", "compiled",
-            "batch", "task_runs", "simulator_reused")
+    keys = (
+        "survived",
+        "status",
+        "steps",
+        "fall_reason",
+        "max_poincare_deviation",
+        "final_poincare_deviation",
+        "time_10_steps",
+        "end_time",
+        "min_normal_force",
+        "max_friction_ratio",
+        "max_torque",
+        "worker",
+        "engine",
+        "code_version",
+        "task_time",
+        "synthesis_time",
+        "compile_time",
+        "sim_time",
+        "cpu_time",
+        "compiled",
+        "batch",
+        "task_runs",
+        "simulator_reused",
+    )
     return {k: r.get(k) for k in keys} | {"digest": r["case_digest"]}
 
 
@@ -501,7 +580,14 @@ def timing_summary(outcomes: list[dict], wall: float, n_workers: int) -> dict:
     def col(k):
         return [float(o[k]) for o in outcomes if o.get(k) is not None]
 
-    task, comp, sim, syn, simulated, cpu = col("task_time"), col("compile_time"), col("sim_time"), col("synthesis_time"), col("end_time"), col("cpu_time")
+    task, comp, sim, syn, simulated, cpu = (
+        col("task_time"),
+        col("compile_time"),
+        col("sim_time"),
+        col("synthesis_time"),
+        col("end_time"),
+        col("cpu_time"),
+    )
     n = len(outcomes)
     tot = sum(task)
     share = [1.0 / o["task_runs"] if o.get("task_runs") else 1.0 for o in outcomes]  # each run's share of its task

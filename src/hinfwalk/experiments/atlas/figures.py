@@ -55,8 +55,15 @@ def _draw_family(ax, rows: list[dict], show_claim: bool = True, compact: bool = 
             label = f" {m:g}" + (" (cap)" if r["capped"] else "")
             ax.text(m, y + 0.22, label, fontsize=7, color="tab:blue", ha="center")
             if bad is not None and r["fall_reason"]:
-                ax.text(0.01, y - 0.3, f"fails at {bad:g}: {_short(r['fall_reason'], 70)}", fontsize=6, color="tab:red", va="center",
-                        transform=ax.get_yaxis_transform())
+                ax.text(
+                    0.01,
+                    y - 0.3,
+                    f"fails at {bad:g}: {_short(r['fall_reason'], 70)}",
+                    fontsize=6,
+                    color="tab:red",
+                    va="center",
+                    transform=ax.get_yaxis_transform(),
+                )
     claim = rows[0]["paper_claim"] if rows else None
     if show_claim and claim is not None:
         ax.axvline(claim, ls="--", color="tab:green", lw=1.2)
@@ -81,7 +88,10 @@ def family_chart(rows: list[dict], path: str | Path | None = None) -> Figure:
     _draw_family(ax, rows)
     word = "largest" if r0["direction"] == "max" else "smallest"
     ax.set_xlabel(f"{r0['family']}{_unit(r0['unit'])}")
-    ax.set_title(f"{r0['family_label']}: {word} magnitude survived\n(dot: survived, red: up to the first failure, arrow: the far end survived, x: the safe end falls)", fontsize=9)
+    ax.set_title(
+        f"{r0['family_label']}: {word} magnitude survived\n(dot: survived, red: up to the first failure, arrow: the far end survived, x: the safe end falls)",
+        fontsize=9,
+    )
     if path is not None:
         save_figure(fig, path)
     return fig
@@ -105,7 +115,15 @@ def overview_chart(by_family: dict[str, list[dict]], path: str | Path | None = N
     return fig
 
 
-def grid_heatmap(rows: list[dict], x_values: list, y_values: list, x_label: str, y_label: str, title: str, path: str | Path | None = None) -> Figure:
+def grid_heatmap(
+    rows: list[dict],
+    x_values: list,
+    y_values: list,
+    x_label: str,
+    y_label: str,
+    title: str,
+    path: str | Path | None = None,
+) -> Figure:
     """A 2-D design sweep: cell (y, x) = survived magnitude of one family ("falls": not even undisturbed; "no design": the synthesis failed)."""
     xs = [str(v) for v in x_values]
     ys = [str(v) for v in y_values]
@@ -128,7 +146,11 @@ def grid_heatmap(rows: list[dict], x_values: list, y_values: list, x_label: str,
     im = ax.imshow(np.ma.masked_invalid(Z), origin="lower", cmap="viridis", norm=norm, aspect="auto")
     for i in range(len(ys)):
         for j in range(len(xs)):
-            txt = ("no design" if no_design[i, j] else "falls") if not np.isfinite(Z[i, j]) else (f"≥{Z[i, j]:g}" if capped[i, j] else f"{Z[i, j]:g}")
+            txt = (
+                ("no design" if no_design[i, j] else "falls")
+                if not np.isfinite(Z[i, j])
+                else (f"≥{Z[i, j]:g}" if capped[i, j] else f"{Z[i, j]:g}")
+            )
             txt += "*" if again[i, j] else ""
             v = Z[i, j]
             light = np.isfinite(v) and norm(v) < 0.5
@@ -151,7 +173,16 @@ def _num(v) -> str:
     return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
 
 
-def basin_image(points: dict[str, list[dict]], x_values: list, y_values: list, x_label: str, y_label: str, steps: int, title: str, path: str | Path | None = None) -> Figure:
+def basin_image(
+    points: dict[str, list[dict]],
+    x_values: list,
+    y_values: list,
+    x_label: str,
+    y_label: str,
+    steps: int,
+    title: str,
+    path: str | Path | None = None,
+) -> Figure:
     """Steps survived over a 2-D grid of initial conditions, one panel per design.
 
     ``points[design]`` holds dicts with ``x``, ``y`` (the axis values) and ``steps``.

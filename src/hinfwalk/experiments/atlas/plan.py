@@ -129,7 +129,9 @@ def effective(dump: dict) -> dict:
     if not isinstance(c, dict):
         return dump
     try:
-        resolved = ControllerConfig.model_validate(resolve_table(c, dump.get("robot", "rabbit"), dump.get("sample_time"))).to_table()
+        resolved = ControllerConfig.model_validate(
+            resolve_table(c, dump.get("robot", "rabbit"), dump.get("sample_time"))
+        ).to_table()
     except Exception:
         return dump
     return {**dump, "controller": resolved}
@@ -174,7 +176,9 @@ class Case:
     @property
     def row_key(self) -> str:
         """Identity of the row (one per requested case; several rows may share a digest)."""
-        key = json.dumps([self.kind, self.design, self.family, self.magnitude, self.x, self.y, self.digest], default=str)
+        key = json.dumps(
+            [self.kind, self.design, self.family, self.magnitude, self.x, self.y, self.digest], default=str
+        )
         return hashlib.sha256(key.encode()).hexdigest()[:20]
 
 
@@ -200,8 +204,19 @@ class Search:
         (the far end last). 1: no scan (the far end, then bisection).
     """
 
-    def __init__(self, design: Design, family: Family, lo: float, hi: float, resolution: float, probe_fractions, skip: str | None = None,
-                 probe_tolerance: float = 0.0, note: str = "", scan_points: int = 1):
+    def __init__(
+        self,
+        design: Design,
+        family: Family,
+        lo: float,
+        hi: float,
+        resolution: float,
+        probe_fractions,
+        skip: str | None = None,
+        probe_tolerance: float = 0.0,
+        note: str = "",
+        scan_points: int = 1,
+    ):
         if int(scan_points) != scan_points or scan_points < 1:
             raise ValueError(f"scan_points must be an integer >= 1; got {scan_points!r}")
         self.design = design
@@ -367,7 +382,9 @@ class Search:
             "lo": self.lo,
             "hi": self.hi,
             "resolution": self.resolution,
-            "baseline_survived": None if not self.outcomes else bool(self.outcomes.get(_clean(self.safe), {}).get("survived")),
+            "baseline_survived": None
+            if not self.outcomes
+            else bool(self.outcomes.get(_clean(self.safe), {}).get("survived")),
             "max_magnitude": limit,
             "capped": self.capped,
             "first_failure": self.bad if (self.bad is not None and self.good is not None) else None,
@@ -407,9 +424,13 @@ class Plan:
 
     def scenario_dict(self, design: Design, overrides: dict, steps: int | None = None) -> dict:
         s = self.spec
-        return merge(design.scenario, overrides, {"name": "atlas", "steps": steps or s.steps, "seed": s.seed, "gait": s.gait})
+        return merge(
+            design.scenario, overrides, {"name": "atlas", "steps": steps or s.steps, "seed": s.seed, "gait": s.gait}
+        )
 
-    def case(self, kind: str, design: Design, family: str, magnitude, overrides: dict, x=None, y=None, steps=None) -> Case:
+    def case(
+        self, kind: str, design: Design, family: str, magnitude, overrides: dict, x=None, y=None, steps=None
+    ) -> Case:
         """Build and validate a case (raises ScenarioError on an invalid scenario)."""
         sc = scenario_from_dict(self.scenario_dict(design, overrides, steps), source=f"{design.name}")
         digest = hashlib.sha256(f"{STORE_FORMAT}|{self.code_version}|{sc.digest()}".encode()).hexdigest()[:20]
@@ -419,7 +440,9 @@ class Plan:
         key = (search.key, kind, magnitude)
         if key not in self._case_cache:
             full = self.baselines[search.design.name].scenario if search.design.name in self.baselines else {}
-            self._case_cache[key] = self.case(kind, search.design, search.family.name, magnitude, search.family.scenario_overrides(magnitude, full))
+            self._case_cache[key] = self.case(
+                kind, search.design, search.family.name, magnitude, search.family.scenario_overrides(magnitude, full)
+            )
         return self._case_cache[key]
 
     def engine(self, case: Case) -> str:
@@ -486,11 +509,20 @@ def make_plan(spec: AtlasSpec, code_version: str) -> Plan:
                 except KeyError as exc:
                     raise AtlasSpecError(f"invalid atlas spec: grids[{g.name}]: {exc.args[0]}") from None
                 name = f"{g.name}[{_axis_name(g.x)}={_fmt(xv)},{_axis_name(g.y)}={_fmt(yv)}]"
-                des = Design(name, f"{base.label}, {_axis_name(g.x)} = {_fmt(xv)}, {_axis_name(g.y)} = {_fmt(yv)}", part, g.name, xv, yv)
+                des = Design(
+                    name,
+                    f"{base.label}, {_axis_name(g.x)} = {_fmt(xv)}, {_axis_name(g.y)} = {_fmt(yv)}",
+                    part,
+                    g.name,
+                    xv,
+                    yv,
+                )
                 try:
                     plan.baselines[name] = plan.case("baseline", des, "", None, {})
                 except ScenarioError as exc:
-                    raise AtlasSpecError(f"invalid atlas spec: grids[{g.name}] ({g.x.key} = {xv!r}, {g.y.key} = {yv!r}): {_one_line(exc)}") from None
+                    raise AtlasSpecError(
+                        f"invalid atlas spec: grids[{g.name}] ({g.x.key} = {xv!r}, {g.y.key} = {yv!r}): {_one_line(exc)}"
+                    ) from None
                 designs[name] = des
                 grid_pairs.extend((des, f) for f in g.families)
 
@@ -517,8 +549,18 @@ def make_plan(spec: AtlasSpec, code_version: str) -> Plan:
                 hi = _clean(hi_max - res)
             if lo >= hi:
                 skip = f"the design admits no magnitude of the interval ({note})"
-        search = Search(des, fam, lo, hi, res, spec.probe_fractions, skip=skip, probe_tolerance=spec.probe_tolerance, note=note,
-                        scan_points=spec.family_scan_points(fname))
+        search = Search(
+            des,
+            fam,
+            lo,
+            hi,
+            res,
+            spec.probe_fractions,
+            skip=skip,
+            probe_tolerance=spec.probe_tolerance,
+            note=note,
+            scan_points=spec.family_scan_points(fname),
+        )
         if skip is None:
             for end, val in (("lo", lo), ("hi", hi)):
                 try:

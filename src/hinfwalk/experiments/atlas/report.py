@@ -52,7 +52,10 @@ def _claim(r: dict) -> str:
 def summary_rows(rows: list[dict]) -> list[dict]:
     """Rows of the summary table (strings), main designs first, then grid points."""
     out = []
-    for r in sorted(rows, key=lambda r: (r["grid"] is not None, list(FAMILIES).index(r["family"]) if r["family"] in FAMILIES else 99)):
+    for r in sorted(
+        rows,
+        key=lambda r: (r["grid"] is not None, list(FAMILIES).index(r["family"]) if r["family"] in FAMILIES else 99),
+    ):
         dev, t10 = _probes(r)
         out.append(
             {
@@ -97,7 +100,9 @@ def rich_table(rows: list[dict], title: str = "robustness atlas", width: int | N
     for c in cols:
         table.add_column(c, overflow="fold", no_wrap=compact, max_width=room if c == "fall reason" else None)
     for r in srows:
-        table.add_row(*[Text(_short_reason(r[c], room) if (c == "fall reason" and room) else r[c]) for c in cols])  # Text: "[...]" is not markup
+        table.add_row(
+            *[Text(_short_reason(r[c], room) if (c == "fall reason" and room) else r[c]) for c in cols]
+        )  # Text: "[...]" is not markup
     return table
 
 
@@ -156,7 +161,9 @@ def _better(fam, a: float | None, b: float | None) -> bool:
     return a < b if (fam is not None and fam.direction == "min") else a > b
 
 
-def comparison_lines(rows: list[dict], position_only: str = "hinf_robust", state_feedback: str = "hinf_sf_robust") -> list[str]:
+def comparison_lines(
+    rows: list[dict], position_only: str = "hinf_robust", state_feedback: str = "hinf_sf_robust"
+) -> list[str]:
     """Per family: the design that survives most and by how much over the next; where the position-only design stands.
 
     ``position_only`` and ``state_feedback`` name the two designs compared
@@ -171,15 +178,22 @@ def comparison_lines(rows: list[dict], position_only: str = "hinf_robust", state
     body = []
     for f, cells in by.items():
         fam = FAMILIES.get(f)
-        vals = {d: (float(r["max_magnitude"]), bool(r.get("capped"))) for d, r in cells.items()
-                if r.get("max_magnitude") is not None and r["max_magnitude"] == r["max_magnitude"]}
+        vals = {
+            d: (float(r["max_magnitude"]), bool(r.get("capped")))
+            for d, r in cells.items()
+            if r.get("max_magnitude") is not None and r["max_magnitude"] == r["max_magnitude"]
+        }
         if len(vals) < 2:
             continue
         order = sorted(vals, key=lambda d: vals[d][0], reverse=not (fam is not None and fam.direction == "min"))
         best, second = order[0], order[1]
         unit = (fam.unit if fam else "") or ""
         tie = [d for d in order if vals[d][0] == vals[best][0]]
-        lead = "tie: " + ", ".join(tie) if len(tie) > 1 else f"{best} by {_g(abs(vals[best][0] - vals[second][0]))} {unit} over {second}".rstrip()
+        lead = (
+            "tie: " + ", ".join(tie)
+            if len(tie) > 1
+            else f"{best} by {_g(abs(vals[best][0] - vals[second][0]))} {unit} over {second}".rstrip()
+        )
         row = [f, f"{'≥ ' if vals[best][1] else ''}{_g(vals[best][0])} {unit}".strip(), lead]
         compare = any(position_only in c and state_feedback in c for c in by.values())
         if compare:
@@ -194,7 +208,11 @@ def comparison_lines(rows: list[dict], position_only: str = "hinf_robust", state
         return []
     header = ["family", "most survived", "by how much"]
     if len(body[0]) > 3:
-        header += [f"{position_only} (positions only)", f"{state_feedback} (velocities measured)", "positions / velocities"]
+        header += [
+            f"{position_only} (positions only)",
+            f"{state_feedback} (velocities measured)",
+            "positions / velocities",
+        ]
     return [_md_table(header, body)]
 
 
@@ -211,7 +229,11 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
         Figure key -> file name relative to the report.
     """
     spec = info["spec"]
-    last = info.get("last_sweep") or {"timing": info["timing"], "wall_time": info["wall_time"], "cluster": info["cluster"]}
+    last = info.get("last_sweep") or {
+        "timing": info["timing"],
+        "wall_time": info["wall_time"],
+        "cluster": info["cluster"],
+    }
     t = last["timing"]
     L = [f"# Robustness atlas: {spec['name']}", ""]
     if spec.get("title"):
@@ -221,11 +243,11 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
     L += [
         f"A run **survives** if it completes {spec['steps']} steps without a fall (sample time, sensors and the fall checks of the",
         "scenario schema). Survival need not be monotone in the magnitude (a design can fall at one slope and walk a steeper one;",
-        "see \"survives again at\" below), so for every (design, family) the search first runs a coarse scan of equally spaced magnitudes from the",
+        'see "survives again at" below), so for every (design, family) the search first runs a coarse scan of equally spaced magnitudes from the',
         "undisturbed end to the far end of the interval (`scan_points` of them, in one batch), then bisects, to the stated resolution,",
         "between the last scanned magnitude survived and the first that falls. The reported magnitude is the **first failure**'s",
-        "survived neighbour: the largest magnitude below which every scanned magnitude survives; \"fails at\" is the first",
-        "failing magnitude just beyond it, with its fall reason; \"survives again at\" lists the scanned magnitudes beyond the",
+        'survived neighbour: the largest magnitude below which every scanned magnitude survives; "fails at" is the first',
+        'failing magnitude just beyond it, with its fall reason; "survives again at" lists the scanned magnitudes beyond the',
         "first failure that are survived (islands of failure narrower than the scan step can be missed). The Poincaré deviation",
         "(max |θ̇ − θ̇*| at θ = π/2 after the first step, rad/s) and the time of the tenth impact are given at",
         f"{', '.join(f'{f:g}' for f in spec['probe_fractions'])} of the survived range.",
@@ -233,7 +255,11 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
         f"- code version `{info['code_version']}`, {info['cluster']}",
         f"- {info['rows']} rows; {info['executed']} runs executed by the last invocation, {info['reused_rows']} rows from earlier runs (resume) or identical scenarios",
         f"- the sweep that ran the cases ({last.get('cluster', info['cluster'])}, finished {last.get('finished', info['finished'])}): wall time {last['wall_time']:.1f} s"
-        + (f", {t['runs']} runs, {t['runs_per_second']:.2f} runs/s, real-time factor {t['real_time_factor']:.1f} (simulated s per wall s)" if t["runs"] and t["runs_per_second"] else ""),
+        + (
+            f", {t['runs']} runs, {t['runs_per_second']:.2f} runs/s, real-time factor {t['real_time_factor']:.1f} (simulated s per wall s)"
+            if t["runs"] and t["runs_per_second"]
+            else ""
+        ),
         "",
         "## Largest magnitude survived",
         "",
@@ -268,7 +294,14 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
         for f in fams:
             key = f"family_{f}"
             if key in figures:
-                L += [f"### {f}", "", f"{FAMILIES[f].label if f in FAMILIES else f}.", "", f"![{f}]({figures[key]})", ""]
+                L += [
+                    f"### {f}",
+                    "",
+                    f"{FAMILIES[f].label if f in FAMILIES else f}.",
+                    "",
+                    f"![{f}]({figures[key]})",
+                    "",
+                ]
     grids = [r for r in max_rows if r["grid"] is not None]
     if grids:
         L += ["## Design sweeps", ""]
@@ -278,7 +311,12 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
         body = [[r[c] for c in r] for r in summary_rows(grids)]
         L += [_md_table(list(summary_rows(grids)[0]), body), ""]
     if basin_rows:
-        L += ["## Basins", "", "Steps survived from a grid of initial conditions (the two scenario keys on the axes).", ""]
+        L += [
+            "## Basins",
+            "",
+            "Steps survived from a grid of initial conditions (the two scenario keys on the axes).",
+            "",
+        ]
         for key, name in figures.items():
             if key.startswith("basin_"):
                 L += [f"![{key}]({name})", ""]
@@ -335,7 +373,8 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
     compiled = [f.name for f in FAMILIES.values() if f.compiled]
     L += [
         "Families whose magnitude is compiled into the simulator's C code (a new magnitude compiles new code): "
-        + ", ".join(f"`{n}`" for n in compiled) + ". With `engine = \"auto\"` (the default) their runs use CasADi's virtual "
+        + ", ".join(f"`{n}`" for n in compiled)
+        + '. With `engine = "auto"` (the default) their runs use CasADi\'s virtual '
         "machine (the same numbers, no compilation), and so do designs with too few cases to pay for one; the other "
         "runs share their design's compiled code: disturbance and sensor magnitudes are run-time parameters of it (a (design, family)'s "
         "cases share one simulator and are advanced together), the slopes are one of its inputs (one simulator, run after run), "

@@ -79,7 +79,9 @@ class _Lock:
 def _check_out(out: Path) -> None:
     """AtlasError (naming ``out``) if the output folder cannot be created or written."""
     if out.is_symlink() and not out.exists():
-        raise AtlasError(f"out: {out} is a symbolic link to {os.readlink(out)!r}, which does not exist; remove the link or give another folder")
+        raise AtlasError(
+            f"out: {out} is a symbolic link to {os.readlink(out)!r}, which does not exist; remove the link or give another folder"
+        )
     if out.exists() and not out.is_dir():
         raise AtlasError(f"out: {out} is a file, not a folder")
     p = out.absolute()
@@ -156,7 +158,10 @@ def run_atlas(
             driver = Driver(plan, store, client, reporter)
             try:
                 earlier = len(store.by_digest)
-                driver.run(f"{spec.name}, {desc}" + (f"; resuming: {earlier} runs already in {out} are reused" if earlier else ""))
+                driver.run(
+                    f"{spec.name}, {desc}"
+                    + (f"; resuming: {earlier} runs already in {out} are reused" if earlier else "")
+                )
             finally:
                 reporter.close()
             wall = time.perf_counter() - t0
@@ -178,9 +183,18 @@ def _finish(plan, out: Path, driver: Driver, wall: float, desc: str, n_workers: 
         b = axes[c.family]
         basin_rows.append(
             {
-                "spec": spec.name, "basin": c.family, "design": c.design, "x_key": b.x.key, "y_key": b.y.key,
-                "x": _num(c.x), "y": _num(c.y), "steps": o.get("steps"), "steps_required": c.scenario["steps"],
-                "survived": bool(o.get("survived")), "status": o.get("status"), "fall_reason": o.get("fall_reason"),
+                "spec": spec.name,
+                "basin": c.family,
+                "design": c.design,
+                "x_key": b.x.key,
+                "y_key": b.y.key,
+                "x": _num(c.x),
+                "y": _num(c.y),
+                "steps": o.get("steps"),
+                "steps_required": c.scenario["steps"],
+                "survived": bool(o.get("survived")),
+                "status": o.get("status"),
+                "fall_reason": o.get("fall_reason"),
                 "max_poincare_deviation": o.get("max_poincare_deviation"),
             }
         )
@@ -209,11 +223,25 @@ def _finish(plan, out: Path, driver: Driver, wall: float, desc: str, n_workers: 
             previous = json.loads((out / "atlas.json").read_text())
         except (OSError, ValueError):
             previous = {}
-    entry = {"finished": info["finished"], "cluster": desc, "wall_time": wall, "executed": len(driver.executed), "code_version": plan.code_version,
-             "workers": n_workers, "runs_per_second": timing["runs_per_second"], "real_time_factor": timing["real_time_factor"]}
+    entry = {
+        "finished": info["finished"],
+        "cluster": desc,
+        "wall_time": wall,
+        "executed": len(driver.executed),
+        "code_version": plan.code_version,
+        "workers": n_workers,
+        "runs_per_second": timing["runs_per_second"],
+        "real_time_factor": timing["real_time_factor"],
+    }
     info["history"] = (previous.get("history") or [])[-49:] + [entry]
     if timing["runs"]:
-        info["last_sweep"] = {"finished": info["finished"], "cluster": desc, "wall_time": wall, "load_average_at_start": driver.load_at_start, "timing": timing}
+        info["last_sweep"] = {
+            "finished": info["finished"],
+            "cluster": desc,
+            "wall_time": wall,
+            "load_average_at_start": driver.load_at_start,
+            "timing": timing,
+        }
     elif previous.get("last_sweep"):
         info["last_sweep"] = previous["last_sweep"]
     figs = _figures(plan, out, max_rows, basin_rows) if figures else {}
@@ -223,7 +251,9 @@ def _finish(plan, out: Path, driver: Driver, wall: float, desc: str, n_workers: 
         from .report import write_markdown
 
         files["atlas.md"] = str(atomic_write_text(out / "atlas.md", write_markdown(info, max_rows, basin_rows, figs)))
-    return AtlasResult(out, max_rows, basin_rows, len(driver.executed), n_rows - len(driver.executed), wall, timing, files)
+    return AtlasResult(
+        out, max_rows, basin_rows, len(driver.executed), n_rows - len(driver.executed), wall, timing, files
+    )
 
 
 def _load(v) -> str:
@@ -264,8 +294,16 @@ def _figures(plan, out: Path, max_rows: list[dict], basin_rows: list[dict]) -> d
             rows = [r for r in max_rows if r["grid"] == g.name and r["family"] == fam]
             if rows:
                 base = plan.designs[g.design].label
-                save(f"grid_{g.name}_{fam}", F.grid_heatmap, rows, list(g.x.values), list(g.y.values), g.x.title, g.y.title,
-                     f"{base}: {fam} survived over {g.x.title} x {g.y.title}")
+                save(
+                    f"grid_{g.name}_{fam}",
+                    F.grid_heatmap,
+                    rows,
+                    list(g.x.values),
+                    list(g.y.values),
+                    g.x.title,
+                    g.y.title,
+                    f"{base}: {fam} survived over {g.x.title} x {g.y.title}",
+                )
     for b in plan.spec.basins:
         pts: dict[str, list[dict]] = {}
         for r in basin_rows:
@@ -274,8 +312,17 @@ def _figures(plan, out: Path, max_rows: list[dict], basin_rows: list[dict]) -> d
         if pts:
             xs = [_num(v) for v in b.x.values]
             ys = [_num(v) for v in b.y.values]
-            save(f"basin_{b.name}", F.basin_image, pts, xs, ys, b.x.title, b.y.title, b.steps or plan.spec.steps,
-                 f"basin {b.name}: steps survived over {b.x.title} x {b.y.title}")
+            save(
+                f"basin_{b.name}",
+                F.basin_image,
+                pts,
+                xs,
+                ys,
+                b.x.title,
+                b.y.title,
+                b.steps or plan.spec.steps,
+                f"basin {b.name}: steps survived over {b.x.title} x {b.y.title}",
+            )
     return files
 
 
@@ -308,8 +355,13 @@ def show_atlas(out: str | os.PathLike, as_json: bool = False, *, console=None) -
     console = console or Console()  # a pipe or a file: $COLUMNS, else 80 columns, as on a terminal
     if as_json:
         last = info.get("last_sweep") or {}
-        payload = {"spec": info.get("spec", {}).get("name"), "timing": last.get("timing"), "wall_time": last.get("wall_time"), "workers": (last.get("timing") or {}).get("workers"),
-                   "max_magnitude": rows}
+        payload = {
+            "spec": info.get("spec", {}).get("name"),
+            "timing": last.get("timing"),
+            "wall_time": last.get("wall_time"),
+            "workers": (last.get("timing") or {}).get("workers"),
+            "max_magnitude": rows,
+        }
         console.print_json(json.dumps(payload, default=str))
         return rows
     from .report import plain_lines, rich_table
@@ -334,7 +386,11 @@ def show_atlas(out: str | os.PathLike, as_json: bool = False, *, console=None) -
             cpu = t.get("cpu_bound_runs_per_second")
             text += (
                 f" {t['tasks']} tasks, {t['batched_runs']} runs in batches, {100 * (t['simulator_reuse_fraction'] or 0):.0f} % on a reused simulator; "
-                + (f"CPU-bound {cpu:.2f} runs/s, real-time factor {t['cpu_bound_real_time_factor']:.1f} on {t['workers']} idle cores; " if cpu else "")
+                + (
+                    f"CPU-bound {cpu:.2f} runs/s, real-time factor {t['cpu_bound_real_time_factor']:.1f} on {t['workers']} idle cores; "
+                    if cpu
+                    else ""
+                )
                 + f"load average {_load(last.get('load_average_at_start'))} at the start, {_load(t.get('load_average'))} at the end."
             )
         for line in textwrap.wrap(text, width=min(console.width, 100)):

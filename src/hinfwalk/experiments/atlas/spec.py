@@ -72,7 +72,18 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .families import FAMILIES
 
-__all__ = ["AtlasSpec", "DesignSpec", "FamilySettings", "GridSpec", "BasinSpec", "Axis", "AtlasSpecError", "load_spec", "list_specs", "spec_from_dict"]
+__all__ = [
+    "AtlasSpec",
+    "DesignSpec",
+    "FamilySettings",
+    "GridSpec",
+    "BasinSpec",
+    "Axis",
+    "AtlasSpecError",
+    "load_spec",
+    "list_specs",
+    "spec_from_dict",
+]
 
 _NAME = r"^[A-Za-z0-9_\-]+$"
 #: Scenario keys a design may not set (the spec sets them for every case).
@@ -119,7 +130,12 @@ class FamilySettings(_Strict):
     lo: float | None = Field(None, description="low end of the search interval (the family's unit)")
     hi: float | None = Field(None, description="high end of the search interval")
     resolution: float | None = Field(None, description="bisection stops when the bracket is this narrow")
-    scan_points: int | None = Field(None, ge=1, le=64, description="magnitudes of the coarse scan before the bisection (default: the spec's scan_points)")
+    scan_points: int | None = Field(
+        None,
+        ge=1,
+        le=64,
+        description="magnitudes of the coarse scan before the bisection (default: the spec's scan_points)",
+    )
     designs: list[str] | None = Field(None, description="only these designs (default: every design)")
 
 
@@ -152,11 +168,33 @@ class AtlasSpec(_Strict):
     steps: int = Field(10, ge=1, le=200, description="N: a run survives if it completes N steps")
     gait: str = "rabbit"
     seed: int = Field(0, ge=0)
-    probe_fractions: list[float] = Field([0.25, 0.5, 0.75], max_length=10, description="Poincare deviation and 10-step time at these fractions of the survived range")
-    probe_tolerance: float = Field(0.1, ge=0.0, lt=0.5, description="an evaluated magnitude this close (fraction of the survived range) stands in for a probe")
-    scan_points: int = Field(8, ge=1, le=64, description="a search first runs this many equally spaced magnitudes (the far end included) in one batch, then bisects below the first failure; 1: bisection only")
-    batch_size: int = Field(32, ge=1, le=256, description="at most this many cases per Dask task (a task shares one simulator among its cases)")
-    engine: Literal["auto", "compiled", "vm"] = Field("auto", description="simulator code: compiled C, CasADi's VM, or auto (the VM where a magnitude would compile new code)")
+    probe_fractions: list[float] = Field(
+        [0.25, 0.5, 0.75],
+        max_length=10,
+        description="Poincare deviation and 10-step time at these fractions of the survived range",
+    )
+    probe_tolerance: float = Field(
+        0.1,
+        ge=0.0,
+        lt=0.5,
+        description="an evaluated magnitude this close (fraction of the survived range) stands in for a probe",
+    )
+    scan_points: int = Field(
+        8,
+        ge=1,
+        le=64,
+        description="a search first runs this many equally spaced magnitudes (the far end included) in one batch, then bisects below the first failure; 1: bisection only",
+    )
+    batch_size: int = Field(
+        32,
+        ge=1,
+        le=256,
+        description="at most this many cases per Dask task (a task shares one simulator among its cases)",
+    )
+    engine: Literal["auto", "compiled", "vm"] = Field(
+        "auto",
+        description="simulator code: compiled C, CasADi's VM, or auto (the VM where a magnitude would compile new code)",
+    )
     base: dict[str, Any] = Field(default_factory=dict, description="scenario keys shared by every case")
     designs: list[DesignSpec] = Field(min_length=1)
     families: dict[str, FamilySettings] = Field(default_factory=dict)
@@ -167,7 +205,11 @@ class AtlasSpec(_Strict):
         """(lo, hi, resolution) of a family: the spec's settings over the family's defaults."""
         f = FAMILIES[family]
         s = self.families.get(family) or FamilySettings()
-        return (f.lo if s.lo is None else s.lo, f.hi if s.hi is None else s.hi, f.resolution if s.resolution is None else s.resolution)
+        return (
+            f.lo if s.lo is None else s.lo,
+            f.hi if s.hi is None else s.hi,
+            f.resolution if s.resolution is None else s.resolution,
+        )
 
     def family_scan_points(self, family: str) -> int:
         """Magnitudes of a family's coarse scan: the family's setting, else the spec's ``scan_points``."""
@@ -246,7 +288,9 @@ def _check(spec: AtlasSpec) -> list[str]:
             if v is not None and v < 0:
                 p.append(f"families.{fname}.{key}: magnitudes are >= 0 (the direction is part of the family); got {v}")
             elif v is not None and not fam.domain[0] <= v <= fam.domain[1]:
-                p.append(f"families.{fname}.{key}: must be in [{fam.domain[0]:g}, {fam.domain[1]:g}] {fam.unit}; got {v}")
+                p.append(
+                    f"families.{fname}.{key}: must be in [{fam.domain[0]:g}, {fam.domain[1]:g}] {fam.unit}; got {v}"
+                )
         if s.resolution is not None and s.resolution <= 0:
             p.append(f"families.{fname}.resolution: must be > 0; got {s.resolution}")
         lo, hi, res = spec.family_interval(fname)
@@ -311,7 +355,9 @@ def load_spec(path_or_name: str | Path) -> AtlasSpec:
     else:
         shipped = _shipped()
         if str(path_or_name) not in shipped:
-            raise AtlasSpecError(f"no atlas spec named {str(path_or_name)!r}; shipped: {', '.join(sorted(shipped))} (or give a .toml file)")
+            raise AtlasSpecError(
+                f"no atlas spec named {str(path_or_name)!r}; shipped: {', '.join(sorted(shipped))} (or give a .toml file)"
+            )
         text, source = shipped[str(path_or_name)], f"{path_or_name} (shipped)"
     try:
         data = tomllib.loads(text)
@@ -332,7 +378,12 @@ def _resolve_files(data: dict, folder: Path) -> dict:
     if isinstance(data.get("base"), dict):
         data["base"] = {k: resolve_beside(v, folder) if k in ("robot", "gait") else v for k, v in data["base"].items()}
     if isinstance(data.get("designs"), list):
-        data["designs"] = [{k: resolve_beside(v, folder) if k in ("robot", "gait") else v for k, v in d.items()} if isinstance(d, dict) else d for d in data["designs"]]
+        data["designs"] = [
+            {k: resolve_beside(v, folder) if k in ("robot", "gait") else v for k, v in d.items()}
+            if isinstance(d, dict)
+            else d
+            for d in data["designs"]
+        ]
     return data
 
 

@@ -103,7 +103,10 @@ MAX_SCHEMA = pa.schema(
         ("first_failure", pa.float64()),
         ("scan_points", pa.int32()),  # magnitudes of the coarse scan before the bisection (the far end included)
         ("scan_step", pa.float64()),
-        ("survived_beyond", pa.list_(pa.float64())),  # scanned magnitudes beyond the first failure that were survived (not monotone)
+        (
+            "survived_beyond",
+            pa.list_(pa.float64()),
+        ),  # scanned magnitudes beyond the first failure that were survived (not monotone)
         ("fall_reason", pa.string()),
         ("fall_steps", pa.int32()),
         ("evaluations", pa.int32()),
@@ -222,7 +225,9 @@ class RunStore:
             return parts[0] if parts else None
         rows = self.read_rows()
         now = _dt.datetime.now(_dt.timezone.utc)
-        path = write_table(self.runs / f"part-{now.strftime('%Y%m%dT%H%M%S%f')}-{os.getpid()}-merged.parquet", rows, RUN_SCHEMA)
+        path = write_table(
+            self.runs / f"part-{now.strftime('%Y%m%dT%H%M%S%f')}-{os.getpid()}-merged.parquet", rows, RUN_SCHEMA
+        )
         for p in parts:
             if p != path:
                 try:

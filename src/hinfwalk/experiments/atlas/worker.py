@@ -92,7 +92,14 @@ _WRAP_LOCK = threading.Lock()
 _CODE_VERSION: str | None = None
 
 #: Parts of hinfwalk that do not change what a run computes (not in the code version).
-_NOT_SIMULATION = ("cli.py", "experiments/atlas/", "experiments/figures.py", "experiments/report.py", "experiments/reproduce.py", "experiments/animate.py")
+_NOT_SIMULATION = (
+    "cli.py",
+    "experiments/atlas/",
+    "experiments/figures.py",
+    "experiments/report.py",
+    "experiments/reproduce.py",
+    "experiments/animate.py",
+)
 
 
 def code_version() -> str:
@@ -115,7 +122,12 @@ def worker_info() -> dict:
     """Identity of this process (``client.run`` checks that every worker runs the same code)."""
     import hinfwalk
 
-    return {"host": socket.gethostname(), "pid": os.getpid(), "version": hinfwalk.__version__, "code_version": code_version()}
+    return {
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+        "version": hinfwalk.__version__,
+        "code_version": code_version(),
+    }
 
 
 def warm_up(gait: str) -> float:
@@ -223,7 +235,12 @@ def evaluate_case(payload: dict) -> dict:
     c0 = _cpu_seconds()
     _TIMER.compile = 0.0
     timed = _install_compile_timer()
-    out = {"digest": payload.get("digest"), "worker": f"{socket.gethostname()}:{os.getpid()}", "code_version": code_version(), "engine": payload.get("engine", "c")}
+    out = {
+        "digest": payload.get("digest"),
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "code_version": code_version(),
+        "engine": payload.get("engine", "c"),
+    }
     synth = 0.0
     try:
         from ..runner import run_scenario
@@ -253,7 +270,9 @@ def _outcome(sc, res, m: dict) -> dict:
         survived=res.status == "completed" and res.steps >= sc.steps,
         status=res.status,
         steps=int(res.steps),
-        fall_reason=res.fall_reason if res.status != "t_max" else (res.fall_reason or f"time limit reached after {res.steps} steps"),
+        fall_reason=res.fall_reason
+        if res.status != "t_max"
+        else (res.fall_reason or f"time limit reached after {res.steps} steps"),
         max_poincare_deviation=m["max_poincare_deviation"],
         final_poincare_deviation=m["final_poincare_deviation"],
         time_10_steps=m["time_10_steps"],
@@ -267,9 +286,19 @@ def _outcome(sc, res, m: dict) -> dict:
 
 def _error(exc: Exception) -> dict:
     return dict(
-        survived=False, status="error", steps=0, fall_reason=f"error: {type(exc).__name__}: {exc}"[:500],
-        max_poincare_deviation=None, final_poincare_deviation=None, time_10_steps=None, end_time=0.0,
-        min_normal_force=None, max_friction_ratio=None, max_torque=None, sim_time=0.0, traceback=traceback.format_exc()[-2000:],
+        survived=False,
+        status="error",
+        steps=0,
+        fall_reason=f"error: {type(exc).__name__}: {exc}"[:500],
+        max_poincare_deviation=None,
+        final_poincare_deviation=None,
+        time_10_steps=None,
+        end_time=0.0,
+        min_normal_force=None,
+        max_friction_ratio=None,
+        max_torque=None,
+        sim_time=0.0,
+        traceback=traceback.format_exc()[-2000:],
     )
 
 
@@ -316,7 +345,9 @@ def _initial_z(ctrl, estimate):
     if estimate is None or not isinstance(ctrl, ObserverBasedController):
         return None
     if type(ctrl).initial_state is not ObserverBasedController.initial_state:  # pragma: no cover - a new subclass
-        raise TypeError(f"{type(ctrl).__name__} overrides initial_state: its initial state cannot be derived from the estimate here")
+        raise TypeError(
+            f"{type(ctrl).__name__} overrides initial_state: its initial state cannot be derived from the estimate here"
+        )
     estimate = np.asarray(estimate, dtype=float).reshape(ctrl.initial_estimate.shape)
     known = _INITIAL_Z.setdefault(ctrl, {})  # keyed by the controller object itself (weakly): never by a reusable id
     z = known.get(estimate.tobytes())
@@ -332,8 +363,19 @@ def _initial_z(ctrl, estimate):
 #: Scenario keys a cached simulator does not depend on: descriptive keys, the run's length and seed, the two
 #: initial-condition keys a run takes (q0, dq0 and the observer's estimate), the disturbance and the sensor
 #: (checked by ``Simulator.accepts``: same structure, other magnitudes) and the slopes (set before the run).
-_PER_RUN = {"name": None, "title": None, "description": None, "paper": None, "claim": None, "steps": None, "seed": None,
-            "disturbances": None, "sensor": None, "initial": ("deviation", "velocity_estimate_error"), "terrain": ("slopes_deg", "repeat")}
+_PER_RUN = {
+    "name": None,
+    "title": None,
+    "description": None,
+    "paper": None,
+    "claim": None,
+    "steps": None,
+    "seed": None,
+    "disturbances": None,
+    "sensor": None,
+    "initial": ("deviation", "velocity_estimate_error"),
+    "terrain": ("slopes_deg", "repeat"),
+}
 
 
 def _simulator_key(sc, engine: str, options) -> str:
@@ -362,11 +404,25 @@ def _simulator(sc, engine: str, ctrl, sensor, dist, terrain, designs):
     key = _simulator_key(sc, engine, options)
     d = dist if dist is not None else NoDisturbance()
     for k, sim in reversed(_SIMULATORS.items()):
-        if k[0] == key and sim.controller is ctrl and sim.sensor.measures_velocities == sensor.measures_velocities and sim.accepts(disturbance=d, sensor=sensor):
+        if (
+            k[0] == key
+            and sim.controller is ctrl
+            and sim.sensor.measures_velocities == sensor.measures_velocities
+            and sim.accepts(disturbance=d, sensor=sensor)
+        ):
             _SIMULATORS.move_to_end(k)
             return sim, True
     with _engine(engine):
-        sim = Simulator(plant_model(sc, designs.gait), ctrl, sample_time=sc.sample_time, sensor=sensor, disturbance=dist, terrain=terrain, options=options, mode=sc.mode)
+        sim = Simulator(
+            plant_model(sc, designs.gait),
+            ctrl,
+            sample_time=sc.sample_time,
+            sensor=sensor,
+            disturbance=dist,
+            terrain=terrain,
+            options=options,
+            mode=sc.mode,
+        )
     _SIMULATORS[(key, id(sim))] = sim
     while len(_SIMULATORS) > MAX_SIMULATORS:
         _SIMULATORS.popitem(last=False)
@@ -401,8 +457,19 @@ def evaluate_cases(payload: dict) -> list[dict]:
     n = len(items)
     worker = f"{socket.gethostname()}:{os.getpid()}"
     address = _dask_address()
-    outs = [{"digest": it.get("digest"), "worker": worker, "dask_worker": address, "code_version": code_version(), "engine": engine, "batch": 1, "task_runs": n,
-             "simulator_reused": False} for it in items]
+    outs = [
+        {
+            "digest": it.get("digest"),
+            "worker": worker,
+            "dask_worker": address,
+            "code_version": code_version(),
+            "engine": engine,
+            "batch": 1,
+            "task_runs": n,
+            "simulator_reused": False,
+        }
+        for it in items
+    ]
     synth = 0.0
     from ..metrics import run_metrics
     from ..runner import build, run_scenario
@@ -428,7 +495,9 @@ def evaluate_cases(payload: dict) -> list[dict]:
             sim, reused = _simulator(sc, engine, ctrl, sensor, dist, terrain, designs)
             outs[i]["simulator_reused"] = reused or id(sim) in sims
             sims[id(sim)] = sim
-            groups.setdefault((id(sim), _terrain_key(sc), sc.steps), []).append((i, sc, (sensor, dist, terrain, q0, dq0, z0)))
+            groups.setdefault((id(sim), _terrain_key(sc), sc.steps), []).append(
+                (i, sc, (sensor, dist, terrain, q0, dq0, z0))
+            )
         except Exception as exc:
             outs[i].update(_error(exc))
 
@@ -479,7 +548,16 @@ def _run_one(sim, sc, parts, steps, t_max):
     from ...sim import NoDisturbance
 
     sim.terrain = terrain  # read at run time only (the slopes are an input of the compiled sample)
-    return sim.run(q0, dq0, steps=steps, seed=sc.seed, t_max=t_max, z0=z0, disturbance=dist if dist is not None else NoDisturbance(), sensor=sensor)
+    return sim.run(
+        q0,
+        dq0,
+        steps=steps,
+        seed=sc.seed,
+        t_max=t_max,
+        z0=z0,
+        disturbance=dist if dist is not None else NoDisturbance(),
+        sensor=sensor,
+    )
 
 
 def _run_batch(sim, members, steps, t_max):
