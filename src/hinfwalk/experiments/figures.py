@@ -683,7 +683,7 @@ def speed_recovery(panels, nominal_speed: float, path=None, title: str | None = 
 
     A run that fell ends with an X at its last step (and says so in the legend).
     """
-    from .robustness import recovery_steps, speed_per_step
+    from .metrics import recovery_steps, speed_per_step
 
     fig = _new_figure((6.0 * len(panels), 4.8))
     axes = fig.subplots(1, len(panels), squeeze=False)[0]

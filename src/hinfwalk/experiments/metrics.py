@@ -29,6 +29,8 @@ from ..gait.gait import Gait
 from ..sim.result import SimResult
 
 __all__ = [
+    "speed_per_step",
+    "recovery_steps",
     "tracking_error",
     "cumulative_tracking_error",
     "cumulative_tracking_error_per_step",
@@ -128,3 +130,22 @@ def run_metrics(res: SimResult, gait: Gait) -> dict:
         "mean_step_length": float(np.mean(res.step_lengths())) if res.steps else None,
         "wall_time": float(res.meta.get("wall_time", np.nan)),
     }
+
+
+def speed_per_step(res: SimResult) -> np.ndarray:
+    """Average speed (m/s) of each completed step after the first impact: step length / step duration."""
+    L = res.step_lengths()
+    T = res.step_durations()
+    n = min(len(L) - 1, len(T))
+    if n <= 0:
+        return np.zeros(0)
+    return L[1 : n + 1] / T[:n]
+
+
+def recovery_steps(speeds: np.ndarray, nominal: float, *, tolerance: float = 0.02, after: int = 0) -> int | None:
+    """Steps (from index ``after``) until the speed stays within ``tolerance`` (relative) of ``nominal``; None if it never does."""
+    rel = np.abs(np.asarray(speeds) - nominal) / nominal
+    for k in range(after, len(rel)):
+        if np.all(rel[k:] <= tolerance):
+            return k - after
+    return None

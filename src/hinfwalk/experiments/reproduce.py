@@ -10,17 +10,19 @@ Everything is written under one folder (``out/paper`` by default):
   simulation papers (``-pinned``); plus the speed-recovery runs;
 * ``cache/<kind>/<key>.json``: certificates, largest slopes and sine
   amplitudes, gamma searches, keyed by a digest of their settings;
-  ``cache/synthesis/``: the syntheses (pickled, ~90 MB; only the current one
-  is kept; a pickle is code: do not resume from an out folder you did not
-  write) and their summary, keyed by a digest of the gait, the designs'
-  settings, the library versions and the source of the stages that compute
-  them; ``cache/figures/<key>.json``: the
+  ``cache/synthesis/``: the synthesis summary, keyed by a digest of the gait,
+  the designs' settings, the library versions and the source of the stages
+  that compute them (the designs themselves are in the one synthesis cache,
+  :class:`~hinfwalk.control.synthesis.Syntheses`, and its persistent store);
+  ``cache/figures/<key>.json``: the
   digest of each figure's inputs (the runs' files, the designs, the plotting
   code), so that an unchanged figure is not drawn again;
 * a second invocation reuses every run, measurement, synthesis and figure
   whose inputs are unchanged (resume): a complete resumed reproduction only
   reads the runs and writes summary.json and report.md; ``force=True``
-  recomputes everything;
+  recomputes every run, measurement and figure (designs come from the
+  design store, bit for bit the synthesized ones; ``HINFWALK_DESIGN_CACHE=0``
+  synthesizes them again);
 * ``fig03_riccati_eigenvalues.png`` ... ``fig19_cumulative_tracking_error.png``,
   ``fig_speed_recovery.png``, ``fig_gains_near_impact.png``;
 * ``undisturbed.gif``, ``persistent_hinf.gif``;
@@ -56,7 +58,6 @@ import inspect
 import json
 import math
 import os
-import pickle
 import signal
 import sys
 import threading
@@ -67,7 +68,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write_bytes, atomic_write_json, atomic_write_text, to_jsonable
+from .._io import atomic_write_json, atomic_write_text, to_jsonable
 from ..control.config import DEFAULT_SIGMA_Y, ControllerConfig, controller_config, retype_table
 from ..control.output_feedback import gamma_min_output_feedback, pd_luenberger_gains
 from ..control.registry import build_controller
@@ -656,10 +657,13 @@ def _design_specs(gait) -> list[tuple[str, ControllerConfig, str]]:
 
 
 class _Syntheses:
-    """The parent's designs, computed on first use (with progress), pickled under ``cache/synthesis``.
+    """The synthesis stage of the parent: its designs from the one synthesis cache, with progress.
 
-    A complete resumed reproduction never needs them: the tasks are cached,
-    the synthesis summary is cached and the figures are up to date.
+    The designs themselves are kept by :class:`~hinfwalk.control.synthesis.Syntheses`
+    (the persistent design store); this stage only reports them and caches the
+    synthesis summary under ``cache/synthesis``. A complete resumed
+    reproduction never needs the designs: the tasks are cached, the synthesis
+    summary is cached and the figures are up to date.
     """
 
     def __init__(self, gait, folder: Path, force: bool, progress: _Progress):
@@ -681,10 +685,6 @@ class _Syntheses:
         self.reported = False
 
     @property
-    def pickle_path(self) -> Path:
-        return self.folder / f"designs-{self.digest}.pkl"
-
-    @property
     def summary_path(self) -> Path:
         return self.folder / f"summary-{self.digest}.json"
 
@@ -697,36 +697,19 @@ class _Syntheses:
             return None
 
     def get(self) -> Syntheses:
-        """The designs (from the pickle, or synthesized now)."""
+        """The designs (read from the design store, or synthesized now)."""
         if self._designs is not None:
             return self._designs
         stage, total = "synthesis", len(self.specs)
         t = time.perf_counter()
-        designs = None
-        if not self.force and self.pickle_path.exists():
-            try:
-                designs = pickle.loads(self.pickle_path.read_bytes())
-                if not isinstance(designs, Syntheses):
-                    designs = None
-            except Exception:  # an unreadable or stale pickle: synthesize again
-                designs = None
-        if designs is not None:
-            self.progress.start(stage, total, total, detail="designs reused from cache/synthesis")
-            self.progress.end(stage, total, detail="reused", cached=True)
-        else:
-            designs = Syntheses(self.gait)
-            self.progress.start(stage, total, 0, detail=f"{total} designs to synthesize")
-            for k, (label, spec, which) in enumerate(self.specs):
-                (designs.output_feedback if which == "of" else designs.state_feedback)(spec)
-                self.progress.item(stage, k + 1, total, label, "design")
-            self.progress.end(stage, total, detail=f"{total} designs synthesized")
-            try:
-                atomic_write_bytes(self.pickle_path, pickle.dumps(designs, protocol=pickle.HIGHEST_PROTOCOL))
-                for old in self.folder.glob("designs-*.pkl"):  # ~90 MB each: keep only the current one
-                    if old != self.pickle_path:
-                        old.unlink(missing_ok=True)
-            except Exception:  # pragma: no cover - a design that does not pickle is synthesized again next time
-                pass
+        designs = Syntheses(self.gait)
+        self.progress.start(stage, total, 0, detail=f"{total} designs (synthesized, or read from the design store)")
+        for k, (label, spec, which) in enumerate(self.specs):
+            (designs.output_feedback if which == "of" else designs.state_feedback)(spec)
+            self.progress.item(stage, k + 1, total, label, "design")
+        self.progress.end(stage, total, detail=f"{total} designs ready")
+        for old in self.folder.glob("designs-*.pkl"):  # the per-run pickles of earlier versions (~90 MB each)
+            old.unlink(missing_ok=True)
         self.reported = True
         self.seconds = time.perf_counter() - t
         self._designs = designs

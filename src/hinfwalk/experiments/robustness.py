@@ -25,6 +25,7 @@ import numpy as np
 from ..gait.gait import Gait
 from ..sim import SimOptions, Simulator, SlopeSequence
 from ..sim.result import SimResult
+from .metrics import recovery_steps, speed_per_step
 from .schema import Scenario, scenario_from_dict
 
 __all__ = [
@@ -235,25 +236,6 @@ def speed_recovery_scenarios(
             )
         )
     return out
-
-
-def speed_per_step(res: SimResult) -> np.ndarray:
-    """Average speed (m/s) of each completed step after the first impact: step length / step duration."""
-    L = res.step_lengths()
-    T = res.step_durations()
-    n = min(len(L) - 1, len(T))
-    if n <= 0:
-        return np.zeros(0)
-    return L[1 : n + 1] / T[:n]
-
-
-def recovery_steps(speeds: np.ndarray, nominal: float, *, tolerance: float = 0.02, after: int = 0) -> int | None:
-    """Steps (from index ``after``) until the speed stays within ``tolerance`` (relative) of ``nominal``; None if it never does."""
-    rel = np.abs(np.asarray(speeds) - nominal) / nominal
-    for k in range(after, len(rel)):
-        if np.all(rel[k:] <= tolerance):
-            return k - after
-    return None
 
 
 def gain_profile(design) -> dict:

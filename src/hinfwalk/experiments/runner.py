@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,7 +34,19 @@ from ..sim.terrain import FlatGround, SlopeSequence
 from .metrics import run_metrics
 from .schema import Scenario
 
-__all__ = ["build", "plant_model", "scenario_options", "run_scenario", "ScenarioRun", "load_gait", "scenario_gait"]
+if TYPE_CHECKING:
+    from ..sim.mujoco import ContactSettings, MuJoCoOptions
+
+__all__ = [
+    "build",
+    "plant_model",
+    "scenario_options",
+    "run_scenario",
+    "run_scenario_mujoco",
+    "ScenarioRun",
+    "load_gait",
+    "scenario_gait",
+]
 
 
 def load_gait(spec: str) -> Gait:
@@ -230,8 +243,6 @@ def run_scenario(
     if designs is None:
         designs = Syntheses(scenario_gait(scenario))
     if scenario.engine == "mujoco":
-        from .validate import run_scenario_mujoco  # MuJoCo is imported only when asked for
-
         run = run_scenario_mujoco(scenario, designs, progress=progress)
         _describe(run, scenario, designs.gait.model, "mujoco")
         return run
@@ -253,6 +264,84 @@ def run_scenario(
     run = ScenarioRun(scenario=scenario, result=res, metrics=run_metrics(res, designs.gait), controller=ctrl)
     _describe(run, scenario, designs.gait.model, "rigid")
     return run
+
+
+def run_scenario_mujoco(
+    scenario: Scenario,
+    designs: Syntheses | None = None,
+    contact: ContactSettings | None = None,
+    *,
+    options: MuJoCoOptions | None = None,
+    progress=None,
+) -> ScenarioRun:
+    """Simulate one scenario on MuJoCo; the same :class:`~hinfwalk.experiments.runner.ScenarioRun` as the rigid ``run_scenario``.
+
+    The controller, sensor, disturbances, terrain and initial state come from
+    :func:`hinfwalk.experiments.runner.build`, exactly as for the rigid run;
+    the motors get a control range only if the controller has a numeric
+    ``torque_limit``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A sampled-data scenario (``mode = "sampled"``; the continuous-time
+        closed loop has no MuJoCo counterpart).
+    designs : Syntheses, optional
+        Shared syntheses; built for the scenario's gait if None.
+    contact : ContactSettings, optional
+        MuJoCo's contact model; default :class:`ContactSettings` with the
+        scenario's ground friction coefficient if it sets one.
+    options : MuJoCoOptions, optional
+        Touchdown and fall detection; default 3 s per step at most (as the
+        rigid runner).
+    progress : callable, optional
+        ``progress(t, steps_done)``.
+
+    Raises
+    ------
+    ValueError
+        If the scenario's mode is not "sampled" or its contact model is
+        "pinned" (MuJoCo's contacts are unilateral).
+    """
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if scenario.mode != "sampled":
+        raise ValueError(
+            f"scenario.mode must be 'sampled' on MuJoCo (the continuous-time loop has no MuJoCo counterpart); got {scenario.mode!r}"
+        )
+    if getattr(scenario, "contact", "unilateral") == "pinned":
+        raise ValueError(
+            "scenario.contact = 'pinned' has no MuJoCo counterpart (MuJoCo's contacts are unilateral); use 'unilateral'"
+        )
+    from ..sim.mujoco import ContactSettings, MuJoCoOptions, MuJoCoSimulator  # MuJoCo only when asked for
+
+    if designs is None:
+        designs = Syntheses(scenario_gait(scenario))
+    ctrl, sensor, dist, terrain, q0, dq0 = build(scenario, designs)
+    mu = getattr(getattr(scenario, "terrain", None), "friction_coefficient", None)
+    if contact is None:
+        contact = ContactSettings(friction=float(mu)) if mu is not None else ContactSettings()
+    limits = getattr(ctrl, "contact", None)
+    if limits is not None and hasattr(limits, "check_ground"):
+        limits.check_ground(contact.friction)
+    limit = getattr(ctrl, "torque_limit", None)
+    limit = float(limit) if isinstance(limit, (int, float)) and not isinstance(limit, bool) and limit > 0 else None
+    plant = plant_model(scenario, designs.gait)
+    sim = MuJoCoSimulator(
+        plant,
+        ctrl,
+        sample_time=scenario.sample_time,
+        sensor=sensor,
+        disturbance=dist,
+        terrain=terrain,
+        contact=contact,
+        options=options if options is not None else MuJoCoOptions(max_step_time=3.0),
+        torque_limit=limit,
+    )
+    res = sim.run(
+        q0, dq0, steps=scenario.steps, seed=scenario.seed, progress=progress, t_max=3.0 * scenario.steps + 2.0
+    )
+    return ScenarioRun(scenario=scenario, result=res, metrics=run_metrics(res, designs.gait), controller=ctrl)
 
 
 def _describe(run: ScenarioRun, scenario: Scenario, model, engine: str) -> None:

@@ -49,10 +49,9 @@ from .._io import atomic_write_json, atomic_write_text
 from ..control.synthesis import Syntheses
 from ..sim.mujoco import ContactSettings, MuJoCoOptions, MuJoCoSimulator
 from ..sim.result import SimResult
-from . import runner as _runner
 from .figures import save_figure
 from .metrics import run_metrics
-from .runner import ScenarioRun, build, load_gait
+from .runner import ScenarioRun, load_gait, run_scenario, run_scenario_mujoco
 from .schema import Scenario, load_scenario, scenario_from_dict
 
 __all__ = [
@@ -90,82 +89,6 @@ _LAST = 5  # steps averaged for the period and the step length
 # ----------------------------------------------------------------------------------------------
 # One scenario on MuJoCo
 # ----------------------------------------------------------------------------------------------
-def run_scenario_mujoco(
-    scenario: Scenario,
-    designs: Syntheses | None = None,
-    contact: ContactSettings | None = None,
-    *,
-    options: MuJoCoOptions | None = None,
-    progress=None,
-) -> ScenarioRun:
-    """Simulate one scenario on MuJoCo; the same :class:`~hinfwalk.experiments.runner.ScenarioRun` as the rigid ``run_scenario``.
-
-    The controller, sensor, disturbances, terrain and initial state come from
-    :func:`hinfwalk.experiments.runner.build`, exactly as for the rigid run;
-    the motors get a control range only if the controller has a numeric
-    ``torque_limit``.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        A sampled-data scenario (``mode = "sampled"``; the continuous-time
-        closed loop has no MuJoCo counterpart).
-    designs : Syntheses, optional
-        Shared syntheses; built for the scenario's gait if None.
-    contact : ContactSettings, optional
-        MuJoCo's contact model; default :class:`ContactSettings` with the
-        scenario's ground friction coefficient if it sets one.
-    options : MuJoCoOptions, optional
-        Touchdown and fall detection; default 3 s per step at most (as the
-        rigid runner).
-    progress : callable, optional
-        ``progress(t, steps_done)``.
-
-    Raises
-    ------
-    ValueError
-        If the scenario's mode is not "sampled" or its contact model is
-        "pinned" (MuJoCo's contacts are unilateral).
-    """
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-    if scenario.mode != "sampled":
-        raise ValueError(
-            f"scenario.mode must be 'sampled' on MuJoCo (the continuous-time loop has no MuJoCo counterpart); got {scenario.mode!r}"
-        )
-    if getattr(scenario, "contact", "unilateral") == "pinned":
-        raise ValueError(
-            "scenario.contact = 'pinned' has no MuJoCo counterpart (MuJoCo's contacts are unilateral); use 'unilateral'"
-        )
-    if designs is None:
-        designs = Syntheses(load_gait(scenario.gait))
-    ctrl, sensor, dist, terrain, q0, dq0 = build(scenario, designs)
-    mu = getattr(getattr(scenario, "terrain", None), "friction_coefficient", None)
-    if contact is None:
-        contact = ContactSettings(friction=float(mu)) if mu is not None else ContactSettings()
-    limits = getattr(ctrl, "contact", None)
-    if limits is not None and hasattr(limits, "check_ground"):
-        limits.check_ground(contact.friction)
-    limit = getattr(ctrl, "torque_limit", None)
-    limit = float(limit) if isinstance(limit, (int, float)) and not isinstance(limit, bool) and limit > 0 else None
-    plant = _runner.plant_model(scenario, designs.gait) if hasattr(_runner, "plant_model") else designs.gait.model
-    sim = MuJoCoSimulator(
-        plant,
-        ctrl,
-        sample_time=scenario.sample_time,
-        sensor=sensor,
-        disturbance=dist,
-        terrain=terrain,
-        contact=contact,
-        options=options if options is not None else MuJoCoOptions(max_step_time=3.0),
-        torque_limit=limit,
-    )
-    res = sim.run(
-        q0, dq0, steps=scenario.steps, seed=scenario.seed, progress=progress, t_max=3.0 * scenario.steps + 2.0
-    )
-    return ScenarioRun(scenario=scenario, result=res, metrics=run_metrics(res, designs.gait), controller=ctrl)
-
-
 # ----------------------------------------------------------------------------------------------
 # Records
 # ----------------------------------------------------------------------------------------------
@@ -306,7 +229,7 @@ def _scenario(name: str, typ: str, steps: int, deviation: float, controller_opti
 
 
 def _rigid(scenario: Scenario, designs: Syntheses):
-    return _runner.run_scenario(scenario, designs)
+    return run_scenario(scenario, designs)
 
 
 def validate(

@@ -15,6 +15,7 @@ from .description import DescriptionError, RobotDescription, description_from_pa
 from .interface import HybridBipedModel
 from .parameters import INPUT_MATRIX, POINT_NAMES, RELABEL, BipedParameters, rabbit_parameters
 from .topology import Topology, compile_topology
+from .urdf import from_urdf  # registers the .urdf reader of load_description
 
 __all__ = [
     "load",
@@ -24,6 +25,7 @@ __all__ = [
     "RobotDescription",
     "DescriptionError",
     "load_description",
+    "from_urdf",
     "Topology",
     "compile_topology",
     "description_from_parameters",

@@ -66,6 +66,7 @@ __all__ = [
     "ActuatorSpec",
     "DescriptionError",
     "load_description",
+    "register_file_format",
     "list_robots",
     "robot_path",
     "description_from_parameters",
@@ -579,6 +580,29 @@ def robot_path(name: str) -> Path:
     return Path(str(p))
 
 
+#: Readers of description files other than TOML, by suffix (``.urdf``: :func:`hinfwalk.model.urdf.from_urdf`,
+#: registered when :mod:`hinfwalk.model` is imported): the formats depend on this module, not the reverse.
+_FILE_FORMATS: dict = {}
+
+
+def register_file_format(suffix: str, reader) -> None:
+    """Read description files ending in ``suffix`` with ``reader(path) -> RobotDescription``.
+
+    Parameters
+    ----------
+    suffix : str
+        The file suffix, with its dot (``".urdf"``); case-insensitive.
+    reader : callable
+        ``reader(path)`` returns a validated :class:`RobotDescription` or raises
+        :class:`DescriptionError`.
+    """
+    if not (isinstance(suffix, str) and suffix.startswith(".")) or not callable(reader):
+        raise ValueError(
+            f"register_file_format needs a suffix such as '.urdf' and a callable; got {suffix!r}, {reader!r}"
+        )
+    _FILE_FORMATS[suffix.lower()] = reader
+
+
 def load_description(source: str | Path | dict | RobotDescription) -> RobotDescription:
     """A validated description from a shipped name, a ``.toml``/``.urdf`` path, a dict or a description.
 
@@ -597,10 +621,9 @@ def load_description(source: str | Path | dict | RobotDescription) -> RobotDescr
             path = robot_path(source)
         else:
             raise ValueError(f"no robot description at {str(source)!r}; shipped robots: {list_robots()}")
-    if path.suffix.lower() == ".urdf":
-        from .urdf import from_urdf
-
-        return from_urdf(path)
+    reader = _FILE_FORMATS.get(path.suffix.lower())
+    if reader is not None:
+        return reader(path)
     try:
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (some editors write one) is not TOML
     except UnicodeDecodeError:

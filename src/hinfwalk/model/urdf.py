@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .description import DescriptionError, RobotDescription, validate_description_data
+from .description import DescriptionError, RobotDescription, register_file_format, validate_description_data
 from .topology import leg_point_role
 
 __all__ = ["from_urdf", "to_urdf", "URDFError"]
@@ -516,3 +516,6 @@ def from_urdf(source, **overrides) -> RobotDescription:
 
         data["contact"] = {**data["contact"], "fall_points": list(compile_topology(probe).fall_points)}
     return validate_description_data(data, where)
+
+
+register_file_format(".urdf", from_urdf)

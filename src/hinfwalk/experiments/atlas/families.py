@@ -46,6 +46,7 @@ a user would build for an IMU.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -144,8 +145,6 @@ class Family:
         """
         out = self.overrides(magnitude)
         if self.design_overrides is not None:
-            from .plan import merge
-
             out = merge(self.design_overrides(design), out)
         if "controller" in out and design.get("controller", {}).get("type"):
             from ...control.config import config_class
@@ -159,6 +158,18 @@ class Family:
     def safe(self) -> float:
         """The end of the default interval that is expected to be survived."""
         return self.lo if self.direction == "max" else self.hi
+
+
+def merge(*dicts: dict) -> dict:
+    """Deep merge of partial scenarios, later ones winning (tables merged, lists and values replaced)."""
+    out: dict = {}
+    for d in dicts:
+        for k, v in d.items():
+            if isinstance(v, dict) and isinstance(out.get(k), dict):
+                out[k] = merge(out[k], v)
+            else:
+                out[k] = copy.deepcopy(v)
+    return out
 
 
 def _slope(sign: float) -> Callable[[float], dict]:

@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..schema import ScenarioError, scenario_from_dict
-from .families import FAMILIES, Family, clean_magnitude
+from .families import FAMILIES, Family, clean_magnitude, merge
 from .spec import AtlasSpec, AtlasSpecError, Axis
 
 _clean = clean_magnitude
@@ -64,18 +64,6 @@ STORE_FORMAT = 1
 #: ``engine = "auto"`` compiles a design's simulator code only if at least this many cases can share it
 #: (a compilation costs 1-7 s, about as much as 10-20 runs of 10 steps in CasADi's VM).
 MIN_CASES_TO_COMPILE = 20
-
-
-def merge(*dicts: dict) -> dict:
-    """Deep merge of partial scenarios, later ones winning (tables merged, lists and values replaced)."""
-    out: dict = {}
-    for d in dicts:
-        for k, v in d.items():
-            if isinstance(v, dict) and isinstance(out.get(k), dict):
-                out[k] = merge(out[k], v)
-            else:
-                out[k] = copy.deepcopy(v)
-    return out
 
 
 def _get(d: Any, parts: list[str]):
