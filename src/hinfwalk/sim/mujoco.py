@@ -108,8 +108,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, fields, replace
-from typing import Callable
+from dataclasses import asdict, dataclass, replace
 
 import casadi as ca
 import mujoco
@@ -122,6 +121,7 @@ from ..model.biped import PlanarBiped
 from ..model.description import RobotDescription
 from ..model.parameters import BipedParameters
 from .disturbances import CompositeDisturbance, Disturbance, NoDisturbance
+from .loop import Engine
 from .result import SimResult
 from .sensors import JointSensor, Sensor
 from .simulator import offset_expr_at
@@ -139,7 +139,6 @@ __all__ = [
     "JOINT_NAMES",
 ]
 
-_RESULT_FIELDS = {f.name for f in fields(SimResult)}
 
 #: MuJoCo's joints in qpos order (one degree of freedom each).
 JOINT_NAMES = ("rootx", "rootz", "rooty", "hip0", "knee0", "hip1", "knee1")
@@ -808,7 +807,7 @@ def _quat_pitch(alpha: float) -> np.ndarray:
     return np.array([math.cos(alpha / 2), 0.0, -math.sin(alpha / 2), 0.0])
 
 
-class MuJoCoSimulator:
+class MuJoCoSimulator(Engine):
     """The sampled-data closed loop on MuJoCo (soft contact); same interface and result as :class:`~hinfwalk.sim.Simulator`.
 
     Parameters
@@ -867,7 +866,19 @@ class MuJoCoSimulator:
       accelerations through the sensor interface); at the first sample after
       a touchdown its ``on_impact`` gets the touchdown state and the current
       state. This is approximate during the soft impact.
+    * :meth:`run` and :meth:`run_batch` are the shared loop of
+      :class:`~hinfwalk.sim.loop.Engine` (same arguments and result as the
+      rigid engine's; a batch runs one run after the other, each bit for bit
+      its single run). A run of ``steps`` touchdowns goes on until the old
+      stance foot has left the ground after the last one (the end of that
+      soft impact), so that the last impact is recorded whole; ``progress``
+      is called every 100 samples. MuJoCo's diagnostics are in ``meta``
+      (``stance_slip_mm``, ``airborne_ms``, ``double_support_ms``,
+      ``max_penetration_mm``, ``peak_normal_force``, ``contact`` ...).
     """
+
+    engine_name = "mujoco"
+    lockstep = False  # the runs of a batch share the MuJoCo data: one after the other
 
     def __init__(
         self,
@@ -951,6 +962,7 @@ class MuJoCoSimulator:
         t = ca.SX.sym("t")
         offset = _offset_expr(self.disturbance, t, m.n)
         self._offset_zero = bool(ca.SX(offset).is_zero())
+        self._zero_offset = np.zeros(2 * m.n)  # the measurement offset w_y and its rate, when there is none
         self._offset = FastFunction(ca.Function("offset", [t], [offset]))
         sensor_fn = self.sensor.casadi_function(m)
         self._sensor = FastFunction(compile_function(sensor_fn) if compile_ else sensor_fn)
@@ -1035,67 +1047,25 @@ class MuJoCoSimulator:
         self.data.qfrc_applied[:] = np.linalg.solve(T.T, w)
 
     # -- one run ---------------------------------------------------------------------------
-    def run(
-        self,
-        q0,
-        dq0,
-        *,
-        steps: int = 10,
-        t_max: float | None = None,
-        seed: int = 0,
-        z0=None,
-        progress: Callable[[float, int], None] | None = None,
-    ) -> SimResult:
-        """Simulate from ``(q0, dq0)`` (stance foot at the origin, MuJoCo leg 0 on the ground) until ``steps`` touchdowns, ``t_max`` or a fall.
-
-        Parameters
-        ----------
-        q0, dq0 : array_like (n,)
-            Initial project state (rad, rad/s), single support.
-        steps : int
-            Number of touchdowns after which the run is complete (>= 0); the
-            run goes on until the old stance foot has left the ground (the end
-            of that soft impact), so that the last impact is recorded whole.
-        t_max : float, optional
-            Time limit (s); default ``2 * steps + 2``.
-        seed : int
-            Seed of the sensor-noise generator (same seed, same result).
-        z0 : array_like, optional
-            Initial controller state; default ``controller.initial_state``.
-        progress : callable, optional
-            Called as ``progress(t, steps_done)`` every 100 samples.
-
-        Returns
-        -------
-        SimResult
-            Same fields as the rigid simulator's; MuJoCo diagnostics in ``meta``
-            (``stance_slip_mm``, ``airborne_ms``, ``double_support_ms``,
-            ``max_penetration_mm``, ``peak_normal_force``, ``contact`` ...).
-        """
+    # -- one run: the shared loop's three methods (hinfwalk.sim.loop) ------------------------
+    def _start(self, q0, dq0, *, steps: int, t_max: float | None, seed: int, z0) -> "_MuJoCoRun":
+        """A run from ``(q0, dq0)``: stance foot at the origin, MuJoCo leg 0 on the ground."""
         n = self.model.n
         q0 = as_vector(q0, "q0", n)
         dq0 = as_vector(dq0, "dq0", n)
         if int(steps) != steps or steps < 0:
             raise ValueError(f"steps must be a non-negative integer; got {steps!r}")
-        steps = int(steps)
-        t_max = float(2.0 * steps + 2.0 if t_max is None else check_positive(t_max, "t_max"))
-        wall0 = time.perf_counter()
-        rng = np.random.default_rng(seed)
-        mj, d, p, opts = self.mj, self.data, self.layout, self.options
-        phase_row = self.model.phase_row
-        h, dt, nsub = self.h, self.contact.timestep, self.n_sub
-        r = self.contact.foot_radius
-        nz = self.n_z
-        off_time = opts.off_time - 1e-12
-        bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
-        section = opts.section
-
-        # ---- initial state: MuJoCo leg 0 on the ground at the origin -------------------------------
+        r = _MuJoCoRun()
+        r.steps = int(steps)
+        r.t_max = float(2.0 * r.steps + 2.0 if t_max is None else check_positive(t_max, "t_max"))
+        r.wall0 = time.perf_counter()
+        r.rng = np.random.default_rng(seed)
+        mj, d, p = self.mj, self.data, self.layout
         mujoco.mj_resetData(mj, d)
-        stance = 0
+        r.stance = 0
         self._foothold = np.zeros(2)
         self._alpha = np.array([self.terrain.slope(0), 0.0])
-        qpos, qvel = qpos_from_project(p, q0, dq0, stance)
+        qpos, qvel = qpos_from_project(p, q0, dq0, r.stance)
         d.qpos[:], d.qvel[:] = qpos, qvel
         self._place_segments()
         self._place_patch(0, 0.0, 0.0)
@@ -1104,18 +1074,17 @@ class MuJoCoSimulator:
         mujoco.mj_forward(mj, d)
 
         x = np.concatenate([q0, dq0])
-        s = np.asarray(self.sensor.initial_state(self.model, q0, dq0), dtype=float).reshape(self.n_s)
-        taup = np.zeros(self.model.n_u)
+        r.s = np.asarray(self.sensor.initial_state(self.model, q0, dq0), dtype=float).reshape(self.n_s)
+        r.taup = np.zeros(self.model.n_u)
         if z0 is None:
-            y0, _ = self._sensor(0.0, x, taup, s, np.zeros(self.n_noise), 0.0, self._offset(0.0))
-            z = np.asarray(self.controller.initial_state(0.0, np.atleast_1d(y0)), dtype=float).reshape(nz)
+            y0, _ = self._sensor(0.0, x, r.taup, r.s, np.zeros(self.n_noise), 0.0, self._offset(0.0))
+            r.z = np.asarray(self.controller.initial_state(0.0, np.atleast_1d(y0)), dtype=float).reshape(self.n_z)
         else:
-            z = as_vector(z0, "z0", nz)
-
-        log = {k: [] for k in ("t", "x", "tau", "grf", "step", "foot", "z", "y", "d")}
-        imp = {k: [] for k in ("t", "qm", "dqm", "qp", "dqp", "impulse", "slope")}
-        sec = {"t": [], "x": [], "step": []}
-        diag = {
+            r.z = as_vector(z0, "z0", self.n_z)
+        r.log = {k: [] for k in ("t", "x", "tau", "grf", "step", "foot", "z", "y", "d")}
+        r.imp = {k: [] for k in ("t", "qm", "dqm", "qp", "dqp", "impulse", "slope")}
+        r.sec = {"t": [], "x": [], "step": []}
+        r.diag = {
             "slip": [],
             "ds_ms": [],
             "td_force": [],
@@ -1127,295 +1096,361 @@ class MuJoCoSimulator:
             "unloaded": 0,
             "readings": 0,
         }
-        status, reason = "completed", None
-        t, k, step, t_step_start, flag = 0.0, 0, 0, 0.0, 0.0
+        r.status, r.reason = None, None
+        r.t, r.k, r.step, r.t_step_start, r.flag = 0.0, 0, 0, 0.0, 0.0
         # A foot is "on the ground" from its first positive normal force until its force has been
         # zero for options.off_time (micrometre chatter of a stiff contact is not a lift-off).
-        on = [True, True]  # the initial swing foot is on the ground (post-impact state)
-        zero_since = [None, None]  # time since which a foot's normal force has been zero
-        both_zero_since = None
-        armed = [False, False]  # a foot may touch down once it has been off the ground
-        double_support = True  # until the old stance foot (here: the initial swing foot) is off
-        ds_start, ds_impulse, ds_index, ds_lift = 0.0, np.zeros(2), None, None
-        window = max(5.0 * self.contact.timeconst, opts.off_time)  # length (s) of a soft impact
-        touch_state = None  # (t, x) of the touchdown the next sample learns of
-        slip_ref = (0.0, float(q0[0]))  # stance-foot centre x and tibia angle when it touched down
-        slip_max = 0.0
-        done = False  # the requested touchdowns happened: end with that soft impact
-        proj = None  # the project state of the current MuJoCo state, if known
-        zero5 = np.zeros(2 * n)  # measurement offset w_y and its rate
+        r.on = [True, True]  # the initial swing foot is on the ground (post-impact state)
+        r.zero_since = [None, None]  # time since which a foot's normal force has been zero
+        r.both_zero_since = None
+        r.armed = [False, False]  # a foot may touch down once it has been off the ground
+        r.double_support = True  # until the old stance foot (here: the initial swing foot) is off
+        r.ds_start, r.ds_impulse, r.ds_index, r.ds_lift = 0.0, np.zeros(2), None, None
+        r.touch_state = None  # (t, x) of the touchdown the next sample learns of
+        r.slip_ref = (0.0, float(q0[0]))  # stance-foot centre x and tibia angle when it touched down
+        r.slip_max = 0.0
+        r.done = False  # the requested touchdowns happened: end with that soft impact
+        r.proj = None  # the project state of the current MuJoCo state, if known
+        if r.steps == 0:
+            r.status = "completed"
+        return r
 
-        def contact_update(F, tj):
-            """Per MuJoCo step: the feet's on/off states and time airborne from the normal forces at t_j."""
-            nonlocal both_zero_since
-            fn = F[:, 1]
-            for i in (0, 1):
-                if fn[i] > 0.0:
-                    zero_since[i] = None
-                    on[i] = True
-                else:
-                    if zero_since[i] is None:
-                        zero_since[i] = tj
-                    if on[i] and tj + dt - zero_since[i] >= off_time:
-                        on[i] = False
-            if fn[0] <= 0.0 and fn[1] <= 0.0:
-                if both_zero_since is None:
-                    both_zero_since = tj
-            elif both_zero_since is not None:
-                if tj - both_zero_since >= off_time:
-                    diag["airborne"] += tj - both_zero_since
-                    diag["airborne_events"] += 1
-                both_zero_since = None
-
-        while status == "completed":
-            # ---- the controller sample at t_k ----------------------------------------------------
-            if proj is None:
-                proj = p.project_x(d.qpos, d.qvel, stance)
-            x = proj[0]
-            q, dq = x[:n], x[n:]
-            proj = None
-            if flag and touch_state is not None and self.n_s:
-                t_td, x_td = touch_state
-                s = np.asarray(
-                    self.sensor.on_impact(self.model, s, x_td, x, dt_after=min(max(t - t_td, 0.0), h)), dtype=float
-                ).reshape(self.n_s)
-            noise = rng.standard_normal(self.n_noise) if self.n_noise else np.zeros(0)
-            y, s_next = self._sensor(t, x, taup, s, noise, flag, zero5 if self._offset_zero else self._offset(t))
-            y = np.atleast_1d(np.asarray(y, dtype=float))
-            if flag and self._reset is not None:
-                z = np.asarray(self._reset(z, y) if self._reset_takes_y else self._reset(z), dtype=float).reshape(nz)
-            if self._ctrl is not None:
-                out = self._ctrl(t, h, y, flag, z)
-                tau, z_next = out[0], out[1]
-                diag_k = np.asarray(out[2], dtype=float).reshape(self.n_diag) if self.n_diag else np.zeros(0)
-            else:
-                tau, z_next = self.controller.update(t, h, y, bool(flag), z)[:2]
-                diag_k = np.full(self.n_diag, np.nan)
-            tau = np.asarray(tau, dtype=float).reshape(self.model.n_u)
-            z_next = np.asarray(z_next, dtype=float).reshape(nz)
-            log["t"].append(t)
-            log["x"].append(x)
-            log["tau"].append(tau)
-            log["step"].append(step)
-            log["foot"].append(self._foothold.copy())
-            log["z"].append(z.copy())
-            log["y"].append(y.copy())
-            log["d"].append(diag_k)
-            if not np.all(np.isfinite(tau)):
-                log["grf"].append(np.full(2, np.nan))
-                status, reason = "fall", f"controller returned a non-finite torque at t = {t:.4f} s"
-                break
-            d.ctrl[:] = self._ctrl_vector(tau, stance)
-            if self._has_force:
-                self._apply_force(t, q, dq, stance)
-            flag = 0.0
-            touch_state = None
-            touched = False
-            w = 1 - stance
-            fw = p.foot_state(d.qpos, d.qvel, w)
-            clearance = fw[1] - self._ground_height(fw[0])
-            if not on[w]:
-                self._follow(w, fw, p.foot_state(d.qpos, d.qvel, stance)[0] if p.scuffing == "ignored" else 0.0)
-            # One MuJoCo call for the whole sample unless something may happen inside it: a
-            # touchdown (swing foot near the ground), a soft impact, a section crossing, a
-            # velocity-dependent force, a foot off the ground (time airborne).
-            theta, dtheta = float(phase_row @ q), float(phase_row @ dq)
-            fine = (
-                double_support
-                or self._force_per_step
-                or not on[stance]
-                or clearance < 1e-3 + 2.0 * h * max(0.0, -fw[3]) + 0.5 * 9.81 * h * h * 4
-                or (section is not None and 0.0 <= theta - section <= 2.0 * h * abs(dtheta) + 1e-6)
-            )
-
-            if not fine:
-                # ---- fast path: one MuJoCo step (the forces at t_k), then the rest of the sample --------
-                mujoco.mj_step(mj, d)
-                sd = d.sensordata
-                F = np.array([[-sd[0], -sd[2]], [-sd[3], -sd[5]]])
-                log["grf"].append(F[stance].copy())
-                fn0 = float(F[stance, 1])
-                if nsub > 1:
-                    mujoco.mj_step(mj, d, nsub - 1)
-                F1 = np.array([[-sd[0], -sd[2]], [-sd[3], -sd[5]]])
-                if d.warning[bad_qacc].number > 0 or not math.isfinite(float(d.qpos.sum())):
-                    status, reason = (
-                        "fall",
-                        f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {t:.4f} s",
-                    )
+    def _advance(self, runs: list, batch: bool) -> None:
+        """Up to 100 samples of each run (one after the other: the runs share the MuJoCo data)."""
+        for r in runs:
+            for _ in range(100):
+                self._sample(r)
+                if r.status is not None:
                     break
-                diag["fn"] = max(diag["fn"], fn0, float(F1[0, 1]), float(F1[1, 1]))
-                diag["readings"] += 2
-                diag["unloaded"] += int(fn0 <= 0.0) + int(F1[stance, 1] <= 0.0)
-                contact_update(F, t)
-                contact_update(F1, t + (nsub - 1) * dt)
-                j = nsub - 1
-            else:
-                diag["fine"] += 1
-                # ---- fine path: MuJoCo step by MuJoCo step -----------------------------------------------
-                for j in range(nsub):
-                    tj = t + j * dt
-                    if j and self._has_force:
-                        qj, dqj = p.project(d.qpos, d.qvel, stance)[:2]
-                        self._apply_force(tj, qj, dqj, stance)
-                    w = 1 - stance
-                    if j and not on[w]:
-                        # the swing foot's patch follows it at the polyline's height while it is off the ground
-                        fwj = p.foot_state(d.qpos, d.qvel, w)
-                        self._follow(
-                            w, fwj, p.foot_state(d.qpos, d.qvel, stance)[0] if p.scuffing == "ignored" else 0.0
-                        )
-                    pre_pos, pre_vel = d.qpos.copy(), d.qvel.copy()
-                    mujoco.mj_step(mj, d)
-                    if d.warning[bad_qacc].number > 0 or not np.all(np.isfinite(d.qpos)):
-                        status, reason = (
-                            "fall",
-                            f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {tj:.4f} s",
-                        )
-                        break
-                    # ground forces (F_x, F_y) (N) on foot 0 and foot 1 at t_j (the state before this step)
-                    F = -d.sensordata[:6].reshape(2, 3)[:, (0, 2)]
-                    fn = F[:, 1]
-                    if j == 0:
-                        log["grf"].append(F[stance].copy())
-                    diag["fn"] = max(diag["fn"], float(fn.max()))
-                    contact_update(F, tj)
-                    fs = p.foot_state(pre_pos, pre_vel, stance)
-                    diag["pen"] = max(diag["pen"], float(self._foothold[1] - fs[1]))
-                    if not double_support:
-                        diag["readings"] += 1
-                        diag["unloaded"] += int(fn[stance] <= 0.0)
 
-                    if double_support:
-                        old = 1 - stance
-                        if ds_index is not None:
-                            ds_impulse = ds_impulse + F[stance] * dt
-                        if ds_lift is None and not on[old]:
-                            ds_lift = zero_since[old]  # the old stance foot has left the ground
-                        if ds_lift is not None and (ds_index is None or tj + dt - ds_start >= window - 1e-12):
-                            # the soft impact is over: the old stance foot is off, the impact window has passed
-                            double_support = False
-                            armed[old] = True
-                            if ds_index is not None:
-                                qp, dqp, fpos, fvel = p.project(d.qpos, d.qvel, stance)
-                                for part in self._impact_parts:  # impact-map disturbances act here
-                                    qp, dqp = (np.asarray(v, dtype=float) for v in part.impact(step, qp, dqp))
-                                    d.qpos[:], d.qvel[:] = qpos_from_project(p, qp, dqp, stance, fpos, fvel)
-                                imp["qp"][ds_index], imp["dqp"][ds_index] = qp, dqp
-                                imp["impulse"][ds_index] = ds_impulse
-                                diag["ds_ms"].append(1e3 * max(ds_lift - ds_start, 0.0))
-                            if done:
-                                break
-                        elif ds_lift is None and tj + dt - ds_start > opts.max_double_support:
-                            status, reason = (
-                                "fall",
-                                f"new swing foot does not lift off ({1e3 * opts.max_double_support:.0f} ms after the touchdown at t = {ds_start:.4f} s)",
-                            )
-                            break
-                    elif section is not None:
-                        # Poincaré section theta = q1 + q2/2 = a_T + hip_s + knee_s/2, between MuJoCo steps
-                        th0 = p.theta(pre_pos, stance)
-                        th1 = p.theta(d.qpos, stance)
-                        if th0 > section >= th1:
-                            lam = (th0 - section) / (th0 - th1)
-                            qa, dqa = p.project(pre_pos, pre_vel, stance)[:2]
-                            qb, dqb = p.project(d.qpos, d.qvel, stance)[:2]
-                            sec["t"].append(tj + lam * dt)
-                            sec["x"].append(np.concatenate([qa + lam * (qb - qa), dqa + lam * (dqb - dqa)]))
-                            sec["step"].append(step)
+    def _sample(self, r: "_MuJoCoRun") -> None:
+        """One controller sample at t_k: measure, update the controller, then the MuJoCo steps of the sample."""
+        d, p, n, nz = self.data, self.layout, self.model.n, self.n_z
+        if r.proj is None:
+            r.proj = p.project_x(d.qpos, d.qvel, r.stance)
+        x = r.proj[0]
+        q, dq = x[:n], x[n:]
+        r.proj = None
+        if r.flag and r.touch_state is not None and self.n_s:
+            t_td, x_td = r.touch_state
+            r.s = np.asarray(
+                self.sensor.on_impact(self.model, r.s, x_td, x, dt_after=min(max(r.t - t_td, 0.0), self.h)),
+                dtype=float,
+            ).reshape(self.n_s)
+        noise = r.rng.standard_normal(self.n_noise) if self.n_noise else np.zeros(0)
+        offset = self._zero_offset if self._offset_zero else self._offset(r.t)
+        y, s_next = self._sensor(r.t, x, r.taup, r.s, noise, r.flag, offset)
+        y = np.atleast_1d(np.asarray(y, dtype=float))
+        if r.flag and self._reset is not None:
+            r.z = np.asarray(self._reset(r.z, y) if self._reset_takes_y else self._reset(r.z), dtype=float).reshape(nz)
+        if self._ctrl is not None:
+            out = self._ctrl(r.t, self.h, y, r.flag, r.z)
+            tau, z_next = out[0], out[1]
+            diag_k = np.asarray(out[2], dtype=float).reshape(self.n_diag) if self.n_diag else np.zeros(0)
+        else:
+            tau, z_next = self.controller.update(r.t, self.h, y, bool(r.flag), r.z)[:2]
+            diag_k = np.full(self.n_diag, np.nan)
+        tau = np.asarray(tau, dtype=float).reshape(self.model.n_u)
+        z_next = np.asarray(z_next, dtype=float).reshape(nz)
+        log = r.log
+        log["t"].append(r.t)
+        log["x"].append(x)
+        log["tau"].append(tau)
+        log["step"].append(r.step)
+        log["foot"].append(self._foothold.copy())
+        log["z"].append(r.z.copy())
+        log["y"].append(y.copy())
+        log["d"].append(diag_k)
+        if not np.all(np.isfinite(tau)):
+            log["grf"].append(np.full(2, np.nan))
+            r.status, r.reason = "fall", f"controller returned a non-finite torque at t = {r.t:.4f} s"
+            return
+        d.ctrl[:] = self._ctrl_vector(tau, r.stance)
+        if self._has_force:
+            self._apply_force(r.t, q, dq, r.stance)
+        r.flag = 0.0
+        r.touch_state = None
+        r.touched = False
+        if self._needs_fine_steps(r, q, dq):
+            r.diag["fine"] += 1
+            j = self._fine_steps(r)
+        else:
+            j = self._fast_steps(r)
+        if len(log["grf"]) < len(log["t"]):
+            log["grf"].append(np.full(2, np.nan))
+        if r.status is not None:
+            return
+        r.t = r.t + (j + 1) * self.contact.timestep
+        r.k += 1
+        if r.touched:
+            r.flag = 1.0
+            r.taup = self.model.torque_relabel @ tau  # the held torque in the new labels
+        else:
+            r.taup = tau
+        r.s = np.asarray(s_next, dtype=float).reshape(self.n_s)
+        r.z = z_next
+        if r.done and not r.double_support:
+            r.status = "completed"
+            return
+        self._check_falls(r)
 
-                    # touchdown: the swing foot, off the ground since its last stance, pushes on the ground
-                    w = 1 - stance
-                    if not double_support and not on[w]:
-                        armed[w] = True
-                    if done or not armed[w] or fn[w] <= opts.touchdown_force:
-                        continue
-                    qm, dqm, _, _ = p.project(pre_pos, pre_vel, stance)
-                    fwj = p.foot_state(pre_pos, pre_vel, w)
-                    if fwj[0] - fs[0] <= p.strike_min_x:
-                        if p.scuffing == "ignored":
-                            continue  # not an impact: the swing foot passes (its patch is hidden there)
-                        status, reason = (
-                            "fall",
-                            f"swing foot struck the ground behind the stance foot at t = {tj:.4f} s",
-                        )
-                        break
-                    diag["td_force"].append(float(fn[w]))
-                    diag["slip"].append(slip_max)
-                    imp["t"].append(tj)
-                    imp["qm"].append(qm)
-                    imp["dqm"].append(dqm)
-                    imp["qp"].append(self.model.relabel @ qm)  # replaced at the end of the soft impact
-                    imp["dqp"].append(self.model.relabel @ dqm)
-                    imp["impulse"].append(np.zeros(2))
-                    imp["slope"].append(float(self._alpha[0]))
-                    stance, armed[w] = w, False
-                    step += 1
-                    t_step_start = tj
-                    self._foothold = np.array([fwj[0], self._ground_height(fwj[0])])
-                    self._alpha = np.array([self.terrain.slope(step), self.terrain.slope(step - 1)])
-                    self._place_segments()
-                    slip_ref = (fwj[0], float(imp["qp"][-1][0]))
-                    slip_max = 0.0
-                    double_support = True
-                    ds_start, ds_impulse, ds_index, ds_lift = tj, F[w] * dt, len(imp["t"]) - 1, None
-                    touch_state = (tj, np.concatenate([qm, dqm]))
-                    touched = True
-                    done = step >= steps
+    def _needs_fine_steps(self, r: "_MuJoCoRun", q, dq) -> bool:
+        """Whether something may happen inside the sample (then MuJoCo step by MuJoCo step).
 
-            if len(log["grf"]) < len(log["t"]):
-                log["grf"].append(np.full(2, np.nan))
-            if status != "completed":
-                break
-            t = t + (j + 1) * dt
-            k += 1
-            if touched:
-                flag = 1.0
-                taup = self.model.torque_relabel @ tau  # the held torque in the new labels
-            else:
-                taup = tau
-            s = np.asarray(s_next, dtype=float).reshape(self.n_s)
-            z = z_next
-            if done and not double_support:
-                break
+        A touchdown (swing foot near the ground), a soft impact, a section crossing, a
+        velocity-dependent force, a foot off the ground (time airborne); else one MuJoCo call
+        for the whole sample.
+        """
+        d, p, h = self.data, self.layout, self.h
+        w = 1 - r.stance
+        fw = p.foot_state(d.qpos, d.qvel, w)
+        clearance = fw[1] - self._ground_height(fw[0])
+        if not r.on[w]:
+            self._follow(w, fw, p.foot_state(d.qpos, d.qvel, r.stance)[0] if p.scuffing == "ignored" else 0.0)
+        theta, dtheta = float(self.model.phase_row @ q), float(self.model.phase_row @ dq)
+        section = self.options.section
+        return bool(
+            r.double_support
+            or self._force_per_step
+            or not r.on[r.stance]
+            or clearance < 1e-3 + 2.0 * h * max(0.0, -fw[3]) + 0.5 * 9.81 * h * h * 4
+            or (section is not None and 0.0 <= theta - section <= 2.0 * h * abs(dtheta) + 1e-6)
+        )
 
-            # ---- falls visible at the end of the sample ----------------------------------------
-            proj = p.project_x(d.qpos, d.qvel, stance)
-            qe, fe = proj[0], proj[1]
-            slip_max = max(slip_max, abs(float((fe[0] - slip_ref[0]) + r * (qe[0] - slip_ref[1]))))
-            diag["pen"] = max(diag["pen"], float(self._foothold[1] - fe[1]))
-            hip_h = p.hip_height(d.qpos) - self._foothold[1]
-            link = self._link_contact()
-            buried = None
-            if p.scuffing == "ignored" and not double_support and not on[1 - stance]:
-                fw = p.foot_state(d.qpos, d.qvel, 1 - stance)
-                if fw[0] - fe[0] > p.strike_min_x and fw[1] < self._ground_height(fw[0]) - _BURIED:
-                    buried = fw
-            if slip_max > opts.max_slip:
-                status, reason = (
+    def _fast_steps(self, r: "_MuJoCoRun") -> int:
+        """Fast path: one MuJoCo step (the forces at t_k), then the rest of the sample in one call; its last index."""
+        mj, d, nsub, dt = self.mj, self.data, self.n_sub, self.contact.timestep
+        mujoco.mj_step(mj, d)
+        sd = d.sensordata
+        F = np.array([[-sd[0], -sd[2]], [-sd[3], -sd[5]]])
+        r.log["grf"].append(F[r.stance].copy())
+        fn0 = float(F[r.stance, 1])
+        if nsub > 1:
+            mujoco.mj_step(mj, d, nsub - 1)
+        F1 = np.array([[-sd[0], -sd[2]], [-sd[3], -sd[5]]])
+        if d.warning[_BAD_QACC].number > 0 or not math.isfinite(float(d.qpos.sum())):
+            r.status, r.reason = (
+                "fall",
+                f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {r.t:.4f} s",
+            )
+            return nsub - 1
+        diag = r.diag
+        diag["fn"] = max(diag["fn"], fn0, float(F1[0, 1]), float(F1[1, 1]))
+        diag["readings"] += 2
+        diag["unloaded"] += int(fn0 <= 0.0) + int(F1[r.stance, 1] <= 0.0)
+        self._contact_update(r, F, r.t)
+        self._contact_update(r, F1, r.t + (nsub - 1) * dt)
+        return nsub - 1
+
+    def _fine_steps(self, r: "_MuJoCoRun") -> int:
+        """Fine path: the sample MuJoCo step by MuJoCo step, with its events; the index of the last step taken."""
+        mj, d, p, dt = self.mj, self.data, self.layout, self.contact.timestep
+        j = 0
+        for j in range(self.n_sub):
+            tj = r.t + j * dt
+            if j and self._has_force:
+                qj, dqj = p.project(d.qpos, d.qvel, r.stance)[:2]
+                self._apply_force(tj, qj, dqj, r.stance)
+            w = 1 - r.stance
+            if j and not r.on[w]:
+                # the swing foot's patch follows it at the polyline's height while it is off the ground
+                fwj = p.foot_state(d.qpos, d.qvel, w)
+                self._follow(w, fwj, p.foot_state(d.qpos, d.qvel, r.stance)[0] if p.scuffing == "ignored" else 0.0)
+            pre_pos, pre_vel = d.qpos.copy(), d.qvel.copy()
+            mujoco.mj_step(mj, d)
+            if d.warning[_BAD_QACC].number > 0 or not np.all(np.isfinite(d.qpos)):
+                r.status, r.reason = (
                     "fall",
-                    f"stance foot slipped {1e3 * slip_max:.1f} mm (> {1e3 * opts.max_slip:.1f} mm) at t = {t:.4f} s",
+                    f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {tj:.4f} s",
                 )
-            elif hip_h < self.hip_min:
-                status, reason = "fall", f"hip below {self.hip_min:.3f} m (at {hip_h:.3f} m) at t = {t:.4f} s"
-            elif link is not None:
-                status, reason = "fall", f"{link} touched the ground at t = {t:.4f} s"
-            elif buried is not None:
-                status, reason = (
-                    "fall",
-                    f"swing foot inside the ground ahead of strike_min_x = {p.strike_min_x:g} m (scuffing is ignored only behind it) at t = {t:.4f} s",
-                )
-            elif t + h > t_max + 1e-12:
-                status, reason = "t_max", None
-            elif t + h - t_step_start > opts.max_step_time:
-                status, reason = "fall", f"step {step} never ended (longer than {opts.max_step_time} s)"
-            if progress is not None and k % 100 == 0:
-                progress(t, step)
+                break
+            # ground forces (F_x, F_y) (N) on foot 0 and foot 1 at t_j (the state before this step)
+            F = -d.sensordata[:6].reshape(2, 3)[:, (0, 2)]
+            fn = F[:, 1]
+            if j == 0:
+                r.log["grf"].append(F[r.stance].copy())
+            r.diag["fn"] = max(r.diag["fn"], float(fn.max()))
+            self._contact_update(r, F, tj)
+            fs = p.foot_state(pre_pos, pre_vel, r.stance)
+            r.diag["pen"] = max(r.diag["pen"], float(self._foothold[1] - fs[1]))
+            if not r.double_support:
+                r.diag["readings"] += 1
+                r.diag["unloaded"] += int(fn[r.stance] <= 0.0)
+            if r.double_support:
+                if self._soft_impact_step(r, F, tj):
+                    break
+            elif self.options.section is not None:
+                self._section_crossing(r, pre_pos, pre_vel, tj)
+            # touchdown: the swing foot, off the ground since its last stance, pushes on the ground
+            w = 1 - r.stance
+            if not r.double_support and not r.on[w]:
+                r.armed[w] = True
+            if r.done or not r.armed[w] or fn[w] <= self.options.touchdown_force:
+                continue
+            if self._touchdown(r, F, fs, pre_pos, pre_vel, tj):
+                break
+        return j
 
-        diag["slip"].append(slip_max)
-        end_time = float(t if status != "fall" else log["t"][-1])
+    def _contact_update(self, r: "_MuJoCoRun", F, tj: float) -> None:
+        """Per MuJoCo step: the feet's on/off states and time airborne from the normal forces at t_j."""
+        fn = F[:, 1]
+        off_time = self.options.off_time - 1e-12
+        for i in (0, 1):
+            if fn[i] > 0.0:
+                r.zero_since[i] = None
+                r.on[i] = True
+            else:
+                if r.zero_since[i] is None:
+                    r.zero_since[i] = tj
+                if r.on[i] and tj + self.contact.timestep - r.zero_since[i] >= off_time:
+                    r.on[i] = False
+        if fn[0] <= 0.0 and fn[1] <= 0.0:
+            if r.both_zero_since is None:
+                r.both_zero_since = tj
+        elif r.both_zero_since is not None:
+            if tj - r.both_zero_since >= off_time:
+                r.diag["airborne"] += tj - r.both_zero_since
+                r.diag["airborne_events"] += 1
+            r.both_zero_since = None
+
+    def _soft_impact_step(self, r: "_MuJoCoRun", F, tj: float) -> bool:
+        """Double support after a touchdown: the end of the soft impact (post-impact state, impact-map
+        disturbances) or a fall; True if the sample's MuJoCo steps stop here."""
+        d, p, dt = self.data, self.layout, self.contact.timestep
+        old = 1 - r.stance
+        if r.ds_index is not None:
+            r.ds_impulse = r.ds_impulse + F[r.stance] * dt
+        if r.ds_lift is None and not r.on[old]:
+            r.ds_lift = r.zero_since[old]  # the old stance foot has left the ground
+        window = max(5.0 * self.contact.timeconst, self.options.off_time)  # length (s) of a soft impact
+        if r.ds_lift is not None and (r.ds_index is None or tj + dt - r.ds_start >= window - 1e-12):
+            # the soft impact is over: the old stance foot is off, the impact window has passed
+            r.double_support = False
+            r.armed[old] = True
+            if r.ds_index is not None:
+                qp, dqp, fpos, fvel = p.project(d.qpos, d.qvel, r.stance)
+                for part in self._impact_parts:  # impact-map disturbances act here
+                    qp, dqp = (np.asarray(v, dtype=float) for v in part.impact(r.step, qp, dqp))
+                    d.qpos[:], d.qvel[:] = qpos_from_project(p, qp, dqp, r.stance, fpos, fvel)
+                r.imp["qp"][r.ds_index], r.imp["dqp"][r.ds_index] = qp, dqp
+                r.imp["impulse"][r.ds_index] = r.ds_impulse
+                r.diag["ds_ms"].append(1e3 * max(r.ds_lift - r.ds_start, 0.0))
+            return r.done
+        if r.ds_lift is None and tj + dt - r.ds_start > self.options.max_double_support:
+            r.status, r.reason = (
+                "fall",
+                f"new swing foot does not lift off ({1e3 * self.options.max_double_support:.0f} ms after the "
+                f"touchdown at t = {r.ds_start:.4f} s)",
+            )
+            return True
+        return False
+
+    def _section_crossing(self, r: "_MuJoCoRun", pre_pos, pre_vel, tj: float) -> None:
+        """Poincaré section theta = q1 + q2/2 = a_T + hip_s + knee_s/2, between MuJoCo steps (linear interpolation)."""
+        d, p, section, dt = self.data, self.layout, self.options.section, self.contact.timestep
+        th0 = p.theta(pre_pos, r.stance)
+        th1 = p.theta(d.qpos, r.stance)
+        if th0 > section >= th1:
+            lam = (th0 - section) / (th0 - th1)
+            qa, dqa = p.project(pre_pos, pre_vel, r.stance)[:2]
+            qb, dqb = p.project(d.qpos, d.qvel, r.stance)[:2]
+            r.sec["t"].append(tj + lam * dt)
+            r.sec["x"].append(np.concatenate([qa + lam * (qb - qa), dqa + lam * (dqb - dqa)]))
+            r.sec["step"].append(r.step)
+
+    def _touchdown(self, r: "_MuJoCoRun", F, fs, pre_pos, pre_vel, tj: float) -> bool:
+        """The swing foot pushes on the ground: an impact (new stance leg, soft impact begins), a passing
+        scuff, or a fall (a strike behind the stance foot); True if the run falls."""
+        p, dt = self.layout, self.contact.timestep
+        w = 1 - r.stance
+        fn = F[:, 1]
+        qm, dqm, _, _ = p.project(pre_pos, pre_vel, r.stance)
+        fwj = p.foot_state(pre_pos, pre_vel, w)
+        if fwj[0] - fs[0] <= p.strike_min_x:
+            if p.scuffing == "ignored":
+                return False  # not an impact: the swing foot passes (its patch is hidden there)
+            r.status, r.reason = "fall", f"swing foot struck the ground behind the stance foot at t = {tj:.4f} s"
+            return True
+        imp = r.imp
+        r.diag["td_force"].append(float(fn[w]))
+        r.diag["slip"].append(r.slip_max)
+        imp["t"].append(tj)
+        imp["qm"].append(qm)
+        imp["dqm"].append(dqm)
+        imp["qp"].append(self.model.relabel @ qm)  # replaced at the end of the soft impact
+        imp["dqp"].append(self.model.relabel @ dqm)
+        imp["impulse"].append(np.zeros(2))
+        imp["slope"].append(float(self._alpha[0]))
+        r.stance, r.armed[w] = w, False
+        r.step += 1
+        r.t_step_start = tj
+        self._foothold = np.array([fwj[0], self._ground_height(fwj[0])])
+        self._alpha = np.array([self.terrain.slope(r.step), self.terrain.slope(r.step - 1)])
+        self._place_segments()
+        r.slip_ref = (fwj[0], float(imp["qp"][-1][0]))
+        r.slip_max = 0.0
+        r.double_support = True
+        r.ds_start, r.ds_impulse, r.ds_index, r.ds_lift = tj, F[w] * dt, len(imp["t"]) - 1, None
+        r.touch_state = (tj, np.concatenate([qm, dqm]))
+        r.touched = True
+        r.done = r.step >= r.steps
+        return False
+
+    def _check_falls(self, r: "_MuJoCoRun") -> None:
+        """Falls visible at the end of the sample, the time limit and the longest step."""
+        d, p, opts, t, h = self.data, self.layout, self.options, r.t, self.h
+        r.proj = p.project_x(d.qpos, d.qvel, r.stance)
+        qe, fe = r.proj[0], r.proj[1]
+        radius = self.contact.foot_radius
+        r.slip_max = max(r.slip_max, abs(float((fe[0] - r.slip_ref[0]) + radius * (qe[0] - r.slip_ref[1]))))
+        r.diag["pen"] = max(r.diag["pen"], float(self._foothold[1] - fe[1]))
+        hip_h = p.hip_height(d.qpos) - self._foothold[1]
+        link = self._link_contact()
+        buried = None
+        if p.scuffing == "ignored" and not r.double_support and not r.on[1 - r.stance]:
+            fw = p.foot_state(d.qpos, d.qvel, 1 - r.stance)
+            if fw[0] - fe[0] > p.strike_min_x and fw[1] < self._ground_height(fw[0]) - _BURIED:
+                buried = fw
+        if r.slip_max > opts.max_slip:
+            r.status, r.reason = (
+                "fall",
+                f"stance foot slipped {1e3 * r.slip_max:.1f} mm (> {1e3 * opts.max_slip:.1f} mm) at t = {t:.4f} s",
+            )
+        elif hip_h < self.hip_min:
+            r.status, r.reason = "fall", f"hip below {self.hip_min:.3f} m (at {hip_h:.3f} m) at t = {t:.4f} s"
+        elif link is not None:
+            r.status, r.reason = "fall", f"{link} touched the ground at t = {t:.4f} s"
+        elif buried is not None:
+            r.status, r.reason = (
+                "fall",
+                f"swing foot inside the ground ahead of strike_min_x = {p.strike_min_x:g} m (scuffing is ignored "
+                f"only behind it) at t = {t:.4f} s",
+            )
+        elif t + h > r.t_max + 1e-12:
+            r.status, r.reason = "t_max", None
+        elif t + h - r.t_step_start > opts.max_step_time:
+            r.status, r.reason = "fall", f"step {r.step} never ended (longer than {opts.max_step_time} s)"
+
+    def _finish(self, r: "_MuJoCoRun", wall: float) -> SimResult:
+        """The result of a finished run: the logs as arrays, MuJoCo's contact diagnostics in ``meta``."""
+        log, imp, sec, diag = r.log, r.imp, r.sec, r.diag
+        diag["slip"].append(r.slip_max)
+        end_time = float(r.t if r.status != "fall" else log["t"][-1])
         slips = diag["slip"]
-        diagnostics = {
+        n = len(log["t"])
+        nq, nu = self.model.n, self.model.n_u
+        X = np.array(log["x"], dtype=float).reshape(n, 2 * nq)
+        K = len(imp["t"])
+        P = len(sec["t"])
+        meta = {
+            "mode": "sampled",
+            **self.common_meta(r, wall),
+            "options": asdict(self.options),
+            "contact": self.contact.as_dict(),
+            "mujoco_steps_per_sample": self.n_sub,
+            "mujoco_version": mujoco.__version__,
+            "torque_limit": self.torque_limit,
+            "compiled_chunks": False,
             "stance_slip_mm": 1e3 * float(max(slips)),
             "stance_slip_per_step_mm": [1e3 * v for v in slips],
             "airborne_ms": 1e3 * diag["airborne"],
@@ -1426,65 +1461,51 @@ class MuJoCoSimulator:
             "max_penetration_mm": 1e3 * diag["pen"],
             "peak_normal_force": diag["fn"],
             "fine_samples": diag["fine"],
-            "samples": len(log["t"]),
+            "samples": n,
         }
-        return self._finish(log, imp, sec, status, reason, end_time, wall0, diagnostics)
-
-    def _finish(self, log, imp, sec, status, reason, end_time, wall0, diagnostics) -> SimResult:
-        n = len(log["t"])
-        nq, nu = self.model.n, self.model.n_u
-        X = np.array(log["x"], dtype=float).reshape(n, 2 * nq)
-        K = len(imp["t"])
-        P = len(sec["t"])
-        arr = lambda v, shape: np.array(v, dtype=float).reshape(shape)  # noqa: E731
-        meta = {
-            "engine": "mujoco",
-            "mode": "sampled",
-            "sample_time": self.h,
-            "controller": self.controller.name,
-            "sensor": type(self.sensor).__name__,
-            "disturbance": type(self.disturbance).__name__,
-            "terrain": type(self.terrain).__name__,
-            "options": asdict(self.options),
-            "contact": self.contact.as_dict(),
-            "hip_min": self.hip_min,
-            "friction_coefficient": self.mu,
-            "mujoco_steps_per_sample": self.n_sub,
-            "mujoco_version": mujoco.__version__,
-            "torque_limit": self.torque_limit,
-            "compiled_chunks": False,
-            "wall_time": time.perf_counter() - wall0,
-            **diagnostics,
-        }
-        extra = {}
-        if "diagnostics" in _RESULT_FIELDS:  # per-sample controller diagnostics, if SimResult has them
-            extra["diagnostics"] = arr(log["d"], (n, self.n_diag))
-            meta["diagnostic_names"] = list(self.diagnostic_names)
-        meta["controller_state_labels"] = list(getattr(self.controller, "state_labels", ()))
         return SimResult(
-            **extra,
-            t=arr(log["t"], (n,)),
+            t=_rows(log["t"], (n,)),
             q=X[:, :nq].copy(),
             dq=X[:, nq:].copy(),
-            torque=arr(log["tau"], (n, nu)),
-            grf=arr(log["grf"], (n, 2)),
+            torque=_rows(log["tau"], (n, nu)),
+            grf=_rows(log["grf"], (n, 2)),
             step=np.array(log["step"], dtype=int).reshape(n),
-            stance_foot=arr(log["foot"], (n, 2)),
-            controller_state=arr(log["z"], (n, self.n_z)),
-            measurement=arr(log["y"], (n, self.sensor.n_y)),
-            impact_t=arr(imp["t"], (K,)),
-            impact_q_minus=arr(imp["qm"], (K, nq)),
-            impact_dq_minus=arr(imp["dqm"], (K, nq)),
-            impact_q_plus=arr(imp["qp"], (K, nq)),
-            impact_dq_plus=arr(imp["dqp"], (K, nq)),
-            impact_impulse=arr(imp["impulse"], (K, 2)),
-            impact_slope=arr(imp["slope"], (K,)),
-            section_t=arr(sec["t"], (P,)),
-            section_x=arr(sec["x"], (P, 2 * nq)),
+            stance_foot=_rows(log["foot"], (n, 2)),
+            controller_state=_rows(log["z"], (n, self.n_z)),
+            measurement=_rows(log["y"], (n, self.sensor.n_y)),
+            diagnostics=_rows(log["d"], (n, self.n_diag)),
+            impact_t=_rows(imp["t"], (K,)),
+            impact_q_minus=_rows(imp["qm"], (K, nq)),
+            impact_dq_minus=_rows(imp["dqm"], (K, nq)),
+            impact_q_plus=_rows(imp["qp"], (K, nq)),
+            impact_dq_plus=_rows(imp["dqp"], (K, nq)),
+            impact_impulse=_rows(imp["impulse"], (K, 2)),
+            impact_slope=_rows(imp["slope"], (K,)),
+            section_t=_rows(sec["t"], (P,)),
+            section_x=_rows(sec["x"], (P, 2 * nq)),
             section_z=np.zeros((P, 0)),
             section_step=np.array(sec["step"], dtype=int).reshape(P),
-            status=status,
-            fall_reason=reason,
+            status=r.status,
+            fall_reason=r.reason,
             end_time=end_time,
             meta=meta,
         )
+
+
+def _rows(values, shape) -> np.ndarray:
+    return np.array(values, dtype=float).reshape(shape)
+
+
+_BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+class _MuJoCoRun:
+    """The state of one MuJoCo run in progress (see :meth:`MuJoCoSimulator._start`): the loop's
+    :class:`~hinfwalk.sim.loop.RunState` plus the feet's contact states and the soft impact in progress."""
+
+    __slots__ = (
+        "steps", "t_max", "wall0", "rng", "stance", "s", "taup", "z", "log", "imp", "sec", "diag", "status", "reason",
+        "t", "k", "step", "t_step_start", "flag", "on", "zero_since", "both_zero_since", "armed", "double_support",
+        "ds_start", "ds_impulse", "ds_index", "ds_lift", "touch_state", "slip_ref", "slip_max", "done", "proj",
+        "touched",
+    )  # fmt: skip

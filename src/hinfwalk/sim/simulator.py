@@ -54,7 +54,7 @@ import copy
 import math
 import time
 from dataclasses import asdict, dataclass
-from typing import Callable, Sequence
+from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -65,6 +65,7 @@ from ..control.base import Controller
 from ..model.interface import HybridBipedModel
 from .disturbances import Disturbance, NoDisturbance
 from .integrators import dopri5_step, integrate_fixed
+from .loop import Engine, ImpactLog, SectionLog
 from .result import SimResult
 from .sensors import JointSensor, Sensor
 from .terrain import FlatGround, Terrain
@@ -255,7 +256,7 @@ def _fall_point_label(name: str) -> str:
     return name.replace("_", " ")
 
 
-class Simulator:
+class Simulator(Engine):
     """A biped, a controller and their environment, built once and run many times.
 
     Parameters
@@ -283,7 +284,21 @@ class Simulator:
         evaluated inside the integrator and its state is reset (``casadi_jump``)
         at the impact instant: the idealized closed loop of the theory, used
         for Poincaré-map certificates. Needs a noise-free, stateless sensor.
+
+    Notes
+    -----
+    :meth:`run` and :meth:`run_batch` are the shared loop of
+    :class:`~hinfwalk.sim.loop.Engine`; this engine advances a run by a chunk
+    of ``options.chunk`` samples per compiled call (all the runs of a batch in
+    one call). Its per-run options of :meth:`run`: ``stop_after_sections``
+    (end the run, as completed, at this many crossings of the Poincaré section
+    ``options.section``: Poincaré maps), ``disturbance`` and ``sensor`` (one of
+    the simulator's structure with other magnitudes, see :meth:`accepts`: no
+    code is generated again).
     """
+
+    engine_name = "rigid"
+    lockstep = True
 
     def __init__(
         self,
@@ -698,181 +713,38 @@ class Simulator:
         return float(np.dot(self.phase_row, x[: self.n]))
 
     # -- one run ---------------------------------------------------------------------
-    def run(
-        self,
-        q0,
-        dq0,
-        *,
-        steps: int = 10,
-        t_max: float | None = None,
-        seed: int = 0,
-        z0=None,
-        progress: Callable[[float, int], None] | None = None,
-        stop_after_sections: int | None = None,
-        disturbance: Disturbance | None = None,
-        sensor: Sensor | None = None,
-    ) -> SimResult:
-        """Simulate from ``(q0, dq0)`` until ``steps`` impacts, ``t_max`` or a fall.
-
-        Parameters
-        ----------
-        q0, dq0 : array_like (n,)
-            Initial state (single support, stance foot at the origin).
-        steps : int
-            Number of impacts after which the run is complete (>= 0).
-        t_max : float, optional
-            Time limit (s); default ``2 * steps + 2``.
-        seed : int
-            Seed of the sensor-noise generator (same seed, same result).
-        z0 : array_like, optional
-            Initial controller state; default ``controller.initial_state``.
-        progress : callable, optional
-            Called as ``progress(t, steps_done)`` after each chunk.
-        stop_after_sections : int, optional
-            End the run (as completed) at this many crossings of the Poincaré
-            section (``options.section``); used for Poincaré maps.
-        disturbance, sensor : optional
-            Replace the simulator's disturbance or sensor for this run by one
-            of the same structure (other magnitudes, see :meth:`accepts`):
-            no code is generated again.
-
-        Returns
-        -------
-        SimResult
-        """
-        run = self._start(
-            q0,
-            dq0,
-            steps=steps,
-            t_max=t_max,
-            seed=seed,
-            z0=z0,
-            stop_after_sections=stop_after_sections,
-            disturbance=disturbance,
-            sensor=sensor,
-        )
-        N = int(self.options.chunk)
-        while run.status is None:
-            if self._chunk is not None:
-                acc0, noise, flag = self._chunk_inputs(run)
-                acc_out, outs = self._chunk(acc0, noise, flag, run.alpha, self.h, run.p)
-                self._advance([run], acc0[:, None], acc_out.reshape(self.n_acc, 1, N), outs.reshape(self._n_out, 1, N))
-            else:
-                acc0, acc_out, outs = self._python_sample(run)
-                self._advance([run], acc0[:, None], acc_out[:, None, :], outs[:, None, :])
-            if progress is not None:
-                progress(run.t, run.step)
-        return self._finish(run, time.perf_counter() - run.wall0)
-
-    def run_batch(
-        self,
-        q0,
-        dq0,
-        *,
-        steps: int = 10,
-        t_max: float | None = None,
-        seeds: Sequence[int] | None = None,
-        z0=None,
-        disturbances: Sequence[Disturbance] | None = None,
-        sensors: Sequence[Sensor] | None = None,
-        progress: Callable[[int, int], None] | None = None,
-    ) -> list[SimResult]:
-        """Simulate many runs in lockstep, one compiled call per chunk for all of them.
-
-        Each run is exactly what :meth:`run` gives with the same arguments
-        (same samples, same events, same result, bit for bit); only the
-        Python cost per chunk is shared (the tests of every sample are done
-        for all runs at once). A run that ends leaves the batch.
-
-        Parameters
-        ----------
-        q0, dq0 : array_like (B, n) or (n,)
-            Initial states (one row per run; a single row is repeated).
-        steps, t_max :
-            As for :meth:`run`, common to every run.
-        seeds : sequence of int, optional
-            Noise seed of each run (default 0 for all).
-        z0 : array_like (B, n_z), optional
-            Initial controller states.
-        disturbances, sensors : sequence, optional
-            One per run, each of the simulator's structure (other magnitudes).
-        progress : callable, optional
-            Called as ``progress(finished, B)`` after each chunk.
-
-        Returns
-        -------
-        list of SimResult
-            In the order of the inputs; ``meta["batch_size"]`` is B and
-            ``meta["wall_time"]`` each run's share of the batch's wall time.
-        """
+    def _check_batch(self) -> None:
         if self._chunk is None:
             raise ValueError(
                 "run_batch needs a controller with a CasADi form (casadi_update); call run() for each initial state"
             )
-        q0 = np.asarray(q0, dtype=float)
-        dq0 = np.asarray(dq0, dtype=float)
-        lengths = [len(x) for x in (seeds, disturbances, sensors) if x is not None]
-        if q0.ndim == 2:
-            lengths.append(q0.shape[0])
-        if dq0.ndim == 2:
-            lengths.append(dq0.shape[0])
-        if z0 is not None and np.ndim(z0) == 2:
-            lengths.append(np.shape(z0)[0])
-        if not lengths:
-            raise ValueError(
-                "run_batch needs several runs: give q0/dq0 of shape (B, n), or seeds, disturbances or sensors of length B"
-            )
-        B = lengths[0]
-        if any(k != B for k in lengths):
-            raise ValueError(
-                f"run_batch: the per-run inputs have different lengths {sorted(set(lengths))}; give one entry per run"
-            )
-        if B < 1:
-            raise ValueError("run_batch needs at least one run")
 
-        def row(a, i):
-            return a[i] if a is not None and np.ndim(a) == 2 else a
-
-        wall0 = time.perf_counter()
-        runs = [
-            self._start(
-                row(q0, i),
-                row(dq0, i),
-                steps=steps,
-                t_max=t_max,
-                seed=0 if seeds is None else int(seeds[i]),
-                z0=row(None if z0 is None else np.asarray(z0, dtype=float), i),
-                stop_after_sections=None,
-                disturbance=None if disturbances is None else disturbances[i],
-                sensor=None if sensors is None else sensors[i],
-            )
-            for i in range(B)
-        ]
+    def _advance(self, runs: list, batch: bool) -> None:
+        """One chunk of samples for each run: compiled (one call for all the runs of a batch) or a Python sample."""
         N = int(self.options.chunk)
-        while True:
-            active = [r for r in runs if r.status is None]
-            if not active:
-                break
-            k = len(active)
-            inputs = [self._chunk_inputs(r) for r in active]
-            A = np.stack([a for a, _, _ in inputs], axis=1)
-            W = np.concatenate([w for _, w, _ in inputs], axis=1) if self.n_noise else np.zeros((0, N * k))
-            F = np.array([f for _, _, f in inputs], dtype=float)
-            AL = np.stack([r.alpha for r in active], axis=1)
-            P = np.stack([r.p for r in active], axis=1) if self.n_p else np.zeros((0, k))
-            # the finished runs' slots are dropped: a map over the active runs only
-            acc_out, outs = self._batch_chunk(k)(A, W, F, AL, np.full(k, self.h), P)
-            # column i N + j of the mapped outputs is sample j of active run i
-            acc_out = np.asarray(acc_out).reshape(self.n_acc, k, N)
-            outs = np.asarray(outs).reshape(self._n_out, k, N)
-            self._advance(active, A, acc_out, outs)
-            if progress is not None:
-                progress(sum(r.status is not None for r in runs), B)
-        share = (time.perf_counter() - wall0) / B
-        results = [self._finish(r, share) for r in runs]
-        for res in results:
-            res.meta["batch_size"] = B
-        return results
+        if not batch:
+            (run,) = runs
+            if self._chunk is not None:
+                acc0, noise, flag = self._chunk_inputs(run)
+                acc_out, outs = self._chunk(acc0, noise, flag, run.alpha, self.h, run.p)
+                self._accept([run], acc0[:, None], acc_out.reshape(self.n_acc, 1, N), outs.reshape(self._n_out, 1, N))
+            else:
+                acc0, acc_out, outs = self._python_sample(run)
+                self._accept([run], acc0[:, None], acc_out[:, None, :], outs[:, None, :])
+            return
+        k = len(runs)
+        inputs = [self._chunk_inputs(r) for r in runs]
+        A = np.stack([a for a, _, _ in inputs], axis=1)
+        W = np.concatenate([w for _, w, _ in inputs], axis=1) if self.n_noise else np.zeros((0, N * k))
+        F = np.array([f for _, _, f in inputs], dtype=float)
+        AL = np.stack([r.alpha for r in runs], axis=1)
+        P = np.stack([r.p for r in runs], axis=1) if self.n_p else np.zeros((0, k))
+        # the finished runs' slots are dropped: a map over the active runs only
+        acc_out, outs = self._batch_chunk(k)(A, W, F, AL, np.full(k, self.h), P)
+        # column i N + j of the mapped outputs is sample j of active run i
+        acc_out = np.asarray(acc_out).reshape(self.n_acc, k, N)
+        outs = np.asarray(outs).reshape(self._n_out, k, N)
+        self._accept(runs, A, acc_out, outs)
 
     def _batch_chunk(self, B: int) -> FastFunction:
         fast = self._batch_cache.get(B)
@@ -881,7 +753,9 @@ class Simulator:
         return fast
 
     # -- the pieces of a run -----------------------------------------------------------------
-    def _start(self, q0, dq0, *, steps, t_max, seed, z0, stop_after_sections, disturbance, sensor) -> "_Run":
+    def _start(
+        self, q0, dq0, *, steps, t_max, seed, z0, stop_after_sections=None, disturbance=None, sensor=None
+    ) -> "_Run":
         n = self.n
         q0 = as_vector(q0, "q0", n)
         dq0 = as_vector(dq0, "dq0", n)
@@ -923,8 +797,8 @@ class Simulator:
             r.clearance = float(self._quantities(0.0, self._X(r), r.taup, r.alpha, r.p)[_Layout.CLEARANCE])
         r.log = _Log(self.layout)
         r.violations = {"stance_pull": 0, "stance_slip": 0, "impact_impulse": 0, "impact_lift_off": 0}
-        r.impacts = _ImpactLog(n)
-        r.sections = _SectionLog(2 * n, self.n_z)
+        r.impacts = ImpactLog(n)
+        r.sections = SectionLog(2 * n, self.n_z)
         r.n_refined = 0
         r.n_tol_fail = 0
         r.status, r.reason = None, None
@@ -960,7 +834,7 @@ class Simulator:
         outs = np.concatenate([tau_k, grf_k, [err], quant_end, np.atleast_1d(y), np.full(lay.n_d, np.nan)])[:, None]
         return acc0, acc_out, outs
 
-    def _advance(self, runs: list, acc0: np.ndarray, acc_out: np.ndarray, outs: np.ndarray) -> None:
+    def _accept(self, runs: list, acc0: np.ndarray, acc_out: np.ndarray, outs: np.ndarray) -> None:
         """Accept each run's computed samples up to the first that needs attention, and handle that one.
 
         ``acc0`` (n_acc, B) are the runs' packed states at the chunk's start,
@@ -1225,32 +1099,16 @@ class Simulator:
         arrays = r.log.arrays()
         meta = {
             "mode": self.mode,
-            "robot": getattr(self.model, "name", type(self.model).__name__),
-            "n": self.n,
-            "phase_row": self.phase_row.tolist(),
-            "coordinate_labels": list(getattr(self.model, "coordinate_labels", ())),
-            "torque_labels": list(getattr(self.model, "torque_labels", ())),
-            "engine": "rigid",
-            "weight": _weight(self.model),
-            "sample_time": self.h,
-            "controller": self.controller.name,
-            "sensor": type(r.sensor).__name__,
-            "disturbance": type(r.disturbance).__name__,
-            "terrain": type(self.terrain).__name__,
+            **self.common_meta(r, wall),
             "options": asdict(self.options),
-            "hip_min": self.hip_min,
-            "friction_coefficient": self.mu,
             "contact": self.options.contact,
             "scuffing": self.scuffing,
             "contact_violations": dict(r.violations),
-            "diagnostic_names": list(self.diagnostic_names),
-            "controller_state_labels": list(getattr(self.controller, "state_labels", ())),
             "plant_substeps_per_sample": self.n_sub,
             "compiled": bool(getattr(self, "compiled", False)),
             "refined_samples": r.n_refined,
             "tolerance_failures": r.n_tol_fail,
             "compiled_chunks": self._chunk is not None,
-            "wall_time": wall,
         }
         return SimResult(
             **arrays,
@@ -1271,30 +1129,6 @@ class _Run:
         "t_step_start", "flag", "alpha", "foot", "clearance", "log", "violations", "impacts", "sections",
         "n_refined", "n_tol_fail", "status", "reason",
     )  # fmt: skip
-
-
-class _SectionLog:
-    def __init__(self, n_x: int, n_z: int):
-        self.n_x = n_x
-        self.n_z = n_z
-        self.rows = []
-
-    def add(self, t, x, z, step):
-        self.rows.append(
-            (float(t), np.array(x, dtype=float), None if z is None else np.array(z, dtype=float), int(step))
-        )
-
-    def arrays(self) -> dict:
-        k = len(self.rows)
-        has_z = k > 0 and self.rows[0][2] is not None
-        return {
-            "section_t": np.array([r[0] for r in self.rows], dtype=float),
-            "section_x": np.array([r[1] for r in self.rows], dtype=float).reshape(k, self.n_x),
-            "section_z": np.array([r[2] for r in self.rows], dtype=float).reshape(k, self.n_z)
-            if has_z
-            else np.zeros((k, 0)),
-            "section_step": np.array([r[3] for r in self.rows], dtype=int),
-        }
 
 
 class _Log:
@@ -1351,30 +1185,6 @@ class _Log:
             "controller_state": acc[lay.z].T.copy(),
             "measurement": out[lay.out_y].T.copy(),
             "diagnostics": out[lay.out_diag].T.copy(),
-        }
-
-
-class _ImpactLog:
-    def __init__(self, n: int):
-        self.n = n
-        self.rows = []
-
-    def add(self, t, qm, dqm, qp, dqp, impulse, slope):
-        self.rows.append(
-            (float(t), np.array(qm), np.array(dqm), np.array(qp), np.array(dqp), np.array(impulse), float(slope))
-        )
-
-    def arrays(self) -> dict:
-        k, n = len(self.rows), self.n
-        col = lambda j, shape: np.array([r[j] for r in self.rows], dtype=float).reshape((k, *shape))  # noqa: E731
-        return {
-            "impact_t": col(0, ()),
-            "impact_q_minus": col(1, (n,)),
-            "impact_dq_minus": col(2, (n,)),
-            "impact_q_plus": col(3, (n,)),
-            "impact_dq_plus": col(4, (n,)),
-            "impact_impulse": col(5, (2,)),
-            "impact_slope": col(6, ()),
         }
 
 
@@ -1480,11 +1290,3 @@ class _PlantOnly(Simulator):
 
     def _symbolic_parts(self, p):
         return self.disturbance, None
-
-
-def _weight(model) -> float | None:
-    """m g of the model (N), for the results' stance-force summary; None if the model does not say."""
-    try:
-        return float(model.total_mass) * float(model.gravity)
-    except (AttributeError, TypeError, ValueError):
-        return None
