@@ -92,3 +92,19 @@ class TestEngineContract:
             sim.run(q0[:2], dq0, steps=1)
         with pytest.raises(ValueError, match="different lengths"):
             sim.run_batch(np.stack([q0, q0]), np.stack([dq0, dq0, dq0]), steps=1)
+
+    def test_the_estimate_is_a_run_option(self, engine, gait):
+        """An observer's initial estimate given to the run is the controller built with it, bit for bit."""
+        from hinfwalk.control.config import controller_config
+        from hinfwalk.control.registry import build_controller
+
+        config = controller_config("hinf_output_feedback", gait, "paper")
+        q0, dq0 = gait.initial_state()
+        estimate = np.concatenate([q0, 1.1 * dq0])
+        built = build_controller(gait, config, initial_estimate=estimate)
+        nominal = hw.controller(gait, "hinf_output_feedback", variant="paper")
+        a = hw.simulate(built, (q0, dq0), steps=1, engine=engine)
+        b = hw.simulate(nominal, (q0, dq0), steps=1, engine=engine, estimate=estimate)
+        c = hw.simulate(nominal, (q0, dq0), steps=1, engine=engine)
+        _same(a, b)
+        assert not np.array_equal(a.controller_state[0], c.controller_state[0])

@@ -120,8 +120,24 @@ class Controller(ABC):
         """The internal state on the nominal orbit at phase ``theta`` (default: zeros)."""
         return np.zeros(int(self.n_state))
 
-    def initial_state(self, t0: float, y0: np.ndarray) -> np.ndarray:
-        """Internal state at the first sample, from the first measurement."""
+    def initial_state(self, t0: float, y0: np.ndarray, estimate: np.ndarray | None = None) -> np.ndarray:
+        """Internal state at the first sample, from the first measurement.
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample (s).
+        y0 : array (n_y,)
+            The first measurement.
+        estimate : array (2n,), optional
+            An observer-based controller's initial state estimate (rad, rad/s) for this run
+            (default: the one it was built with, the nominal post-impact state); the other
+            controllers ignore it.
+
+        Returns
+        -------
+        array (n_state,)
+        """
         return np.zeros(self.n_state)
 
     def casadi_update(self) -> ca.Function | None:

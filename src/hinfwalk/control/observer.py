@@ -302,11 +302,29 @@ class ObserverBasedController(Controller):
             z.append([1.0])
         return np.concatenate(z)
 
-    def initial_state(self, t0, y0):
+    def initial_state(self, t0, y0, estimate=None):
+        """The estimate (this run's ``estimate``, else the controller's ``initial_estimate``), a zero
+        disturbance estimate, a zero phase clock and the blend state of the estimate (y0 is not used:
+        the measured start, if any, happens in the first sampled update).
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample (s).
+        y0 : array (n_y,) or None
+            The first measurement (not used).
+        estimate : array (2n,), optional
+            The initial state estimate (rad, rad/s).
+
+        Returns
+        -------
+        array (n_state,)
+        """
         n = self.model.n
-        z = [self.initial_estimate, np.zeros(self._nd), [0.0]]
+        xhat = self.initial_estimate if estimate is None else np.asarray(estimate, dtype=float).reshape(2 * n)
+        z = [xhat, np.zeros(self._nd), [0.0]]
         if self.blend is not None:
-            z.append(self.blend.state_numeric(self.initial_estimate[:n], self.initial_estimate[n:]))
+            z.append(self.blend.state_numeric(xhat[:n], xhat[n:]))
         if self._started:
             z.append([0.0])  # the first sampled update takes the positions from the measurement (casadi_update)
         return np.concatenate(z)

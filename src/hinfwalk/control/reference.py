@@ -112,7 +112,22 @@ class FullStateBlend:
             parts += [q, dq]
         return np.concatenate(parts)
 
-    def initial_state(self, t0, y0):
+    def initial_state(self, t0, y0, estimate=None):
+        """The blend state from the first measurement (and that measurement, if the reference remembers it).
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample (s).
+        y0 : array (2n,)
+            The first measurement (q, dq).
+        estimate : array, optional
+            Ignored (a full-state controller has no estimate).
+
+        Returns
+        -------
+        array (n_state,)
+        """
         if self.blend is None:
             return np.zeros(0)
         y0 = np.asarray(y0, dtype=float)

@@ -414,8 +414,33 @@ class LibraryController(Controller):
             )
         return self
 
-    def initial_state(self, t0, y0) -> np.ndarray:
-        """``<name>_init`` from the first measurement; returns the library's initial state (n_state,)."""
+    def initial_state(self, t0, y0, estimate=None) -> np.ndarray:
+        """``<name>_init`` from the first measurement; returns the library's initial state (n_state,).
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample (s).
+        y0 : array (n_y,)
+            The first measurement.
+        estimate : None
+            Must be None: the library starts from the estimate it was exported with (give the
+            run a ``z0`` to start elsewhere).
+
+        Returns
+        -------
+        array (n_state,)
+
+        Raises
+        ------
+        ValueError
+            If ``estimate`` is given, or the library's init fails.
+        """
+        if estimate is not None:
+            raise ValueError(
+                f"{self.library.name}: an exported controller starts from its exported estimate; "
+                "give the run a z0 (the library's state) instead of an estimate"
+            )
         status = self._instance.init(t0, y0, None, self.config)
         if status != 0:
             raise ValueError(f"{self.library.name}_init from the first measurement: {self.library.status_name(status)}")

@@ -19,7 +19,7 @@ from ..control.base import Controller
 from ..control.registry import build_controller
 from ..control.synthesis import Syntheses
 from ..gait.gait import Gait, load
-from ..sim import SimOptions, SimResult, Simulator
+from ..sim import SimOptions, SimResult
 from ..sim.disturbances import (
     CompositeDisturbance,
     HipForce,
@@ -29,6 +29,7 @@ from ..sim.disturbances import (
     MeasurementBias,
     MeasurementSine,
 )
+from ..sim.engines import simulator
 from ..sim.sensors import IMUSensor, JointSensor
 from ..sim.terrain import FlatGround, SlopeSequence
 from .metrics import run_metrics
@@ -242,27 +243,9 @@ def run_scenario(
     """
     if designs is None:
         designs = Syntheses(scenario_gait(scenario))
-    if scenario.engine == "mujoco":
-        run = run_scenario_mujoco(scenario, designs, progress=progress)
-        _describe(run, scenario, designs.gait.model, "mujoco")
-        return run
-    ctrl, sensor, dist, terrain, q0, dq0 = build(scenario, designs)
-    opts = options if options is not None else scenario_options(scenario)
-    sim = Simulator(
-        plant_model(scenario, designs.gait),
-        ctrl,
-        sample_time=scenario.sample_time,
-        sensor=sensor,
-        disturbance=dist,
-        terrain=terrain,
-        options=opts,
-        mode=scenario.mode,
-    )
-    res = sim.run(
-        q0, dq0, steps=scenario.steps, seed=scenario.seed, progress=progress, t_max=3.0 * scenario.steps + 2.0
-    )
-    run = ScenarioRun(scenario=scenario, result=res, metrics=run_metrics(res, designs.gait), controller=ctrl)
-    _describe(run, scenario, designs.gait.model, "rigid")
+    engine_options = {"options": options} if scenario.engine == "rigid" else {}
+    run = _run_on_engine(scenario.engine, scenario, designs, progress, **engine_options)
+    _describe(run, scenario, designs.gait.model, scenario.engine)
     return run
 
 
@@ -305,19 +288,44 @@ def run_scenario_mujoco(
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if designs is None:
+        designs = Syntheses(scenario_gait(scenario))
+    return _run_on_engine("mujoco", scenario, designs, progress, contact=contact, options=options)
+
+
+def _run_on_engine(engine: str, scenario: Scenario, designs: Syntheses, progress, **engine_options) -> ScenarioRun:
+    """Build the scenario's closed loop, simulate it on ``engine`` (chosen in the sim stage) and measure it."""
+    ctrl, sensor, dist, terrain, q0, dq0 = build(scenario, designs)
+    settings = {"sample_time": scenario.sample_time, "sensor": sensor, "disturbance": dist, "terrain": terrain}
+    settings.update((_mujoco_settings if engine == "mujoco" else _rigid_settings)(scenario, ctrl, **engine_options))
+    sim = simulator(ctrl, engine=engine, model=plant_model(scenario, designs.gait), **settings)
+    res = sim.run(
+        q0, dq0, steps=scenario.steps, seed=scenario.seed, progress=progress, t_max=3.0 * scenario.steps + 2.0
+    )
+    return ScenarioRun(scenario=scenario, result=res, metrics=run_metrics(res, designs.gait), controller=ctrl)
+
+
+def _rigid_settings(scenario: Scenario, ctrl, options: SimOptions | None = None) -> dict:
+    """The rigid engine's settings of a scenario: its options (default :func:`scenario_options`) and mode."""
+    return {"options": options if options is not None else scenario_options(scenario), "mode": scenario.mode}
+
+
+def _mujoco_settings(scenario: Scenario, ctrl, contact=None, options=None) -> dict:
+    """MuJoCo's settings of a scenario: the contact (the scenario's ground friction), detection options, motor range.
+
+    The motors get a control range only if the controller has a numeric ``torque_limit``.
+    """
     if scenario.mode != "sampled":
         raise ValueError(
-            f"scenario.mode must be 'sampled' on MuJoCo (the continuous-time loop has no MuJoCo counterpart); got {scenario.mode!r}"
+            "scenario.mode must be 'sampled' on MuJoCo (the continuous-time loop has no MuJoCo counterpart); "
+            f"got {scenario.mode!r}"
         )
     if getattr(scenario, "contact", "unilateral") == "pinned":
         raise ValueError(
             "scenario.contact = 'pinned' has no MuJoCo counterpart (MuJoCo's contacts are unilateral); use 'unilateral'"
         )
-    from ..sim.mujoco import ContactSettings, MuJoCoOptions, MuJoCoSimulator  # MuJoCo only when asked for
+    from ..sim.mujoco import ContactSettings, MuJoCoOptions  # MuJoCo only when asked for
 
-    if designs is None:
-        designs = Syntheses(scenario_gait(scenario))
-    ctrl, sensor, dist, terrain, q0, dq0 = build(scenario, designs)
     mu = getattr(getattr(scenario, "terrain", None), "friction_coefficient", None)
     if contact is None:
         contact = ContactSettings(friction=float(mu)) if mu is not None else ContactSettings()
@@ -326,22 +334,11 @@ def run_scenario_mujoco(
         limits.check_ground(contact.friction)
     limit = getattr(ctrl, "torque_limit", None)
     limit = float(limit) if isinstance(limit, (int, float)) and not isinstance(limit, bool) and limit > 0 else None
-    plant = plant_model(scenario, designs.gait)
-    sim = MuJoCoSimulator(
-        plant,
-        ctrl,
-        sample_time=scenario.sample_time,
-        sensor=sensor,
-        disturbance=dist,
-        terrain=terrain,
-        contact=contact,
-        options=options if options is not None else MuJoCoOptions(max_step_time=3.0),
-        torque_limit=limit,
-    )
-    res = sim.run(
-        q0, dq0, steps=scenario.steps, seed=scenario.seed, progress=progress, t_max=3.0 * scenario.steps + 2.0
-    )
-    return ScenarioRun(scenario=scenario, result=res, metrics=run_metrics(res, designs.gait), controller=ctrl)
+    return {
+        "contact": contact,
+        "options": options if options is not None else MuJoCoOptions(max_step_time=3.0),
+        "torque_limit": limit,
+    }
 
 
 def _describe(run: ScenarioRun, scenario: Scenario, model, engine: str) -> None:

@@ -98,6 +98,7 @@ def simulate(
     seed: int = 0,
     z0=None,
     progress: Callable[[float, int], None] | None = None,
+    estimate=None,
     **settings,
 ):
     """Simulate the closed loop of ``controller`` from ``initial_state`` for ``steps`` steps (or until a fall).
@@ -123,6 +124,9 @@ def simulate(
         The controller's initial state (default: its ``initial_state`` from the first measurement).
     progress : callable, optional
         ``progress(t, steps_done)``.
+    estimate : array (2n,), optional
+        An observer-based controller's initial state estimate (rad, rad/s) for this run
+        (default: the one it was built with, the nominal post-impact state).
     **settings
         The engine's settings (:func:`simulator`): ``sample_time``, ``sensor``,
         ``disturbance``, ``terrain``, ``options``, ...
@@ -151,4 +155,5 @@ def simulate(
         seed=seed,
         z0=z0,
         progress=progress,
+        **({} if estimate is None else {"estimate": estimate}),
     )

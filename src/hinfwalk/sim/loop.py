@@ -56,7 +56,7 @@ import numpy as np
 
 from .result import SimResult
 
-__all__ = ["Engine", "RunState", "ImpactLog", "SectionLog"]
+__all__ = ["Engine", "RunState", "ImpactLog", "SectionLog", "estimate_keyword"]
 
 
 class RunState:
@@ -145,8 +145,10 @@ class Engine(ABC):
         progress : callable, optional
             Called as ``progress(t, steps_done)`` after each advance of the engine.
         **run_options
-            The engine's own per-run options (the rigid engine: ``stop_after_sections``,
-            ``disturbance``, ``sensor``).
+            ``estimate`` (array (2n,): an observer-based controller's initial state estimate
+            for this run, default the one it was built with; both engines), and the engine's
+            own per-run options (the rigid engine: ``stop_after_sections``, ``disturbance``,
+            ``sensor``).
 
         Returns
         -------
@@ -301,6 +303,22 @@ class Engine(ABC):
             "controller_state_labels": list(getattr(self.controller, "state_labels", ())),
             "wall_time": wall,
         }
+
+
+def estimate_keyword(estimate) -> dict:
+    """``{"estimate": estimate}`` for ``Controller.initial_state``, or nothing when there is none.
+
+    Parameters
+    ----------
+    estimate : array (2n,) or None
+        A run's initial state estimate (observer-based controllers).
+
+    Returns
+    -------
+    dict
+        Empty for None, so that a controller whose ``initial_state`` predates the keyword still works.
+    """
+    return {} if estimate is None else {"estimate": np.asarray(estimate, dtype=float)}
 
 
 def _own(run, name: str, default):

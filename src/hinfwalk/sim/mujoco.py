@@ -122,6 +122,7 @@ from ..model.description import RobotDescription
 from ..model.parameters import BipedParameters
 from .disturbances import CompositeDisturbance, Disturbance, NoDisturbance
 from .loop import Engine
+from .loop import estimate_keyword as _estimate
 from .result import SimResult
 from .sensors import JointSensor, Sensor
 from .simulator import offset_expr_at
@@ -1048,7 +1049,7 @@ class MuJoCoSimulator(Engine):
 
     # -- one run ---------------------------------------------------------------------------
     # -- one run: the shared loop's three methods (hinfwalk.sim.loop) ------------------------
-    def _start(self, q0, dq0, *, steps: int, t_max: float | None, seed: int, z0) -> "_MuJoCoRun":
+    def _start(self, q0, dq0, *, steps: int, t_max: float | None, seed: int, z0, estimate=None) -> "_MuJoCoRun":
         """A run from ``(q0, dq0)``: stance foot at the origin, MuJoCo leg 0 on the ground."""
         n = self.model.n
         q0 = as_vector(q0, "q0", n)
@@ -1078,7 +1079,9 @@ class MuJoCoSimulator(Engine):
         r.taup = np.zeros(self.model.n_u)
         if z0 is None:
             y0, _ = self._sensor(0.0, x, r.taup, r.s, np.zeros(self.n_noise), 0.0, self._offset(0.0))
-            r.z = np.asarray(self.controller.initial_state(0.0, np.atleast_1d(y0)), dtype=float).reshape(self.n_z)
+            r.z = np.asarray(
+                self.controller.initial_state(0.0, np.atleast_1d(y0), **_estimate(estimate)), dtype=float
+            ).reshape(self.n_z)
         else:
             r.z = as_vector(z0, "z0", self.n_z)
         r.log = {k: [] for k in ("t", "x", "tau", "grf", "step", "foot", "z", "y", "d")}

@@ -66,6 +66,7 @@ from ..model.interface import HybridBipedModel
 from .disturbances import Disturbance, NoDisturbance
 from .integrators import dopri5_step, integrate_fixed
 from .loop import Engine, ImpactLog, SectionLog
+from .loop import estimate_keyword as _estimate
 from .result import SimResult
 from .sensors import JointSensor, Sensor
 from .terrain import FlatGround, Terrain
@@ -754,7 +755,7 @@ class Simulator(Engine):
 
     # -- the pieces of a run -----------------------------------------------------------------
     def _start(
-        self, q0, dq0, *, steps, t_max, seed, z0, stop_after_sections=None, disturbance=None, sensor=None
+        self, q0, dq0, *, steps, t_max, seed, z0, stop_after_sections=None, disturbance=None, sensor=None, estimate=None
     ) -> "_Run":
         n = self.n
         q0 = as_vector(q0, "q0", n)
@@ -781,7 +782,9 @@ class Simulator(Engine):
         r.taup = np.zeros(self.n_u)
         if z0 is None:
             y0, _ = self._sensor(0.0, r.x, r.taup, r.s, np.zeros(self.n_noise), 0.0, self._offset(0.0, r.p), r.p)
-            r.z = np.asarray(self.controller.initial_state(0.0, np.atleast_1d(y0)), dtype=float).reshape(self.n_z)
+            r.z = np.asarray(
+                self.controller.initial_state(0.0, np.atleast_1d(y0), **_estimate(estimate)), dtype=float
+            ).reshape(self.n_z)
         else:
             r.z = as_vector(z0, "z0", self.n_z)
         r.t = 0.0

@@ -62,7 +62,6 @@ cases of its task, ``simulator_reused`` whether its simulator existed before.
 from __future__ import annotations
 
 import contextlib
-import copy
 import hashlib
 import json
 import os
@@ -352,9 +351,7 @@ def _initial_z(ctrl, estimate):
     known = _INITIAL_Z.setdefault(ctrl, {})  # keyed by the controller object itself (weakly): never by a reusable id
     z = known.get(estimate.tobytes())
     if z is None:
-        c = copy.copy(ctrl)
-        c.initial_estimate = estimate
-        z = known[estimate.tobytes()] = np.asarray(c.initial_state(0.0, None), dtype=float)
+        z = known[estimate.tobytes()] = np.asarray(ctrl.initial_state(0.0, None, estimate=estimate), dtype=float)
         if len(known) > 256:
             known.pop(next(iter(known)))
     return z.copy()
