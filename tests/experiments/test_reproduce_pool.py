@@ -237,24 +237,28 @@ def test_figures_are_drawn_again_only_when_their_inputs_change(tmp_path):
     assert f.files["c"].startswith("FAILED: ZeroDivisionError") and not f.fresh("c", [])
 
 
-def test_the_syntheses_are_pickled_and_reused(tmp_path, monkeypatch):
+def test_the_synthesis_stage_reads_the_one_design_store(tmp_path, monkeypatch):
+    """reproduce keeps no designs of its own: its stage reports the designs of the one cache and its store."""
     from hinfwalk.control.synthesis import Syntheses
     from hinfwalk.experiments.runner import load_gait
 
+    monkeypatch.setenv("HINFWALK_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("HINFWALK_DESIGN_CACHE", raising=False)
     gait = load_gait(R.GAIT)
     one = R._design_specs(gait)[:1]
     monkeypatch.setattr(R, "_design_specs", lambda gait: one)
     events = []
-    s = R._Syntheses(gait, tmp_path, False, R._Progress(lambda *a: events.append(a[3])))
+    (tmp_path / "synthesis").mkdir()
+    (tmp_path / "synthesis" / "designs-old.pkl").write_bytes(b"an earlier version's per-run pickle")
+    s = R._Syntheses(gait, tmp_path / "synthesis", False, R._Progress(lambda *a: events.append(a[3])))
     d = s.get()
-    assert isinstance(d, Syntheses) and s.pickle_path.exists()
+    assert isinstance(d, Syntheses)
     assert [e.event for e in events] == ["start", "item", "end"] and events[-1].done == events[-1].total == 1
-    events.clear()
-    again = R._Syntheses(gait, tmp_path, False, R._Progress(lambda *a: events.append(a[3]))).get()
-    assert [(e.event, e.cached) for e in events] == [("start", True), ("end", True)]
+    assert not list((tmp_path / "synthesis").glob("*.pkl"))  # the old pickle is gone, none written
+    stored = sorted((tmp_path / "cache" / "designs").glob("output_feedback-*.pkl"))
+    assert len(stored) == 1
+    mtime = stored[0].stat().st_mtime_ns
+    again = R._Syntheses(gait, tmp_path / "synthesis", True, R._Progress(lambda *a: None)).get()
     ((label, spec, _),) = one
     assert again.output_feedback(spec).P.eigenvalues.tolist() == d.output_feedback(spec).P.eigenvalues.tolist()
-    # force: synthesized again
-    events.clear()
-    R._Syntheses(gait, tmp_path, True, R._Progress(lambda *a: events.append(a[3]))).get()
-    assert [e.event for e in events] == ["start", "item", "end"]
+    assert stored[0].stat().st_mtime_ns == mtime  # read from the store, not synthesized again

@@ -869,7 +869,6 @@ def reproduce(
     gait = load_gait(GAIT)
     synth = _Syntheses(gait, out / "cache" / "synthesis", force, prog)
     specs = {v: controller_config("hinf_output_feedback", gait, v) for v in VARIANTS_RUN}
-    paper_spec, robust_spec = specs["paper"], specs["robust"]
 
     # ---- every task: runs, robustness measurements, certificates, gamma searches --------------
     # The pool takes them in this order: the longest first (validation, then the certificates, whose
@@ -877,6 +876,77 @@ def reproduce(
     # pinned-contact runs after all the unilateral ones (they share the compiled code: by then it is
     # in the compile cache instead of being compiled by one worker while the other waits for it); the
     # gamma searches (no C) last, to fill the gaps.
+    plan = _plan_tasks(specs, validation)
+    tasks = plan.tasks
+
+    # the figures that need the designs themselves: drawn again only if their inputs changed
+    fig_dir = out / "cache" / "figures"
+    figs = _Figures(out, fig_dir, force, prog, total=0)
+    design_figures = {
+        "fig03_riccati_eigenvalues": synth.digest,
+        "fig03b_riccati_eigenvalues_robust": synth.digest,
+        "fig_gains_near_impact": synth.digest,
+    }
+    if synth.cached_summary() is None or not all(figs.fresh(k, v) for k, v in design_figures.items()):
+        synth.get()  # the synthesis stage before the runs, as the user expects it
+    synthesis_summary = synth.summary()
+
+    t, s0 = time.perf_counter(), synth.seconds
+    results, loaded = _run_tasks(
+        tasks,
+        lambda needed: synth.get() if needed else synth.report_reused(),
+        runs_dir,
+        cache,
+        n_workers,
+        prog,
+        "runs and measurements",
+    )
+    timings["runs_and_measurements"] = (
+        time.perf_counter() - t - (synth.seconds - s0)
+    )  # without a synthesis the tasks asked for
+    timings["synthesis"] = synth.seconds  # 0 when the designs were not needed (everything they feed was cached)
+    t = time.perf_counter()
+    runs = _load_runs(tasks, loaded, runs_dir)
+    timings["loading_runs"] = time.perf_counter() - t
+
+    # ---- figures and animations -------------------------------------------------------------------
+    figure_files, gifs = _draw_figures(gait, synth, plan, runs, runs_dir, figs, prog, animations, timings)
+
+    # ---- summary and report ---------------------------------------------------------------------
+    t = time.perf_counter()
+    summary = _summary(gait, plan, runs, results, synthesis_summary, specs, figure_files, gifs, timings)
+    summary["acceptance"] = acceptance(summary)
+    from .report import write_report
+
+    timings["summary"] = time.perf_counter() - t
+    summary["total_time"] = time.perf_counter() - t0
+    atomic_write_json(out / "summary.json", summary)
+    atomic_write_text(out / "report.md", write_report(summary, runs))
+    return summary
+
+
+@dataclass(frozen=True)
+class _TaskPlan:
+    """Every task of a reproduction in the pool's order, and the scenario lists the summary reads."""
+
+    tasks: list
+    scenarios: list
+    recovery: list
+    bias_runs: list
+    diag_runs: list
+    part_runs: dict
+
+
+def _plan_tasks(specs: dict, validation: bool) -> _TaskPlan:
+    """The tasks: runs, robustness measurements, certificates, gamma searches.
+
+    The pool takes them in this order: the longest first (validation, then the certificates, whose
+    continuous closed loops are the largest C files), so that nothing long is left for the end; the
+    pinned-contact runs after all the unilateral ones (they share the compiled code: by then it is
+    in the compile cache instead of being compiled by one worker while the other waits for it); the
+    gamma searches (no C) last, to fill the gaps.
+    """
+    paper_spec, robust_spec = specs["paper"], specs["robust"]
     scenarios = list_scenarios()
     recovery = speed_recovery_scenarios()
     bias_runs = bias_scenarios()
@@ -960,33 +1030,11 @@ def reproduce(
     )
     tasks: list[tuple[str, str, dict]] = [*first, *runs_u, *measurements, *runs_p, *gammas]
 
-    # the figures that need the designs themselves: drawn again only if their inputs changed
-    fig_dir = out / "cache" / "figures"
-    figs = _Figures(out, fig_dir, force, prog, total=0)
-    design_figures = {
-        "fig03_riccati_eigenvalues": synth.digest,
-        "fig03b_riccati_eigenvalues_robust": synth.digest,
-        "fig_gains_near_impact": synth.digest,
-    }
-    if synth.cached_summary() is None or not all(figs.fresh(k, v) for k, v in design_figures.items()):
-        synth.get()  # the synthesis stage before the runs, as the user expects it
-    synthesis_summary = synth.summary()
+    return _TaskPlan(tasks, scenarios, recovery, bias_runs, diag_runs, part_runs)
 
-    t, s0 = time.perf_counter(), synth.seconds
-    results, loaded = _run_tasks(
-        tasks,
-        lambda needed: synth.get() if needed else synth.report_reused(),
-        runs_dir,
-        cache,
-        n_workers,
-        prog,
-        "runs and measurements",
-    )
-    timings["runs_and_measurements"] = (
-        time.perf_counter() - t - (synth.seconds - s0)
-    )  # without a synthesis the tasks asked for
-    timings["synthesis"] = synth.seconds  # 0 when the designs were not needed (everything they feed was cached)
-    t = time.perf_counter()
+
+def _load_runs(tasks: list, loaded: dict, runs_dir: Path) -> dict:
+    """The scenario runs of the tasks, as computed now or loaded from ``runs_dir``."""
     runs = {}
     for key, kind, payload in tasks:
         if kind != "scenario":
@@ -996,9 +1044,15 @@ def reproduce(
             # a run that fell has no final deviation (runs saved before this definition still carry one)
             r.metrics["final_poincare_deviation"] = None
         runs[key] = r
-    timings["loading_runs"] = time.perf_counter() - t
 
-    # ---- figures and animations -------------------------------------------------------------------
+    return runs
+
+
+def _draw_figures(
+    gait, synth, plan: _TaskPlan, runs: dict, runs_dir: Path, figs, prog, animations: bool, timings: dict
+):
+    """Figures and animations whose inputs changed; returns (figure files, GIF files) by name."""
+    scenarios, recovery, diag_runs = plan.scenarios, plan.recovery, plan.diag_runs
     t = time.perf_counter()
     main_runs = {sc.name: runs[sc.name] for sc in scenarios if runs.get(sc.name) is not None}
     paper_runs = {sc.name: runs[f"{sc.name}-paper"] for sc in scenarios if runs.get(f"{sc.name}-paper") is not None}
@@ -1041,8 +1095,16 @@ def reproduce(
         cached=figs.drawn == 0,
     )
 
-    # ---- summary and report ---------------------------------------------------------------------
-    t = time.perf_counter()
+    return figure_files, gifs
+
+
+def _summary(
+    gait, plan: _TaskPlan, runs: dict, results: dict, synthesis_summary: dict, specs: dict, figure_files, gifs, timings
+):
+    """summary.json (without the acceptance table and the total time)."""
+    scenarios, bias_runs = plan.scenarios, plan.bias_runs
+    diag_runs, part_runs = plan.diag_runs, plan.part_runs
+    paper_spec, robust_spec = specs["paper"], specs["robust"]
 
     def records(variant: str, contact: str) -> dict:
         recs = {}
@@ -1160,13 +1222,6 @@ def reproduce(
         "animations": gifs,
         "timings": timings,
     }
-    summary["acceptance"] = acceptance(summary)
-    from .report import write_report
-
-    timings["summary"] = time.perf_counter() - t
-    summary["total_time"] = time.perf_counter() - t0
-    atomic_write_json(out / "summary.json", summary)
-    atomic_write_text(out / "report.md", write_report(summary, runs))
     return summary
 
 

@@ -1,6 +1,8 @@
 """Stage 6 of the pipeline: the hybrid simulator and its plug-ins.
 
-Public surface: :func:`simulate`, :class:`Simulator`, :class:`SimOptions`,
+Public surface: :class:`Engine` (the shared loop and the contract every engine keeps,
+:mod:`hinfwalk.sim.loop`), :func:`simulate` (a model and a controller; the front door's
+:func:`hinfwalk.simulate` is :func:`hinfwalk.sim.engines.simulate`), :class:`Simulator`, :class:`SimOptions`,
 :class:`SimResult`, :func:`integrate_swing`; Poincaré-map certificates
 (:func:`poincare_jacobian`, :func:`poincare_map`, :class:`PoincareJacobian`); sensors (:class:`Sensor`,
 :class:`JointSensor`), disturbances (:class:`Disturbance`,
@@ -23,6 +25,7 @@ from .disturbances import (
     NoDisturbance,
     RandomGeneralizedForce,
 )
+from .loop import Engine
 from .poincare import PoincareJacobian, poincare_jacobian, poincare_map
 from .result import SimResult
 from .sensors import STANDARD_GRAVITY, IMUSensor, JointSensor, Sensor
@@ -30,6 +33,7 @@ from .simulator import SimOptions, Simulator, integrate_swing, simulate
 from .terrain import FlatGround, SlopeSequence, Terrain
 
 __all__ = [
+    "Engine",
     "simulate",
     "Simulator",
     "SimOptions",
