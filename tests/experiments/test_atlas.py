@@ -592,7 +592,7 @@ _OUTCOME_KEYS = (
 
 
 def test_batched_cases_equal_single_runs_bit_for_bit():
-    """One task per group: run-time magnitudes and initial conditions in one run_batch, slopes on one reused simulator; every
+    """One task per group: run-time magnitudes, initial conditions and slopes in one run_batch; every
     outcome is the one-case path's (a fresh simulator per case, runner.run_scenario), to the last bit."""
     from hinfwalk.experiments.atlas.worker import evaluate_case, evaluate_cases
 
@@ -634,8 +634,7 @@ def test_batched_cases_equal_single_runs_bit_for_bit():
             )
             assert o["task_runs"] == len(cases) and o["digest"] == c.digest
         assert [o["simulator_reused"] for o in outs] == [False] + [True] * (len(cases) - 1)
-        batched = cases[0].family != "slope_down"
-        assert all(o["batch"] == (len(cases) if batched else 1) for o in outs)  # slopes: one terrain per run, no batch
+        assert all(o["batch"] == len(cases) for o in outs)  # slopes too: each run of the batch has its own terrain
     assert {o["survived"] for o in outs} and any(
         not o["survived"]
         for o in evaluate_cases(

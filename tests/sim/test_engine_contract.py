@@ -108,3 +108,14 @@ class TestEngineContract:
         c = hw.simulate(nominal, (q0, dq0), steps=1, engine=engine)
         _same(a, b)
         assert not np.array_equal(a.controller_state[0], c.controller_state[0])
+
+    def test_a_batch_takes_a_terrain_per_run(self, engine, gait, hzd):
+        """Runs on other slopes share a batch, each bit for bit its single run on that terrain."""
+        sim = hw.simulator(hzd, engine=engine)
+        q0, dq0 = gait.initial_state()
+        terrains = [hw.SlopeSequence([-3.0]), hw.FlatGround(), hw.SlopeSequence([2.0, -1.0])]
+        batch = sim.run_batch(q0, dq0, steps=2, terrains=terrains)
+        for res, terrain in zip(batch, terrains):
+            _same(res, sim.run(q0, dq0, steps=2, terrain=terrain))
+        assert not np.array_equal(batch[0].q, batch[1].q)
+        assert [r.meta["terrain"] for r in batch] == ["SlopeSequence", "FlatGround", "SlopeSequence"]

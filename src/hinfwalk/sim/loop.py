@@ -146,7 +146,8 @@ class Engine(ABC):
             Called as ``progress(t, steps_done)`` after each advance of the engine.
         **run_options
             ``estimate`` (array (2n,): an observer-based controller's initial state estimate
-            for this run, default the one it was built with; both engines), and the engine's
+            for this run, default the one it was built with) and ``terrain`` (a Terrain for this
+            run, default the engine's), on both engines; and the engine's
             own per-run options (the rigid engine: ``stop_after_sections``, ``disturbance``,
             ``sensor``).
 
@@ -172,6 +173,7 @@ class Engine(ABC):
         z0=None,
         disturbances: Sequence | None = None,
         sensors: Sequence | None = None,
+        terrains: Sequence | None = None,
         progress: Callable[[int, int], None] | None = None,
     ) -> list[SimResult]:
         """Simulate many runs; each is bit for bit what :meth:`run` gives with the same arguments.
@@ -193,6 +195,8 @@ class Engine(ABC):
         disturbances, sensors : sequence, optional
             One per run, each of the simulator's structure (other magnitudes;
             the rigid engine only).
+        terrains : sequence of Terrain, optional
+            One per run (the slopes are run-time inputs: runs on other slopes share the batch).
         progress : callable, optional
             Called as ``progress(finished, B)`` after each advance.
 
@@ -210,7 +214,7 @@ class Engine(ABC):
         self._check_batch()
         q0 = np.asarray(q0, dtype=float)
         dq0 = np.asarray(dq0, dtype=float)
-        lengths = [len(x) for x in (seeds, disturbances, sensors) if x is not None]
+        lengths = [len(x) for x in (seeds, disturbances, sensors, terrains) if x is not None]
         if q0.ndim == 2:
             lengths.append(q0.shape[0])
         if dq0.ndim == 2:
@@ -240,6 +244,8 @@ class Engine(ABC):
                 extra["disturbance"] = disturbances[i]
             if sensors is not None:
                 extra["sensor"] = sensors[i]
+            if terrains is not None:
+                extra["terrain"] = terrains[i]
             seed = 0 if seeds is None else int(seeds[i])
             return self._start(row(q0, i), row(dq0, i), steps=steps, t_max=t_max, seed=seed, z0=row(z0, i), **extra)
 
@@ -296,7 +302,7 @@ class Engine(ABC):
             "controller": self.controller.name,
             "sensor": type(_own(run, "sensor", self.sensor)).__name__,
             "disturbance": type(_own(run, "disturbance", self.disturbance)).__name__,
-            "terrain": type(self.terrain).__name__,
+            "terrain": type(_own(run, "terrain", self.terrain)).__name__,
             "hip_min": self.hip_min,
             "friction_coefficient": self.mu,
             "diagnostic_names": list(getattr(self, "diagnostic_names", ())),

@@ -1049,7 +1049,9 @@ class MuJoCoSimulator(Engine):
 
     # -- one run ---------------------------------------------------------------------------
     # -- one run: the shared loop's three methods (hinfwalk.sim.loop) ------------------------
-    def _start(self, q0, dq0, *, steps: int, t_max: float | None, seed: int, z0, estimate=None) -> "_MuJoCoRun":
+    def _start(
+        self, q0, dq0, *, steps: int, t_max: float | None, seed: int, z0, estimate=None, terrain=None
+    ) -> "_MuJoCoRun":
         """A run from ``(q0, dq0)``: stance foot at the origin, MuJoCo leg 0 on the ground."""
         n = self.model.n
         q0 = as_vector(q0, "q0", n)
@@ -1061,11 +1063,14 @@ class MuJoCoSimulator(Engine):
         r.t_max = float(2.0 * r.steps + 2.0 if t_max is None else check_positive(t_max, "t_max"))
         r.wall0 = time.perf_counter()
         r.rng = np.random.default_rng(seed)
+        if terrain is not None and not isinstance(terrain, Terrain):
+            raise TypeError(f"terrain must be a Terrain, got {type(terrain).__name__}")
+        r.terrain = terrain if terrain is not None else self.terrain
         mj, d, p = self.mj, self.data, self.layout
         mujoco.mj_resetData(mj, d)
         r.stance = 0
         self._foothold = np.zeros(2)
-        self._alpha = np.array([self.terrain.slope(0), 0.0])
+        self._alpha = np.array([r.terrain.slope(0), 0.0])
         qpos, qvel = qpos_from_project(p, q0, dq0, r.stance)
         d.qpos[:], d.qvel[:] = qpos, qvel
         self._place_segments()
@@ -1388,7 +1393,7 @@ class MuJoCoSimulator(Engine):
         r.step += 1
         r.t_step_start = tj
         self._foothold = np.array([fwj[0], self._ground_height(fwj[0])])
-        self._alpha = np.array([self.terrain.slope(r.step), self.terrain.slope(r.step - 1)])
+        self._alpha = np.array([r.terrain.slope(r.step), r.terrain.slope(r.step - 1)])
         self._place_segments()
         r.slip_ref = (fwj[0], float(imp["qp"][-1][0]))
         r.slip_max = 0.0
@@ -1510,5 +1515,5 @@ class _MuJoCoRun:
         "steps", "t_max", "wall0", "rng", "stance", "s", "taup", "z", "log", "imp", "sec", "diag", "status", "reason",
         "t", "k", "step", "t_step_start", "flag", "on", "zero_since", "both_zero_since", "armed", "double_support",
         "ds_start", "ds_impulse", "ds_index", "ds_lift", "touch_state", "slip_ref", "slip_max", "done", "proj",
-        "touched",
+        "touched", "terrain",
     )  # fmt: skip

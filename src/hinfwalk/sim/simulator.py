@@ -755,7 +755,19 @@ class Simulator(Engine):
 
     # -- the pieces of a run -----------------------------------------------------------------
     def _start(
-        self, q0, dq0, *, steps, t_max, seed, z0, stop_after_sections=None, disturbance=None, sensor=None, estimate=None
+        self,
+        q0,
+        dq0,
+        *,
+        steps,
+        t_max,
+        seed,
+        z0,
+        stop_after_sections=None,
+        disturbance=None,
+        sensor=None,
+        estimate=None,
+        terrain=None,
     ) -> "_Run":
         n = self.n
         q0 = as_vector(q0, "q0", n)
@@ -791,7 +803,10 @@ class Simulator(Engine):
         r.step = 0
         r.t_step_start = 0.0
         r.flag = 0.0
-        r.alpha = np.array([self.terrain.slope(0), 0.0])
+        if terrain is not None and not isinstance(terrain, Terrain):
+            raise TypeError(f"terrain must be a Terrain, got {type(terrain).__name__}")
+        r.terrain = terrain if terrain is not None else self.terrain  # read at run time only (slopes are inputs)
+        r.alpha = np.array([r.terrain.slope(0), 0.0])
         r.foot = np.zeros(2)
         r.clearance = (
             0.0  # swing-foot clearance at the current state (ignored scuffing: strikes are downward crossings)
@@ -1045,7 +1060,7 @@ class Simulator(Engine):
         r.foot = r.foot + swing_foot
         r.step += 1
         r.t_step_start = t_hit
-        r.alpha = np.array([self.terrain.slope(r.step), self.terrain.slope(r.step - 1)])
+        r.alpha = np.array([r.terrain.slope(r.step), r.terrain.slope(r.step - 1)])
         if self.continuous:
             z_minus = X_minus[2 * n :]
             if self._jump is None:
@@ -1129,7 +1144,7 @@ class _Run:
 
     __slots__ = (
         "wall0", "steps", "t_max", "stop", "rng", "disturbance", "sensor", "p", "x", "s", "taup", "z", "t", "step",
-        "t_step_start", "flag", "alpha", "foot", "clearance", "log", "violations", "impacts", "sections",
+        "t_step_start", "flag", "alpha", "foot", "clearance", "log", "violations", "impacts", "sections", "terrain",
         "n_refined", "n_tol_fail", "status", "reason",
     )  # fmt: skip
 

@@ -27,12 +27,10 @@ initial controller state). Its simulator comes from a per-worker cache
 (same structure, other magnitudes: no code generated again); cases that
 differ only in those magnitudes, in the initial state or the noise seed are
 advanced together in one ``Simulator.run_batch`` call (bit for bit the
-single runs). A case with its own terrain (the slope families) reuses the
-simulator with its terrain set before the run (the terrain is read only at
-run time, never compiled), one run after another: ``run_batch`` takes no
-per-run terrain. Anything else (the plant, the sample time, the ground's mu,
-the contact model, the controller) is part of the cache key: a new
-simulator.
+single runs), each with its own terrain (the slopes are run-time inputs of
+the compiled sample, never compiled in): the slope families batch like the
+others. Anything else (the plant, the sample time, the ground's mu, the
+contact model, the controller) is part of the cache key: a new simulator.
 
 Engine
 ------
@@ -426,10 +424,6 @@ def _simulator(sc, engine: str, ctrl, sensor, dist, terrain, designs):
     return sim, False
 
 
-def _terrain_key(sc) -> str:
-    return json.dumps([sc.terrain.slopes_deg, sc.terrain.repeat])
-
-
 def evaluate_cases(payload: dict) -> list[dict]:
     """Run several cases in one task (module docstring); never raises.
 
@@ -472,7 +466,7 @@ def evaluate_cases(payload: dict) -> list[dict]:
     from ..runner import build, run_scenario
     from ..schema import scenario_from_dict
 
-    groups: dict = {}  # (simulator id, terrain, steps) -> [(index, scenario, case parts)]
+    groups: dict = {}  # (simulator id, steps) -> [(index, scenario, case parts)]
     sims: dict = {}
     for i, it in enumerate(items):
         try:
@@ -492,13 +486,11 @@ def evaluate_cases(payload: dict) -> list[dict]:
             sim, reused = _simulator(sc, engine, ctrl, sensor, dist, terrain, designs)
             outs[i]["simulator_reused"] = reused or id(sim) in sims
             sims[id(sim)] = sim
-            groups.setdefault((id(sim), _terrain_key(sc), sc.steps), []).append(
-                (i, sc, (sensor, dist, terrain, q0, dq0, z0))
-            )
+            groups.setdefault((id(sim), sc.steps), []).append((i, sc, (sensor, dist, terrain, q0, dq0, z0)))
         except Exception as exc:
             outs[i].update(_error(exc))
 
-    for (sid, _, steps), members in groups.items():
+    for (sid, steps), members in groups.items():
         sim = sims[sid]
         t_max = 3.0 * steps + 2.0  # as run_scenario
         results = None
@@ -544,7 +536,6 @@ def _run_one(sim, sc, parts, steps, t_max):
     sensor, dist, terrain, q0, dq0, z0 = parts
     from ...sim import NoDisturbance
 
-    sim.terrain = terrain  # read at run time only (the slopes are an input of the compiled sample)
     return sim.run(
         q0,
         dq0,
@@ -554,6 +545,7 @@ def _run_one(sim, sc, parts, steps, t_max):
         z0=z0,
         disturbance=dist if dist is not None else NoDisturbance(),
         sensor=sensor,
+        terrain=terrain,  # a run-time input (the slopes enter the compiled sample as numbers)
     )
 
 
@@ -561,7 +553,6 @@ def _run_batch(sim, members, steps, t_max):
     from ...sim import NoDisturbance
 
     parts = [p for _, _, p in members]
-    sim.terrain = parts[0][2]  # one terrain for the batch (grouped by it)
     z0s = [p[5] for p in parts]
     z0 = None if any(z is None for z in z0s) else np.array(z0s)  # all None (not an observer) or all given
     return sim.run_batch(
@@ -573,6 +564,7 @@ def _run_batch(sim, members, steps, t_max):
         z0=z0,
         disturbances=[p[1] if p[1] is not None else NoDisturbance() for p in parts],
         sensors=[p[0] for p in parts],
+        terrains=[p[2] for p in parts],  # each run its own slopes: the slope families batch too
     )
 
 
