@@ -158,7 +158,8 @@ class _Layout:
     """Where each quantity sits in the packed sample state ``acc`` and in a sample's outputs.
 
     acc = [t | x (2n) | torque held (n_u) | controller state (n_z) | sensor state (n_s)];
-    out = [torque (n_u) | ground force (2) | error estimate (1) | quantities (n_q) | y (n_y) | diagnostics (n_d)],
+    out = [torque (n_u) | ground force (2) | error estimate (1) | quantities (n_q) | y (n_y) | diagnostics (n_d)
+           | attention (1)],
     quantities = [swing-foot clearance, swing-foot x, hip height, clearance of each fall point, theta].
     """
 
@@ -224,8 +225,13 @@ class _Layout:
         return slice(a, a + self.n_d)
 
     @property
-    def n_out(self) -> int:
+    def out_attention(self) -> int:
+        """1 if the sample may need Python (a conservative superset of the tests of ``Simulator._accept``), else 0."""
         return self.n_u + 3 + self.n_q + self.n_y + self.n_d
+
+    @property
+    def n_out(self) -> int:
+        return self.n_u + 3 + self.n_q + self.n_y + self.n_d + 1
 
     # indices inside the quantities
     CLEARANCE = 0
@@ -576,7 +582,8 @@ class Simulator(Engine):
         grf_k, _ = self._aux_expr(dist, ts, xs, tau_k, alpha)
         _, quant_end = self._aux_expr(dist, ts + hh, x_next, tau_end, alpha)
         acc_next = ca.vertcat(ts + hh, x_next, tau_k, z_next, s_next)
-        out = ca.vertcat(tau_k, grf_k, err, quant_end, y, diag)
+        attention = self._attention_expr(xs, grf_k, err, quant_end)
+        out = ca.vertcat(tau_k, grf_k, err, quant_end, y, diag, attention)
         both = ca.cse(ca.vertcat(acc_next, out))  # merge repeated subexpressions (D, H, ... of one state)
         acc_next, out = both[: self.n_acc], both[self.n_acc :]
         sample = ca.Function("sample", [acc, noise, flag, alpha, hh, p], [acc_next, out])
@@ -599,6 +606,33 @@ class Simulator(Engine):
         self._chunk_fn = chunk
         self._chunk = FastFunction(chunk)
         self._n_out = lay.n_out
+
+    def _attention_expr(self, x_start, grf, err, quant_end):
+        """1 if a sample may need Python, else 0: a superset of the tests of :meth:`_accept`.
+
+        Each test of :meth:`_accept` (a tolerance failure, a swing foot below the ground, the hip
+        too low, a fall point below the ground, a pulling or slipping stance foot, a section
+        crossing) with a margin of 1e-9 towards flagging, so that a quiet chunk (no flag, the
+        time limits checked in Python) is one the exact tests would have accepted whole; a
+        flagged chunk takes the exact tests. The time limits depend on the run (its t_max, the
+        start of its step) and are checked per chunk in Python.
+        """
+        lay, eps, n = self.layout, 1e-9, self.n
+        tests = [err > 1.0 - eps, quant_end[_Layout.CLEARANCE] < eps, quant_end[_Layout.HIP] < self.hip_min + eps]
+        if self.fall_points:
+            tests += [quant_end[_Layout.FALL0 + i] < eps for i in range(len(self.fall_points))]
+        if not self.pinned:
+            tests.append(grf[1] <= eps)
+            if self.options.check_friction:
+                tests.append(ca.fabs(grf[0]) > self.mu * grf[1] - eps)
+        section = self.options.section
+        if section is not None:
+            theta_start = ca.mtimes(ca.DM(self.phase_row).T, x_start[:n])
+            tests.append(ca.logic_and(theta_start > section - eps, quant_end[lay.THETA] <= section + eps))
+        flag = tests[0]
+        for test in tests[1:]:
+            flag = ca.logic_or(flag, test)
+        return ca.if_else(flag, 1.0, 0.0)
 
     def _integrate(self, f, t, X, tau, h, p, n_sub: int | None = None):
         """The sample's ``n_sub`` Dormand-Prince substeps (a ``mapaccum`` of one substep beyond 2).
@@ -849,7 +883,9 @@ class Simulator(Engine):
         _, quant_end = self._aux(r.t + h, x_next, tau_k, r.alpha, r.p)
         acc0 = np.concatenate([[r.t], r.x, r.taup, r.z, r.s])
         acc_out = np.concatenate([[r.t + h], x_next, tau_k, z_next, np.atleast_1d(s_next)])[:, None]
-        outs = np.concatenate([tau_k, grf_k, [err], quant_end, np.atleast_1d(y), np.full(lay.n_d, np.nan)])[:, None]
+        outs = np.concatenate([tau_k, grf_k, [err], quant_end, np.atleast_1d(y), np.full(lay.n_d, np.nan), [1.0]])[
+            :, None
+        ]  # attention 1: a Python controller's sample takes the exact tests
         return acc0, acc_out, outs
 
     def _accept(self, runs: list, acc0: np.ndarray, acc_out: np.ndarray, outs: np.ndarray) -> None:
@@ -863,6 +899,16 @@ class Simulator(Engine):
         lay, h, opts = self.layout, self.h, self.options
         B, N = acc_out.shape[1], acc_out.shape[2]
         acc_start = np.concatenate([acc0[:, :, None], acc_out[:, :, :-1]], axis=2)
+        if not self.pinned and self._quiet(runs, acc_start, outs):
+            # no sample needs attention (the compiled sample's flag and the runs' time limits): accept all
+            for i, r in enumerate(runs):
+                r.log.add_block(acc_start[:, i, :], outs[:, i, :], r.step, r.foot)
+                last = acc_out[:, i, N - 1]
+                r.t, r.x, r.taup = float(last[0]), last[lay.x].copy(), last[lay.tau].copy()
+                r.z, r.s = last[lay.z].copy(), last[lay.s].copy()
+                r.clearance = float(outs[lay.out_quant.start + _Layout.CLEARANCE, i, N - 1])
+                r.flag = 0.0
+            return
         grf = outs[lay.out_grf]
         quant = outs[lay.out_quant]
         clear_end = quant[_Layout.CLEARANCE]
@@ -934,6 +980,20 @@ class Simulator(Engine):
                     o[lay.out_y],
                     o[lay.out_diag],
                 )
+
+    def _quiet(self, runs, acc_start, outs) -> bool:
+        """Whether every sample of every run can be accepted without the exact tests of :meth:`_accept`."""
+        if outs[self.layout.out_attention].any():
+            return False
+        t_last = acc_start[0, :, -1]  # the start of each run's last sample (times grow within a chunk)
+        h, eps = self.h, 1e-9
+        for i, r in enumerate(runs):
+            if (
+                t_last[i] + h > r.t_max + 1e-12 - eps
+                or t_last[i] + h - r.t_step_start > self.options.max_step_time - eps
+            ):
+                return False
+        return True
 
     def _strike(self, runs, quant, clear_end) -> np.ndarray:
         """Samples (B, N) whose end shows a swing-foot strike (or, with ``scuffing = "fall"``, any swing foot below the ground)."""
