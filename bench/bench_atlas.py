@@ -59,9 +59,11 @@ def _run(spec: dict, workers: int, out: Path) -> dict:
 
 def _line(label: str, t: dict) -> str:
     return (
-        f"{label:34s} {t['runs']:4d} runs  {t['wall_time']:6.1f} s  {t['runs_per_second']:5.2f} runs/s  real-time factor {t['real_time_factor']:5.1f}  "
-        f"per task {t['task_time_mean']:.2f} s = compile {t['compile_time_mean']:.2f} + simulate {t['sim_time_mean']:.3f} + synthesis {t['synthesis_time_mean']:.2f} "
-        f"+ other {t['other_time_total'] / max(t['runs'], 1):.2f}; CPU {t['cpu_time_mean']:.2f} s/task, load {t['load_average'][0]:.1f}"
+        f"{label:34s} {t['runs']:4d} runs  {t['wall_time']:6.1f} s  {t['runs_per_second']:5.2f} runs/s  real-time "
+        f"factor {t['real_time_factor']:5.1f}  per task {t['task_time_mean']:.2f} s = compile "
+        f"{t['compile_time_mean']:.2f} + simulate {t['sim_time_mean']:.3f} + synthesis {t['synthesis_time_mean']:.2f} "
+        f"+ other {t['other_time_total'] / max(t['runs'], 1):.2f}; CPU {t['cpu_time_mean']:.2f} s/task, load "
+        f"{t['load_average'][0]:.1f}"
     )
 
 
@@ -74,7 +76,8 @@ def main():
         print(_line("engine=compiled, cold cache, 2 w", compiled))
         print(
             f"  {compiled['tasks_with_compilation']} of {compiled['runs']} tasks compiled new code; compilation is "
-            f"{100 * compiled['compile_fraction']:.0f} % of the task time, simulation {100 * compiled['sim_fraction']:.0f} %"
+            f"{100 * compiled['compile_fraction']:.0f} % of the task time, "
+            f"simulation {100 * compiled['sim_fraction']:.0f} %"
         )
         one = _run(BENCH_SPEC, 1, tmp / "auto1")
         print(_line("engine=auto, 1 worker", one))
@@ -82,14 +85,17 @@ def main():
         print(_line("engine=auto, 2 workers", two))
         eff = two["runs_per_second"] / (2 * one["runs_per_second"])
         print(
-            f"scaling 1 -> 2 workers: {two['runs_per_second'] / one['runs_per_second']:.2f}x, efficiency {100 * eff:.0f} % "
-            f"(worker busy {100 * one['worker_busy_fraction']:.0f} % / {100 * two['worker_busy_fraction']:.0f} %)"
+            f"scaling 1 -> 2 workers: {two['runs_per_second'] / one['runs_per_second']:.2f}x, efficiency "
+            f"{100 * eff:.0f} % (worker busy {100 * one['worker_busy_fraction']:.0f} % / "
+            f"{100 * two['worker_busy_fraction']:.0f} %)"
         )
-        # the same from CPU time (what the tasks cost, whatever else runs on the machine): runs/s if each worker had a core
+        # the same from CPU time (what the tasks cost, whatever else runs on the machine): runs/s if each worker had a
+        # core
         cpu1, cpu2 = one["runs"] / one["cpu_time_total"], two["runs"] * 2 / two["cpu_time_total"]
         print(
-            f"CPU-bound: {cpu1:.2f} runs/s per core (1 worker) vs {cpu2 / 2:.2f} (2 workers): {cpu2:.2f} runs/s on 2 idle cores "
-            f"(wall time on 2 idle cores {two['cpu_bound_wall_time']:.1f} s for the {two['runs']} runs, plus the cluster start)"
+            f"CPU-bound: {cpu1:.2f} runs/s per core (1 worker) vs {cpu2 / 2:.2f} (2 workers): {cpu2:.2f} runs/s on 2 "
+            f"idle cores (wall time on 2 idle cores {two['cpu_bound_wall_time']:.1f} s for the {two['runs']} runs, "
+            "plus the cluster start)"
         )
         print(f"engine=auto vs compiled on 2 workers: {compiled['wall_time'] / two['wall_time']:.1f}x less wall time")
     print(f"load average after: {os.getloadavg()[0]:.2f}")

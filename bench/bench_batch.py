@@ -94,7 +94,8 @@ def main():
         ),
     }
     print(
-        f"\n{'batch of 64':<30}{'single (ms/run)':>16}{'batch (ms/run)':>16}{'ratio':>8}{'sim. s/run':>12}{'completed':>11}{'target':>9}"
+        f"\n{'batch of 64':<30}{'single (ms/run)':>16}{'batch (ms/run)':>16}"
+        f"{'ratio':>8}{'sim. s/run':>12}{'completed':>11}{'target':>9}"
     )
     for label, (s, one, many) in cases.items():
         s.run_batch(
@@ -103,18 +104,21 @@ def main():
             t_max=t_max,
         )  # warm-up
         s.run(**one(0), steps=STEPS, t_max=t_max)
-        c_single, res_single = _cpu(lambda: [s.run(**one(i), steps=STEPS, t_max=t_max) for i in range(B)])
-        c_batch, res_batch = _cpu(lambda: s.run_batch(**many, steps=STEPS, t_max=t_max))
+        # _cpu calls the lambda at once, in this iteration
+        c_single, res_single = _cpu(lambda: [s.run(**one(i), steps=STEPS, t_max=t_max) for i in range(B)])  # noqa: B023
+        c_batch, res_batch = _cpu(lambda: s.run_batch(**many, steps=STEPS, t_max=t_max))  # noqa: B023
         same = all(a == b for a, b in zip(res_single, res_batch))
         ok = sum(r.status == "completed" for r in res_batch)
         per_s, per_b = 1e3 * c_single / B, 1e3 * c_batch / B
         sim_t = float(np.mean([r.end_time for r in res_batch]))
         print(
-            f"{label:<30}{per_s:>16.1f}{per_b:>16.1f}{per_s / per_b:>8.2f}{sim_t:>12.2f}{ok:>8}/{B}{'met' if per_b <= TARGET_MS else 'MISSED':>9}"
+            f"{label:<30}{per_s:>16.1f}{per_b:>16.1f}{per_s / per_b:>8.2f}{sim_t:>12.2f}{ok:>8}/{B}"
+            f"{'met' if per_b <= TARGET_MS else 'MISSED':>9}"
         )
         assert same, "a batched run differs from its single run"
     print(
-        "\n(ratio = CPU of the 64 single runs / CPU of the batch; every batched result equals its single run bit for bit)"
+        "\n(ratio = CPU of the 64 single runs / CPU of the batch; every batched result equals its single run bit for "
+        "bit)"
     )
     _split(sim, Q0, DQ0, t_max)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
@@ -144,9 +148,10 @@ def _split(sim, Q0, DQ0, t_max):
         del sim._batch_chunk, sim._advance, sim._special_sample
     ms = lambda v: 1e3 * v / B  # noqa: E731
     print(
-        f"one batch of {B} (initial deviations), CPU per run: {ms(total):.1f} ms = compiled chunk calls {ms(acc['chunk']):.1f} "
-        f"+ special samples (impacts, falls) {ms(acc['special']):.1f} + the rest of the lockstep loop {ms(acc['advance'] - acc['special']):.1f} "
-        f"+ start, packing, finish {ms(total - acc['chunk'] - acc['advance']):.1f}"
+        f"one batch of {B} (initial deviations), CPU per run: {ms(total):.1f} ms = compiled chunk calls "
+        f"{ms(acc['chunk']):.1f} + special samples (impacts, falls) {ms(acc['special']):.1f} + the rest of the "
+        f"lockstep loop {ms(acc['advance'] - acc['special']):.1f} + start, packing, finish "
+        f"{ms(total - acc['chunk'] - acc['advance']):.1f}"
     )
 
 

@@ -33,12 +33,14 @@ def main():
             rows.append((f"{t} ({variant})", res.end_time, best, len(res.t)))
     base = rows[2][2]
     print(
-        f"{'controller':<36}{'simulated (s)':>14}{'wall (ms)':>11}{'real-time x':>13}{'us/sample':>11}{'vs state fb':>13}{'vs paper':>10}"
+        f"{'controller':<36}{'simulated (s)':>14}{'wall (ms)':>11}{'real-time x':>13}{'us/sample':>11}"
+        f"{'vs state fb':>13}{'vs paper':>10}"
     )
     for k, (name, sim_t, wall, n) in enumerate(rows):
         vs_paper = f"{wall / rows[k - 4][2]:>10.2f}" if k >= 4 else f"{'':>10}"
         print(
-            f"{name:<36}{sim_t:>14.3f}{wall * 1e3:>11.1f}{sim_t / wall:>13.0f}{wall / n * 1e6:>11.1f}{wall / base:>13.2f}{vs_paper}"
+            f"{name:<36}{sim_t:>14.3f}{wall * 1e3:>11.1f}{sim_t / wall:>13.0f}"
+            f"{wall / n * 1e6:>11.1f}{wall / base:>13.2f}{vs_paper}"
         )
 
 

@@ -65,13 +65,14 @@ def main():
             times[name].append(time.process_time() - c)
     for name, ts in times.items():
         print(
-            f"{name:34s} CPU per 10-step run: best {1e3 * min(ts):6.1f} ms, median {1e3 * statistics.median(ts):6.1f} ms"
+            f"{name:34s} CPU per 10-step run: best {1e3 * min(ts):6.1f} ms, "
+            f"median {1e3 * statistics.median(ts):6.1f} ms"
         )
     a, b = (times[k] for k in cases)
     ratio_best, ratio_median = min(a) / min(b), statistics.median(a) / statistics.median(b)
     print(
-        f"ratio (disturbance observer / before): best {ratio_best:.3f}, median {ratio_median:.3f}; budget {BUDGET:.2f}: "
-        + ("within" if ratio_best <= BUDGET else "OVER")
+        f"ratio (disturbance observer / before): best {ratio_best:.3f}, "
+        f"median {ratio_median:.3f}; budget {BUDGET:.2f}: " + ("within" if ratio_best <= BUDGET else "OVER")
     )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 

@@ -60,8 +60,9 @@ def _stack(su: Path) -> tuple[int, int]:
 
 
 def bench_case(robot, controller, variant, designs, n_calls, repeat):
-    sc = scenario_from_dict({"name": f"bench_{robot}_{controller}_{variant}", "robot": robot, "steps": 3, "initial": {"deviation": 0.05},
-                             "controller": {"type": controller, "variant": variant}, "disturbances": {"hip_force": [5.0, 0.0]}})  # fmt: skip
+    sc = scenario_from_dict({"name": f"bench_{robot}_{controller}_{variant}", "robot": robot, "steps": 3,
+                             "initial": {"deviation": 0.05}, "controller": {"type": controller, "variant": variant},
+                             "disturbances": {"hip_force": [5.0, 0.0]}})  # fmt: skip
     designs = designs.setdefault(robot, Syntheses(scenario_gait(sc)))
     res = run_scenario(sc, designs, options=scenario_options(sc, compile=False)).result
     folder = OUT / sc.name
@@ -73,8 +74,9 @@ def bench_case(robot, controller, variant, designs, n_calls, repeat):
     cc = find_compiler()
     name, P = exp.name, exp.name.upper()
     _run([cc, "-O2", *C_WARNINGS, "-fPIC", "-fstack-usage", "-c", f"{name}.c", "-o", f"{name}.o"], cwd=folder)
-    _run([cc, "-O2", "-std=c99", "-fPIC", "-c", str(HERE / "export_timing.c"), "-o", "timing.o", f"-I{folder}", f"-DHW_NAME={name}",
-          f'-DHW_HEADER="{name}.h"', f"-DHW_N_Y={P}_N_Y", f"-DHW_N_U={P}_N_U"], cwd=folder)  # fmt: skip
+    _run([cc, "-O2", "-std=c99", "-fPIC", "-c", str(HERE / "export_timing.c"), "-o", "timing.o", f"-I{folder}",
+          f"-DHW_NAME={name}", f'-DHW_HEADER="{name}.h"', f"-DHW_N_Y={P}_N_Y", f"-DHW_N_U={P}_N_U"],
+         cwd=folder)  # fmt: skip
     _run([cc, "-shared", "timing.o", f"{name}.o", "-o", "bench.so", "-lm"], cwd=folder)
     size = _run(["size", f"{name}.o"], cwd=folder).stdout.splitlines()[1].split()
     text, data = int(size[0]), int(size[1])
@@ -92,14 +94,17 @@ def bench_case(robot, controller, variant, designs, n_calls, repeat):
     for _ in range(repeat):
         ns = np.zeros(n_calls)
         counts = np.zeros(8, dtype=np.int_)
-        assert so.hw_bench(*(a.ctypes.data_as(dp) for a in (t, y)), imp.ctypes.data_as(ip), len(t), z0.ctypes.data_as(dp), float(res.meta["sample_time"]),
-                           10_000, n_calls, ns.ctypes.data_as(dp), counts.ctypes.data_as(lp)) == 0  # fmt: skip
+        assert so.hw_bench(*(a.ctypes.data_as(dp) for a in (t, y)), imp.ctypes.data_as(ip), len(t),
+                           z0.ctypes.data_as(dp), float(res.meta["sample_time"]), 10_000, n_calls,
+                           ns.ctypes.data_as(dp), counts.ctypes.data_as(lp)) == 0  # fmt: skip
         us = ns / 1e3
-        runs.append({"mean": float(us.mean()), "median": float(np.median(us)), "p99": float(np.percentile(us, 99)), "max": float(us.max()),
+        runs.append({"mean": float(us.mean()), "median": float(np.median(us)), "p99": float(np.percentile(us, 99)),
+                     "max": float(us.max()),
                      "statuses": {lib.status_name(k - 6): int(c) for k, c in enumerate(counts) if c}})  # fmt: skip
     if any(name not in ("OK", "SATURATED") for r in runs for name in r["statuses"]):
         raise RuntimeError(
-            f"{name}: rejected samples in the timed log {runs[0]['statuses']}: the timing would not be of the controller"
+            f"{name}: rejected samples in the timed log {runs[0]['statuses']}: "
+            "the timing would not be of the controller"
         )
     best = min(runs, key=lambda r: r["p99"])
     worst = max(runs, key=lambda r: r["p99"])
@@ -132,17 +137,24 @@ def main():
     designs: dict = {}
     results = [bench_case(*case, designs, args.calls, args.repeat) for case in CASES]
     print(
-        f"{args.calls} step calls per repetition, best / worst p99 of {args.repeat}; budget {BUDGET_US:g} us (1 ms sample)"
+        f"{args.calls} step calls per repetition, best / worst p99 of {args.repeat}; budget {BUDGET_US:g} us (1 ms "
+        "sample)"
     )
-    head = f"{'design':<42}{'mean us':>8}{'p50':>7}{'p99':>7}{'worst p99':>10}{'max':>8}{'% of 1 ms':>10}{'text kB':>9}{'state B':>8}{'stack B':>12}{'replay':>9}"
+    head = (
+        f"{'design':<42}{'mean us':>8}{'p50':>7}{'p99':>7}{'worst p99':>10}{'max':>8}"
+        f"{'% of 1 ms':>10}{'text kB':>9}{'state B':>8}{'stack B':>12}{'replay':>9}"
+    )
     print(head)
     for r in results:
         b, w = r["best"], r["worst"]
-        print(f"{r['design']:<42}{b['mean']:>8.2f}{b['median']:>7.2f}{b['p99']:>7.2f}{w['p99']:>10.2f}{b['max']:>8.1f}{100 * b['p99'] / BUDGET_US:>10.2f}"
-              f"{r['code_text_bytes'] / 1024:>9.0f}{r['state_bytes']:>8d}{r['stack_max_frame_bytes']:>6d}/{r['stack_sum_bytes']:<5d}{r['replay_torque_error']:>9.1g}")  # fmt: skip
+        print(f"{r['design']:<42}{b['mean']:>8.2f}{b['median']:>7.2f}{b['p99']:>7.2f}{w['p99']:>10.2f}{b['max']:>8.1f}"
+              f"{100 * b['p99'] / BUDGET_US:>10.2f}{r['code_text_bytes'] / 1024:>9.0f}{r['state_bytes']:>8d}"
+              f"{r['stack_max_frame_bytes']:>6d}/{r['stack_sum_bytes']:<5d}"
+              f"{r['replay_torque_error']:>9.1g}")  # fmt: skip
     of = next(r for r in results if r["design"] == "rabbit hinf_output_feedback (robust)")
     ok = of["worst"]["p99"] <= TARGET_P99_US
-    print(f"robust H-inf output feedback on RABBIT: p99 {of['best']['p99']:.2f} us (worst of {args.repeat}: {of['worst']['p99']:.2f} us), "
+    print(f"robust H-inf output feedback on RABBIT: p99 {of['best']['p99']:.2f} us "
+          f"(worst of {args.repeat}: {of['worst']['p99']:.2f} us), "
           f"target <= {TARGET_P99_US:g} us: {'met' if ok else 'NOT met'}")  # fmt: skip
     atomic_write_json(
         OUT.parent / "export.json", {"budget_us": BUDGET_US, "target_p99_us": TARGET_P99_US, "results": results}

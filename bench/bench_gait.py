@@ -13,9 +13,9 @@ import sys
 import time
 
 SNIPPET = (
-    "import time; t=time.perf_counter(); from hinfwalk.gait import optimize_gait; "
-    "g=optimize_gait(step_length=0.45, speed=0.8{extra}); "
-    "print(time.perf_counter()-t, g.meta['build_time'], g.meta['attempts'][-1]['solve_time'], g.meta['attempts'][-1]['iterations'], g.cost)"
+    "import time; t=time.perf_counter(); from hinfwalk.gait import optimize_gait; g=optimize_gait(step_length=0.45, "
+    "speed=0.8{extra}); print(time.perf_counter()-t, g.meta['build_time'], g.meta['attempts'][-1]['solve_time'], "
+    "g.meta['attempts'][-1]['iterations'], g.cost)"
 )
 
 
@@ -30,11 +30,13 @@ def cold(extra=""):
 def main():
     wall, (inproc, build, solve, iters, cost) = cold()
     print(
-        f"cold start (fresh process, exact Hessian): {wall:6.2f} s wall; in-process {inproc:5.2f} s = NLP build {build:4.2f} s + IPOPT {solve:4.2f} s ({iters:.0f} iterations), cost {cost:.3f}"
+        f"cold start (fresh process, exact Hessian): {wall:6.2f} s wall; in-process {inproc:5.2f} s "
+        f"= NLP build {build:4.2f} s + IPOPT {solve:4.2f} s ({iters:.0f} iterations), cost {cost:.3f}"
     )
     wall_l, (inproc_l, build_l, solve_l, iters_l, cost_l) = cold(", hessian='limited-memory', max_iter=3000")
     print(
-        f"baseline (L-BFGS Hessian):                 {wall_l:6.2f} s wall; in-process {inproc_l:5.2f} s = NLP build {build_l:4.2f} s + IPOPT {solve_l:4.2f} s ({iters_l:.0f} iterations), cost {cost_l:.3f}"
+        f"baseline (L-BFGS Hessian):                 {wall_l:6.2f} s wall; in-process {inproc_l:5.2f} s = "
+        f"NLP build {build_l:4.2f} s + IPOPT {solve_l:4.2f} s ({iters_l:.0f} iterations), cost {cost_l:.3f}"
     )
     print(f"ratio (baseline / exact): {wall_l / wall:.2f}x; target < 10 s: {'met' if wall < 10 else 'MISSED'}")
 

@@ -73,7 +73,8 @@ def main():
     print("passive swing, 0.6 s simulated")
     print(f"  hinfwalk (compiled chunks, 1 ms samples) {wall_p * 1e3:8.1f} ms   {0.6 / wall_p:7.0f}x real time")
     print(
-        f"  solve_ivp DOP853, Python callbacks        {wall_p_naive * 1e3:8.1f} ms   {0.6 / wall_p_naive:7.0f}x real time  ({ref.nfev} evaluations)"
+        f"  solve_ivp DOP853, Python callbacks        {wall_p_naive * 1e3:8.1f} ms   "
+        f"{0.6 / wall_p_naive:7.0f}x real time  ({ref.nfev} evaluations)"
     )
     print(f"  speed-up                                  {wall_p_naive / wall_p:8.1f}x")
 
@@ -95,7 +96,7 @@ def main():
     for k in range(int(round(1.0 / h))):
         tau = ctrl.kp * (ctrl.q_ref - x[1:5]) - ctrl.kd * x[6:10]
         sol = solve_ivp(
-            lambda _, s: np.concatenate([s[5:], m.forward_dynamics(s[:5], s[5:], tau)]),
+            lambda _, s: np.concatenate([s[5:], m.forward_dynamics(s[:5], s[5:], tau)]),  # noqa: B023 (used in this solve)
             (k * h, (k + 1) * h),
             x,
             method="DOP853",
@@ -110,7 +111,8 @@ def main():
     print(f"  solve_ivp per sample (baseline) {wall_naive * 1e3:8.1f} ms   {1.0 / wall_naive:7.1f}x real time")
     print(f"  speed-up                        {wall_naive / wall:8.0f}x")
     print(
-        f"  final-state difference          {np.abs(np.concatenate([res.q[-1], res.dq[-1]]) - x).max():.2e} (hinfwalk logs the last sample start)"
+        f"  final-state difference          {np.abs(np.concatenate([res.q[-1], res.dq[-1]]) - x).max():.2e} (hinfwalk "
+        "logs the last sample start)"
     )
 
     # Every shipped robot (generic model from its description): build time and evaluation rates.
@@ -123,7 +125,8 @@ def main():
         build = time.perf_counter() - t0
         qr = np.r_[np.pi / 2 - 0.1, 0.1 * rng.normal(size=mr.n - 1)]
         dqr = rng.normal(size=mr.n)
-        rates = [rate(fn, 20000) for fn in (lambda: mr.D(qr), lambda: mr.H(qr, dqr), lambda: mr.impact(qr, dqr))]
+        # rate() calls each lambda at once, in this iteration
+        rates = [rate(fn, 20000) for fn in (lambda: mr.D(qr), lambda: mr.H(qr, dqr), lambda: mr.impact(qr, dqr))]  # noqa: B023
         print(f"{name:<16}{mr.n:>3}{build * 1e3:>10.1f}" + "".join(f"{r:>12,.0f}" for r in rates))
 
 

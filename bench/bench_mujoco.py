@@ -48,7 +48,8 @@ def main(steps: int = 10):
             wall, t_sim, n_steps, samples = best_wall(sim, q0, dq0, steps)
             rows.append((ctrl.name, engine, t_sim, wall, samples))
     print(
-        f"MuJoCo: timestep {1e3 * contact.timestep:g} ms, contact time constant {1e3 * contact.timeconst:g} ms; {steps} steps from the orbit, 1 ms samples"
+        f"MuJoCo: timestep {1e3 * contact.timestep:g} ms, contact time constant "
+        f"{1e3 * contact.timeconst:g} ms; {steps} steps from the orbit, 1 ms samples"
     )
     print(f"{'controller':<24}{'engine':<8}{'simulated (s)':>14}{'wall (ms)':>11}{'real-time x':>13}{'us/sample':>11}")
     rtf = {}

@@ -37,11 +37,13 @@ def main():
     t_err, _ = timed(lambda: linearize_error_system(m, g, rho3=100, n=1000))
     print(f"transverse linearization (1000 points, exact Jacobians):   {t_lin:7.3f} s")
     print(
-        f"Riccati (16)+(23), magnus + doubling:                      {t_sol:7.3f} s   (spectral radius {sol.spectral_radius:.4f}, residual {sol.residual:.1e})"
+        f"Riccati (16)+(23), magnus + doubling:                      {t_sol:7.3f} s   "
+        f"(spectral radius {sol.spectral_radius:.4f}, residual {sol.residual:.1e})"
     )
     print(f"  baseline, method='ode' (DOP853):                         {t_ode:7.3f} s   ratio {t_ode / t_sol:.1f}x")
     print(
-        f"gamma_min bisection (rtol 1e-3):                           {t_gam:7.3f} s   gamma_min = {gs.gamma_min:.4g}, {len(gs.history)} solves"
+        f"gamma_min bisection (rtol 1e-3):                           {t_gam:7.3f} s   gamma_min = {gs.gamma_min:.4g}, "
+        f"{len(gs.history)} solves"
     )
     total = t_lin + t_sol + t_gam
     print(f"together: {total:.2f} s (target < 5 s: {'met' if total < 5 else 'MISSED'})")

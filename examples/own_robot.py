@@ -52,7 +52,8 @@ def main(certificate: bool = True, out: Path = Path("out/examples")) -> dict:
     run = run_scenario(scenario, designs)
     r = run.metrics
     print(
-        f"walk: {r['status']}, {r['steps']} steps, Poincare deviation {r['max_poincare_deviation']:.4f} -> {r['final_poincare_deviation']:.2e} rad/s"
+        f"walk: {r['status']}, {r['steps']} steps, Poincare deviation {r['max_poincare_deviation']:.4f} -> "
+        f"{r['final_poincare_deviation']:.2e} rad/s"
     )
     run.result.plot(out / "my_biped_walk.png")  # the limit cycle, joints, torques, normal force
     print(f"figure: {out / 'my_biped_walk.png'}")
@@ -70,7 +71,8 @@ def main(certificate: bool = True, out: Path = Path("out/examples")) -> dict:
         )
         rho = cert.spectral_radius
         print(
-            f"certificate: spectral radius of the Poincare map's Jacobian {rho:.4f} ({'stable' if rho < 1 else 'NOT stable'})"
+            f"certificate: spectral radius of the Poincare map's Jacobian {rho:.4f} "
+            f"({'stable' if rho < 1 else 'NOT stable'})"
         )
     return {
         "status": r["status"],

@@ -544,7 +544,8 @@ def test_files_named_in_an_atlas_spec_are_relative_to_it(tmp_path):
     shutil.copy(ROBOTS / "three_link.toml", tmp_path / "specs" / "bot.toml")
     load("three_link").save(tmp_path / "specs" / "g.json")
     (tmp_path / "specs" / "mine.toml").write_text(
-        'name = "mine"\nsteps = 2\ngait = "g.json"\n[base]\nrobot = "bot.toml"\n[[designs]]\nname = "hzd"\ncontroller = { type = "hzd" }\n'
+        'name = "mine"\nsteps = 2\ngait = "g.json"\n[base]\nrobot = "bot.toml"\n[[designs]]\nname = "hzd"\ncontroller '
+        '= { type = "hzd" }\n'
         "[families.slope_down]\nhi = 4.0\nresolution = 2.0\n"
     )
     spec = load_spec(tmp_path / "specs" / "mine.toml")  # read from this test's working folder, not from specs/

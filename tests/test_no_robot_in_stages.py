@@ -22,7 +22,9 @@ SRC = Path(hinfwalk.__file__).parent
 #: modules allowed to hold RABBIT's numbers, and why
 EXEMPT = {
     "model/parameters.py": "RABBIT's BipedParameters and constants (backward compatibility)",
-    "model/description.py": "description_from_parameters: RABBIT's topology from BipedParameters (backward compatibility)",
+    "model/description.py": (
+        "description_from_parameters: RABBIT's topology from BipedParameters (backward compatibility)"
+    ),
 }
 
 #: a line that carries this comment is robot-independent by its stated reason (a 4x4 transform, a terminal width)

@@ -258,7 +258,8 @@ def _compile_lock(path: Path):
         yield
     finally:
         with contextlib.suppress(OSError):
-            # a process waiting on this inode finds the library when it gets the lock; a later one no longer looks for the lock
+            # a process waiting on this inode finds the library when it gets the lock; a later one no longer looks for
+            # the lock
             os.unlink(path)
         fh.close()
 

@@ -314,7 +314,8 @@ class _Claim:
                     self.lock = None
                     self._cleanup_folders()
                     _fail(
-                        f"{self.option}: another hinfwalk process (pid {pid}) is writing {self.paths[0]}; wait for it to finish or choose another {self.option}"
+                        f"{self.option}: another hinfwalk process (pid {pid}) is writing {self.paths[0]}; "
+                        f"wait for it to finish or choose another {self.option}"
                     )
                 try:  # its process is gone: a stale lock
                     self.lock.unlink()
@@ -429,7 +430,7 @@ def gait_optimize(
             err_console.print(
                 f"[red]error:[/] gait optimization failed: {escape(_one_line(exc))}", soft_wrap=True, highlight=False
             )
-            raise typer.Exit(1)
+            raise typer.Exit(1) from None
         gait.save(out)
     _print_gait(gait)
     console.print(f"wrote {out} ({gait.meta['total_time']:.1f} s)")
@@ -664,7 +665,8 @@ def simulate_cmd(
     peak = float(np.abs(run.result.torque).max()) if run.result.torque.size else 0.0
     if limit is not None and peak > limit + 1e-9:
         err_console.print(
-            f"[yellow]warning:[/] the run's peak torque {peak:.0f} N m exceeds {sc.robot}'s motor limit {limit:g} N m (controller.torque_limit caps it)",
+            f"[yellow]warning:[/] the run's peak torque {peak:.0f} N m exceeds "
+            f"{sc.robot}'s motor limit {limit:g} N m (controller.torque_limit caps it)",
             soft_wrap=True,
             highlight=False,
         )
@@ -725,11 +727,13 @@ def _scenario_warnings(sc) -> list[str]:
     expected_end = sc.steps * period
     if any(d.push) and d.push_time > 1.5 * expected_end:
         out.append(
-            f"disturbances.push_time = {d.push_time:g} s is after the run's expected end (about {sc.steps} steps x {period:.2f} s = {expected_end:.1f} s): the push will not happen"
+            f"disturbances.push_time = {d.push_time:g} s is after the run's expected end (about "
+            f"{sc.steps} steps x {period:.2f} s = {expected_end:.1f} s): the push will not happen"
         )
     if len(sc.terrain.slopes_deg) > sc.steps and not sc.terrain.repeat:
         out.append(
-            f"terrain.slopes_deg has {len(sc.terrain.slopes_deg)} entries for {sc.steps} steps: the ones after step {sc.steps} are never walked"
+            f"terrain.slopes_deg has {len(sc.terrain.slopes_deg)} entries for "
+            f"{sc.steps} steps: the ones after step {sc.steps} are never walked"
         )
     return out
 
@@ -793,7 +797,8 @@ def export_cmd(
     with _Claim([target], force):
         res.write_table(target, format)
     console.print(
-        f"wrote {target} ({len(res.t)} rows, {len(res.to_table())} columns; units and metadata in the {'header comments' if format == 'csv' else 'schema'})",
+        f"wrote {target} ({len(res.t)} rows, {len(res.to_table())} columns; "
+        f"units and metadata in the {'header comments' if format == 'csv' else 'schema'})",
         soft_wrap=True,
         highlight=False,
     )
@@ -848,7 +853,8 @@ def control_gains(
 
     if controller not in ("hinf_output_feedback", "hinf_state_feedback"):
         _fail(
-            f"--controller must be hinf_output_feedback or hinf_state_feedback (the Riccati designs); got {controller!r}"
+            "--controller must be hinf_output_feedback or hinf_state_feedback (the Riccati designs); "
+            f"got {controller!r}"
         )
     if variant not in VARIANT_NAMES:
         _fail(f"--variant must be one of {', '.join(VARIANT_NAMES)}; got {variant!r}")
@@ -1002,8 +1008,9 @@ def control_export(
         _fail(exc)
     m = exported.manifest
     console.print(
-        f"wrote {out}/{exported.name}.h, .c, _selftest.c, .json, Makefile, README.md: {m['controller']} ({m['variant']}) on {m['robot']}, "
-        f"y {m['n_y']}, torque {m['n_u']}, state {m['n_z']}, {m['table_values']} table values (checksum {m['table_checksum']})",
+        f"wrote {out}/{exported.name}.h, .c, _selftest.c, .json, Makefile, README.md: {m['controller']} "
+        f"({m['variant']}) on {m['robot']}, y {m['n_y']}, torque {m['n_u']}, state {m['n_z']}, {m['table_values']} "
+        f"table values (checksum {m['table_checksum']})",
         soft_wrap=True,
     )
     if check:
@@ -1023,7 +1030,8 @@ def _export_selftest(exported) -> None:
     if status != 0:
         _fail(f"{exported.name}_selftest: {lib.status_name(status)}", code=1)
     console.print(
-        f"compiled and self-tested: {lib.status_name(status)} (state {lib.state_size} bytes); build it yourself with `make -C {exported.folder} check`"
+        f"compiled and self-tested: {lib.status_name(status)} (state {lib.state_size} bytes); "
+        f"build it yourself with `make -C {exported.folder} check`"
     )
 
 
@@ -1100,7 +1108,8 @@ def reproduce_cmd(
     if falls:
         console.print("falls:\n" + escape("\n".join(falls)), soft_wrap=True, highlight=False)
     console.print(
-        "max dev / final: |theta' - theta'*| at the Poincaré section (rad/s), largest and last; 10 st: time of the first 10 steps",
+        "max dev / final: |theta' - theta'*| at the Poincaré section (rad/s), "
+        "largest and last; 10 st: time of the first 10 steps",
         soft_wrap=True,
     )
     console.print(f"report: {out}/report.md ({time.perf_counter() - t0:.0f} s)")
@@ -1165,8 +1174,8 @@ def demo(
     for name, r in (("stance, joint PD", stand), ("passive", fall)):
         rtf = r.end_time / max(r.meta["wall_time"], 1e-9)
         console.print(
-            f"[bold]{name}[/]: {r.status}{' - ' + escape(r.fall_reason) if r.fall_reason else ''}; {r.steps} impact(s); "
-            f"{len(r.t)} samples, {r.meta['wall_time'] * 1e3:.1f} ms wall ({rtf:.0f}x real time)",
+            f"[bold]{name}[/]: {r.status}{' - ' + escape(r.fall_reason) if r.fall_reason else ''}; {r.steps} "
+            f"impact(s); {len(r.t)} samples, {r.meta['wall_time'] * 1e3:.1f} ms wall ({rtf:.0f}x real time)",
             soft_wrap=True,
         )
     console.print(f"results in {out}/")

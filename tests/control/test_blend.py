@@ -8,9 +8,9 @@ from hypothesis import strategies as st
 
 from hinfwalk.gait import load
 from hinfwalk.gait.blend import ImpactBlend
+from hinfwalk.gait.outputs import io_linearization, outputs
 
 BLEND_STATE_SIZE = 9  # RABBIT: 2 n_u + 1
-from hinfwalk.gait.outputs import io_linearization, outputs
 
 
 @pytest.fixture(scope="module")

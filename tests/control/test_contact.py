@@ -117,20 +117,21 @@ def test_qp_matches_slsqp_and_keeps_the_limits(gait, qp):
         assert np.all(np.abs(tau) <= lim.torque_max + 1e-12)
         F = a + L @ tau
         worst_force = max(worst_force, lim.f_min - F[1], abs(F[0]) - lim.mu_c * F[1])
+        # the closures are used by the minimize() of this iteration only
         cons = [
             {
                 "type": "ineq",
                 "fun": lambda x: np.array(
                     [
-                        a[1] + L[1] @ x - lim.f_min,
-                        lim.mu_c * (a[1] + L[1] @ x) - (a[0] + L[0] @ x),
-                        lim.mu_c * (a[1] + L[1] @ x) + (a[0] + L[0] @ x),
+                        a[1] + L[1] @ x - lim.f_min,  # noqa: B023
+                        lim.mu_c * (a[1] + L[1] @ x) - (a[0] + L[0] @ x),  # noqa: B023
+                        lim.mu_c * (a[1] + L[1] @ x) + (a[0] + L[0] @ x),  # noqa: B023
                     ]
                 ),
             }
         ]
         ref = minimize(
-            lambda x: np.sum((x - tc) ** 2),
+            lambda x: np.sum((x - tc) ** 2),  # noqa: B023
             np.clip(tc, -150, 150),
             method="SLSQP",
             bounds=[(-150, 150)] * 4,

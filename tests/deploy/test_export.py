@@ -172,8 +172,9 @@ def test_export_errors(tmp_path):
     from hinfwalk.control.hzd import HZDController
 
     c = HZDController(g.model, g)
-    for kw, match in (({"sample_time": 0.0}, "sample_time"), ({"sample_time": 0.2}, "sample_time"), ({"name": "2bad"}, "C identifier"),
-                      ({"name": "int"}, "C identifier"), ({"torque_limit": -3.0}, "torque_limit"), ({"max_hold_samples": -1}, "max_hold_samples"),
+    for kw, match in (({"sample_time": 0.0}, "sample_time"), ({"sample_time": 0.2}, "sample_time"),
+                      ({"name": "2bad"}, "C identifier"), ({"name": "int"}, "C identifier"),
+                      ({"torque_limit": -3.0}, "torque_limit"), ({"max_hold_samples": -1}, "max_hold_samples"),
                       ({"phase_margin": np.nan}, "phase_margin")):  # fmt: skip
         with pytest.raises(ExportError, match=match):
             export_controller(c, g, tmp_path, **kw)

@@ -89,7 +89,8 @@ def test_design_space_spec_is_two_heatmaps_of_the_robust_design():
     assert ControllerConfig.from_table(robust, "rabbit") == controller_config(
         "hinf_output_feedback", "rabbit"
     )  # the robust default, written out
-    # the design, the column gamma = 1e4 and the column rho0 = 10 are the same scenarios: 4 x 4 + 4 x 4 - 4 distinct designs
+    # the design, the column gamma = 1e4 and the column rho0 = 10 are the same scenarios: 4 x 4 + 4 x 4 - 4 distinct
+    # designs
     assert len({plan.search_case(s, "search", s.far).digest for s in plan.searches}) == 28
 
 
@@ -235,7 +236,8 @@ def test_bad_spec_fails_before_any_work(tmp_path):
 def _bad_spec_file(tmp_path) -> Path:
     p = tmp_path / "bad.toml"
     p.write_text(
-        'name = "bad"\n[[designs]]\nname = "hzd"\ncontroller = { type = "hzd" }\n[families.slope_down]\nresolution = -1.0\n'
+        'name = "bad"\n[[designs]]\nname = "hzd"\ncontroller = { type = "hzd" }\n[families.slope_down]\nresolution = '
+        "-1.0\n"
     )
     return p
 
@@ -282,11 +284,13 @@ def test_zero_magnitude_is_the_baseline_run():
 
 
 def test_family_overrides_are_what_the_issue_says():
-    sc = lambda name, m: (
-        _plan(_spec(families={name: {}}))
-        .search_case(_plan(_spec(families={name: {}})).searches[0], "search", m)
-        .scenario
-    )  # noqa: E731
+    def sc(name, m):
+        return (
+            _plan(_spec(families={name: {}}))
+            .search_case(_plan(_spec(families={name: {}})).searches[0], "search", m)
+            .scenario
+        )
+
     assert sc("slope_down", 3.0)["terrain"]["slopes_deg"] == [-3.0]
     assert sc("slope_up", 3.0)["terrain"]["slopes_deg"] == [3.0]
     alt = sc("alternating_slope", 2.0)["terrain"]
@@ -382,7 +386,7 @@ def _drive(search: Search, threshold: float, above_survives: bool = False) -> in
     while not search.done:
         reqs = search.requests()
         assert reqs, "a search that is not done must request something"
-        for kind, m in reqs:
+        for _kind, m in reqs:
             ok = (m >= threshold) if above_survives else (m <= threshold)
             search.feed(
                 m,

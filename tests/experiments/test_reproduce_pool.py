@@ -78,7 +78,8 @@ _RUN_TASKS_SCRIPT = textwrap.dedent(
     from pathlib import Path
     import hinfwalk.experiments.reproduce as R
 
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal (a background job inherits SIGINT ignored)
+    # as in a terminal (a background job inherits SIGINT ignored)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def slow(kind, payload, folder, designs=None):
         (Path(folder) / f"{os.getpid()}.pid").write_text("")
@@ -87,7 +88,10 @@ _RUN_TASKS_SCRIPT = textwrap.dedent(
     R._task = slow
     out = Path(sys.argv[1])
     try:
-        R._run_tasks([(f"t{i}", "slow", {"i": i}) for i in range(4)], lambda needed: None, out, R._Cache(out / "cache", False), 2, R._Progress(None), "stage")
+        R._run_tasks(
+            [(f"t{i}", "slow", {"i": i}) for i in range(4)],
+            lambda needed: None, out, R._Cache(out / "cache", False), 2, R._Progress(None), "stage",
+        )
     except KeyboardInterrupt:
         print("interrupted", flush=True)
         sys.exit(130)

@@ -110,7 +110,8 @@ def test_alternating_slopes_stay_near_the_cycle(designs):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="paper configuration: after the first -5 degree step the stance foot lifts off (F_y < 0) at the next step's start",
+    reason="paper configuration: after the first -5 degree step the "
+    "stance foot lifts off (F_y < 0) at the next step's start",
 )
 def test_alternating_slopes_paper_configuration(designs):
     run = run_scenario(reduced("slope_alternating_5", 4, **{"controller.variant": "paper"}), designs)
@@ -134,11 +135,13 @@ def test_sample_time_degrades_but_stays_bounded(designs):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="not reproduced: from joint positions disturbed by 0.05 sin(2t) rad (with 5 N, +5 % impact map, 5 % velocity estimate) no observer-based "
-    "controller walks 10 steps; largest amplitudes survived (report.md, robust designs): H-inf output feedback 0.0425, PD + Luenberger 0.0425, HZD 0.045, "
-    "H-inf state feedback (velocities measured) 0.05125 rad. Taken apart (persistent_parts): the same run walks 10 steps with the sine on q1 only, on the "
-    "joints only, or without the sine, and falls (5 steps) without the hip force or without the impact error: a slow sine on every measured position "
-    "is indistinguishable from motion of the joints (y = q + w_y), the estimate follows it and the swing foot strikes the ground behind the stance foot",
+    reason="not reproduced: from joint positions disturbed by 0.05 sin(2t) rad (with 5 N, "
+    "+5 % impact map, 5 % velocity estimate) no observer-based controller walks 10 steps; largest amplitudes survived "
+    "(report.md, robust designs): H-inf output feedback 0.0425, PD + Luenberger 0.0425, HZD 0.045, H-inf state "
+    "feedback (velocities measured) 0.05125 rad. Taken apart (persistent_parts): the same run walks 10 steps with the "
+    "sine on q1 only, on the joints only, or without the sine, and falls (5 steps) without the hip force or without "
+    "the impact error: a slow sine on every measured position is indistinguishable from motion of the joints (y = q + "
+    "w_y), the estimate follows it and the swing foot strikes the ground behind the stance foot",
 )
 def test_persistent_disturbances_bounded(designs):
     run = run_scenario(reduced("persistent_hinf", 4), designs)

@@ -88,7 +88,8 @@ def test_paper_variant_builds_the_plain_controllers(designs):
         assert plain.blend is None and plain.contact is None and plain.diagnostic_names == ()
         assert robust.blend is not None and robust.contact is not None and len(robust.diagnostic_names) == 3
         # the blend state, and: the last measurement (full-state controllers: the blend restarts from the impact map's
-        # prediction), or the disturbance estimate and the "started" flag of the measured initial positions (observer-based ones)
+        # prediction), or the disturbance estimate and the "started" flag of the measured initial positions
+        # (observer-based ones)
         extra = 2 * gait.model.n if robust.measures_velocities else robust.disturbance.size + 1
         assert robust.n_state == plain.n_state + 9 + extra
 

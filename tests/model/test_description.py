@@ -103,7 +103,7 @@ def test_constants_and_compatibility():
     heavy = PlanarBiped(BipedParameters(torso_mass=20.0))
     assert heavy.params.torso_mass == 20.0 and heavy.total_mass == pytest.approx(40.0)
     with pytest.raises(AttributeError, match="params"):
-        load("three_link").params
+        _ = load("three_link").params
     with pytest.raises(TypeError):
         PlanarBiped(3.0)
 

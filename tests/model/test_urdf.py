@@ -57,12 +57,15 @@ def test_fixed_masses_are_merged_exactly():
     """The three-link torso as a massless torso link carrying the hip and torso point masses on fixed joints."""
     text = to_urdf(load("three_link").description)
     text = text.replace(
-        '<link name="torso">\n    <inertial>\n      <origin xyz="0.2 0.0 0" rpy="0 0 0"/>\n      <mass value="25.0"/>\n      <inertia ixx="1.5" ixy="0" ixz="0" iyy="1.5" iyz="0" izz="1.5"/>\n    </inertial>\n  </link>',
-        '<link name="torso"/>\n'
-        '  <link name="hip_mass"><inertial><origin xyz="0 0 0"/><mass value="15"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>\n'
-        '  <joint name="hip_mass_j" type="fixed"><parent link="torso"/><child link="hip_mass"/><origin xyz="0 0 0"/></joint>\n'
-        '  <link name="torso_mass"><inertial><origin xyz="0 0 0"/><mass value="10"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>\n'
-        '  <joint name="torso_mass_j" type="fixed"><parent link="torso"/><child link="torso_mass"/><origin xyz="0.5 0 0"/></joint>',
+        '<link name="torso">\n    <inertial>\n      <origin xyz="0.2 0.0 0" rpy="0 0 0"/>\n      <mass '
+        'value="25.0"/>\n      <inertia ixx="1.5" ixy="0" ixz="0" iyy="1.5" iyz="0" izz="1.5"/>\n    </inertial>\n  '
+        "</link>",
+        '<link name="torso"/>\n  <link name="hip_mass"><inertial><origin xyz="0 0 0"/><mass value="15"/><inertia '
+        'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>\n  <joint name="hip_mass_j" '
+        'type="fixed"><parent link="torso"/><child link="hip_mass"/><origin xyz="0 0 0"/></joint>\n  <link '
+        'name="torso_mass"><inertial><origin xyz="0 0 0"/><mass value="10"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" '
+        'iyz="0" izz="0"/></inertial></link>\n  <joint name="torso_mass_j" type="fixed"><parent link="torso"/><child '
+        'link="torso_mass"/><origin xyz="0.5 0 0"/></joint>',
     )
     d = from_urdf(text)
     torso = d.link("torso")

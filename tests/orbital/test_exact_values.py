@@ -269,9 +269,9 @@ def test_compass_gait_gravity_only_rescales_time(compass):
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "RR-2996 (3.44) eigenvalue moduli 0.332, 0.332, 0.014 (third-party transcription) are neither the one-step map's "
-        "(0.579952, 0.579952, 0.131573, independent of g) nor the two-step map's (0.336345, 0.336345, 0.017311) nor a "
-        "forward-difference estimate of either; the primary text could not be read here"
+        "RR-2996 (3.44) eigenvalue moduli 0.332, 0.332, 0.014 (third-party transcription) are neither the one-step "
+        "map's (0.579952, 0.579952, 0.131573, independent of g) nor the two-step map's (0.336345, 0.336345, 0.017311) "
+        "nor a forward-difference estimate of either; the primary text could not be read here"
     ),
 )
 def test_compass_gait_eigenvalues_match_rr2996(compass):

@@ -105,7 +105,7 @@ def test_zero_order_hold_changes_torque_only_at_samples(model):
     for i in range(k):
         tau = np.array([np.sin(40 * i * h), 0, 0, 0])
         sol = solve_ivp(
-            lambda _, x: np.concatenate([x[5:], model.forward_dynamics(x[:5], x[5:], tau)]),
+            lambda _, x: np.concatenate([x[5:], model.forward_dynamics(x[:5], x[5:], tau)]),  # noqa: B023 (this solve only)
             (i * h, (i + 1) * h),
             s,
             method="DOP853",

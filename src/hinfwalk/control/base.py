@@ -64,13 +64,13 @@ def check_controller_class(cls: type) -> type:
         raise TypeError(f"a controller class must subclass hinfwalk.control.Controller; got {cls!r}")
     if cls.casadi_update is Controller.casadi_update and cls.update is Controller.update:
         raise TypeError(
-            f"controller class {cls.__name__} implements neither casadi_update() (a CasADi function of one sample) nor update() "
-            "(plain Python): a controller must give its sample update in one of the two forms"
+            f"controller class {cls.__name__} implements neither casadi_update() (a CasADi function of one sample) nor "
+            "update() (plain Python): a controller must give its sample update in one of the two forms"
         )
     return cls
 
 
-class Controller(ABC):
+class Controller(ABC):  # noqa: B024 (the update is required by __init_subclass__: one of two methods, not abstract)
     """Base class of sampled-data controllers (see the module docstring).
 
     What a subclass must do: give the sample update as :meth:`casadi_update`
@@ -188,7 +188,8 @@ class _ModelFree(Controller, abstract=True):
     def _sizes(self):
         if self.model is None:
             raise ValueError(
-                f"controller {self.name!r} does not know its robot yet: pass model= or call bind(model) (a Simulator does) before asking for its CasADi form"
+                f"controller {self.name!r} does not know its robot yet: pass model= or "
+                "call bind(model) (a Simulator does) before asking for its CasADi form"
             )
         return self.model.n, self.model.n_u
 

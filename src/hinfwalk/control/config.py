@@ -104,7 +104,8 @@ DEFAULT_EPS = 1e-3
 DEFAULT_GAMMA = 1e4
 #: Weight of (77) (the paper's (81) names rho1; section 5.4 sets rho3 = 100).
 DEFAULT_RHO3 = 100.0
-#: Unit (rad) of the measurement disturbance w_y: a 1 mrad encoder (the paper's 1 rad gives an observer slower than a step).
+#: Unit (rad) of the measurement disturbance w_y: a 1 mrad encoder (the paper's 1 rad gives an observer slower
+#: than a step).
 DEFAULT_SIGMA_Y = 1e-3
 #: Grid points of the linearizations along the period.
 DEFAULT_GRID = 1000
@@ -183,13 +184,14 @@ class DisturbanceObserverConfig(BaseModel):
 #: is absent on purpose: the robot's motor limit (the "robot" layer) shows through.
 VARIANT_VALUES: dict[str, dict[str, Any]] = {
     "paper": {
-        "gamma": DEFAULT_GAMMA, "rho": DEFAULT_RHO, "rho3": DEFAULT_RHO3, "sigma_c": 1.0, "jump": "impact", "terminal": "eps",
-        "blend": None, "contact_aware": False, "torque_limit": None, "reference": "phase", "blend_from": "measurement",
-        "initial_positions": "nominal", "disturbance_observer": None,
+        "gamma": DEFAULT_GAMMA, "rho": DEFAULT_RHO, "rho3": DEFAULT_RHO3, "sigma_c": 1.0, "jump": "impact",
+        "terminal": "eps", "blend": None, "contact_aware": False, "torque_limit": None, "reference": "phase",
+        "blend_from": "measurement", "initial_positions": "nominal", "disturbance_observer": None,
     },
     "robust": {
-        "gamma": DEFAULT_GAMMA, "rho": (10.0, 200.0, 3.0), "rho3": DEFAULT_RHO3, "sigma_c": 1.0, "jump": "blended", "terminal": "steady",
-        "blend": 0.5, "contact_aware": True, "reference": "surface_floor", "blend_from": "prediction", "initial_positions": "measured",
+        "gamma": DEFAULT_GAMMA, "rho": (10.0, 200.0, 3.0), "rho3": DEFAULT_RHO3, "sigma_c": 1.0, "jump": "blended",
+        "terminal": "steady", "blend": 0.5, "contact_aware": True, "reference": "surface_floor",
+        "blend_from": "prediction", "initial_positions": "measured",
         "disturbance_observer": DisturbanceObserverConfig(
             channels={"hip_force_x": 1000.0, "hip_force_y": 1000.0, "torso_moment": 50.0, "impact_map": 0.05}
         ),
@@ -454,7 +456,8 @@ class HZDConfig(ControllerConfig):
     kd: float = Field(40.0, gt=0, description="HZD only: PD gain on eta'")
     blend_from: Literal["measurement", "prediction"] = Field(
         "measurement",
-        description="restart the impact-aware reference from the first post-impact measurement, or from the impact map's prediction (soft impacts)",
+        description="restart the impact-aware reference from the first post-impact "
+        "measurement, or from the impact map's prediction (soft impacts)",
     )
 
     @field_validator("kp", "kd")
@@ -482,7 +485,8 @@ class _RiccatiConfig(ControllerConfig):
     )
     channels: dict[str, float] | None = Field(
         None,
-        description="the synthesis' disturbance w_c on named physical channels, channel -> scale (N or N m per unit of w); default every generalized force (the paper's B1)",
+        description="the synthesis' disturbance w_c on named physical channels, channel -> scale "
+        "(N or N m per unit of w); default every generalized force (the paper's B1)",
     )
 
     @field_validator("rho")
@@ -490,8 +494,8 @@ class _RiccatiConfig(ControllerConfig):
     def _rho(cls, v):
         if any(not (0 < r <= RHO_MAX) for r in v):
             raise ValueError(
-                f"every rho must be in (0, {RHO_MAX:g}]: larger weights make the Riccati equation (16) too stiff to integrate "
-                f"(its solution escapes to infinity); got {v}"
+                f"every rho must be in (0, {RHO_MAX:g}]: larger weights make the Riccati equation (16) too stiff to "
+                f"integrate (its solution escapes to infinity); got {v}"
             )
         return v
 
@@ -559,7 +563,8 @@ class StateFeedbackConfig(_RiccatiConfig):
     type: str = "hinf_state_feedback"
     blend_from: Literal["measurement", "prediction"] = Field(
         "measurement",
-        description="restart the impact-aware reference from the first post-impact measurement, or from the impact map's prediction (soft impacts)",
+        description="restart the impact-aware reference from the first post-impact "
+        "measurement, or from the impact map's prediction (soft impacts)",
     )
 
     def synthesis_key(self) -> tuple:
@@ -602,24 +607,29 @@ class OutputFeedbackConfig(_RiccatiConfig):
     rho3: float = Field(DEFAULT_RHO3, gt=0, le=1e6, description="weight of (77)")
     sigma_y: tuple[float, ...] = Field(
         (DEFAULT_SIGMA_Y,),
-        description="unit of the measurement disturbance w_y (rad), one value or one per generalized coordinate (q1 first)",
+        description="unit of the measurement disturbance w_y (rad), one value or one per generalized coordinate "
+        "(q1 first)",
     )
     sigma_c: float = Field(
         1.0, gt=0, le=1e4, description="unit of the generalized-force disturbance w_c (N m) in (16), (17)"
     )
     reference: Literal["phase", "time", "surface", "surface_floor"] = Field(
         "phase",
-        description="the nominal state at the estimated phase (phase), at the time since the impact (time), on the zero-dynamics surface at the estimated phase velocity (surface), or there but never slower than the orbit (surface_floor)",
+        description="the nominal state at the estimated phase (phase), at the time since the "
+        "impact (time), on the zero-dynamics surface at the estimated phase velocity (surface), "
+        "or there but never slower than the orbit (surface_floor)",
     )
     observer_substeps: int = Field(
         1,
         ge=1,
         le=100,
-        description="observer integration steps per sample; default 1 up to 10 ms, one per 2 ms beyond (an explicit step over a longer sample diverges)",
+        description="observer integration steps per sample; default 1 up to 10 ms, "
+        "one per 2 ms beyond (an explicit step over a longer sample diverges)",
     )
     initial_positions: Literal["nominal", "measured"] = Field(
         "nominal",
-        description="the estimate's positions start at the initial estimate's (the paper's 5.4.1) or at the first measurement's",
+        description="the estimate's positions start at the initial estimate's "
+        "(the paper's 5.4.1) or at the first measurement's",
     )
     disturbance_observer: DisturbanceObserverConfig | None = Field(
         None, description="estimate a persistent disturbance on named channels; false: the paper's filter (17)"
@@ -827,7 +837,8 @@ def _size_sigma_y(out: dict, desc) -> None:
         out["sigma_y"] = tuple(sig) * desc.n
     elif len(sig) != desc.n:
         raise ValueError(
-            f"controller.sigma_y must have 1 or {desc.n} entries (one per generalized coordinate of {desc.name}); got {len(sig)}"
+            f"controller.sigma_y must have 1 or {desc.n} entries (one per generalized coordinate of {desc.name}); "
+            f"got {len(sig)}"
         )
 
 

@@ -119,12 +119,14 @@ class DisturbanceModel:
     def __post_init__(self):
         if len(self.channels) != len(self.rates) or not self.channels:
             raise ValueError(
-                f"disturbance observer: one rate per channel is needed; got {len(self.channels)} channels and {len(self.rates)} rates"
+                f"disturbance observer: one rate per channel is needed; got {len(self.channels)} channels and "
+                f"{len(self.rates)} rates"
             )
         for nm, r in zip(self.channels, self.rates):
             if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
                 raise ValueError(
-                    f"disturbance observer: the rate of channel {nm!r} must be a finite number > 0 (unit/sqrt(s)); got {r!r}"
+                    f"disturbance observer: the rate of channel {nm!r} must be a finite number > 0 (unit/sqrt(s)); got "
+                    f"{r!r}"
                 )
         tc = self.time_constant
         if isinstance(tc, bool) or not isinstance(tc, (int, float)) or not tc > 0 or tc != tc:

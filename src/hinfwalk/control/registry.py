@@ -264,8 +264,9 @@ def _shaping(config: ControllerConfig) -> dict:
 
 
 def _observer_kw(config: OutputFeedbackConfig, initial_estimate) -> dict:
-    return {"reference": config.reference, "initial_estimate": initial_estimate, "observer_substeps": config.observer_substeps,
-            "initial_positions": config.initial_positions, "measurement_std": config.sigma_y, **_shaping(config)}  # fmt: skip
+    return {"reference": config.reference, "initial_estimate": initial_estimate,
+            "observer_substeps": config.observer_substeps, "initial_positions": config.initial_positions,
+            "measurement_std": config.sigma_y, **_shaping(config)}  # fmt: skip
 
 
 def _build_hzd(gait, config: HZDConfig, designs, initial_estimate=None):
@@ -298,15 +299,17 @@ def _build_pd_luenberger(gait, config: OutputFeedbackConfig, designs, initial_es
 
 
 register_controller(
-    "hinf_output_feedback", _build_output_feedback, summary="H-inf output feedback from joint positions (observer (17), law (73), section 4)",
+    "hinf_output_feedback", _build_output_feedback,
+    summary="H-inf output feedback from joint positions (observer (17), law (73), section 4)",
     measures_velocities=False, synthesis="output_feedback", config=OutputFeedbackConfig,
 )  # fmt: skip
 register_controller(
-    "hinf_state_feedback", _build_state_feedback, summary="H-inf state feedback (16), full state measured", measures_velocities=True,
-    synthesis="state_feedback", config=StateFeedbackConfig,
+    "hinf_state_feedback", _build_state_feedback, summary="H-inf state feedback (16), full state measured",
+    measures_velocities=True, synthesis="state_feedback", config=StateFeedbackConfig,
 )  # fmt: skip
 register_controller(
-    "pd_luenberger", _build_pd_luenberger, summary="PD + Luenberger observer: the step averages (91), (92) of the H-inf gains",
+    "pd_luenberger", _build_pd_luenberger,
+    summary="PD + Luenberger observer: the step averages (91), (92) of the H-inf gains",
     measures_velocities=False, synthesis="output_feedback", config=OutputFeedbackConfig,
 )  # fmt: skip
 register_controller(

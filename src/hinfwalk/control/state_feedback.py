@@ -79,7 +79,8 @@ class StateFeedbackDesign:
 def check_jump(jump: str) -> str:
     if jump not in ("impact", "blended"):
         raise ValueError(
-            f"jump must be 'impact' (the impact map's jump, (23)) or 'blended' (for an impact-aware reference); got {jump!r}"
+            "jump must be 'impact' (the impact map's jump, (23)) or 'blended' (for an impact-aware reference); "
+            f"got {jump!r}"
         )
     return jump
 
@@ -87,7 +88,8 @@ def check_jump(jump: str) -> str:
 def check_terminal(terminal: str) -> str:
     if terminal not in ("eps", "steady"):
         raise ValueError(
-            f"terminal must be 'eps' (jump weight W = eps I, the paper's) or 'steady' (W also charges what the blend discards at the mid-step cost); got {terminal!r}"
+            "terminal must be 'eps' (jump weight W = eps I, the paper's) or 'steady' (W "
+            f"also charges what the blend discards at the mid-step cost); got {terminal!r}"
         )
     return terminal
 

@@ -151,7 +151,8 @@ class ExportedController:
             found = [p for p in sorted(folder.glob("*.json")) if (folder / f"{p.stem}.h").is_file()]
             if len(found) != 1:
                 raise ExportError(
-                    f"{folder}: expected one exported controller (<name>.json beside <name>.h), found {len(found)}; pass name="
+                    f"{folder}: expected one exported controller (<name>.json "
+                    f"beside <name>.h), found {len(found)}; pass name="
                 )
             name = found[0].stem
         path = folder / f"{name}.json"
@@ -162,9 +163,10 @@ class ExportedController:
 
 # ---- small helpers ---------------------------------------------------------------------------
 _C_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
-_C_KEYWORDS = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum", "extern", "float", "for", "goto",
-               "if", "inline", "int", "long", "register", "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch",
-               "typedef", "union", "unsigned", "void", "volatile", "while"}  # fmt: skip
+_C_KEYWORDS = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
+               "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return",
+               "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void",
+               "volatile", "while"}  # fmt: skip
 
 
 def check_c_name(name: str) -> str:
@@ -177,7 +179,8 @@ def check_c_name(name: str) -> str:
     """
     if not isinstance(name, str) or not _C_NAME.match(name) or name in _C_KEYWORDS or name.lower().startswith("hwcg"):
         raise ExportError(
-            f"name must be a C identifier: a letter, then letters, digits or _ (at most 63), not a C keyword; got {name!r}"
+            "name must be a C identifier: a letter, then letters, digits or _ (at most 63), not a C keyword; "
+            f"got {name!r}"
         )
     return name
 
@@ -351,7 +354,8 @@ def _check_update(controller: Controller, fn: ca.Function, n_y: int, n_u: int) -
     want_out = 3 if n_d else 2
     if fn.n_out() != want_out:
         raise ExportError(
-            f"controller {name!r}: casadi_update gives {fn.n_out()} outputs, expected {want_out} (torque, z_next{', diagnostics' if n_d else ''})"
+            f"controller {name!r}: casadi_update gives {fn.n_out()} outputs, "
+            f"expected {want_out} (torque, z_next{', diagnostics' if n_d else ''})"
         )
     for i, (label, size) in enumerate(zip(("torque", "z_next", "diagnostics"), (n_u, n_z, n_d))):
         if i < fn.n_out() and fn.numel_out(i) != size:
@@ -415,8 +419,8 @@ def _initial_state_form(controller: Controller, y_nominal: np.ndarray, n_z: int)
         or "it has neither casadi_initial_state() nor a jump (z, y+) -> z+"
     )
     raise ExportError(
-        f"controller {name!r}: its initial_state depends on the first measurement and no CasADi form reproduces it ({found}); "
-        "give the controller a casadi_initial_state() -> Function (t0, y0) -> z0"
+        f"controller {name!r}: its initial_state depends on the first measurement and no CasADi form reproduces it "
+        f"({found}); give the controller a casadi_initial_state() -> Function (t0, y0) -> z0"
     )
 
 
@@ -434,7 +438,8 @@ def _forms(controller: Controller, gait: Gait) -> _Forms:
     fn = controller.casadi_update()
     if fn is None:
         raise ExportError(
-            f"controller {controller.name!r} has no CasADi form (casadi_update() is None): only CasADi controllers can be exported to C"
+            f"controller {controller.name!r} has no CasADi form (casadi_update() "
+            "is None): only CasADi controllers can be exported to C"
         )
     n = int(model.n)
     n_u = int(model.n_u)
@@ -485,7 +490,8 @@ def _known_answer_test(forms: _Forms, y_nominal: np.ndarray, n: int, h: float) -
         ts.append(t), ys.append(y), imps.append(impact), taus.append(tau), zs.append(z.copy()), ds.append(d)
     if not all(np.all(np.isfinite(v)) for v in (*taus, *zs)):
         raise ExportError(
-            "the known-answer test of the export gave non-finite torques or states: the controller misbehaves near its nominal start"
+            "the known-answer test of the export gave non-finite torques or states: "
+            "the controller misbehaves near its nominal start"
         )
     return {"t0": 0.0, "y0": y0, "z0": z0, "t": ts, "y": ys, "impact": imps, "tau": taus, "z": zs, "diag": ds}
 
@@ -540,10 +546,12 @@ def _conventions(model, gait: Gait, measures_velocities: bool, torque_limit) -> 
         lines.append(f"Measurement y ({2 * n}): y[i] = q[i] (rad), y[{n} + i] = dq[i]/dt (rad/s), i = 0..{n - 1}.")
     else:
         lines.append(
-            f"Measurement y ({n}): y[i] = q[i] (rad), i = 0..{n - 1}: positions only (the controller estimates the velocities)."
+            f"Measurement y ({n}): y[i] = q[i] (rad), i = 0..{n - 1}: positions only (the controller estimates the "
+            "velocities)."
         )
     lines.append(
-        f"Torques tau ({n_u}, N m): tau[j] acts on q[k] (generalized force B tau), positive in the direction of increasing q[k]:"
+        f"Torques tau ({n_u}, N m): tau[j] acts on q[k] (generalized force B tau), positive in the direction of "
+        "increasing q[k]:"
     )
     for j, k in enumerate(act):
         left = first[k]
@@ -554,7 +562,8 @@ def _conventions(model, gait: Gait, measures_velocities: bool, torque_limit) -> 
         "Impacts: when the swing foot touches down the legs swap roles. Pass impact = 1 at the first sample after the"
     )
     lines.append(
-        "    touchdown and give y in the new stance labels from that sample on; the library resets its own state (q+ = R q-,"
+        "    touchdown and give y in the new stance labels from that sample on; "
+        "the library resets its own state (q+ = R q-,"
     )
     lines.append(
         "    the impact map and its reference). Map tau to the physical joints by the current stance leg (table above)."
@@ -572,12 +581,16 @@ def _conventions(model, gait: Gait, measures_velocities: bool, torque_limit) -> 
     ).lstrip("+ ")
     orb = gait.orbit()
     lines.append(
-        f"Phase theta = {phase_terms} (rad): the step runs from theta+ = {gait.theta_plus:.6g} to theta- = {gait.theta_minus:.6g}"
+        f"Phase theta = {phase_terms} (rad): the step runs from theta+ = {gait.theta_plus:.6g} to theta- = "
+        f"{gait.theta_minus:.6g}"
     )
     lines.append(f"    (theta decreases walking forward); nominal step period {orb.period:.6g} s.")
-    lines.append(
-        f"Motor limit: {f'{torque_limit:g} N m per joint' if torque_limit is not None else 'none given by the description (cfg.torque_limit = INFINITY)'}."
+    motor_limit = (
+        f"{torque_limit:g} N m per joint"
+        if torque_limit is not None
+        else "none given by the description (cfg.torque_limit = INFINITY)"
     )
+    lines.append(f"Motor limit: {motor_limit}.")
 
     md = ["| index | coordinate | physical: left leg in stance | right leg in stance |", "|---|---|---|---|"]
     md += [f"| `q[{k}]` | {lab} | {kind} `{left}` | `{right}` |" for k, lab, kind, left, right in rows]
@@ -586,7 +599,8 @@ def _conventions(model, gait: Gait, measures_velocities: bool, torque_limit) -> 
         md.append(f"The measurement is `y = (q, dq/dt)` ({2 * n} entries, rad and rad/s), the full state.")
     else:
         md.append(
-            f"The measurement is `y = q` ({n} joint and foot-link angles, rad): the controller estimates the velocities."
+            f"The measurement is `y = q` ({n} joint and foot-link angles, rad): the controller estimates the "
+            "velocities."
         )
     md.append("Angles in rad, counter-clockwise from +x (x forward, y up); absolute link angles: "
               + ", ".join(ln.strip() for ln in lines if ln.startswith("    a(")) + ".")  # fmt: skip
@@ -598,10 +612,11 @@ def _conventions(model, gait: Gait, measures_velocities: bool, torque_limit) -> 
         for j, k in enumerate(act)
     ]
     md.append("")
-    md.append("Torques in N m, positive in the direction of increasing q (generalized force B τ). At a touchdown the legs swap roles: "
-              "pass `impact = 1` at the first sample after it and give `y` in the new stance labels from that sample on; the library "
-              "resets its state through the impact map and relabels it. Map `tau` to the physical joints by the current stance leg. "
-              f"The phase θ = {phase_terms} runs from θ+ = {gait.theta_plus:.6g} to θ− = {gait.theta_minus:.6g} rad over a step "
+    md.append("Torques in N m, positive in the direction of increasing q (generalized force B τ). At a touchdown the "
+              "legs swap roles: pass `impact = 1` at the first sample after it and give `y` in the new stance labels "
+              "from that sample on; the library resets its state through the impact map and relabels it. Map `tau` to "
+              f"the physical joints by the current stance leg. The phase θ = {phase_terms} runs from θ+ = "
+              f"{gait.theta_plus:.6g} to θ− = {gait.theta_minus:.6g} rad over a step "
               f"({orb.period:.6g} s nominal).")  # fmt: skip
     return lines, "\n".join(md)
 
@@ -838,9 +853,10 @@ def export_controller(
         "CONTROLLER_SUMMARY": str(design.get("summary", f"Controller {controller.name!r}")).rstrip("."),
         "DEFAULTS_MD": (
             f"sample time {h * 1e3:g} ms; motor limit {limit_text}; accepted measurement: the orbit's range widened by "
-            f"{position_margin:g} rad (positions){f' and {velocity_margin:g} rad/s (velocities)' if controller.measures_velocities else ''}; "
-            f"accepted phase [{phase_min:.4f}, {phase_max:.4f}] rad (the step widened by {phase_margin:g} of its length on each side); "
-            f"torque held for {int(max_hold_samples)} rejected samples."
+            f"{position_margin:g} rad "
+            f"(positions){f' and {velocity_margin:g} rad/s (velocities)' if controller.measures_velocities else ''}; "
+            f"accepted phase [{phase_min:.4f}, {phase_max:.4f}] rad (the step widened by {phase_margin:g} of its "
+            f"length on each side); torque held for {int(max_hold_samples)} rejected samples."
         ),
         "SZ_W": sz["sz_w"],
         "SZ_IW": sz["sz_iw"],

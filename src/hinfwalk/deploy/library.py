@@ -221,7 +221,8 @@ class ExportedLibrary:
         want = int(manifest["table_checksum"], 16)
         if int(self._checksum()) != want:
             raise ExportError(
-                f"{self.path}: table checksum {int(self._checksum()):#018x} is not the manifest's {want:#018x} (a library of another export)"
+                f"{self.path}: table checksum {int(self._checksum()):#018x} is "
+                f"not the manifest's {want:#018x} (a library of another export)"
             )
 
     @classmethod
@@ -263,7 +264,8 @@ class ExportedLibrary:
                 cfg.max_hold_samples = int(value)
             else:
                 raise ExportError(
-                    f"unknown configuration field {key!r} (sample_time, torque_limit, y_min, y_max, phase_min, phase_max, max_hold_samples)"
+                    f"unknown configuration field {key!r} (sample_time, torque_limit, "
+                    "y_min, y_max, phase_min, phase_max, max_hold_samples)"
                 )
         return cfg
 
@@ -410,7 +412,8 @@ class LibraryController(Controller):
         m = self.library.manifest
         if model.n != m["n_q"] or model.n_u != m["n_u"] or model.description.digest() != m["robot_digest"]:
             raise ValueError(
-                f"the library {m['name']!r} was exported for robot {m['robot']!r} (digest {m['robot_digest'][:12]}), not for {model.description.name!r}"
+                f"the library {m['name']!r} was exported for robot {m['robot']!r} (digest "
+                f"{m['robot_digest'][:12]}), not for {model.description.name!r}"
             )
         return self
 
@@ -426,7 +429,8 @@ class LibraryController(Controller):
         """One ``<name>_step`` from the state ``z``: ``(torque (n_u,), z_next (n_state,))``."""
         if abs(float(h) - self.config.sample_time) > 1e-12 * self.config.sample_time:
             raise ValueError(
-                f"the library runs at h = {self.config.sample_time:g} s (its configuration); the simulator's sample time is {h:g} s"
+                f"the library runs at h = {self.config.sample_time:g} s (its configuration); the simulator's sample "
+                f"time is {h:g} s"
             )
         if not self._initialized:
             status = self._instance.init(t, None, z, self.config)

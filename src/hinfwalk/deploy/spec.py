@@ -102,7 +102,8 @@ def _export_robot(robot, controller, variant, *, out, name, sample_time, designs
     robot_name = model.description.name
     if robot_name not in shipped_gaits():
         raise ExportError(
-            f"robot {robot!r} has no shipped gait (shipped: {', '.join(shipped_gaits())}); export a scenario that names a gait file"
+            f"robot {robot!r} has no shipped gait (shipped: {', '.join(shipped_gaits())}); export a scenario that "
+            "names a gait file"
         )
     gait = load_gait(robot_name)
     config = controller_config(controller, gait, variant)

@@ -178,7 +178,10 @@ def animate(
     ax.grid(alpha=0.2)
     if title is None:
         ctrl = _controller_name(res)
-        title = f"{_robot_title(model)} walking{(' — ' + ctrl) if ctrl else ''}: {res.steps} steps in {res.t[-1] - res.t[0]:.2f} s"
+        title = (
+            f"{_robot_title(model)} walking{(' — ' + ctrl) if ctrl else ''}: "
+            f"{res.steps} steps in {res.t[-1] - res.t[0]:.2f} s"
+        )
         if speed != 1.0:
             title += f" (played ×{speed:g})"
     fig.suptitle(title, fontsize=10, y=0.985)
@@ -232,8 +235,9 @@ def animate(
             for f in range(n):
                 cx, cy = float(hip[f, 0]), float(org[f, 1])  # camera: hip x, stance-foot height
 
+                # rel is called at once, for this frame only
                 def rel(*names):
-                    return [W[k][f, 0] - cx for k in names], [W[k][f, 1] - cy for k in names]
+                    return [W[k][f, 0] - cx for k in names], [W[k][f, 1] - cy for k in names]  # noqa: B023
 
                 stance_line.set_data(*rel(*limbs["stance"]))
                 swing_line.set_data(*rel(*limbs["swing"]))

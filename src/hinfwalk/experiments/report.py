@@ -87,7 +87,8 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
         "§5.4 gait",
         "period, step length, speed",
         "0.56 s, 0.45 m, 0.80 m/s",
-        f"{g['period']:.4f} s, {g['step_length']:.4f} m, {g['speed']:.4f} m/s (cost {g['cost']:.0f} N²·m·s/m, δ²Ψ = {_fmt(g.get('delta2_psi'))})",
+        f"{g['period']:.4f} s, {g['step_length']:.4f} m, {g['speed']:.4f} m/s "
+        f"(cost {g['cost']:.0f} N²·m·s/m, δ²Ψ = {_fmt(g.get('delta2_psi'))})",
         _verdict(REPRODUCED if not bad else (PARTLY if ok else NOT), ok, bad),
     )
     gm, gp = summary["gamma_min"], summary["gamma_min_printed"]
@@ -95,7 +96,8 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
         "§5.4 state feedback",
         "γ_min at ε = 0.001, ρ = (1, 200, 10); γ = 10000 used",
         "γ_min ≈ 8000",
-        f"γ_min = {gm:.4g} (exact linearization), {gp:.4g} (printed (68)); with C3 (‖ω‖ = 1 ≤ γ√2/2) γ ≥ {summary['gamma_min_with_C3']:.4g}; γ = {summary['gamma']:.0f} used",
+        f"γ_min = {gm:.4g} (exact linearization), {gp:.4g} (printed (68)); with C3 (‖ω‖ = "
+        f"1 ≤ γ√2/2) γ ≥ {summary['gamma_min_with_C3']:.4g}; γ = {summary['gamma']:.0f} used",
         _verdict(
             NOT + " (orders of magnitude lower; see the notes)"
             if gm < 800
@@ -122,7 +124,8 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
         "Fig. 3",
         "P(t) positive definite along the period, jumps at the impacts, 4 distinct eigenvalues of 9",
         "positive definite; 4 distinct",
-        f"eigenvalues in [{rs['min_eigenvalue']:.3g}, {rs['max_eigenvalue']:.3g}]; jump margin λ_min(P(T⁻) − 𝓕ᵀP(0⁺)𝓕) = {rs['jump_margin']:.3g}; "
+        f"eigenvalues in [{rs['min_eigenvalue']:.3g}, {rs['max_eigenvalue']:.3g}]; "
+        f"jump margin λ_min(P(T⁻) − 𝓕ᵀP(0⁺)𝓕) = {rs['jump_margin']:.3g}; "
         + (f"{distinct} distinct at mid-period (2 % clusters)" if distinct is not None else "")
         + f"; closed-loop monodromy spectral radius {rs['spectral_radius']:.4f}",
         _verdict(NOT if not (pos and jumps) else (REPRODUCED if distinct == 4 else PARTLY), matches, differs),
@@ -136,8 +139,9 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
             "Figs. 4–6",
             "from 5 % off the orbit: converges to the limit cycle in 18 steps, joints periodic after step 1",
             "converges in 18 steps",
-            f"{_status(r)}; |Δθ̇| on the section: {first}after step 1 max {_fmt(r['max_poincare_deviation'])}{_last(r)}; "
-            f"closed-loop Poincaré map with the observer: spectral radius {_fmt(r.get('spectral_radius'), 4)}",
+            f"{_status(r)}; |Δθ̇| on the section: {first}after step 1 max {_fmt(r['max_poincare_deviation'])}"
+            f"{_last(r)}; closed-loop Poincaré map with the observer: spectral radius "
+            f"{_fmt(r.get('spectral_radius'), 4)}",
             _verdict(
                 REPRODUCED if conv else NOT,
                 [
@@ -173,7 +177,8 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
             "Figs. 8–10",
             "IMU 1 %: stable after 8 steps; 10 %: max deviation 0.23 rad/s on the Poincaré map",
             "stable; 0.23 rad/s",
-            f"1 %: {_status(r1)}, max |Δθ̇| {_fmt(r1['max_poincare_deviation'])} rad/s; 10 %: {_status(r10)}, max |Δθ̇| {_fmt(m10)} rad/s",
+            f"1 %: {_status(r1)}, max |Δθ̇| {_fmt(r1['max_poincare_deviation'])} rad/s; "
+            f"10 %: {_status(r10)}, max |Δθ̇| {_fmt(m10)} rad/s",
             _verdict(REPRODUCED if stable and same else (PARTLY if stable else NOT), matches, differs),
         )
     sl = [(n, _run(summary, n)) for n in ("slope_5", "slope_m2_10", "slope_alternating_5")]
@@ -191,7 +196,8 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
         ]
         ms = summary["scenarios"].get("max_slope", {}).get("hinf_output_feedback", {})
         extra = (
-            f"; largest single-step slope survived (H∞): up {_fmt(ms.get('up', {}).get('max_deg'))}°, down {_fmt(ms.get('down', {}).get('max_deg'))}°"
+            f"; largest single-step slope survived (H∞): up {_fmt(ms.get('up', {}).get('max_deg'))}°, "
+            f"down {_fmt(ms.get('down', {}).get('max_deg'))}°"
             if ms
             else ""
         )
@@ -230,7 +236,8 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
             _verdict(
                 REPRODUCED if r["completed"] else NOT,
                 [
-                    f"walks {r['steps']} steps on an orbit {_fmt(r['final_poincare_deviation'])} rad/s from the nominal fixed point"
+                    f"walks {r['steps']} steps on an orbit {_fmt(r['final_poincare_deviation'])} rad/s from the "
+                    "nominal fixed point"
                     if r["completed"]
                     else ""
                 ],
@@ -292,8 +299,10 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
             )
         if hp is not None and pp is not None:
             txt += (
-                f". Variant with 5 N at the hip and the 5 % velocity-estimate error only: H∞ {_status(hp)}, max |Δθ̇| {_fmt(hp['max_poincare_deviation'])}, "
-                f"E after 3 steps {_fmt(_cte(hp, 3))} rad·s, 10 steps in {_fmt(hp['time_10_steps'])} s; PD {_status(pp)}, max |Δθ̇| {_fmt(pp['max_poincare_deviation'])}, "
+                ". Variant with 5 N at the hip and the 5 % velocity-estimate error only: "
+                f"H∞ {_status(hp)}, max |Δθ̇| {_fmt(hp['max_poincare_deviation'])}, "
+                f"E after 3 steps {_fmt(_cte(hp, 3))} rad·s, 10 steps in {_fmt(hp['time_10_steps'])} s; "
+                f"PD {_status(pp)}, max |Δθ̇| {_fmt(pp['max_poincare_deviation'])}, "
                 f"E after 3 steps {_fmt(_cte(pp, 3))} rad·s, 10 steps in {_fmt(pp['time_10_steps'])} s"
             )
             if verdict == NOT and hp["completed"] and pp["completed"] and _hinf_better(hp, pp):
@@ -313,7 +322,8 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
                 differs.append(f"10 steps take {t:.3g} s {n}, the paper {paper:g} s")
         row(
             "Figs. 18–19",
-            "H∞ vs PD: H∞ closer to the fixed point; lower cumulative tracking error after 3 steps; 10 steps take 5.6 s nominal, 4.6 s H∞, 3.69 s PD",
+            "H∞ vs PD: H∞ closer to the fixed point; lower cumulative tracking "
+            "error after 3 steps; 10 steps take 5.6 s nominal, 4.6 s H∞, 3.69 s PD",
             "H∞ better; 5.6 / 4.6 / 3.69 s",
             txt + f"; nominal 10 steps: {nominal:.3f} s",
             _verdict(verdict, matches, differs),
@@ -373,7 +383,10 @@ def _short(rec) -> str:
         txt = f"FELL after {rec['steps']} steps ({reason})"
     v = rec.get("contact_violations")
     if v:
-        txt += f"; violations: {v['stance_pull']} pulling, {v['stance_slip']} slipping samples, {v['impact_impulse']} impulses outside the cone"
+        txt += (
+            f"; violations: {v['stance_pull']} pulling, {v['stance_slip']} slipping samples, "
+            f"{v['impact_impulse']} impulses outside the cone"
+        )
     return txt
 
 
@@ -404,10 +417,14 @@ def _robust_lines(summary: dict) -> list[str]:
     if rd:
         lines += [
             'The robust default (`variant = "robust"`, what a scenario runs unless it says `variant = "paper"`): '
-            f'impact-aware reference blended over {rd.get("blend")} of the step, the jump of (16) for that reference (`jump = "{rd.get("jump")}"`), '
-            f"contact-aware torque (μ_c = {rd.get('mu_c')}, F_min = {rd.get('f_min')} N, |τ| ≤ {rd.get('torque_limit')} N·m), "
-            f"ρ = {tuple(rd.get('rho', ()))}, γ = {_fmt(rd.get('gamma'))} (γ_min of the pair: state feedback {_fmt(rd.get('gamma_min_state_feedback'))}, "
-            f"output feedback {_fmt(rd.get('gamma_min_output_feedback'))}); conditions C1–C4: "
+            f"impact-aware reference blended over {rd.get('blend')} of the step, "
+            "the jump of (16) for that "
+            f'reference (`jump = "{rd.get("jump")}"`), '
+            f"contact-aware torque (μ_c = {rd.get('mu_c')}, F_min = "
+            f"{rd.get('f_min')} N, |τ| ≤ {rd.get('torque_limit')} N·m), ρ = {tuple(rd.get('rho', ()))}, "
+            f"γ = {_fmt(rd.get('gamma'))} (γ_min of the pair: state feedback "
+            f"{_fmt(rd.get('gamma_min_state_feedback'))}, output feedback "
+            f"{_fmt(rd.get('gamma_min_output_feedback'))}); conditions C1–C4: "
             + ", ".join(f"{k} {'holds' if v['ok'] else 'FAILS'}" for k, v in rd.get("conditions", {}).items())
             + ".",
             "",
@@ -417,7 +434,8 @@ def _robust_lines(summary: dict) -> list[str]:
         ("max_slope", "largest single-step slope: ≥ 6° down and ≥ 10° up, ahead of PD and HZD down"),
         (
             "persistent_hinf",
-            "persistent disturbances (5 N, +5 % impact map, 0.05 sin(2t) rad, 5 % velocity estimate): 10 steps, closer to nominal than PD",
+            "persistent disturbances (5 N, +5 % impact map, 0.05 sin(2t) rad, "
+            "5 % velocity estimate): 10 steps, closer to nominal than PD",
         ),
     ]
     lines += ["| check | measured | met |", "|---|---|---|"]
@@ -428,7 +446,10 @@ def _robust_lines(summary: dict) -> list[str]:
         if key == "slope_alternating_5":
             m = f"{a['steps']} steps, max |Δθ̇| {_fmt(a['max_poincare_deviation'])} rad/s"
         elif key == "max_slope":
-            m = f"H∞ output feedback: down {_fmt(a['down_deg'])}°, up {_fmt(a['up_deg'])}°; PD down {_fmt(a['pd_down_deg'])}°, HZD down {_fmt(a['hzd_down_deg'])}°"
+            m = (
+                f"H∞ output feedback: down {_fmt(a['down_deg'])}°, up {_fmt(a['up_deg'])}°; "
+                f"PD down {_fmt(a['pd_down_deg'])}°, HZD down {_fmt(a['hzd_down_deg'])}°"
+            )
         else:
             m = (
                 f"H∞: {_short(a['hinf'])}; PD: {_short(a['pd'])}; largest sine amplitude survived (rad): "
@@ -446,16 +467,17 @@ def _robust_lines(summary: dict) -> list[str]:
     ms_r, ms_p = summary["scenarios"].get("max_slope", {}), summary.get("scenarios_paper", {}).get("max_slope", {})
     if ms_r:
         lines += [
-            "Largest single-step virtual slope survived (degrees, 8 steps): every slope of a 1° scan up to it walks, then bisection to 0.25°; "
+            "Largest single-step virtual slope survived (degrees, 8 steps): "
+            "every slope of a 1° scan up to it walks, then bisection to 0.25°; "
             "the reason of the first failure in parentheses:",
             "",
             "| controller | robust up | robust down | paper up | paper down |",
             "|---|---|---|---|---|",
         ]
         for c in ms_r:
-
+            # cell is called at once, for this controller only
             def cell(ms, lab):
-                r = ms.get(c, {}).get(lab, {})
+                r = ms.get(c, {}).get(lab, {})  # noqa: B023
                 return f"{_fmt(r.get('max_deg'))} ({(r.get('fall_reason') or '').split(' at t =')[0] or 'cap'})"
 
             lines.append(
@@ -469,8 +491,9 @@ def _robust_lines(summary: dict) -> list[str]:
     sines = summary.get("measurement_sine")
     if sines:
         lines += [
-            "Largest amplitude a of the measurement disturbance a·sin(2t) rad (on every joint) survived for 10 steps, with the other persistent "
-            "disturbances of §5.4.6 at their full size (every amplitude of a 0.01 rad scan up to it walks; bisection to 0.0025 rad):",
+            "Largest amplitude a of the measurement disturbance a·sin(2t) rad (on every joint) survived for 10 steps, "
+            "with the other persistent disturbances of §5.4.6 at their full size (every amplitude of a 0.01 rad scan "
+            "up to it walks; bisection to 0.0025 rad):",
             "",
             "| controller | robust | paper | fall just beyond (robust) |",
             "|---|---|---|---|",
@@ -489,9 +512,9 @@ def _robust_lines(summary: dict) -> list[str]:
     if bias:
         keys = sorted({k for v in bias.values() for k in v}, key=float)
         lines += [
-            "Why the sine is so hard: with a constant bias w on every measured joint the controllers enforce their virtual constraints "
-            "on the biased angles, i.e. a different gait (the torso leans by 3w more than designed). Average speed of the last 5 of 20 steps "
-            f"(nominal {summary['gait']['speed']:.2f} m/s):",
+            "Why the sine is so hard: with a constant bias w on every measured joint the controllers enforce their "
+            "virtual constraints on the biased angles, i.e. a different gait (the torso leans by 3w more than "
+            f"designed). Average speed of the last 5 of 20 steps (nominal {summary['gait']['speed']:.2f} m/s):",
             "",
             "| controller | " + " | ".join(f"w = {k} rad" for k in keys) + " |",
             "|---|" + "---|" * len(keys),
@@ -511,15 +534,16 @@ def _robust_lines(summary: dict) -> list[str]:
     rec = summary.get("speed_recovery")
     if rec:
         lines += [
-            f"Speed recovery (steps until the speed of each step stays within 2 % of the nominal {rec['nominal_speed']:.3f} m/s; robust default of each controller):",
+            "Speed recovery (steps until the speed of each step stays within 2 % of the "
+            f"nominal {rec['nominal_speed']:.3f} m/s; robust default of each controller):",
             "",
             "| controller | after a 10 N·s push at mid-step 1 | after one 5° up-slope step |",
             "|---|---|---|",
         ]
         for c in rec.get("push", {}):
-
+            # cell is called at once, for this controller only
             def cell(kind):
-                r = rec.get(kind, {}).get(c)
+                r = rec.get(kind, {}).get(c)  # noqa: B023
                 if r is None:
                     return "n/a"
                 if not r["completed"]:
@@ -533,14 +557,16 @@ def _robust_lines(summary: dict) -> list[str]:
     gp = summary.get("gain_profiles")
     if gp:
         lines += [
-            "Gains near the impact: the largest η gain of K = B2ᵀP relative to its mid-step value (at s = t/T = 0.9 and 0.98, and its maximum):",
+            "Gains near the impact: the largest η gain of K = B2ᵀP relative to "
+            "its mid-step value (at s = t/T = 0.9 and 0.98, and its maximum):",
             "",
             "| design | jump | s = 0.9 | s = 0.98 | max | I gain mid-step |",
             "|---|---|---|---|---|---|",
         ]
         for k, p in gp.items():
             lines.append(
-                f"| {k} | {p['jump']} | {p['eta_ratio_0.9']:.2f} | {p['eta_ratio_0.98']:.2f} | {p['eta_max_ratio']:.2f} | {p['I_mid']:.3g} |"
+                f"| {k} | {p['jump']} | {p['eta_ratio_0.9']:.2f} | {p['eta_ratio_0.98']:.2f} | "
+                f"{p['eta_max_ratio']:.2f} | {p['I_mid']:.3g} |"
             )
         lines.append("")
     acts = [
@@ -557,13 +583,15 @@ def _robust_lines(summary: dict) -> list[str]:
         ]
         for n, a in acts:
             lines.append(
-                f"| {n} | {a['samples_acted']} of {a['samples']} | {100 * a['fraction_acted']:.2f} % | {a['max_correction']:.3g} | {a['mean_correction_when_acting']:.3g} |"
+                f"| {n} | {a['samples_acted']} of {a['samples']} | {100 * a['fraction_acted']:.2f} % "
+                f"| {a['max_correction']:.3g} | {a['mean_correction_when_acting']:.3g} |"
             )
         lines.append("")
     g = summary.get("gamma_min_output_feedback")
     if g:
         lines += [
-            f"γ_min of the output-feedback pair (16), (17) with the paper's unit measurement weight σ_y = {g['sigma_y']} rad (paper: {g['paper']:.0f} at ρ3 = 100): "
+            "γ_min of the output-feedback pair (16), (17) with the paper's unit measurement "
+            f"weight σ_y = {g['sigma_y']} rad (paper: {g['paper']:.0f} at ρ3 = 100): "
             + ", ".join(f"ρ3 = {k}: {_fmt(v, 4)}" for k, v in g["by_rho3"].items())
             + f"; state feedback: {_fmt(summary['gamma_min'], 4)} (paper ≈ 8000).",
             "",
@@ -576,25 +604,30 @@ def _persistent_note(summary: dict) -> str:
     bias = summary.get("measurement_bias", {}).get("hinf_output_feedback", {})
     nominal = summary["gait"]["speed"]
     txt = (
-        "- **Persistent disturbances (Figs. 16–19).** Not reproduced, in either configuration: from joint positions alone, disturbed by "
-        "0.05 sin(2t) rad (with the 5 N push, the +5 % impact map and the 5 % velocity-estimate error) no controller walks 10 steps. "
-        "For a controller that enforces virtual constraints on the measured angles, a disturbance w on every joint is a slowly varying "
-        "change of the gait (the torso leans by 3w more than designed)"
+        "- **Persistent disturbances (Figs. 16–19).** Not reproduced, in either configuration: from joint positions "
+        "alone, disturbed by 0.05 sin(2t) rad (with the 5 N push, the +5 % impact map and the 5 % velocity-estimate "
+        "error) no controller walks 10 steps. For a controller that enforces virtual constraints on the measured "
+        "angles, a disturbance w on every joint is a slowly varying change of the gait (the torso leans by 3w more "
+        "than designed)"
     )
     walked = {float(k): r for k, r in bias.items() if r.get("completed") and r.get("speed")}
     fell = sorted(float(k) for k, r in bias.items() if not r.get("completed"))
     if walked:
         hi = max(walked)
-        txt += f": a constant bias of {hi:+g} rad makes the robust H∞ output feedback walk at {walked[hi]['speed']:.2f} m/s ({100 * (walked[hi]['speed'] / nominal - 1):+.0f} %)"
+        txt += (
+            f": a constant bias of {hi:+g} rad makes the robust H∞ output feedback walk at "
+            f"{walked[hi]['speed']:.2f} m/s ({100 * (walked[hi]['speed'] / nominal - 1):+.0f} %)"
+        )
         if fell:
             txt += f", and with a bias of {', '.join(f'{b:+g}' for b in fell)} rad it falls (table above)"
     sines = summary.get("measurement_sine", {}).get("robust", {})
     amp = lambda c: (sines.get(c) or {}).get("max")  # noqa: E731
     if sines:
         txt += (
-            f". Largest amplitudes survived (rad; robust defaults): H∞ output feedback {_fmt(amp('hinf_output_feedback'))}, "
-            f"PD + Luenberger {_fmt(amp('pd_luenberger'))} (both from positions only); H∞ state feedback {_fmt(amp('hinf_state_feedback'))}, "
-            f"HZD {_fmt(amp('hzd'))} (both also measure velocities, which carry the disturbance's rate)"
+            ". Largest amplitudes survived (rad; robust defaults): H∞ output feedback "
+            f"{_fmt(amp('hinf_output_feedback'))}, PD + Luenberger {_fmt(amp('pd_luenberger'))} (both from positions "
+            f"only); H∞ state feedback {_fmt(amp('hinf_state_feedback'))}, HZD {_fmt(amp('hzd'))} (both also measure "
+            "velocities, which carry the disturbance's rate)"
         )
         if (amp("hinf_state_feedback") or 0) >= 0.05:
             txt += ": with velocities measured, the H∞ state feedback walks the paper's full disturbance set"
@@ -610,10 +643,11 @@ def _persistent_note(summary: dict) -> str:
         split = {"sine on q1 only", "sine on the joints (q2...) only", "no measurement sine"}
         if split <= set(walks):
             txt += (
-                ". So neither the sine on q1 alone nor on the joints alone, nor the forces alone, defeat it: the same 0.05 sin(2t) rad "
-                "on every measured angle does, with the force and the impact-map error on top. Read from positions it is a slow (3.1 s "
-                "period, five steps) change of the whole measured posture (the measured torso angle q1 + q2 + q3 moves by 0.15 rad, the "
-                "phase θ = q1 + q2/2 by 0.075 rad), inside the observer's bandwidth: a position-only estimator cannot tell it from motion"
+                ". So neither the sine on q1 alone nor on the joints alone, nor the forces alone, defeat it: the same "
+                "0.05 sin(2t) rad on every measured angle does, with the force and the impact-map error on top. Read "
+                "from positions it is a slow (3.1 s period, five steps) change of the whole measured posture (the "
+                "measured torso angle q1 + q2 + q3 moves by 0.15 rad, the phase θ = q1 + q2/2 by 0.075 rad), inside "
+                "the observer's bandwidth: a position-only estimator cannot tell it from motion"
             )
     return txt + "."
 
@@ -634,12 +668,14 @@ def _estimation_lines(summary: dict) -> list[str]:
     if not rows:
         return []
     out = [
-        "Every observer-based controller, from the orbit, 10 steps, under one disturbance at a time. Estimation error x^ − x: "
-        "the mean of dq1^ − dq1 (the unactuated direction, which the speed loop regulates) and the mean |error| of every velocity, "
-        "from the third step on (the steady part); the contact-aware torque's predicted stance friction ratio against the real one "
-        "(largest values over the run, and the largest amount by which the real one exceeded the prediction).",
+        "Every observer-based controller, from the orbit, 10 steps, under one disturbance at a time. Estimation error "
+        "x^ − x: the mean of dq1^ − dq1 (the unactuated direction, which the speed loop regulates) and the mean "
+        "|error| of every velocity, from the third step on (the steady part); the contact-aware torque's predicted "
+        "stance friction ratio against the real one (largest values over the run, and the largest amount by which the "
+        "real one exceeded the prediction).",
         "",
-        "| disturbance | controller | configuration | end | mean dq1^ − dq1 (rad/s) | mean \\|dq^ − dq\\| (rad/s) | friction ratio predicted / real, max | real − predicted, max |",
+        "| disturbance | controller | configuration | end | mean dq1^ − dq1 (rad/s) | mean "
+        "\\|dq^ − dq\\| (rad/s) | friction ratio predicted / real, max | real − predicted, max |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -647,8 +683,10 @@ def _estimation_lines(summary: dict) -> list[str]:
         fr = r.get("friction_ratio") or {}
         end = f"{r['steps']} steps" if r["status"] != "fall" else f"falls after {r['steps']}"
         out.append(
-            f"| {r['label']} | {r['controller']} | {r['variant']} | {end} | {_fmt(r['bias_steady'].get('dq1'))} | {_fmt(float(np.mean(vel)) if vel else None)} | "
-            f"{_fmt(fr.get('max_predicted'))} / {_fmt(fr.get('max_real'))} | {_fmt(fr.get('max_real_minus_predicted'))} |"
+            f"| {r['label']} | {r['controller']} | {r['variant']} | {end} | "
+            f"{_fmt(r['bias_steady'].get('dq1'))} | {_fmt(float(np.mean(vel)) if vel else None)} | "
+            f"{_fmt(fr.get('max_predicted'))} / {_fmt(fr.get('max_real'))} | "
+            f"{_fmt(fr.get('max_real_minus_predicted'))} |"
         )
     out += [
         "",
@@ -664,14 +702,13 @@ def _l2_lines(summary: dict) -> list[str]:
     l2 = summary.get("l2_gains") or {}
     if not any(l2.values()):
         return []
-    chans = None
     out = [
-        "The attenuation the closed loops achieve, measured: the finite-horizon L2 gain over 10 steps of the closed loop "
-        "linearized along the orbit (the idealized continuous loop of the theory; the worst-case input found by Lanczos "
-        "iterations on the exact adjoint), from each physical disturbance channel to the walking-speed error θ̇ − θ̇*(θ) "
-        "(rad/s) and to the virtual-constraint error η (rad). A hip force in N, a torso or ankle moment in N·m, the impact map's "
-        "error as a fraction of the post-impact velocities (one value per impact), a q1 measurement error in rad (position-only "
-        "controllers). Smaller is better.",
+        "The attenuation the closed loops achieve, measured: the finite-horizon L2 gain over 10 steps of the closed "
+        "loop linearized along the orbit (the idealized continuous loop of the theory; the worst-case input found by "
+        "Lanczos iterations on the exact adjoint), from each physical disturbance channel to the walking-speed error "
+        "θ̇ − θ̇*(θ) (rad/s) and to the virtual-constraint error η (rad). A hip force in N, a torso or ankle moment "
+        "in N·m, the impact map's error as a fraction of the post-impact velocities (one value per impact), a q1 "
+        "measurement error in rad (position-only controllers). Smaller is better.",
         "",
     ]
     for var in ("robust", "paper"):
@@ -679,7 +716,6 @@ def _l2_lines(summary: dict) -> list[str]:
         items = [(c, r) for c, r in res.items() if r]
         if not items:
             continue
-        chans = list(items[0][1]["gains"]["speed"])
         allc = []
         for _, r in items:
             for c in r["gains"]["speed"]:
@@ -702,7 +738,8 @@ def _l2_lines(summary: dict) -> list[str]:
         checks = [(c, r["nonlinear"]) for c, r in items if r.get("nonlinear")]
         if checks:
             out.append(
-                "Check on the nonlinear closed loop (the worst-case hip force at the given peak, continuous loop, from the orbit): "
+                "Check on the nonlinear closed loop (the worst-case hip force at the given peak, continuous loop, from "
+                "the orbit): "
                 + "; ".join(
                     f"{c}: ratio "
                     + ", ".join(f"{x:.3g} at {a:g} N" for a, x in zip(nl["amplitudes"], nl["ratios"]))
@@ -715,7 +752,8 @@ def _l2_lines(summary: dict) -> list[str]:
         des = (res.get("hinf_output_feedback") or {}).get("design")
         if des:
             out.append(
-                f"The H-inf output feedback's own claim (Theorem 1 on the design's linear model, w = (w_y, w_c) in the design's units σ_y, σ_c, "
+                "The H-inf output feedback's own claim (Theorem 1 on the design's "
+                "linear model, w = (w_y, w_c) in the design's units σ_y, σ_c, "
                 f"to z = (u, ρ3 q_a error), 3 steps): measured L2 gain {des['gain']:.4g} against γ = {des['gamma']:.4g}"
                 + (
                     " — the design keeps its claim."
@@ -735,9 +773,12 @@ def write_report(summary: dict, runs: dict | None = None) -> str:
         "Every number below was measured by `hinfwalk reproduce` on this machine; `summary.json` holds them all.",
         f"Total time: {summary.get('total_time', float('nan')):.0f} s.",
         "",
-        'Two configurations of every controller are run: the **robust default** (what a scenario runs unless it sets `variant = "paper"`) and '
-        'the **paper\'s exact configuration** (`variant = "paper"`). Both use realistic contact (a unilateral stance foot with μ = 0.6); '
-        "the table on the contact model shows what changes with a pinned stance foot.",
+        "Two configurations of every controller are run: the **robust default** "
+        "(what a scenario runs unless it "
+        'sets `variant = "paper"`) and the **paper\'s exact configuration** (`variant = "paper"`). '
+        "Both use "
+        "realistic contact (a unilateral stance foot with μ = 0.6); the table on the contact model shows what changes "
+        "with a pinned stance foot.",
         "",
         "## The paper's claims beside hinfwalk's measurements: robust default",
         "",
@@ -760,7 +801,8 @@ def write_report(summary: dict, runs: dict | None = None) -> str:
             "## What depends on the contact model",
             "",
             "Unilateral: the stance foot only pushes and only inside the friction cone; a violation is a fall. "
-            "Pinned: the stance foot never leaves the ground (forces computed and logged, violations counted, never a fall).",
+            "Pinned: the stance foot never leaves the ground (forces computed and logged, violations counted, never a "
+            "fall).",
             "",
             *contact,
         ]
@@ -787,7 +829,8 @@ def write_report(summary: dict, runs: dict | None = None) -> str:
         "",
         "## Synthesis",
         "",
-        f"- Paper configuration: γ = {summary['gamma']:.0f}, ε = {summary['eps']}, ρ = {tuple(summary['rho'])}, ρ3 = {summary['rho3']}, σ_y = {summary['sigma_y']} rad (unit of the measurement disturbance).",
+        f"- Paper configuration: γ = {summary['gamma']:.0f}, ε = {summary['eps']}, ρ = {tuple(summary['rho'])}, "
+        f"ρ3 = {summary['rho3']}, σ_y = {summary['sigma_y']} rad (unit of the measurement disturbance).",
         "- Conditions of Theorem 1: "
         + ", ".join(f"{k} {'holds' if v['ok'] else 'FAILS'}" for k, v in c.items())
         + f" (C4 margins: V {c['C4']['V_margin']:.3g}, W {c['C4']['W_margin']:.3g}).",
@@ -809,14 +852,18 @@ def write_report(summary: dict, runs: dict | None = None) -> str:
         "",
         "## Notes on what is not reproduced",
         "",
-        "- **γ_min.** The periodic Riccati equation (16) with the jump (23) has a bounded, positive definite, stabilizing solution down to "
-        f"γ = {summary['gamma_min']:.3g} (exact transverse linearization; {summary['gamma_min_printed']:.3g} with (68)-(70) as printed, whose I-row drops the coupling to η, η̇). "
-        "With w_c in N·m and z as in (73), the attenuation is bounded below by the gain from w_c to the control (η'' = v + J D⁻¹ w_c must be cancelled by v, "
-        "whose weight in z is 1), which is of order ‖D_T⁻¹‖ ≈ 1, not 10⁴: nothing in the units of (69), (73) or in the jump condition produces 8000. "
-        "γ = 10⁴ is used as in the paper; with γ ≫ γ_min the design is essentially the LQ one (γ⁻² B1 B1ᵀ ≈ 10⁻⁸).",
+        "- **γ_min.** The periodic Riccati equation (16) with the jump (23) has a bounded, positive definite, "
+        f"stabilizing solution down to γ = {summary['gamma_min']:.3g} (exact transverse linearization; "
+        f"{summary['gamma_min_printed']:.3g} with (68)-(70) as printed, whose I-row drops the coupling to η, η̇). "
+        "With w_c in N·m and z as in (73), the attenuation is bounded below by the gain from w_c to the control (η'' "
+        "= v + J D⁻¹ w_c must be cancelled by v, whose weight in z is 1), which is of order ‖D_T⁻¹‖ ≈ 1, not 10⁴: "
+        "nothing in the units of (69), (73) or in the jump condition produces 8000. γ = 10⁴ is used as in the paper; "
+        "with γ ≫ γ_min the design is essentially the LQ one (γ⁻² B1 B1ᵀ ≈ 10⁻⁸).",
         _persistent_note(summary),
-        "- **Falls.** A run ends as a fall when the stance foot's force leaves the friction cone (μ = 0.6) or pulls, when an impact impulse leaves the cone, "
-        "when the new swing foot does not lift off, or when the hip drops; the paper says the forces were checked but gives no margins. The reasons are in the table.",
+        "- **Falls.** A run ends as a fall when the stance foot's force leaves the "
+        "friction cone (μ = 0.6) or pulls, when an impact impulse leaves the cone, "
+        "when the new swing foot does not lift off, or when the hip drops; "
+        "the paper says the forces were checked but gives no margins. The reasons are in the table.",
         "",
         "## Figures",
         "",

@@ -119,7 +119,8 @@ class DisturbanceSpec(_Strict):
     friction: bool = Field(False, description="Coulomb friction (88) on the actuated joints")
     friction_coefficients: tuple[float, ...] | None = Field(
         None,
-        description="Coulomb coefficients (N m) of (88), one per coordinate (q1 first); default: the robot's disturbances.joint_friction",
+        description="Coulomb coefficients (N m) of (88), one per coordinate (q1 first); "
+        "default: the robot's disturbances.joint_friction",
     )
     impact_perturbation: float = Field(
         0.0, ge=-0.5, le=0.5, description="relative change of the post-impact velocities"
@@ -142,7 +143,8 @@ class DisturbanceSpec(_Strict):
             raise ValueError(f"{info.field_name} entries must be finite numbers of magnitude <= 1e5; got {v}")
         if info.field_name == "friction_coefficients" and v is not None and any(x < 0 for x in v):
             raise ValueError(
-                f"friction_coefficients entries are Coulomb magnitudes (N m), >= 0 (the sign follows the motion); got {v}"
+                "friction_coefficients entries are Coulomb magnitudes (N m), "
+                f">= 0 (the sign follows the motion); got {v}"
             )
         return v
 
@@ -219,7 +221,8 @@ class Scenario(_Strict):
     )
     controller: ControllerConfig = Field(
         default_factory=lambda: ControllerConfig.from_table({}, robot_description("rabbit")),
-        description="the controller's configuration: its type, variant and fields (hinfwalk.control.config; unset fields by the precedence rule)",
+        description="the controller's configuration: its type, variant and fields "
+        "(hinfwalk.control.config; unset fields by the precedence rule)",
     )
     initial: InitialSpec = InitialSpec()
     sensor: SensorSpec = SensorSpec()
@@ -235,7 +238,7 @@ class Scenario(_Strict):
         # code would take minutes to compile), and the observer then takes one substep per 2 ms
         if not (math.isfinite(v) and 1e-4 <= v <= 0.1):
             raise ValueError(
-                f"sample_time must be in [1e-4, 0.1] s: the controllers are continuous-time designs (1 ms in the paper; "
+                "sample_time must be in [1e-4, 0.1] s: the controllers are continuous-time designs (1 ms in the paper; "
                 f"at 0.1 s every controller falls within a step); got {v!r}"
             )
         return v
@@ -321,15 +324,18 @@ class Scenario(_Strict):
         d = self.disturbances
         if d.friction_coefficients is not None and len(d.friction_coefficients) != n:
             raise ValueError(
-                f"disturbances.friction_coefficients must have {n} entries (one per coordinate of {desc.name}, q1 first); got {len(d.friction_coefficients)}"
+                f"disturbances.friction_coefficients must have {n} entries (one per "
+                f"coordinate of {desc.name}, q1 first); got {len(d.friction_coefficients)}"
             )
         if d.friction and d.friction_coefficients is None and desc.disturbances.joint_friction is None:
             raise ValueError(
-                f"disturbances.friction = true needs disturbances.friction_coefficients ({n} values): robot {desc.name!r} gives no joint_friction"
+                "disturbances.friction = true needs disturbances.friction_coefficients "
+                f"({n} values): robot {desc.name!r} gives no joint_friction"
             )
         if d.measurement_joints is not None and any(j >= n for j in d.measurement_joints):
             raise ValueError(
-                f"disturbances.measurement_joints must be indices in 0..{n - 1} (robot {desc.name!r} has {n} coordinates); got {d.measurement_joints}"
+                f"disturbances.measurement_joints must be indices in 0..{n - 1} (robot "
+                f"{desc.name!r} has {n} coordinates); got {d.measurement_joints}"
             )
         from ..gait.gait import gait_robot
 
@@ -339,8 +345,9 @@ class Scenario(_Strict):
             raise ValueError(f"gait: {exc}") from None
         if gait_digest != desc.digest():
             raise ValueError(
-                f"gait {self.gait!r} was designed for robot {gait_name!r}, not for robot {self.robot!r} (their descriptions differ): "
-                f"optimize a gait for it (`hinfwalk gait optimize --robot {self.robot} --out gait.json`)"
+                f"gait {self.gait!r} was designed for robot {gait_name!r}, not for robot {self.robot!r} (their "
+                f"descriptions differ): optimize a gait for it (`hinfwalk gait optimize --robot {self.robot} --out "
+                "gait.json`)"
             )
         mu = (
             self.terrain.friction_coefficient
@@ -349,17 +356,20 @@ class Scenario(_Strict):
         )
         if r.contact_aware and r.mu_c >= mu:
             raise ValueError(
-                f"controller.mu_c = {r.mu_c} must be below the ground's friction coefficient mu = {mu} (terrain.friction_coefficient)"
+                f"controller.mu_c = {r.mu_c} must be below the ground's friction coefficient mu = {mu} "
+                "(terrain.friction_coefficient)"
             )
         if self.engine == "mujoco" and (self.contact == "pinned" or self.mode == "continuous"):
             raise ValueError(
-                "engine = 'mujoco' needs contact = 'unilateral' and mode = 'sampled' (MuJoCo's contacts are unilateral, its loop is sampled)"
+                "engine = 'mujoco' needs contact = 'unilateral' and mode = 'sampled' (MuJoCo's contacts are "
+                "unilateral, its loop is sampled)"
             )
         from ..control.registry import controller_entry
 
         if self.sensor.type == "imu" and controller_entry(self.controller.type).measures_velocities:
             raise ValueError(
-                f"sensor.type = 'imu' measures positions only; controller.type = {self.controller.type!r} needs velocities (use hinf_output_feedback or pd_luenberger)"
+                "sensor.type = 'imu' measures positions only; controller.type = "
+                f"{self.controller.type!r} needs velocities (use hinf_output_feedback or pd_luenberger)"
             )
         return self
 

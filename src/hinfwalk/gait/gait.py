@@ -39,7 +39,8 @@ def model_for(params: dict) -> HybridBipedModel:
             desc = RobotDescription.from_dict(params["description"])
             if "digest" in params and params["digest"] != desc.digest():
                 raise ValueError(
-                    f"gait file: the stored robot description does not match its digest {params['digest'][:12]}... (edited by hand?)"
+                    f"gait file: the stored robot description does not match its digest {params['digest'][:12]}... "
+                    "(edited by hand?)"
                 )
             m = load(desc)
         else:
@@ -345,7 +346,8 @@ def _check_gait_numbers(d: dict) -> None:
         raise ValueError(f"gait file: cost must be >= 0; got {vals['cost']:g}")
     if not vals["theta_plus"] > vals["theta_minus"]:
         raise ValueError(
-            f"gait file: theta_plus ({vals['theta_plus']:g} rad) must exceed theta_minus ({vals['theta_minus']:g}): theta decreases over a step"
+            f"gait file: theta_plus ({vals['theta_plus']:g} rad) must exceed "
+            f"theta_minus ({vals['theta_minus']:g}): theta decreases over a step"
         )
     for k in ("dtheta_plus", "dtheta_minus"):
         if not vals[k] < 0:
@@ -354,7 +356,8 @@ def _check_gait_numbers(d: dict) -> None:
             )
     if abs(vals["speed"] * vals["period"] - vals["step_length"]) > 1e-6 * vals["step_length"]:
         raise ValueError(
-            f"gait file: speed x period ({vals['speed']:g} m/s x {vals['period']:g} s) must equal step_length ({vals['step_length']:g} m)"
+            f"gait file: speed x period ({vals['speed']:g} m/s x {vals['period']:g} s) "
+            f"must equal step_length ({vals['step_length']:g} m)"
         )
     try:
         alpha = np.asarray(d["alpha"], dtype=float)
@@ -362,7 +365,8 @@ def _check_gait_numbers(d: dict) -> None:
         raise ValueError("gait file: alpha must be a matrix of numbers (one row per actuated joint)") from None
     if alpha.ndim != 2 or alpha.shape[1] < 4 or not np.all(np.isfinite(alpha)):
         raise ValueError(
-            f"gait file: alpha must be a finite matrix with one row per actuated joint and at least 4 columns; got shape {alpha.shape}"
+            "gait file: alpha must be a finite matrix with one row per actuated joint and at least 4 columns; "
+            f"got shape {alpha.shape}"
         )
 
 

@@ -135,7 +135,8 @@ class GaitSettings:
             raise ValueError(f"n_grid must be an even integer in [10, 400]; got {self.n_grid!r}")
         if int(self.degree) != self.degree or not 3 <= self.degree <= 12:
             raise ValueError(
-                f"degree must be an integer in [3, 12] (Bézier polynomials of the virtual constraints); got {self.degree!r}"
+                "degree must be an integer in [3, 12] (Bézier polynomials of the virtual constraints); "
+                f"got {self.degree!r}"
             )
 
 
@@ -432,7 +433,8 @@ def optimize_gait(
         )
         raise GaitOptimizationError(
             f"no gait found for step_length = {settings.step_length} m, speed = {settings.speed} m/s: IPOPT status "
-            f"{attempts[-1]['status']!r} after {len(attempts)} starting point(s); constraints that failed: {worst or 'none (no convergence)'}",
+            f"{attempts[-1]['status']!r} after {len(attempts)} starting point(s); "
+            f"constraints that failed: {worst or 'none (no convergence)'}",
             status=attempts[-1]["status"],
             violations=violations,
         )

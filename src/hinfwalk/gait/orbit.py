@@ -257,9 +257,10 @@ def compute_orbit(
             aa = [span * a_n[j], span * a_m[jm], span * a_n[j + step]]
             bb = [span * b_n[j], span * b_m[jm], span * b_n[j + step]]
 
+            # f is called at once, in the RK4 step of this node only
             def f(y, k):
                 z, _ = y
-                return np.array([aa[k] * z + bb[k], -span / np.sqrt(2 * z) if z > 0 else np.nan])
+                return np.array([aa[k] * z + bb[k], -span / np.sqrt(2 * z) if z > 0 else np.nan])  # noqa: B023
 
             k1 = f(y, 0)
             k2 = f(y + hh / 2 * k1, 1)

@@ -246,7 +246,8 @@ class PlanarBiped(HybridBipedModel):
         """RABBIT-topology parameters (only for a five-link model of RABBIT's topology)."""
         if self._params is None:
             raise AttributeError(
-                f"params: robot {self.name!r} does not have RABBIT's topology (BipedParameters); read model.description instead"
+                f"params: robot {self.name!r} does not have RABBIT's topology (BipedParameters); read "
+                "model.description instead"
             )
         return self._params
 

@@ -111,7 +111,8 @@ def parse_channels(model: HybridBipedModel, spec) -> "DisturbanceChannels":
                 raise ChannelError(f"disturbance channel {nm!r} is given twice")
             if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not np.isfinite(scale) or scale <= 0:
                 raise ChannelError(
-                    f"the scale of disturbance channel {nm!r} must be a finite number > 0 (its unit: {_unit(nm)}); got {scale!r}"
+                    f"the scale of disturbance channel {nm!r} must be a finite number > 0 (its unit: {_unit(nm)}); got "
+                    f"{scale!r}"
                 )
             names.append(nm)
             scales.append(float(scale))

@@ -143,7 +143,8 @@ def compile_topology(d) -> Topology:
             if lk.parent != want:
                 what = f"a child of the torso {root.name!r}" if i == 0 else f"the child of {want!r}"
                 raise ValueError(
-                    f"legs.{side}[{i}]: {name!r} must be {what} (a leg is a chain from the hip to the foot); its parent is {lk.parent!r}"
+                    f"legs.{side}[{i}]: {name!r} must be {what} (a leg is a chain from the hip to the foot); "
+                    f"its parent is {lk.parent!r}"
                 )
     if len(left) != len(right):
         raise ValueError(f"legs.right: the legs must be identical: {len(right)} links but legs.left has {len(left)}")
@@ -154,7 +155,8 @@ def compile_topology(d) -> Topology:
     for i, lk in enumerate(d.links):
         if lk.name not in leg_of and lk.parent in leg_of:
             raise ValueError(
-                f"links[{i}].parent: {lk.name!r} hangs from the leg link {lk.parent!r} but is not in legs (a leg is a chain of links)"
+                f"links[{i}].parent: {lk.name!r} hangs from the leg link {lk.parent!r} but is not in legs (a leg is a "
+                "chain of links)"
             )
 
     def origin_of(lk) -> complex:
@@ -180,12 +182,14 @@ def compile_topology(d) -> Topology:
         for field, va, vb in pairs:
             if va != vb:
                 raise ValueError(
-                    f"links[{index[b]}].{field}: the legs must be identical: {b}.{field} = {vb!r} but {a}.{field} = {va!r}"
+                    f"links[{index[b]}].{field}: the legs must be identical: {b}.{field} = {vb!r} but {a}.{field} = "
+                    f"{va!r}"
                 )
     foot = complex(*d.legs.foot)
     if foot == 0:
         raise ValueError(
-            "legs.foot: the foot must not be at the joint of the leg's last link (q1 is the angle of the foot -> joint direction)"
+            "legs.foot: the foot must not be at the joint of the leg's last link (q1 is the angle of the foot -> joint "
+            "direction)"
         )
 
     # -- model order -----------------------------------------------------------------------
@@ -271,7 +275,8 @@ def compile_topology(d) -> Topology:
             raise ValueError(f"points[{i}].name: duplicate point name {pt.name!r} (also points[{names_seen[pt.name]}])")
         if pt.name.startswith(("stance_", "swing_")):
             raise ValueError(
-                f"points[{i}].name: {pt.name!r}: the prefixes stance_ and swing_ are given by the model to the points of the legs"
+                f"points[{i}].name: {pt.name!r}: the prefixes stance_ and swing_ are given by the model to the points "
+                "of the legs"
             )
         names_seen[pt.name] = i
         if pt.link in leg_of:
@@ -384,17 +389,18 @@ def compile_topology(d) -> Topology:
             worst = max(worst, abs(math.remainder(ang - float(row @ q), 2 * math.pi)))
         if worst > 1e-9:
             raise ValueError(
-                "phase.kind: the angle of the stance foot-hip line is not linear in q for this leg "
-                f"(it departs from theta = {np.round(row, 6).tolist()} . q by up to {worst:.3g} rad: unequal link lengths, "
-                "or a leg not straight at zero joint angles); give phase.kind = 'row' and phase.row"
+                "phase.kind: the angle of the stance foot-hip line is not linear in q for this leg (it departs from "
+                f"theta = {np.round(row, 6).tolist()} . q by up to {worst:.3g} rad: unequal link lengths, or a leg not "
+                "straight at zero joint angles); give phase.kind = 'row' and phase.row"
             )
     pivot = np.linalg.solve(T, np.array([1.0 if k < L else 0.0 for k in range(n)]))
     adv = float(row @ pivot)
     if not adv > 1e-9 * max(1.0, float(np.abs(row).max())):
         raise ValueError(
-            f"phase.row: theta = row . q = {np.round(row, 6).tolist()} . q is not monotone along a gait: walking forward the stance leg "
-            f"pivots over its foot with the other links' absolute angles roughly kept, and theta must decrease along that motion "
-            f"(row . pivot must be > 0; it is {adv:.3g}); the default phase.kind = 'foot_hip' (the angle of the stance foot-hip line) always is"
+            f"phase.row: theta = row . q = {np.round(row, 6).tolist()} . q is not monotone along a gait: walking "
+            "forward the stance leg pivots over its foot with the other links' absolute angles roughly kept, and theta "
+            f"must decrease along that motion (row . pivot must be > 0; it is {adv:.3g}); the default phase.kind = "
+            "'foot_hip' (the angle of the stance foot-hip line) always is"
         )
 
     # -- falls ----------------------------------------------------------------------------------

@@ -147,7 +147,8 @@ def rimless_wheel(
     omega = float(np.sqrt(4 * g_over_l * np.sin(alpha) * np.sin(slope) * c2 / (1 - c2)))
     if 0.5 * omega**2 <= g_over_l * (1 - np.cos(slope - alpha)):
         raise ValueError(
-            f"with alpha = {alpha:g} and slope = {slope:g} the wheel's fixed point does not pass over the spoke: choose a steeper slope"
+            f"with alpha = {alpha:g} and slope = {slope:g} the wheel's fixed "
+            "point does not pass over the spoke: choose a steeper slope"
         )
     return sys, RimlessWheelExact(
         alpha=alpha, slope=slope, g_over_l=g_over_l, omega_star=omega, theta_plus=slope - alpha, eigenvalue=float(c2)

@@ -210,7 +210,8 @@ def return_map(
     )
     if not seg.event:
         raise OrbitError(
-            f"no {'impact' if system.hybrid else 'section crossing'} within t_max = {t_max:g} s from x0 = {np.round(seg.x0, 6).tolist()}"
+            f"no {'impact' if system.hybrid else 'section crossing'} within "
+            f"t_max = {t_max:g} s from x0 = {np.round(seg.x0, 6).tolist()}"
         )
     xm = seg.x_end
     um = None if feedforward is None else feedforward(seg.t_end)
@@ -412,5 +413,6 @@ def find_orbit(
             lam *= 0.5
         x = trial
     raise OrbitError(
-        f"shooting did not converge in {max_iter} iterations: |P(x0) - x0| = {history[-1]:.3g} > tol = {tol:g} (history {['%.2g' % h for h in history]})"
+        f"shooting did not converge in {max_iter} iterations: |P(x0) - x0| = "
+        f"{history[-1]:.3g} > tol = {tol:g} (history {['%.2g' % h for h in history]})"
     )

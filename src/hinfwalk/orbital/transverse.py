@@ -233,7 +233,8 @@ def transport_frames(normal: np.ndarray) -> np.ndarray:
         c = float(a @ b)
         if c <= -0.9:
             raise ValueError(
-                f"the section normal turns by more than 150 degrees between grid points {k} and {k + 1}: refine the grid"
+                f"the section normal turns by more than 150 degrees between grid points {k} and {k + 1}: refine the "
+                "grid"
             )
         W = np.outer(b, a) - np.outer(a, b)
         E = (eye + W + W @ W / (1.0 + c)) @ E

@@ -225,7 +225,8 @@ class ChannelSignal(Disturbance):
             or np.any(np.diff(t) <= 0)
         ):
             raise ValueError(
-                f"ChannelSignal needs increasing finite times and as many finite values (K >= 2); got {t.size} times, {v.size} values"
+                f"ChannelSignal needs increasing finite times and as many finite values (K >= 2); got {t.size} times, "
+                f"{v.size} values"
             )
         self.channel = str(channel)
         self.t = t
@@ -308,7 +309,8 @@ class JointFriction(Disturbance):
             raise ValueError(f"coefficients must be a vector, one per coordinate (N m); got shape {c.shape}")
         if not np.all(np.isfinite(c)) or np.any(c < 0):
             raise ValueError(
-                f"coefficients must be finite and >= 0 (magnitudes |F_i^c| in N m; the sign is set by paper_sign); got {c.tolist()}"
+                "coefficients must be finite and >= 0 (magnitudes |F_i^c| in N m; "
+                f"the sign is set by paper_sign); got {c.tolist()}"
             )
         if c[0] != 0.0:
             raise ValueError(f"coefficients[0] (q1, the unactuated foot contact, no joint) must be 0; got {c[0]!r}")

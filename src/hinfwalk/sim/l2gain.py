@@ -241,7 +241,7 @@ def linearize_closed_loop(
     if int(grid) != grid or grid < 50:
         raise ValueError(f"grid must be an integer >= 50; got {grid!r}")
     model = gait.model
-    n, nu = model.n, model.n_u
+    n = model.n
     names = list(channels)
     kinds, chans = _channel_columns(model, controller, names)
     cont = controller.casadi_continuous()

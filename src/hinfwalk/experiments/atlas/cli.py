@@ -34,7 +34,8 @@ class _DefaultRun(TyperGroup):
 
 atlas_app = typer.Typer(
     cls=_DefaultRun,
-    help="Robustness atlas: the largest disturbance each design survives (scan, then bisection, on Dask), basins, Parquet, figures.",
+    help="Robustness atlas: the largest disturbance each design survives (scan, "
+    "then bisection, on Dask), basins, Parquet, figures.",
     no_args_is_help=True,
     add_completion=False,
 )
@@ -136,7 +137,8 @@ def atlas_specs():
     for fam in FAMILIES.values():
         claim = "" if fam.claim is None else f"; paper {fam.claim:g}"
         console.print(
-            f"[bold]{escape(fam.name):<{fw}}[/]  [{fam.lo:g}, {fam.hi:g}] {escape(fam.unit)} by {fam.resolution:g}, {fam.direction}{claim}",
+            f"[bold]{escape(fam.name):<{fw}}[/]  [{fam.lo:g}, {fam.hi:g}] {escape(fam.unit)} by {fam.resolution:g}, "
+            f"{fam.direction}{claim}",
             highlight=False,
             soft_wrap=True,
         )

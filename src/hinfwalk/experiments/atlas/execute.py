@@ -98,14 +98,16 @@ def connect(
             client = Client(address, timeout=f"{timeout}s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
             raise AtlasError(
-                f"scheduler: cannot reach {address} within {timeout:g} s ({type(exc).__name__}: {exc}); start one with `dask scheduler`"
+                f"scheduler: cannot reach {address} within {timeout:g} s ({type(exc).__name__}: {exc}); start one with "
+                "`dask scheduler`"
             ) from None
         try:
             client.wait_for_workers(1, timeout=worker_timeout)
         except (TimeoutError, OSError):
             client.close()
             raise AtlasError(
-                f"scheduler: {address} has no workers after {worker_timeout:g} s; start one with `dask worker {address}`"
+                f"scheduler: {address} has no workers after {worker_timeout:g} s; "
+                f"start one with `dask worker {address}`"
             ) from None
         cluster, desc = None, f"scheduler {address}"
     else:
@@ -168,7 +170,8 @@ def _check_workers(client) -> dict:
         infos = client.run(worker_info)
     except Exception as exc:
         raise AtlasError(
-            f"scheduler: its workers cannot run hinfwalk ({type(exc).__name__}: {exc}); install hinfwalk where the workers run"
+            f"scheduler: its workers cannot run hinfwalk ({type(exc).__name__}: "
+            f"{exc}); install hinfwalk where the workers run"
         ) from None
     bad = {w: i["code_version"] for w, i in infos.items() if i["code_version"] != mine}
     if bad:
@@ -314,8 +317,8 @@ def describe_search(s: Search) -> str:
         else ""
     )
     return (
-        head
-        + f"{word} survived {r['max_magnitude']:g}{u}, fails at {r['first_failure']:g}{u}{again}: {r['fall_reason']}; {r['evaluations']} runs"
+        head + f"{word} survived {r['max_magnitude']:g}{u}, "
+        f"fails at {r['first_failure']:g}{u}{again}: {r['fall_reason']}; {r['evaluations']} runs"
     )
 
 
@@ -519,7 +522,7 @@ class Driver:
     def run(self, desc: str) -> None:
         """Run every case of the plan (blocking)."""
         self.rep.start(desc, self.plan.n_cases_upper())
-        for name, case in self.plan.baselines.items():
+        for case in self.plan.baselines.values():
             self.want(case, lambda c, o: None)
         for s in self.plan.searches:
             self._advance(s)
@@ -533,7 +536,7 @@ class Driver:
             fut = next(self.ac)
             self._complete(fut)
             self._drain()
-        for design, groups in list(self.deferred.items()):  # only if a baseline never finished (cannot happen)
+        for groups in list(self.deferred.values()):  # only if a baseline never finished (cannot happen)
             for group in groups:
                 self.want_many(group)
 

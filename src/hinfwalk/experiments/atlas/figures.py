@@ -89,7 +89,8 @@ def family_chart(rows: list[dict], path: str | Path | None = None) -> Figure:
     word = "largest" if r0["direction"] == "max" else "smallest"
     ax.set_xlabel(f"{r0['family']}{_unit(r0['unit'])}")
     ax.set_title(
-        f"{r0['family_label']}: {word} magnitude survived\n(dot: survived, red: up to the first failure, arrow: the far end survived, x: the safe end falls)",
+        f"{r0['family_label']}: {word} magnitude survived\n(dot: survived, red: "
+        "up to the first failure, arrow: the far end survived, x: the safe end falls)",
         fontsize=9,
     )
     if path is not None:

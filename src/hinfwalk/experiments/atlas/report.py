@@ -241,22 +241,36 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
     if spec.get("description"):
         L += [spec["description"].strip(), ""]
     L += [
-        f"A run **survives** if it completes {spec['steps']} steps without a fall (sample time, sensors and the fall checks of the",
-        "scenario schema). Survival need not be monotone in the magnitude (a design can fall at one slope and walk a steeper one;",
-        'see "survives again at" below), so for every (design, family) the search first runs a coarse scan of equally spaced magnitudes from the',
-        "undisturbed end to the far end of the interval (`scan_points` of them, in one batch), then bisects, to the stated resolution,",
-        "between the last scanned magnitude survived and the first that falls. The reported magnitude is the **first failure**'s",
-        'survived neighbour: the largest magnitude below which every scanned magnitude survives; "fails at" is the first',
-        'failing magnitude just beyond it, with its fall reason; "survives again at" lists the scanned magnitudes beyond the',
-        "first failure that are survived (islands of failure narrower than the scan step can be missed). The Poincaré deviation",
+        f"A run **survives** if it completes {spec['steps']} steps without a fall (sample time, sensors and the fall "
+        "checks of the",
+        "scenario schema). Survival need not be monotone in the magnitude (a design can fall at one slope and walk a "
+        "steeper one;",
+        'see "survives again at" below), so for every (design, family) '
+        "the search first runs a coarse scan of "
+        "equally spaced magnitudes from the",
+        "undisturbed end to the far end of the interval (`scan_points` of them, "
+        "in one batch), then bisects, to the stated resolution,",
+        "between the last scanned magnitude survived and the first that falls. The reported magnitude is the **first "
+        "failure**'s",
+        "survived neighbour: the largest magnitude below which "
+        'every scanned magnitude survives; "fails at" is the '
+        "first",
+        "failing magnitude just beyond it, with its fall reason; "
+        '"survives again at" lists the scanned magnitudes '
+        "beyond the",
+        "first failure that are survived (islands of failure narrower than the scan step can be missed). The Poincaré "
+        "deviation",
         "(max |θ̇ − θ̇*| at θ = π/2 after the first step, rad/s) and the time of the tenth impact are given at",
         f"{', '.join(f'{f:g}' for f in spec['probe_fractions'])} of the survived range.",
         "",
         f"- code version `{info['code_version']}`, {info['cluster']}",
-        f"- {info['rows']} rows; {info['executed']} runs executed by the last invocation, {info['reused_rows']} rows from earlier runs (resume) or identical scenarios",
-        f"- the sweep that ran the cases ({last.get('cluster', info['cluster'])}, finished {last.get('finished', info['finished'])}): wall time {last['wall_time']:.1f} s"
+        f"- {info['rows']} rows; {info['executed']} runs executed by the last invocation, "
+        f"{info['reused_rows']} rows from earlier runs (resume) or identical scenarios",
+        f"- the sweep that ran the cases ({last.get('cluster', info['cluster'])}, "
+        f"finished {last.get('finished', info['finished'])}): wall time {last['wall_time']:.1f} s"
         + (
-            f", {t['runs']} runs, {t['runs_per_second']:.2f} runs/s, real-time factor {t['real_time_factor']:.1f} (simulated s per wall s)"
+            f", {t['runs']} runs, {t['runs_per_second']:.2f} runs/s, real-time factor {t['real_time_factor']:.1f} "
+            "(simulated s per wall s)"
             if t["runs"] and t["runs_per_second"]
             else ""
         ),
@@ -328,43 +342,54 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
     L += ["## Throughput", ""]
     if t["runs"] and t.get("runs_per_second"):
         L += [
-            f"{t['runs']} runs in {t['wall_time']:.1f} s of wall time on {t['workers']} worker{'s' if t['workers'] != 1 else ''} (cluster start included): "
-            f"**{t['runs_per_second']:.2f} runs/s** ({t['runs_per_second_per_worker']:.2f} per worker), aggregate real-time factor "
+            f"{t['runs']} runs in {t['wall_time']:.1f} s of wall time on {t['workers']} "
+            f"worker{'s' if t['workers'] != 1 else ''} (cluster start included): **{t['runs_per_second']:.2f} "
+            f"runs/s** ({t['runs_per_second_per_worker']:.2f} per worker), aggregate real-time factor "
             f"**{t['real_time_factor']:.1f}** ({t['simulated_time']:.0f} simulated s).",
         ]
         if t.get("cpu_bound_runs_per_second"):
             L += [
-                f"From the tasks' CPU time (independent of the machine's other load): {t['cpu_bound_runs_per_second']:.2f} runs/s and a real-time factor of "
+                "From the tasks' CPU time (independent of the machine's other load): "
+                f"{t['cpu_bound_runs_per_second']:.2f} runs/s and a real-time factor of "
                 f"{t['cpu_bound_real_time_factor']:.1f} on {t['workers']} idle core{'s' if t['workers'] != 1 else ''}.",
             ]
         if t.get("tasks") is not None:
             mb = f", {t['mean_batch']:.1f} runs per batch on average" if t.get("mean_batch") else ""
             L += [
-                f"{t['tasks']} Dask tasks; {t['batched_runs']} runs advanced in batches (one `run_batch` call for the cases of a scan, its probes or a basin "
-                f"that differ only in run-time magnitudes or initial conditions{mb}); {100 * (t['simulator_reuse_fraction'] or 0):.0f} % of the runs "
+                f"{t['tasks']} Dask tasks; {t['batched_runs']} runs advanced in batches "
+                "(one `run_batch` call for the cases of a scan, its probes or a basin "
+                f"that differ only in run-time magnitudes or initial conditions{mb}); "
+                f"{100 * (t['simulator_reuse_fraction'] or 0):.0f} % of the runs "
                 "reused a simulator built earlier on their worker (no symbolic build, no code generation).",
             ]
         L += [
-            "Scaling from 1 to n workers: run the same spec into two folders with `--workers 1` and `--workers n` and compare the",
-            "runs/s (efficiency = runs/s on n / (n × runs/s on 1)); the machine's other load is in the load averages below.",
+            "Scaling from 1 to n workers: run the same spec into two folders with `--workers 1` and `--workers n` and "
+            "compare the",
+            "runs/s (efficiency = runs/s on n / (n × runs/s on 1)); the machine's other load is in the load averages "
+            "below.",
             "",
         ]
     L += ["## Time per task", ""]
     if t["runs"]:
         L += [
-            f"{t['runs']} runs on {t['workers']} workers: task time mean {t['task_time_mean']:.2f} s (median {t['task_time_median']:.2f} s), of which",
-            f"compile_functions (C generation and hashing, and the C compiler on a cache miss) {t['compile_time_mean']:.2f} s "
-            f"({100 * (t['compile_fraction'] or 0):.0f} %; {t['tasks_with_compilation']} of {t.get('tasks', t['runs'])} tasks compiled new code),",
-            f"simulation {t['sim_time_mean']:.3f} s ({100 * (t['sim_fraction'] or 0):.0f} %), synthesis {t['synthesis_time_mean']:.2f} s;",
-            f"the rest (building the controller and the symbolic sample, metrics) {(t['other_time_total'] / t['runs']):.2f} s.",
+            f"{t['runs']} runs on {t['workers']} workers: task time mean {t['task_time_mean']:.2f} s (median "
+            f"{t['task_time_median']:.2f} s), of which",
+            "compile_functions (C generation and hashing, and the C compiler on a cache miss) "
+            f"{t['compile_time_mean']:.2f} s ({100 * (t['compile_fraction'] or 0):.0f} %; "
+            f"{t['tasks_with_compilation']} of {t.get('tasks', t['runs'])} tasks compiled new code),",
+            f"simulation {t['sim_time_mean']:.3f} s ({100 * (t['sim_fraction'] or 0):.0f} %), "
+            f"synthesis {t['synthesis_time_mean']:.2f} s;",
+            "the rest (building the controller and the symbolic sample, metrics) "
+            f"{(t['other_time_total'] / t['runs']):.2f} s.",
             f"Workers were busy {100 * (t['worker_busy_fraction'] or 0):.0f} % of the wall time.",
             "",
         ]
         if t.get("cpu_time_total"):
             load = t.get("load_average") or [None]
             L += [
-                f"CPU time of the tasks (workers and the C compiler): {t['cpu_time_total']:.0f} s, i.e. {t['cpu_bound_wall_time']:.0f} s of wall time on "
-                f"{t['workers']} idle cores; the machine's load average was {_g((last.get('load_average_at_start') or [None])[0], 3)} at the start and "
+                f"CPU time of the tasks (workers and the C compiler): {t['cpu_time_total']:.0f} s, i.e. "
+                f"{t['cpu_bound_wall_time']:.0f} s of wall time on {t['workers']} idle cores; the machine's load "
+                f"average was {_g((last.get('load_average_at_start') or [None])[0], 3)} at the start and "
                 f"{_g(load[0], 3)} at the end (other processes share the cores).",
                 "",
             ]
@@ -376,9 +401,10 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
         + ", ".join(f"`{n}`" for n in compiled)
         + '. With `engine = "auto"` (the default) their runs use CasADi\'s virtual '
         "machine (the same numbers, no compilation), and so do designs with too few cases to pay for one; the other "
-        "runs share their design's compiled code: disturbance and sensor magnitudes are run-time parameters of it (a (design, family)'s "
-        "cases share one simulator and are advanced together), the slopes are one of its inputs (one simulator, run after run), "
-        f"the ground's mu is a setting of the event handling (a simulator per value, the same code). This sweep: engine `{spec.get('engine', 'auto')}`.",
+        "runs share their design's compiled code: disturbance and sensor magnitudes are run-time parameters of it (a "
+        "(design, family)'s cases share one simulator and are advanced together), the slopes are one of its inputs "
+        "(one simulator, run after run), the ground's mu is a setting of the event handling (a simulator per value, "
+        f"the same code). This sweep: engine `{spec.get('engine', 'auto')}`.",
         "",
         "## Reading the data",
         "",

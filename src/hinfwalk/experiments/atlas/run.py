@@ -80,7 +80,8 @@ def _check_out(out: Path) -> None:
     """AtlasError (naming ``out``) if the output folder cannot be created or written."""
     if out.is_symlink() and not out.exists():
         raise AtlasError(
-            f"out: {out} is a symbolic link to {os.readlink(out)!r}, which does not exist; remove the link or give another folder"
+            f"out: {out} is a symbolic link to {os.readlink(out)!r}, which does not exist; remove the link or give "
+            "another folder"
         )
     if out.exists() and not out.is_dir():
         raise AtlasError(f"out: {out} is a file, not a folder")
@@ -379,19 +380,24 @@ def show_atlas(out: str | os.PathLike, as_json: bool = False, *, console=None) -
         import textwrap
 
         text = (
-            f"{t['runs']} runs in {last['wall_time']:.1f} s on {t['workers']} worker{'s' if t['workers'] != 1 else ''} ({t['runs_per_second']:.2f} runs/s, real-time factor {t['real_time_factor']:.1f}); "
-            f"per run {t['task_time_mean']:.2f} s of task time: compile {t['compile_time_mean']:.2f} s, simulate {t['sim_time_mean']:.3f} s."
+            f"{t['runs']} runs in {last['wall_time']:.1f} s on {t['workers']} worker{'s' if t['workers'] != 1 else ''} "
+            f"({t['runs_per_second']:.2f} runs/s, real-time factor {t['real_time_factor']:.1f}); per run "
+            f"{t['task_time_mean']:.2f} s of task time: compile {t['compile_time_mean']:.2f} s, simulate "
+            f"{t['sim_time_mean']:.3f} s."
         )
         if t.get("tasks") is not None:
             cpu = t.get("cpu_bound_runs_per_second")
             text += (
-                f" {t['tasks']} tasks, {t['batched_runs']} runs in batches, {100 * (t['simulator_reuse_fraction'] or 0):.0f} % on a reused simulator; "
+                f" {t['tasks']} tasks, {t['batched_runs']} runs in batches, "
+                f"{100 * (t['simulator_reuse_fraction'] or 0):.0f} % on a reused simulator; "
                 + (
-                    f"CPU-bound {cpu:.2f} runs/s, real-time factor {t['cpu_bound_real_time_factor']:.1f} on {t['workers']} idle cores; "
+                    f"CPU-bound {cpu:.2f} runs/s, real-time factor {t['cpu_bound_real_time_factor']:.1f} on "
+                    f"{t['workers']} idle cores; "
                     if cpu
                     else ""
                 )
-                + f"load average {_load(last.get('load_average_at_start'))} at the start, {_load(t.get('load_average'))} at the end."
+                + f"load average {_load(last.get('load_average_at_start'))} at the start, "
+                f"{_load(t.get('load_average'))} at the end."
             )
         for line in textwrap.wrap(text, width=min(console.width, 100)):
             console.print(line, highlight=False, markup=False)

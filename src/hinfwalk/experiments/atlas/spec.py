@@ -183,7 +183,8 @@ class AtlasSpec(_Strict):
         8,
         ge=1,
         le=64,
-        description="a search first runs this many equally spaced magnitudes (the far end included) in one batch, then bisects below the first failure; 1: bisection only",
+        description="a search first runs this many equally spaced magnitudes (the far end included) "
+        "in one batch, then bisects below the first failure; 1: bisection only",
     )
     batch_size: int = Field(
         32,
@@ -193,7 +194,8 @@ class AtlasSpec(_Strict):
     )
     engine: Literal["auto", "compiled", "vm"] = Field(
         "auto",
-        description="simulator code: compiled C, CasADi's VM, or auto (the VM where a magnitude would compile new code)",
+        description="simulator code: compiled C, CasADi's VM, or auto (the VM where a magnitude would compile new "
+        "code)",
     )
     base: dict[str, Any] = Field(default_factory=dict, description="scenario keys shared by every case")
     designs: list[DesignSpec] = Field(min_length=1)
@@ -232,7 +234,7 @@ def _loc(loc: tuple, root: dict) -> str:
     """``designs.1.controller`` -> ``designs[hinf].controller`` (design names are friendlier than indices)."""
     out = []
     node: Any = root
-    for i, p in enumerate(loc):
+    for p in loc:
         if isinstance(p, int) and out and isinstance(node, list):
             item = node[p] if p < len(node) else None
             name = item.get("name") if isinstance(item, dict) else None
@@ -356,7 +358,8 @@ def load_spec(path_or_name: str | Path) -> AtlasSpec:
         shipped = _shipped()
         if str(path_or_name) not in shipped:
             raise AtlasSpecError(
-                f"no atlas spec named {str(path_or_name)!r}; shipped: {', '.join(sorted(shipped))} (or give a .toml file)"
+                f"no atlas spec named {str(path_or_name)!r}; shipped: {', '.join(sorted(shipped))} (or give a .toml "
+                "file)"
             )
         text, source = shipped[str(path_or_name)], f"{path_or_name} (shipped)"
     try:
