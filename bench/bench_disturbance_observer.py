@@ -1,4 +1,5 @@
-"""The disturbance-estimating observer's cost: CPU per 10-step run of the robust H-inf output feedback, against the same controller with the paper's filter.
+"""The disturbance-estimating observer's cost: CPU per 10-step run of the robust H-inf output feedback, against the same
+controller with the paper's filter.
 
 Run: ``.venv/bin/python bench/bench_disturbance_observer.py`` (about a minute). In one process, from
 the shipped ``undisturbed`` scenario (RABBIT, 5 % off the orbit) with ``steps = 10``:

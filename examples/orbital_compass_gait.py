@@ -46,7 +46,9 @@ def fell(x) -> str | None:
 
 
 def basin(system, lin, controller, amplitudes, *, feedforward=None, steps: int = 8):
-    """Share of starts x*(0) + a (cos phi, 0, 0, sin phi)-scaled perturbations that return within 10 % after ``steps`` impacts."""
+    """Share of starts x*(0) + a (cos phi, 0, 0, sin phi)-scaled perturbations that return within 10 % after ``steps``
+    impacts.
+    """
     xs = lin.x_star[0]
     ok = np.zeros(len(amplitudes))
     for i, a in enumerate(amplitudes):

@@ -207,7 +207,9 @@ def default_flags() -> tuple[str, ...]:
 
 
 def _compile_source(cc: str, flags: tuple[str, ...], name: str, source: str, lib: Path, verbose: bool) -> bool:
-    """Compile ``source`` into ``lib`` through a temporary folder named after this process (see :func:`clean_stale_temporaries`)."""
+    """Compile ``source`` into ``lib`` through a temporary folder named after this process
+    (see :func:`clean_stale_temporaries`).
+    """
     tmp = Path(tempfile.mkdtemp(dir=lib.parent, prefix=_tmp_prefix()))
     try:
         src_path = tmp / f"{name}.c"

@@ -406,7 +406,8 @@ def gait_optimize(
     verbose: bool = typer.Option(False, help="Show IPOPT's log."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """Optimize a gait (IPOPT): minimal sthenic cost for a step length and speed; the defaults regenerate the shipped gait."""
+    """Optimize a gait (IPOPT): minimal sthenic cost for a step length and speed; \
+the defaults regenerate the shipped gait."""
     from .gait import GaitOptimizationError, GaitSettings, optimize_gait
 
     _check_output(out, ".json")
@@ -478,7 +479,8 @@ def gait_info(
     robot: str = typer.Option(None, help=ROBOT_HELP + " Its shipped gait, when no gait is given."),
     as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ):
-    """Period, speed, cost and constraint margins of a gait (recomputed for the gait's stored robot; a file whose robot does not match its digest is refused)."""
+    """Period, speed, cost and constraint margins of a gait (recomputed for the gait's stored robot; \
+a file whose robot does not match its digest is refused)."""
     g = _load_gait(gait, robot)
     if as_json:
         _print_json(
@@ -581,7 +583,9 @@ def _tty() -> bool:
 
 
 def run_stem(name: str, engine: str) -> str:
-    """The file stem of a run: the scenario's name, with ``_mujoco`` for the MuJoCo engine (the engines' runs sit side by side)."""
+    """The file stem of a run: the scenario's name, with ``_mujoco`` for the MuJoCo engine
+    (the engines' runs sit side by side).
+    """
     return name if engine == "rigid" else f"{name}_{engine}"
 
 
@@ -602,7 +606,8 @@ def simulate_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """Run one scenario and write its result and metrics (an existing result of the same name and engine is kept unless --force)."""
+    """Run one scenario and write its result and metrics (an existing result of the same name and engine is kept \
+unless --force)."""
     import numpy as np
 
     from .experiments.runner import run_scenario
@@ -678,7 +683,9 @@ def _num(v, fmt: str = ".3g") -> str:
 
 
 def _run_summary(sc, m: dict, meta: dict | None = None) -> list[str]:
-    """The lines `simulate` prints (each <= 100 characters but a fall's reason): the verdict, the Poincare deviation, the stance force."""
+    """The lines `simulate` prints (each <= 100 characters but a fall's reason): the verdict, the Poincare deviation,
+    the stance force.
+    """
     meta = meta or {}
     head = f"{sc.name} ({sc.robot}, {sc.engine}): "
     if m["status"] == "fall":
@@ -789,7 +796,8 @@ def export_cmd(
     out: Path = typer.Option(None, help="File to write (default: next to the run, .csv or .parquet)."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """A run's samples as a table (one row per sample: t, step, theta, q, dq, torques, ground force), with units and the run's metadata."""
+    """A run's samples as a table (one row per sample: t, step, theta, q, dq, torques, ground force), \
+with units and the run's metadata."""
     if format not in ("csv", "parquet"):
         _fail(f"--format must be 'csv' or 'parquet'; got {format!r}")
     stem, res = _load_run(result)
@@ -930,7 +938,9 @@ def _matrix_lines(M, row_labels: list[str], col_labels: list[str], width: int = 
 
 
 def _plot_gains(tables: dict, path: Path, title: str, model=None) -> None:
-    """Norms of each gain row over the step, and the eigenvalues of P (log scale); a Figure on an Agg canvas (no pyplot)."""
+    """Norms of each gain row over the step, and the eigenvalues of P (log scale); a Figure on an Agg canvas
+    (no pyplot).
+    """
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -1123,7 +1133,8 @@ def validate_cmd(
     variant: str = typer.Option("robust", help="Controller configuration of the controller runs: robust or paper."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """Every controller from the orbit and 5 % off, the slope and persistent scenarios, on MuJoCo beside the rigid simulator."""
+    """Every controller from the orbit and 5 % off, the slope and persistent scenarios, \
+on MuJoCo beside the rigid simulator."""
     if engine != "mujoco":
         _fail(f"--engine must be 'mujoco' (the only independent engine); got {engine!r}")
     if variant not in ("robust", "paper"):
@@ -1150,7 +1161,8 @@ def demo(
     robot: str = typer.Option("rabbit", help=ROBOT_HELP + " Its shipped gait gives the posture."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """Stance held by joint PD in the gait's mid-step posture (the ankle is passive, so it topples) and a passive collapse."""
+    """Stance held by joint PD in the gait's mid-step posture (the ankle is passive, \
+so it topples) and a passive collapse."""
     from .control import JointPD, ZeroTorque
     from .sim import SimOptions, simulate
 

@@ -141,7 +141,9 @@ def test_a_persistent_impact_map_error_is_learned(gait, design):
 
 
 def test_the_estimate_starts_at_the_measured_positions(gait, design):
-    """initial_positions = "measured": the first sample takes q^ from y (velocities from the estimate); "nominal" keeps it."""
+    """initial_positions = "measured": the first sample takes q^ from y (velocities from the estimate);
+    "nominal" keeps it.
+    """
     q0, dq0 = gait.deviated_initial_state(0.075)
     for mode in ("measured", "nominal"):
         ctrl = HinfOutputFeedback(gait.model, gait, design, initial_positions=mode)

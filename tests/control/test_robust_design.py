@@ -1,4 +1,6 @@
-"""The robust design's pieces: blended jumps, the steady jump weight (gains near the impact), gamma_min with the estimator."""
+"""The robust design's pieces: blended jumps, the steady jump weight (gains near the impact),
+gamma_min with the estimator.
+"""
 
 import numpy as np
 import pytest
@@ -60,7 +62,9 @@ def test_blended_error_jump(gait):
 
 
 def test_gains_near_the_impact(gait, lin):
-    """The paper's jump makes the eta gain rise ~x8 before the impact; the blended jump alone lets it collapse; the steady weight keeps it flat."""
+    """The paper's jump makes the eta gain rise ~x8 before the impact; the blended jump alone lets it collapse;
+    the steady weight keeps it flat.
+    """
     paper = gain_profile(design_state_feedback(gait.model, gait, linearization=lin))
     collapse = gain_profile(design_state_feedback(gait.model, gait, linearization=lin, jump="blended"))
     steady = gain_profile(design_state_feedback(gait.model, gait, linearization=lin, jump="blended", terminal="steady"))

@@ -1,4 +1,6 @@
-"""The exported files: the header from the robot's description, the checksum, the Makefile build, the errors, the CLI."""
+"""The exported files: the header from the robot's description, the checksum, the Makefile build, the errors,
+the CLI.
+"""
 
 import ctypes
 import re

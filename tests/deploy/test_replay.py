@@ -96,7 +96,9 @@ def test_a_late_impact_flag_is_seen(robust_of):
 
 
 def test_the_c_library_walks_the_robot_as_the_controller_does(robust_of):
-    """The simulator driven by the exported library (ctypes, every sample) walks the same steps to the same end state."""
+    """The simulator driven by the exported library (ctypes, every sample) walks the same steps to the same end
+    state.
+    """
     sc, designs = robust_of.scenario, robust_of.designs
     ctrl, sensor, dist, terrain, q0, dq0 = build(sc, designs)
     opts = scenario_options(sc, compile=False)

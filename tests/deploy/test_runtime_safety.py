@@ -170,8 +170,8 @@ def test_bad_arguments(lib, log):
     assert lib._step(inst._handle, 0.05, y[50].ctypes.data_as(ptr), 0, None) == STATUS["BAD_ARGUMENT"]  # tau = NULL
     fresh = lib.instance()
     for cfg in (lib.config(sample_time=0.0), lib.config(sample_time=np.nan), lib.config(torque_limit=-1.0),
-                lib.config(torque_limit=np.nan), lib.config(y_min=1.0, y_max=0.0), lib.config(phase_min=2.0, phase_max=1.0),
-                lib.config(max_hold_samples=-1)):  # fmt: skip
+                lib.config(torque_limit=np.nan), lib.config(y_min=1.0, y_max=0.0),
+                lib.config(phase_min=2.0, phase_max=1.0), lib.config(max_hold_samples=-1)):  # fmt: skip
         assert fresh.init(0.0, y[0], None, cfg) == STATUS["BAD_ARGUMENT"]
     bad_z = z0.copy()
     bad_z[3] = np.nan

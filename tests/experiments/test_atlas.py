@@ -596,8 +596,9 @@ _OUTCOME_KEYS = (
 
 
 def test_batched_cases_equal_single_runs_bit_for_bit():
-    """One task per group: run-time magnitudes and initial conditions in one run_batch, slopes on one reused simulator; every
-    outcome is the one-case path's (a fresh simulator per case, runner.run_scenario), to the last bit."""
+    """One task per group: run-time magnitudes and initial conditions in one run_batch, slopes on one reused simulator;
+    every outcome is the one-case path's (a fresh simulator per case, runner.run_scenario), to the last bit.
+    """
     from hinfwalk.experiments.atlas.worker import evaluate_case, evaluate_cases
 
     spec = _spec(

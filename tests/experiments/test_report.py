@@ -1,4 +1,6 @@
-"""Honest figures and verdicts: falls marked, one definition of the Poincaré deviation, verdicts that say what matches and what differs."""
+"""Honest figures and verdicts: falls marked, one definition of the Poincaré deviation,
+verdicts that say what matches and what differs.
+"""
 
 from __future__ import annotations
 

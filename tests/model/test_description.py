@@ -41,7 +41,9 @@ _FUNCTIONS = {
 
 @pytest.mark.parametrize("rotor", [True, False])
 def test_rabbit_from_its_description_equals_todays_model(rotor):
-    """Every CasADi function of load("rabbit") and of PlanarBiped(BipedParameters) against the frozen pre-generic derivation."""
+    """Every CasADi function of load("rabbit") and of PlanarBiped(BipedParameters) against the frozen pre-generic
+    derivation.
+    """
     old = legacy_functions(BipedParameters(use_rotor_inertia=rotor))
     models = [
         load("rabbit", rotor_inertia=rotor),
@@ -122,7 +124,9 @@ def test_to_dict_from_dict_and_digest(robot):
 
 
 def test_three_link_merged_torso_equals_the_point_masses():
-    """The book's point masses (legs at r/2, M_H at the hip, M_T at L) give the same D and G as the merged torso link."""
+    """The book's point masses (legs at r/2, M_H at the hip, M_T at L) give the same D and G as the merged torso
+    link.
+    """
     m = load("three_link")
     r, mm, MH, MT, L, g = 1.0, 5.0, 15.0, 10.0, 0.5, 9.8
     q = ca.SX.sym("q", 3)
@@ -222,7 +226,9 @@ def test_bad_file_names_the_file_and_field(tmp_path):
 
 
 def test_perturbed_is_the_runners_plant_mismatch_for_rabbit():
-    """RobotDescription.perturbed equals today's [plant] mismatch on BipedParameters (torso mass, femur/tibia lengths and CoMs)."""
+    """RobotDescription.perturbed equals today's [plant] mismatch on BipedParameters (torso mass,
+    femur/tibia lengths and CoMs).
+    """
     p = BipedParameters()
     e, k = 0.2, 1 + 0.05
     params = p.as_dict()

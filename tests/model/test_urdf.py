@@ -25,7 +25,9 @@ def test_rabbit_urdf_written_by_the_project_is_the_toml():
 
 
 def test_a_plain_urdf_gets_rabbits_values_from_the_defaults():
-    """Without the hinfwalk extension: legs from the foot frames, actuation and rotors from the transmissions, effort limits."""
+    """Without the hinfwalk extension: legs from the foot frames, actuation and rotors from the transmissions,
+    effort limits.
+    """
     plain = re.sub(r"\s*<hinfwalk:biped [^>]*/>", "", robot_path("rabbit.urdf").read_text())
     d = from_urdf(plain)
     assert d.digest() == load("rabbit").description.digest()

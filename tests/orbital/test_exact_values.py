@@ -127,7 +127,9 @@ def test_simplest_walker_eigenvalues_to_ten_digits(walker):
 
 
 def test_garcias_eigenvalue_is_a_forward_difference_estimate(walker):
-    """Garcia's method, forward differences with the step 1e-5 on (theta, theta_dot), applied to our model at his fixed point."""
+    """Garcia's method, forward differences with the step 1e-5 on (theta, theta_dot),
+    applied to our model at his fixed point.
+    """
     sys, _ = walker
     h = 1e-5
     x = np.array([GARCIA_THETA, GARCIA_DTHETA])
@@ -203,7 +205,9 @@ def test_simplest_walker_eigenvalues_match_garcia_to_nine_digits(walker):
 
 @pytest.mark.slow
 def test_simplest_walker_reference_in_arbitrary_precision():
-    """Recompute the reference (REFERENCE_*) with mpmath at 20 digits: one Newton step from Garcia's fixed point, then the Jacobian."""
+    """Recompute the reference (REFERENCE_*) with mpmath at 20 digits: one Newton step from Garcia's fixed point,
+    then the Jacobian.
+    """
     mp = pytest.importorskip("mpmath")
     mp.mp.dps = 20
     slope = mp.mpf(9) / 1000

@@ -187,7 +187,9 @@ def test_bad_inputs_name_the_field():
 
 
 def test_orbital_imports_no_later_stage():
-    """hinfwalk.orbital reads riccati (and model/gait/transverse for the biped adapter), never control, sim or experiments."""
+    """hinfwalk.orbital reads riccati (and model/gait/transverse for the biped adapter), never control,
+    sim or experiments.
+    """
     root = Path(__file__).resolve().parents[2] / "src" / "hinfwalk" / "orbital"
     bad = []
     for path in root.glob("*.py"):

@@ -1,4 +1,6 @@
-"""Run-time magnitudes and batched runs: the same compiled code for other magnitudes, batches equal to single runs bit for bit."""
+"""Run-time magnitudes and batched runs: the same compiled code for other magnitudes,
+batches equal to single runs bit for bit.
+"""
 
 import casadi as ca
 import numpy as np
@@ -82,7 +84,9 @@ def test_other_structure_is_refused_with_a_clear_error(gait, hzd):
 
 
 def test_batch_equals_single_runs_bit_for_bit(gait, hzd):
-    """Initial states, magnitudes and terrain in one batch: each result is the single run's, and falls end their slot."""
+    """Initial states, magnitudes and terrain in one batch: each result is the single run's,
+    and falls end their slot.
+    """
     m = gait.model
     q0, dq0 = gait.initial_state()
     sim = Simulator(

@@ -75,7 +75,9 @@ def test_friction_magnitude_approaches_coulomb_values(model):
 
 
 def test_friction_removes_energy_in_a_passive_swing(model):
-    """Passive robot: energy is conserved without friction, decreases with it, increases with the paper's literal sign."""
+    """Passive robot: energy is conserved without friction, decreases with it,
+    increases with the paper's literal sign.
+    """
     q0 = UPRIGHT + np.array([-0.05, 0.2, 0.1, 0.3, 0.2])
     dq0 = np.array([0.3, -1.0, 1.5, -1.2, 2.0])
     t_max = 0.08

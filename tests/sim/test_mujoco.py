@@ -65,7 +65,9 @@ def test_mass_matrix_and_potential_equal_the_model(rotor):
 
 @pytest.mark.parametrize("name", list_robots())
 def test_every_robot_mass_matrix_and_potential_equal_the_model(name):
-    """The MJCF generated from each shipped description: T^T M T = D_e and MuJoCo's potential = V + m g y_st, both stance legs."""
+    """The MJCF generated from each shipped description: T^T M T = D_e and MuJoCo's potential = V + m g y_st,
+    both stance legs.
+    """
     m = load_robot(name)
     _, mm = build_model(m)
     assert mm.nv == m.n + 2 and mm.nu == m.n_u
@@ -281,7 +283,9 @@ def test_a_link_on_the_ground_is_detected(gait):
 
 @pytest.mark.parametrize("name", ["three_link", "five_link_2003"])
 def test_other_robots_run_on_mujoco(name):
-    """The same loop for n = 3 and another five-link robot: a passive collapse ends in a fall with a reason, sizes n and n_u."""
+    """The same loop for n = 3 and another five-link robot: a passive collapse ends in a fall with a reason,
+    sizes n and n_u.
+    """
     m = load_robot(name)
     q0 = np.r_[math.pi / 2 + 0.2, np.zeros(m.n - 1)]
     res = MuJoCoSimulator(m, ZeroTorque(m)).run(q0, np.zeros(m.n), steps=2, t_max=1.5)

@@ -145,7 +145,9 @@ class Controller(ABC):  # noqa: B024 (the update is required by __init_subclass_
         return None
 
     def casadi_jump(self) -> ca.Function | None:
-        """Reset ``z -> z+`` (or ``(z, y+) -> z+``) applied at the impact instant in ``mode="continuous"`` (None: unchanged)."""
+        """Reset ``z -> z+`` (or ``(z, y+) -> z+``) applied at the impact instant in ``mode="continuous"`` (None:
+        unchanged).
+        """
         return None
 
     def update(self, t: float, h: float, y: np.ndarray, impact: bool, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

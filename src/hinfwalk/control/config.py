@@ -136,7 +136,8 @@ def _finite(v, name: str):
 
 
 class DisturbanceObserverConfig(BaseModel):
-    """``[controller.disturbance_observer]``: estimate a persistent disturbance (:mod:`hinfwalk.control.disturbance_observer`).
+    """``[controller.disturbance_observer]``: estimate a persistent disturbance
+    (:mod:`hinfwalk.control.disturbance_observer`).
 
     ``channels`` maps a channel (``hinfwalk.model.channels``: hip_force_x,
     hip_force_y, torso_moment, ankle_moment, torque:<joint>, generalized:<i>;
@@ -168,7 +169,8 @@ class DisturbanceObserverConfig(BaseModel):
         return v
 
     def model(self) -> DisturbanceModel:
-        """The :class:`~hinfwalk.control.disturbance_observer.DisturbanceModel` this describes (the impact-map state last).
+        """The :class:`~hinfwalk.control.disturbance_observer.DisturbanceModel` this describes (the impact-map state
+        last).
 
         Returns
         -------
@@ -659,7 +661,9 @@ class OutputFeedbackConfig(_RiccatiConfig):
 
     @property
     def disturbance(self) -> DisturbanceModel | None:
-        """The disturbance model of the observer (:class:`~hinfwalk.control.disturbance_observer.DisturbanceModel`), or None."""
+        """The disturbance model of the observer (:class:`~hinfwalk.control.disturbance_observer.DisturbanceModel`),
+        or None.
+        """
         return None if self.disturbance_observer is None else self.disturbance_observer.model()
 
     def synthesis_key(self) -> tuple:
@@ -722,7 +726,8 @@ def retype_table(table: dict, type_name: str) -> dict:
 
 
 def register_config_class(type_name: str, cls: type) -> None:
-    """Make ``cls`` the configuration of ``type_name`` (what :func:`~hinfwalk.control.registry.register_controller` calls).
+    """Make ``cls`` the configuration of ``type_name`` (what :func:`~hinfwalk.control.registry.register_controller`
+    calls).
 
     Parameters
     ----------
@@ -761,7 +766,8 @@ def _description(robot):
 
 
 def observer_substeps_for(sample_time: float | None) -> int:
-    """The built-in observer substeps: 1 up to 10 ms, one per 2 ms beyond (an explicit step over a longer sample diverges).
+    """The built-in observer substeps: 1 up to 10 ms, one per 2 ms beyond (an explicit step over a longer sample
+    diverges).
 
     Parameters
     ----------

@@ -374,7 +374,8 @@ class ObserverBasedController(Controller):
         return tau, gains["L"], worst, diag
 
     def _observer_rhs(self, xh, y, tau_applied, L, worst):
-        """dx^/dt (and dd^/dt): the model driven by the applied torque (and d^), the output injection, the worst-case term.
+        """dx^/dt (and dd^/dt): the model driven by the applied torque (and d^), the output injection, the worst-case
+        term.
 
         ``xh`` is (q^, dq^) or, with a disturbance model, (q^, dq^, d^). The
         gains (L) and the worst-case disturbance estimate are held over a
@@ -501,5 +502,7 @@ class ObserverBasedController(Controller):
         return np.asarray(z)[:, : self._nx] - np.hstack([q, dq])
 
     def disturbance_estimate(self, z) -> np.ndarray:
-        """The disturbance estimate d^ (N, k) in the channels' physical units from logged controller states ((N, 0) without a disturbance model)."""
+        """The disturbance estimate d^ (N, k) in the channels' physical units from logged controller states
+        ((N, 0) without a disturbance model).
+        """
         return np.asarray(z)[:, self._nx : self._nx + self._nd]

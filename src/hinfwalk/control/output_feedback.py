@@ -357,7 +357,8 @@ def design_output_feedback(
 
 
 def error_input(err: ErrorLinearization, model: HybridBipedModel, sigma_c: float = 1.0, channels=None) -> np.ndarray:
-    """B1 (N, 2n, n + k) of the error system for w = [w_y; w_c]: w_c as every generalized force in units of ``sigma_c`` (the paper's), or on physical channels.
+    """B1 (N, 2n, n + k) of the error system for w = [w_y; w_c]: w_c as every generalized force in units of ``sigma_c``
+    (the paper's), or on physical channels.
 
     The first n columns (w_y, which enters the measurement only) are zero either way.
     """

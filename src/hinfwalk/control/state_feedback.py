@@ -197,7 +197,9 @@ def design_state_feedback(
 
 
 def transverse_input(lin: TransverseLinearization, model: HybridBipedModel, gait: Gait, channels=None) -> np.ndarray:
-    """B1 (N, m, k) of the transverse linearization on physical channels (every generalized force, B1 of (69), if None)."""
+    """B1 (N, m, k) of the transverse linearization on physical channels (every generalized force, B1 of (69),
+    if None).
+    """
     if channels is None:
         return lin.B1
     q_star = np.array([gait.q_star(float(th)) for th in lin.theta])
@@ -217,7 +219,9 @@ def gamma_min_state_feedback(
     channels=None,
     **kw,
 ):
-    """gamma_min of the state-feedback design by bisection (:func:`hinfwalk.riccati.find_gamma_min`); ``channels`` as for :func:`design_state_feedback`."""
+    """gamma_min of the state-feedback design by bisection (:func:`hinfwalk.riccati.find_gamma_min`);
+    ``channels`` as for :func:`design_state_feedback`.
+    """
     jump = check_jump(jump)
     lin = linearize(model, gait, rho, n, form=form)
     F = lin.F if jump == "impact" else blended_jump(lin.F)
@@ -348,7 +352,9 @@ class HinfStateFeedback(FullStateBlend, Controller):
         return self._fns["jump"]
 
     def transverse_state(self) -> ca.Function:
-        """CasADi function (q, dq) -> (x_perp (2n-1), v (n_u)) of the unblended reference, for logging and L2-gain checks."""
+        """CasADi function (q, dq) -> (x_perp (2n-1), v (n_u)) of the unblended reference,
+        for logging and L2-gain checks.
+        """
         q, dq = ca.SX.sym("q", self.model.n), ca.SX.sym("dq", self.model.n)
         _, x_perp, v = self.law(q, dq)
         return ca.Function("transverse_state", [q, dq], [x_perp, v])

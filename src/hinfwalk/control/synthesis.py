@@ -47,7 +47,8 @@ class Syntheses:
         return list(self._designs)
 
     def state_feedback(self, config: ControllerConfig):
-        """The transverse state feedback (16), (23) of Theorem 3 for ``config`` (its gamma, eps, rho, jump, terminal, channels).
+        """The transverse state feedback (16), (23) of Theorem 3 for ``config`` (its gamma, eps, rho, jump, terminal,
+        channels).
 
         Parameters
         ----------
@@ -97,9 +98,9 @@ class Syntheses:
             g = self.gait
             sf = self.state_feedback(config)
             self._designs[key] = load_or_design("output_feedback", g, key, lambda: design_output_feedback(
-                g.model, g, rho=config.rho, rho3=config.rho3, eps=config.eps, gamma=config.gamma, sigma_y=config.sigma_y,
-                sigma_c=config.sigma_c, state_feedback=sf, jump=config.jump, terminal=config.terminal,
-                disturbance=config.disturbance, channels=config.channel_spec,
+                g.model, g, rho=config.rho, rho3=config.rho3, eps=config.eps, gamma=config.gamma,
+                sigma_y=config.sigma_y, sigma_c=config.sigma_c, state_feedback=sf, jump=config.jump,
+                terminal=config.terminal, disturbance=config.disturbance, channels=config.channel_spec,
             ))  # fmt: skip
         return self._designs[key]
 

@@ -26,7 +26,8 @@ def export(
     designs=None,
     **options,
 ) -> ExportedController:
-    """Build a controller through the registry (or a scenario) and export it (:func:`~hinfwalk.deploy.export.export_controller`).
+    """Build a controller through the registry (or a scenario) and export it
+    (:func:`~hinfwalk.deploy.export.export_controller`).
 
     Parameters
     ----------

@@ -112,7 +112,9 @@ def estimation_record(res: SimResult, *, first_steady_step: int = 2) -> dict:
 
 
 def estimation_table(runs: dict) -> list[dict]:
-    """Rows (case, controller, variant, record) for the diagnosis runs in ``runs`` (name -> ScenarioRun or SimResult)."""
+    """Rows (case, controller, variant, record) for the diagnosis runs in ``runs``
+    (name -> ScenarioRun or SimResult).
+    """
     rows = []
     for case, (label, _) in DIAGNOSIS_CASES.items():
         for v in ("robust", "paper"):

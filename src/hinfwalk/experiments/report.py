@@ -32,7 +32,9 @@ def _status(rec):
 
 
 def _last(rec, unit: str = "rad/s") -> str:
-    """ ", last |Δθ̇| x rad/s" for a run that completed; nothing for a run that fell (its last crossing is where the fall interrupted it)."""
+    """ ", last |Δθ̇| x rad/s" for a run that completed; nothing for a run that fell
+    (its last crossing is where the fall interrupted it).
+    """
     if rec is None or not rec.get("completed") or rec.get("final_poincare_deviation") is None:
         return ""
     return f", last |Δθ̇| {_fmt(rec['final_poincare_deviation'])} {unit}"
@@ -63,7 +65,8 @@ def distinct_count(eigs: np.ndarray, rtol: float = 0.02) -> int:
 
 
 def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
-    """Rows ``{"where", "claim", "paper", "measured", "verdict", "matches", "differs"}`` for every claim of SPEC section 4.
+    """Rows ``{"where", "claim", "paper", "measured", "verdict", "matches", "differs"}``
+    for every claim of SPEC section 4.
 
     ``verdict`` is :data:`REPRODUCED`, :data:`PARTLY` or :data:`NOT` (possibly
     followed by a parenthesis); ``matches`` and ``differs`` say, in words with

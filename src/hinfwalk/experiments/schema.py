@@ -246,7 +246,9 @@ class Scenario(_Strict):
     @model_validator(mode="before")
     @classmethod
     def _controller_table(cls, data):
-        """``[controller]``: filled by the precedence rule for the scenario's robot and sample time (hinfwalk.control.config)."""
+        """``[controller]``: filled by the precedence rule for the scenario's robot and sample time
+        (hinfwalk.control.config).
+        """
         if not isinstance(data, dict):
             return data
         table = data.get("controller", {})

@@ -1,10 +1,9 @@
 """Stage 2 of the pipeline: gait design with virtual constraints and hybrid zero dynamics.
 
-Public surface: :class:`Gait`, :func:`load` and :func:`shipped_gaits` (the gaits shipped for each robot), :func:`optimize_gait`,
-:class:`GaitSettings`, :class:`GaitOptimizationError`, :class:`NominalOrbit`,
-:func:`compute_orbit`, the outputs eta and their input-output linearization
-(:func:`outputs`, :func:`io_linearization`), the impact-aware reference
-:class:`ImpactBlend`, and the Bézier helpers :func:`bezier`, :func:`bezier_ds`,
+Public surface: :class:`Gait`, :func:`load` and :func:`shipped_gaits` (the gaits shipped for each robot),
+:func:`optimize_gait`, :class:`GaitSettings`, :class:`GaitOptimizationError`, :class:`NominalOrbit`,
+:func:`compute_orbit`, the outputs eta and their input-output linearization (:func:`outputs`, :func:`io_linearization`),
+the impact-aware reference :class:`ImpactBlend`, and the Bézier helpers :func:`bezier`, :func:`bezier_ds`,
 :func:`bezier_dss`.
 """
 

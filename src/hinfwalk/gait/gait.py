@@ -157,7 +157,9 @@ class Gait:
         return (np.asarray(theta, dtype=float) - self.theta_plus) / (self.theta_minus - self.theta_plus)
 
     def phi(self, theta) -> np.ndarray:
-        """phi_a(theta): desired actuated coordinates, (n_u,) or (N, n_u) (rad); Bézier on the step, quadratic beyond."""
+        """phi_a(theta): desired actuated coordinates, (n_u,) or (N, n_u) (rad); Bézier on the step,
+        quadratic beyond.
+        """
         return constraint_profile(self.alpha, self.s_of(theta))[0]
 
     def dphi(self, theta) -> np.ndarray:
@@ -185,7 +187,9 @@ class Gait:
         return out
 
     def q_star(self, theta) -> np.ndarray:
-        """Full configuration on the zero-dynamics surface (theta = c q; RABBIT: q1 = theta - phi_2/2), (n,) or (N, n)."""
+        """Full configuration on the zero-dynamics surface (theta = c q; RABBIT: q1 = theta - phi_2/2),
+        (n,) or (N, n).
+        """
         return self._surface(theta, 0)
 
     def dq_dtheta(self, theta) -> np.ndarray:

@@ -46,7 +46,8 @@ def outputs(gait: Gait, q, dq, offset=None):
 
     Returns
     -------
-    dict with ``eta`` (n_u), ``deta`` (n_u), ``theta``, ``dtheta``, ``phi``, ``dphi``, ``ddphi`` (n_u) and ``J`` (n_u x n).
+    dict with ``eta`` (n_u), ``deta`` (n_u), ``theta``, ``dtheta``, ``phi``, ``dphi``, ``ddphi`` (n_u) and
+    ``J`` (n_u x n).
     """
     m = gait.model
     theta = phase_of(m, q)

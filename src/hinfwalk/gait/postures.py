@@ -27,7 +27,8 @@ def _structure(model: HybridBipedModel):
 
 
 def leg_segment_angles(lengths, line_angle: float, flexion: float) -> list[float]:
-    """Absolute angles (towards the hip) of a leg's segments, foot first, for a foot -> hip line angle and a knee flexion.
+    """Absolute angles (towards the hip) of a leg's segments, foot first, for a foot -> hip line angle and a knee
+    flexion.
 
     One segment: the line itself. Two: the exact triangle (l1 e(a1) + l2 e(a1 + k) is
     along the line). More: the flexion spread evenly over the joints, the

@@ -297,7 +297,8 @@ class PlanarBiped(HybridBipedModel):
 
     @property
     def limbs(self) -> dict:
-        """Polylines of named points to draw the robot: ``stance`` (stance foot -> hip), ``swing`` (hip -> swing foot), ``torso`` (hip -> the points on non-leg links).
+        """Polylines of named points to draw the robot: ``stance`` (stance foot -> hip), ``swing`` (hip -> swing foot),
+        ``torso`` (hip -> the points on non-leg links).
 
         From the description: the points of each leg in their chain order, the others on the torso.
         """
@@ -341,7 +342,9 @@ class PlanarBiped(HybridBipedModel):
 
     @property
     def scuffing(self) -> str:
-        """ "fall" (a swing-foot strike behind ``strike_min_x`` is a fall) or "ignored" (it passes through the ground)."""
+        """ "fall" (a swing-foot strike behind ``strike_min_x`` is a fall) or "ignored"
+        (it passes through the ground).
+        """
         return self.description.contact.scuffing
 
     @property

@@ -219,7 +219,8 @@ def deviation_check(
     failure=None,
     x0=None,
 ) -> DeviationCheck:
-    """Run the closed loop from the orbit's start scaled by ``1 + fraction`` and measure the transverse deviation at each return.
+    """Run the closed loop from the orbit's start scaled by ``1 + fraction`` and measure the transverse deviation at
+    each return.
 
     "5 % off the orbit" is the project's convention (``Gait.deviated_initial_state``): every
     component of the post-impact state (or the state on the section) is scaled by ``1 + fraction``.

@@ -29,12 +29,14 @@ __all__ = [
 
 
 def lagrangian_dynamics(q, dq, masses, positions, height, *, inertias=(), angles=()):
-    """Mass matrix, Coriolis/centrifugal and gravity terms of point masses (and rigid inertias) by automatic differentiation.
+    """Mass matrix, Coriolis/centrifugal and gravity terms of point masses (and rigid inertias) by automatic
+    differentiation.
 
     .. math::
 
         M(q) = \\sum_i m_i J_i^T J_i + \\sum_j I_j a_j^T a_j, \\quad
-        h(q, \\dot q) = \\frac{\\partial (M \\dot q)}{\\partial q}\\dot q - \\frac{1}{2} \\frac{\\partial(\\dot q^T M \\dot q)}{\\partial q}, \\quad
+        h(q, \\dot q) = \\frac{\\partial (M \\dot q)}{\\partial q}\\dot q
+        - \\frac{1}{2} \\frac{\\partial(\\dot q^T M \\dot q)}{\\partial q}, \\quad
         G(q) = \\frac{\\partial V}{\\partial q},
 
     :math:`J_i = \\partial p_i/\\partial q`, :math:`V = \\sum_i m_i\\, g\\, y_i`.

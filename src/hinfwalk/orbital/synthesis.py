@@ -139,7 +139,9 @@ class TransverseDesign:
         return float(np.abs(self.multipliers).max())
 
     def save(self, path) -> Path:
-        """Write the design (linearization, Riccati solution, gains) under the stem ``path``; returns the ``.npz`` path."""
+        """Write the design (linearization, Riccati solution, gains) under the stem ``path``;
+        returns the ``.npz`` path.
+        """
         stem = result_stem(path)
         self.linearization.save(stem.with_name(stem.name + "_linearization"))
         self.riccati.save(stem.with_name(stem.name + "_riccati"))
@@ -304,7 +306,8 @@ def design_hinf(
 def gamma_min(
     lin: TransverseLinearization, *, Q=None, R=None, sigma_w: float = 1.0, eps: float = 1e-6, rtol: float = 1e-3, **kw
 ) -> GammaSearch:
-    """Smallest attenuation level with a stabilizing periodic solution of (16) (:func:`hinfwalk.riccati.find_gamma_min`).
+    """Smallest attenuation level with a stabilizing periodic solution of (16)
+    (:func:`hinfwalk.riccati.find_gamma_min`).
 
     Parameters
     ----------
@@ -327,7 +330,8 @@ def gamma_min(
 def design_state_feedback(
     lin: TransverseLinearization, *, method: str = "lqr", gamma: float | None = None, **kw
 ) -> TransverseDesign:
-    """State feedback by ``method``: ``"lqr"`` (:func:`design_lqr`) or ``"hinf"`` (:func:`design_hinf`, needs ``gamma``).
+    """State feedback by ``method``: ``"lqr"`` (:func:`design_lqr`) or ``"hinf"`` (:func:`design_hinf`, needs
+    ``gamma``).
 
     Parameters
     ----------

@@ -148,7 +148,9 @@ def solve_periodic_riccati(A, B1, B2, C1, period, jump, gamma, eps, **kw) -> Per
 
 
 class _SolutionCoefficient(Coefficient):
-    """P(t) of a solution on [0, T] without wrapping (T gives T-), optionally as the leading block of an (n, n) zero matrix."""
+    """P(t) of a solution on [0, T] without wrapping (T gives T-), optionally as the leading block of an
+    (n, n) zero matrix.
+    """
 
     def __init__(self, sol: PeriodicRiccatiSolution, n: int | None = None) -> None:
         super().__init__()

@@ -189,7 +189,9 @@ class L2Gain:
 
 
 def _channel_columns(model, controller, names):
-    """Per channel: (kind, data) with kind "force" (extended column function index), "measurement" (index) or "impact"."""
+    """Per channel: (kind, data) with kind "force" (extended column function index), "measurement"
+    (index) or "impact".
+    """
     out = []
     force_names = []
     for nm in names:
@@ -523,7 +525,8 @@ def _output_samples(res, gait: Gait, output: str, controller=None):
 
 
 def check_nonlinear(gain: L2Gain, controller, gait: Gait, *, amplitudes=(1.0, 0.25), sample_time: float = 5e-4) -> dict:
-    """Drive the nonlinear closed loop (continuous mode, from the orbit) with the worst-case input and measure ||z|| / ||w||.
+    """Drive the nonlinear closed loop (continuous mode, from the orbit) with the worst-case input and measure
+    ||z|| / ||w||.
 
     The input is ``a * w*(t) / max|w*|`` for each peak amplitude ``a`` (the
     channel's unit); the ratio tends to the linear gain as ``a`` -> 0.

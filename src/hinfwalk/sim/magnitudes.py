@@ -27,7 +27,9 @@ class Magnitudes:
     derived_fields: tuple = ()
 
     def parameter_values(self) -> np.ndarray:
-        """The magnitudes, flattened in ``parameter_fields`` order (arrays column-major, as ``casadi.reshape`` reads them)."""
+        """The magnitudes, flattened in ``parameter_fields`` order (arrays column-major,
+        as ``casadi.reshape`` reads them).
+        """
         vals = [
             np.atleast_1d(np.asarray(getattr(self, f), dtype=float)).ravel(order="F") for f in self.parameter_fields
         ]

@@ -349,7 +349,9 @@ class SimResult:
         return units
 
     def table_metadata(self) -> dict[str, str]:
-        """What the exported table says about the run (strings): robot, scenario, controller, engine, hinfwalk version, labels, status."""
+        """What the exported table says about the run (strings): robot, scenario, controller, engine, hinfwalk version,
+        labels, status.
+        """
         import hinfwalk
 
         meta = self.meta
@@ -445,7 +447,8 @@ class SimResult:
         return df
 
     def plot(self, path: str | Path | None = None):
-        """Six panels of the run: theta' against theta (the limit cycle), the Poincaré map of theta', the joint angles, the torques, the ground force and its friction ratio.
+        """Six panels of the run: theta' against theta (the limit cycle), the Poincaré map of theta', the joint angles,
+        the torques, the ground force and its friction ratio.
 
         The joints and torques are named from the run's labels, every axis
         has its unit, a fall is a labelled marker at its instant, the title

@@ -200,7 +200,8 @@ def _hip_index(model) -> int:
 
 
 def unactuated_from_hip(model, p, q):
-    """The unactuated angle that puts the hip at ``p`` (relative to the stance foot), given the actuated joints of ``q``.
+    """The unactuated angle that puts the hip at ``p`` (relative to the stance foot), given the actuated joints of
+    ``q``.
 
     q_u is the absolute angle of the stance foot's link: changing it rotates
     the whole robot about the stance foot, so q_u = atan2(p) - atan2(hip(q
@@ -214,7 +215,9 @@ def unactuated_from_hip(model, p, q):
 
 
 def _hip_kinematics(model) -> ca.Function:
-    """``(q, dq, ddq) -> (p, v, a)``: hip position (m), velocity (m/s), acceleration (m/s^2), stance foot at the origin."""
+    """``(q, dq, ddq) -> (p, v, a)``: hip position (m), velocity (m/s), acceleration (m/s^2),
+    stance foot at the origin.
+    """
     n = model.n
     q, dq, ddq = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("ddq", n)
     p = model.casadi.points(q)[:, _hip_index(model)]

@@ -283,7 +283,9 @@ class _Callback(_Reporter):
 
 
 def make_reporter(progress) -> _Reporter:
-    """``"auto"`` (a bar on a terminal, lines otherwise), ``"bar"``, ``"lines"``, ``None``/``"none"``, or a callable(event dict)."""
+    """``"auto"`` (a bar on a terminal, lines otherwise), ``"bar"``, ``"lines"``, ``None``/``"none"``,
+    or a callable(event dict).
+    """
     if callable(progress):
         return _Callback(progress)
     if progress in (None, False, "none"):
@@ -367,7 +369,9 @@ class Driver:
         self.want_many([(case, cb)])
 
     def want_many(self, items: list[tuple[Case, Callable[[Case, dict], None]]]) -> None:
-        """Ask for several cases; those neither known nor in flight go to the workers together (tasks of <= batch_size cases)."""
+        """Ask for several cases; those neither known nor in flight go to the workers together
+        (tasks of <= batch_size cases).
+        """
         new: dict[str, list] = {}  # digest -> its requests, in order (the same scenario twice is one run)
         held: dict[str, list] = defaultdict(list)
         for case, cb in items:
@@ -571,7 +575,8 @@ def _outcome_of_row(r: dict) -> dict:
 
 
 def timing_summary(outcomes: list[dict], wall: float, n_workers: int) -> dict:
-    """Aggregates of the runs executed in this sweep: runs/s, real-time factor, compile vs simulation per task, batching.
+    """Aggregates of the runs executed in this sweep: runs/s, real-time factor, compile vs simulation per task,
+    batching.
 
     ``runs_per_second`` and ``real_time_factor`` (simulated seconds per wall
     second) are the sweep's, cluster start included; ``cpu_bound_*`` are

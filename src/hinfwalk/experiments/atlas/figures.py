@@ -125,7 +125,9 @@ def grid_heatmap(
     title: str,
     path: str | Path | None = None,
 ) -> Figure:
-    """A 2-D design sweep: cell (y, x) = survived magnitude of one family ("falls": not even undisturbed; "no design": the synthesis failed)."""
+    """A 2-D design sweep: cell (y, x) = survived magnitude of one family ("falls": not even undisturbed; "no design":
+    the synthesis failed).
+    """
     xs = [str(v) for v in x_values]
     ys = [str(v) for v in y_values]
     Z = np.full((len(ys), len(xs)), np.nan)

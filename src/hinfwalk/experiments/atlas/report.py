@@ -107,7 +107,8 @@ def rich_table(rows: list[dict], title: str = "robustness atlas", width: int | N
 
 
 def plain_lines(rows: list[dict], title: str, width: int = 80) -> list[str]:
-    """The summary for a narrow console: one line per (design, family) under its design, each at most ``width`` characters.
+    """The summary for a narrow console: one line per (design, family) under its design, each at most ``width``
+    characters.
 
     Design and family names are never cut (they are the keys a spec needs);
     the fall reason gets the room that is left. The probe columns of the wide

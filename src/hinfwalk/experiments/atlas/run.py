@@ -53,7 +53,9 @@ class AtlasResult:
 
 
 class _Lock:
-    """``OUT/.atlas.lock`` with this process's pid: one sweep per output folder at a time (a stale lock is taken over)."""
+    """``OUT/.atlas.lock`` with this process's pid: one sweep per output folder at a time
+    (a stale lock is taken over).
+    """
 
     def __init__(self, folder: Path):
         self.path = folder / ".atlas.lock"

@@ -103,7 +103,9 @@ _NOT_SIMULATION = (
 
 
 def code_version() -> str:
-    """Hash (16 hex) of hinfwalk's sources that determine a run: model, gait (and its data), control, sim, schema, runner, metrics."""
+    """Hash (16 hex) of hinfwalk's sources that determine a run: model, gait (and its data), control, sim, schema,
+    runner, metrics.
+    """
     global _CODE_VERSION
     if _CODE_VERSION is None:
         root = Path(str(resources.files("hinfwalk")))
@@ -131,7 +133,9 @@ def worker_info() -> dict:
 
 
 def warm_up(gait: str) -> float:
-    """Import the simulation stack and load the gait on this worker (``client.run`` at the start of a sweep); seconds."""
+    """Import the simulation stack and load the gait on this worker (``client.run`` at the start of a sweep);
+    seconds.
+    """
     t = time.perf_counter()
     _designs(gait)
     _install_compile_timer()
@@ -330,7 +334,8 @@ def _shared_controllers(requests: list):
 
 
 def _initial_z(ctrl, estimate):
-    """The controller state a controller built with ``initial_estimate = estimate`` starts from, or None (the simulator computes it).
+    """The controller state a controller built with ``initial_estimate = estimate`` starts from, or None (the simulator
+    computes it).
 
     Only an observer-based controller's initial state depends on the
     estimate (``ObserverBasedController.initial_state``: the estimate, a zero
@@ -379,7 +384,8 @@ _PER_RUN = {
 
 
 def _simulator_key(sc, engine: str, options) -> str:
-    """Everything of a case a simulator is built from, but for its controller object, disturbance, sensor and terrain (:data:`_PER_RUN`).
+    """Everything of a case a simulator is built from, but for its controller object, disturbance, sensor and terrain
+    (:data:`_PER_RUN`).
 
     Any other scenario key (present or added to the schema later) is part of the key: a new simulator.
     """
