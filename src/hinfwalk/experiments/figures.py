@@ -1,4 +1,5 @@
-"""The figures of section 5.4 of Montano et al. (2016): phase planes, Poincaré maps, joints, Riccati eigenvalues, estimation and tracking errors.
+"""The figures of section 5.4 of Montano et al. (2016): phase planes, Poincaré maps, joints, Riccati eigenvalues,
+estimation and tracking errors.
 
 Every function builds a :class:`matplotlib.figure.Figure` on the Agg canvas
 (no pyplot, no global state, nothing is shown), returns it and, if ``path``
@@ -392,7 +393,8 @@ def riccati_eigenvalues(solution, path=None, steps: int = 2, title: str | None =
     gtxt = f", γ = {gam:.4g}" if gam is not None else ""
     ax.set_title(
         title
-        or f"Eigenvalues of the periodic Riccati solution {name}(t) ({n}×{n}{gtxt}) over {steps} steps; jumps at impacts"
+        or f"Eigenvalues of the periodic Riccati solution {name}(t) "
+        f"({n}×{n}{gtxt}) over {steps} steps; jumps at impacts"
     )
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, ncol=min(n + 1, 5), loc="best")

@@ -1,4 +1,5 @@
-"""``hinfwalk reproduce``: the syntheses, every scenario of section 5.4 in both configurations and both contact models, robustness measurements, figures, summary and report.
+"""``hinfwalk reproduce``: the syntheses, every scenario of section 5.4 in both configurations and both contact models,
+robustness measurements, figures, summary and report.
 
 Everything is written under one folder (``out/paper`` by default):
 
@@ -282,7 +283,9 @@ def make_pool(n_workers: int, designs: Syntheses | None = None) -> ProcessPoolEx
 
 
 def stop_pool(pool: ProcessPoolExecutor, timeout: float = 5.0) -> None:
-    """Cancel what has not started, terminate the workers (SIGTERM, then SIGKILL after ``timeout`` s) and shut the pool down."""
+    """Cancel what has not started, terminate the workers (SIGTERM,
+    then SIGKILL after ``timeout`` s) and shut the pool down.
+    """
     procs = list((getattr(pool, "_processes", None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
     for p in procs:
@@ -297,7 +300,9 @@ def stop_pool(pool: ProcessPoolExecutor, timeout: float = 5.0) -> None:
 
 
 def _designs_for(sc: Scenario, designs: Syntheses) -> Syntheses:
-    """``designs`` for a scenario of the reproduction's gait; a (per-process) design cache of the scenario's own gait otherwise."""
+    """``designs`` for a scenario of the reproduction's gait; a (per-process) design cache of the scenario's own gait
+    otherwise.
+    """
     if sc.gait == GAIT:
         return designs
     if sc.gait not in _OTHER_DESIGNS:
@@ -414,7 +419,9 @@ TASK_COMPILE = {
 
 
 def _timed_task(kind: str, payload: dict, folder: str, designs: Syntheses | None = None):
-    """``(_task(...), seconds)``, compiled as :data:`TASK_COMPILE` says; the compile log (``$HINFWALK_COMPILE_LOG``) names the task."""
+    """``(_task(...), seconds)``, compiled as :data:`TASK_COMPILE` says; the compile log
+    (``$HINFWALK_COMPILE_LOG``) names the task.
+    """
     t = time.perf_counter()
     env = {"HINFWALK_COMPILE_CONTEXT": f"{kind}:{_task_name(kind, payload)}"}
     if "HINFWALK_COMPILE" not in os.environ:
@@ -1188,7 +1195,8 @@ def reproduce(
 
 
 def persistent_parts(base: Scenario) -> dict[str, Scenario]:
-    """Section 5.4.6's disturbance set taken apart (robust H-inf output feedback): which part cannot be rejected from positions.
+    """Section 5.4.6's disturbance set taken apart (robust H-inf output feedback): which part cannot be rejected from
+    positions.
 
     The scenario with the measurement sine on q1 only and on the joints only, and with each of the
     other disturbances removed in turn (``part_<label>``, 10 steps like the scenario).
@@ -1214,7 +1222,9 @@ BIASES = (-0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03)
 
 
 def bias_scenarios(biases=BIASES, controller_types=("hinf_output_feedback", "hinf_state_feedback")) -> list[Scenario]:
-    """20 steps with a constant bias (rad) on every measured joint: how the walk a controller enforces moves with a sensor offset."""
+    """20 steps with a constant bias (rad) on every measured joint:
+    how the walk a controller enforces moves with a sensor offset.
+    """
     out = []
     for t in controller_types:
         for b in biases:
@@ -1261,7 +1271,9 @@ _DESIGN_FIELDS = (
 
 
 def _design_summary(output_feedback: ControllerConfig, state_feedback: ControllerConfig) -> dict:
-    """The robust design as summary.json states it: the output feedback's fields and the full-state controllers' ``blend_from``."""
+    """The robust design as summary.json states it: the output feedback's fields and the full-state controllers'
+    ``blend_from``.
+    """
     values = {**output_feedback.model_dump(), "blend_from": state_feedback.blend_from}
     return {k: (list(values[k]) if isinstance(values[k], tuple) else values[k]) for k in _DESIGN_FIELDS}
 
@@ -1355,7 +1367,9 @@ def _riccati_summary(sol) -> dict:
 def _figure_jobs(
     gait, synth: _Syntheses, runs: dict, paper_runs: dict, recovery: dict, runs_dir: Path, diagnosis: dict | None = None
 ) -> list:
-    """``(key, inputs, draw)`` of every figure: ``draw(path)`` writes ``<key>.png``; ``inputs`` (JSON) is what its digest covers."""
+    """``(key, inputs, draw)`` of every figure: ``draw(path)`` writes ``<key>.png``; ``inputs``
+    (JSON) is what its digest covers.
+    """
     from . import figures as F
     from .robustness import gain_profile as _profile
 

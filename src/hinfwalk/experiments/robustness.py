@@ -1,4 +1,5 @@
-"""Robustness measurements: largest disturbances survived, speed recovery, gains near the impact, contact-torque activity.
+"""Robustness measurements: largest disturbances survived, speed recovery, gains near the impact, contact-torque
+activity.
 
 * :func:`largest_survived`: bisection on a disturbance magnitude between 0
   (survived) and a cap, to a stated resolution, with the fall reason just
@@ -182,9 +183,11 @@ def max_slope(
 def max_measurement_sine(
     scenario: Scenario, designs, *, high: float = 0.1, resolution: float = 0.0025, scan_step: float | None = 0.01
 ) -> dict:
-    """Largest amplitude (rad) of the measurement sine of ``scenario`` that it survives (``steps`` steps), the rest unchanged.
+    """Largest amplitude (rad) of the measurement sine of ``scenario`` that it survives (``steps`` steps), the rest
+    unchanged.
 
-    Amplitudes 0, 0.01, 0.02, ... rad (``scan_step``) are tried up to the first failure, then bisected to ``resolution``.
+    Amplitudes 0, 0.01, 0.02, ... rad (``scan_step``) are tried up to the first failure, then bisected to
+    ``resolution``.
     """
     from .runner import run_scenario
 
@@ -208,7 +211,9 @@ def speed_recovery_scenarios(
     steps: int = 10,
     variant: str = "robust",
 ) -> list[Scenario]:
-    """Scenarios ``recovery_push_<type>`` (a forward push of ``push`` N s at mid-step 1) and ``recovery_slope_<type>`` (one step ``slope_deg`` up)."""
+    """Scenarios ``recovery_push_<type>`` (a forward push of ``push`` N s at mid-step 1) and ``recovery_slope_<type>``
+    (one step ``slope_deg`` up).
+    """
     out = []
     for t in controller_types:
         ctrl = {"type": t, "variant": variant}
@@ -248,7 +253,9 @@ def speed_per_step(res: SimResult) -> np.ndarray:
 
 
 def recovery_steps(speeds: np.ndarray, nominal: float, *, tolerance: float = 0.02, after: int = 0) -> int | None:
-    """Steps (from index ``after``) until the speed stays within ``tolerance`` (relative) of ``nominal``; None if it never does."""
+    """Steps (from index ``after``) until the speed stays within ``tolerance`` (relative) of ``nominal``;
+    None if it never does.
+    """
     rel = np.abs(np.asarray(speeds) - nominal) / nominal
     for k in range(after, len(rel)):
         if np.all(rel[k:] <= tolerance):

@@ -63,8 +63,10 @@ def scenario_gait(scenario: Scenario) -> Gait:
     have = gait.model.description
     if have.digest() != want.digest():
         raise ValueError(
-            f"gait {scenario.gait!r} was designed for robot {have.name!r} (digest {have.digest()[:12]}), not for the scenario's "
-            f"robot {scenario.robot!r} ({want.name}, digest {want.digest()[:12]}): optimize a gait for it (`hinfwalk gait optimize --robot {scenario.robot}`)"
+            f"gait {scenario.gait!r} was designed for robot {have.name!r} "
+            f"(digest {have.digest()[:12]}), not for the scenario's "
+            f"robot {scenario.robot!r} ({want.name}, digest {want.digest()[:12]}): "
+            f"optimize a gait for it (`hinfwalk gait optimize --robot {scenario.robot}`)"
         )
     return gait
 

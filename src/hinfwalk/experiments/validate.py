@@ -98,7 +98,8 @@ def run_scenario_mujoco(
     options: MuJoCoOptions | None = None,
     progress=None,
 ) -> ScenarioRun:
-    """Simulate one scenario on MuJoCo; the same :class:`~hinfwalk.experiments.runner.ScenarioRun` as the rigid ``run_scenario``.
+    """Simulate one scenario on MuJoCo; the same :class:`~hinfwalk.experiments.runner.ScenarioRun` as the rigid
+    ``run_scenario``.
 
     The controller, sensor, disturbances, terrain and initial state come from
     :func:`hinfwalk.experiments.runner.build`, exactly as for the rigid run;
@@ -131,7 +132,8 @@ def run_scenario_mujoco(
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     if scenario.mode != "sampled":
         raise ValueError(
-            f"scenario.mode must be 'sampled' on MuJoCo (the continuous-time loop has no MuJoCo counterpart); got {scenario.mode!r}"
+            "scenario.mode must be 'sampled' on MuJoCo (the continuous-time "
+            f"loop has no MuJoCo counterpart); got {scenario.mode!r}"
         )
     if getattr(scenario, "contact", "unilateral") == "pinned":
         raise ValueError(
@@ -278,19 +280,23 @@ def _explain(rigid: dict, mj: dict, r_res: SimResult, m_res: SimResult) -> str:
     f_res, w_res = (r_res, m_res) if fell is rigid else (m_res, r_res)
     t_fall = f_res.end_time
     lines = [
-        f"{fell['engine']} falls after {fell['steps']} steps ({fell['fall_reason']}); {walked['engine']} walks {walked['steps']} steps ({walked['status']}).",
+        f"{fell['engine']} falls after {fell['steps']} steps ({fell['fall_reason']}); "
+        f"{walked['engine']} walks {walked['steps']} steps ({walked['status']}).",
         f"Contact up to t = {t_fall:.3f} s: rigid {forces(r_res, t_fall)}; MuJoCo {forces(m_res, t_fall)}, "
-        f"stance slip {mj['stance_slip_mm']:.2f} mm, time airborne {mj['airborne_ms']:.1f} ms, peak normal force {mj.get('peak_normal_force') or 0:.0f} N.",
+        f"stance slip {mj['stance_slip_mm']:.2f} mm, time airborne {mj['airborne_ms']:.1f} ms, "
+        f"peak normal force {mj.get('peak_normal_force') or 0:.0f} N.",
     ]
     reason_r = rigid["fall_reason"] or ""
     if rigid["status"] == "fall" and ("friction" in reason_r or "slipped" in reason_r):
         lines.append(
-            "The rigid simulator ends a run as soon as the required stance force leaves the friction cone; on MuJoCo the foot "
+            "The rigid simulator ends a run as soon as the required "
+            "stance force leaves the friction cone; on MuJoCo the foot "
             "may then slide, and the walk goes on as long as the slip stays below the fall threshold."
         )
     if mj["status"] == "fall" and "slipped" in (mj["fall_reason"] or ""):
         lines.append(
-            "On MuJoCo the stance foot slid: the soft contact's impact (finite duration, torques during it) asks for more friction than the rigid impulse."
+            "On MuJoCo the stance foot slid: the soft contact's impact (finite duration, "
+            "torques during it) asks for more friction than the rigid impulse."
         )
     return " ".join(lines)
 
@@ -590,7 +596,9 @@ def _markdown(s: dict) -> tuple[str, str]:
     for r in runs:
         by[(r["controller"], r.get("start"), r.get("scenario"), r["engine"])] = r
     rows = [
-        "| controller | start / scenario | rigid | MuJoCo | period rigid (s) | period MuJoCo (s) | Δ period | step rigid (m) | step MuJoCo (m) | Δ step | θ̇ last rigid / MuJoCo (rad/s) | peak τ rigid / MuJoCo (N m) | slip (mm) | airborne (ms) |",
+        "| controller | start / scenario | rigid | MuJoCo | period rigid (s) | period "
+        "MuJoCo (s) | Δ period | step rigid (m) | step MuJoCo (m) | Δ step | θ̇ last "
+        "rigid / MuJoCo (rad/s) | peak τ rigid / MuJoCo (N m) | slip (mm) | airborne (ms) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in s["comparisons"]:
@@ -598,20 +606,27 @@ def _markdown(s: dict) -> tuple[str, str]:
         r = by[(c["controller"], c.get("start"), c.get("scenario"), "rigid")]
         m = by[(c["controller"], c.get("start"), c.get("scenario"), "mujoco")]
         rows.append(
-            f"| {c['controller']} | {lab} | {r['status']} {r['steps']} | {m['status']} {m['steps']} | {_num(r['period'])} | {_num(m['period'])} | "
-            f"{_num(c['period_diff_pct'], '{:+.2f} %')} | {_num(r['step_length'])} | {_num(m['step_length'])} | {_num(c['step_length_diff_pct'], '{:+.2f} %')} | "
-            f"{_num(r['poincare_last'], '{:.3f}')} / {_num(m['poincare_last'], '{:.3f}')} | {_num(r['peak_torque'], '{:.0f}')} / {_num(m['peak_torque'], '{:.0f}')} | "
+            f"| {c['controller']} | {lab} | {r['status']} {r['steps']} | "
+            f"{m['status']} {m['steps']} | {_num(r['period'])} | {_num(m['period'])} | "
+            f"{_num(c['period_diff_pct'], '{:+.2f} %')} | {_num(r['step_length'])} | "
+            f"{_num(m['step_length'])} | {_num(c['step_length_diff_pct'], '{:+.2f} %')} | "
+            f"{_num(r['poincare_last'], '{:.3f}')} / {_num(m['poincare_last'], '{:.3f}')} | "
+            f"{_num(r['peak_torque'], '{:.0f}')} / {_num(m['peak_torque'], '{:.0f}')} | "
             f"{_num(m['stance_slip_mm'], '{:.2f}')} | {_num(m['airborne_ms'], '{:.1f}')} |"
         )
     st = [
-        "| timeconst (ms) | timestep (ms) | status | Δ period | Δ step | slip (mm) | penetration (mm) | peak normal force (N) | airborne (ms) | peak τ (N m) |",
+        "| timeconst (ms) | timestep (ms) | status | Δ period | Δ step | slip (mm) "
+        "| penetration (mm) | peak normal force (N) | airborne (ms) | peak τ (N m) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in s["stiffness"]:
         st.append(
-            f"| {1e3 * r['timeconst']:.2f} | {1e3 * r['timestep']:.2f} | {r['status']} {r['steps']} | {_num(r['period_diff_pct'], '{:+.3f} %')} | "
-            f"{_num(r['step_length_diff_pct'], '{:+.3f} %')} | {_num(r['stance_slip_mm'], '{:.3f}')} | {_num(r['max_penetration_mm'], '{:.3f}')} | "
-            f"{_num(r['peak_normal_force'], '{:.0f}')} | {_num(r['airborne_ms'], '{:.1f}')} | {_num(r['peak_torque'], '{:.0f}')} |"
+            f"| {1e3 * r['timeconst']:.2f} | {1e3 * r['timestep']:.2f} | "
+            f"{r['status']} {r['steps']} | {_num(r['period_diff_pct'], '{:+.3f} %')} | "
+            f"{_num(r['step_length_diff_pct'], '{:+.3f} %')} | "
+            f"{_num(r['stance_slip_mm'], '{:.3f}')} | {_num(r['max_penetration_mm'], '{:.3f}')} | "
+            f"{_num(r['peak_normal_force'], '{:.0f}')} | "
+            f"{_num(r['airborne_ms'], '{:.1f}')} | {_num(r['peak_torque'], '{:.0f}')} |"
         )
     c = s["contact"]
     a = s["acceptance"]
@@ -639,11 +654,14 @@ def _markdown(s: dict) -> tuple[str, str]:
             r = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "rigid")]
             m = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "mujoco")]
             items.append(
-                f"  - **{cmp['controller']} / {lab}**: rigid after {r['steps']} steps ({r['fall_reason']}); MuJoCo after {m['steps']} steps "
+                f"  - **{cmp['controller']} / {lab}**: rigid after {r['steps']} "
+                f"steps ({r['fall_reason']}); MuJoCo after {m['steps']} steps "
                 f"({m['fall_reason']}; slip {m['stance_slip_mm']:.1f} mm, airborne {m['airborne_ms']:.0f} ms)."
                 + (
-                    " The rigid simulator stops at the first friction-cone violation (or pulling stance foot); on MuJoCo the stance "
-                    "foot slides or leaves the ground instead (the time airborne), and the walk ends later, when the slip or the "
+                    " The rigid simulator stops at the first friction-cone "
+                    "violation (or pulling stance foot); on MuJoCo the stance "
+                    "foot slides or leaves the ground instead (the time airborne), "
+                    "and the walk ends later, when the slip or the "
                     "posture is lost."
                     if "slipped" in (r["fall_reason"] or "") or "friction" in (r["fall_reason"] or "")
                     else ""
@@ -670,22 +688,36 @@ def _markdown(s: dict) -> tuple[str, str]:
             )
     tq = max(ratios) if ratios else None
     torque_text = (
-        f"- **Peak torques**: at most {tq[0]:.2f} times the rigid simulator's ({tq[1]} from the {tq[2]}: {tq[4]:.0f} N m on MuJoCo against {tq[3]:.0f}); "
-        "the velocity-feedback controllers (HZD, state feedback) see velocities in the middle of the soft impact at the first "
+        f"- **Peak torques**: at most {tq[0]:.2f} times the rigid simulator's "
+        f"({tq[1]} from the {tq[2]}: {tq[4]:.0f} N m on MuJoCo against {tq[3]:.0f}); "
+        "the velocity-feedback controllers (HZD, state feedback) "
+        "see velocities in the middle of the soft impact at the first "
         "sample after a touchdown."
         if tq
         else ""
     )
     gaps = ", ".join(
-        f"{1e3 * r['timeconst']:g} ms: {_num(r['period_diff_pct'], '{:+.2f} %')} / {_num(r['step_length_diff_pct'], '{:+.2f} %')}"
+        f"{1e3 * r['timeconst']:g} ms: {_num(r['period_diff_pct'], '{:+.2f} %')} / "
+        f"{_num(r['step_length_diff_pct'], '{:+.2f} %')}"
         for r in s["stiffness"]
     )
     air = [r for r in runs if r["engine"] == "mujoco" and "start" in r]
     air_max = max((r["airborne_ms"] or 0.0 for r in air), default=0.0)
     air_text = (
-        f"- **Time airborne**: at most {air_max:.1f} ms per {s['steps']}-step run (micro-bounces of a foot at impacts, both feet off "
+        f"- **Time airborne**: at most {air_max:.1f} ms per {s['steps']}-step "
+        "run (micro-bounces of a foot at impacts, both feet off "
         "the ground for a MuJoCo step or a few); no flight phase."
         if air
+        else ""
+    )
+    closes = a["gap_closes_with_stiffer_contact"]
+    gap_note = (
+        (
+            "The gap closes with stiffer contact."
+            if closes
+            else "The gap does not close monotonically with stiffer contact."
+        )
+        if closes is not None
         else ""
     )
     section = f"""## Independent validation on MuJoCo (soft contact)
@@ -694,7 +726,8 @@ The same controllers (compiled updates, one call per 1 ms sample, torques held),
 were run on MuJoCo {_mujoco_version()} with an MJCF generated from RABBIT's parameters (planar root at the hip,
 capsule links, rotor inertia as joint armature; mass matrix and potential energy equal to the project's model to
 round-off, checked by a test). Contact: time constant {1e3 * c["timeconst"]:g} ms, damping ratio {c["dampratio"]:g},
-friction {c["friction"]:g}, {c["cone"]} cone, MuJoCo step {1e3 * c["timestep"]:g} ms, feet spheres of {1e3 * c["foot_radius"]:g} mm.
+friction {c["friction"]:g}, {c["cone"]} cone, MuJoCo step {1e3 * c["timestep"]:g} ms, \
+feet spheres of {1e3 * c["foot_radius"]:g} mm.
 A touchdown is the first MuJoCo step at which the swing foot's normal force exceeds 1 N; the controller learns of it
 (contact flag, impact reset of its observer) at the next sample, as on the rigid simulator.
 
@@ -704,14 +737,15 @@ A touchdown is the first MuJoCo step at which the swing foot's normal force exce
   stance foot sinks and slides (it arrives moving forward at about 2 m/s), the controllers already act with the
   new stance labels on a foot not yet at rest, and the impact is slightly elastic. All of these vanish as the
   contact stiffens: period / step-length differences ({s["stiffness_controller"]}, from the orbit) {gaps}.
-  {("The gap closes with stiffer contact." if a["gap_closes_with_stiffer_contact"] else "The gap does not close monotonically with stiffer contact.") if a["gap_closes_with_stiffer_contact"] is not None else ""}
+  {gap_note}
 {torque_text}
 {air_text}
 - **Outcome disagreements** (one engine falls, the other walks):
 {dis_text}
 {both_text}
 {soft_text}
-- **Speed**: median real-time factor {_num(rtf["mujoco"], "{:.1f}")}x on MuJoCo against {_num(rtf["rigid"], "{:.1f}")}x for the rigid
+- **Speed**: median real-time factor {_num(rtf["mujoco"], "{:.1f}")}x on MuJoCo against \
+{_num(rtf["rigid"], "{:.1f}")}x for the rigid
   simulator on the same walks (the rigid simulator compiles whole chunks of samples to C; MuJoCo steps
   {1e3 * c["timestep"]:g} ms at a time under a Python loop that calls the compiled controller once per sample).
 """
@@ -719,7 +753,9 @@ A touchdown is the first MuJoCo step at which the swing foot's normal force exce
 
 
 def _soft_markdown(s: dict) -> tuple[str, str]:
-    """The soft-impact table (one row per controller, configuration and start; one column per contact) and its summary line."""
+    """The soft-impact table (one row per controller, configuration and start;
+    one column per contact) and its summary line.
+    """
     rows = s.get("soft_impacts") or []
     if not rows:
         return "", ""
@@ -751,18 +787,29 @@ def _soft_markdown(s: dict) -> tuple[str, str]:
         lines.append(f"| {k[0]} | {k[1]} | {k[2]} | " + " | ".join(cells) + " |")
     bad = [r for r in rows if not (r["status"] == "completed" and r["steps"] == steps)]
     table = (
-        "\n## Soft impacts\n\nSteps walked on MuJoCo at each contact (time constant, damping ratio ζ: 1 is critical, a landing foot "
-        "rebounds; 3 is overdamped). The robust full-state controllers restart their impact-aware reference from the impact map's "
-        "prediction (the last measurement before the touchdown through the rigid impact map), not from the velocities read in the "
+        "\n## Soft impacts\n\nSteps walked on MuJoCo at each contact "
+        "(time constant, damping ratio ζ: 1 is critical, a landing foot "
+        "rebounds; 3 is overdamped). The robust full-state controllers "
+        "restart their impact-aware reference from the impact map's "
+        "prediction (the last measurement before the touchdown through "
+        "the rigid impact map), not from the velocities read in the "
         "middle of the soft impact; the observer-based ones reset their estimate through the impact map.\n\n"
         + "\n".join(lines)
         + "\n"
     )
     if bad:
         worst = ", ".join(sorted({f"{r['controller']} ({r['variant']})" for r in bad}))
-        text = f"- **Soft impacts**: {len(rows) - len(bad)} of {len(rows)} runs walk {steps} of {steps} steps; those that fall: {worst} (validation.md gives each reason)."
+        text = (
+            f"- **Soft impacts**: {len(rows) - len(bad)} of {len(rows)} runs walk {steps} of "
+            f"{steps} steps; those that fall: {worst} (validation.md gives each reason)."
+        )
     else:
-        text = f"- **Soft impacts**: all {len(rows)} runs (every controller, both configurations, both starts, contact time constants {', '.join(f'{1e3 * tc:g}' for tc in sorted({c[0] for c in contacts}))} ms, damping ratios {', '.join(f'{dr:g}' for dr in sorted({c[1] for c in contacts}))}) walk {steps} of {steps} steps."
+        text = (
+            f"- **Soft impacts**: all {len(rows)} runs (every controller, both configurations, both starts, "
+            f"contact time constants {', '.join(f'{1e3 * tc:g}' for tc in sorted({c[0] for c in contacts}))} ms, "
+            f"damping ratios {', '.join(f'{dr:g}' for dr in sorted({c[1] for c in contacts}))}) "
+            f"walk {steps} of {steps} steps."
+        )
     return table, text
 
 

@@ -134,7 +134,8 @@ class JointSpec(_Strict):
     def _planar_type(cls, v: str) -> str:
         if v not in ("revolute", "continuous"):
             raise ValueError(
-                f"unsupported joint type {v!r}: only 'revolute' (or 'continuous') joints about the plane's normal [0, 0, +-1] are supported"
+                f"unsupported joint type {v!r}: only 'revolute' (or 'continuous') "
+                "joints about the plane's normal [0, 0, +-1] are supported"
             )
         return v
 
@@ -144,7 +145,8 @@ class JointSpec(_Strict):
         x, y, z = v
         if not (x == 0.0 and y == 0.0 and abs(z) == 1.0):
             raise ValueError(
-                f"non-planar joint: the axis must be [0, 0, 1] or [0, 0, -1] (the normal of the x-y plane of the walk); got {list(v)}"
+                "non-planar joint: the axis must be [0, 0, 1] or [0, 0, -1] "
+                f"(the normal of the x-y plane of the walk); got {list(v)}"
             )
         return v
 
@@ -383,7 +385,8 @@ class RobotDescription(_Strict):
         jf = self.disturbances.joint_friction
         if jf is not None and len(jf) != len(self.links):
             raise ValueError(
-                f"disturbances.joint_friction must have one entry per generalized coordinate ({len(self.links)}); got {len(jf)}"
+                "disturbances.joint_friction must have one entry per "
+                f"generalized coordinate ({len(self.links)}); got {len(jf)}"
             )
         from .topology import compile_topology
 
@@ -418,7 +421,9 @@ class RobotDescription(_Strict):
         return validate_description_data(data, "description")
 
     def digest(self) -> str:
-        """SHA-256 (hex) of the description's content (``title``, ``source``, the gait targets and the disturbance defaults excluded)."""
+        """SHA-256 (hex) of the description's content (``title``, ``source``,
+        the gait targets and the disturbance defaults excluded).
+        """
         d = self.to_dict()
         d.pop("title", None)
         d.pop("source", None)
@@ -507,7 +512,8 @@ def _check_tree(d: RobotDescription) -> None:
             raise ValueError(f"links[{i}].joint: required (the joint between {lk.name!r} and its parent {lk.parent!r})")
         if lk.joint.name in joints:
             raise ValueError(
-                f"links[{i}].joint.name: duplicate joint name {lk.joint.name!r} (also links[{joints[lk.joint.name]}].joint)"
+                f"links[{i}].joint.name: duplicate joint name "
+                f"{lk.joint.name!r} (also links[{joints[lk.joint.name]}].joint)"
             )
         joints[lk.joint.name] = i
     # loops: follow parents from every link; a tree reaches the root within len(links) steps
@@ -551,7 +557,9 @@ def _format(exc: ValidationError, where: str) -> str:
 
 
 def validate_description_data(data: dict, where: str) -> RobotDescription:
-    """A :class:`RobotDescription` from plain data; :class:`DescriptionError` naming ``where`` and each field otherwise."""
+    """A :class:`RobotDescription` from plain data; :class:`DescriptionError` naming ``where`` and each field
+    otherwise.
+    """
     try:
         return RobotDescription.model_validate(data)
     except ValidationError as exc:

@@ -148,7 +148,8 @@ def to_urdf(d: RobotDescription) -> str:
         lines += [
             f'  <transmission name="{j.name}_transmission">',
             "    <type>transmission_interface/SimpleTransmission</type>",
-            f'    <joint name="{j.name}"><hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>',
+            f'    <joint name="{j.name}">'
+            "<hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>",
             f'    <actuator name="{j.name}_motor">',
             f"      <mechanicalReduction>{_f(j.gear_ratio)}</mechanicalReduction>",
             f'      <drake:gear_ratio value="{_f(j.gear_ratio)}"/>',
@@ -198,7 +199,8 @@ def _in_plane(T: np.ndarray, normal: int, what: str) -> tuple[float, float, floa
     R, p = T[:3, :3], T[:3, 3]
     if abs(p[normal]) > 1e-12:
         raise URDFError(
-            f"{what}: origin out of the plane ({'xyz'[normal]} = {p[normal]:g}); a planar biped needs every origin in the plane"
+            f"{what}: origin out of the plane ({'xyz'[normal]} = {p[normal]:g}); "
+            "a planar biped needs every origin in the plane"
         )
     n = np.zeros(3)
     n[normal] = 1.0
@@ -213,7 +215,9 @@ def _in_plane(T: np.ndarray, normal: int, what: str) -> tuple[float, float, floa
 
 
 def _check_link_references(xml, where: str) -> None:
-    """Every joint names a parent and a child among the file's links, and no link has two parent joints (URDFError naming them)."""
+    """Every joint names a parent and a child among the file's links, and no link has two parent joints
+    (URDFError naming them).
+    """
     links = [lk.get("name") for lk in xml.findall("link")]
     known = set(links)
     parents: dict[str, str] = {}
@@ -226,12 +230,14 @@ def _check_link_references(xml, where: str) -> None:
                 raise URDFError(f"{where}: joint {name!r} (line {j.sourceline}): no <{role} link=...> element")
             if ref not in known:
                 raise URDFError(
-                    f"{where}: joint {name!r} (line {j.sourceline}): {role} link {ref!r} is not defined (links: {', '.join(sorted(known))})"
+                    f"{where}: joint {name!r} (line {j.sourceline}): "
+                    f"{role} link {ref!r} is not defined (links: {', '.join(sorted(known))})"
                 )
         child = j.find("child").get("link")
         if child in parents:
             raise URDFError(
-                f"{where}: link {child!r} is the child of two joints, {parents[child]!r} and {name!r} (a URDF is a tree)"
+                f"{where}: link {child!r} is the child of two joints, "
+                f"{parents[child]!r} and {name!r} (a URDF is a tree)"
             )
         parents[child] = name
 
@@ -297,7 +303,8 @@ def from_urdf(source, **overrides) -> RobotDescription:
     for j in robot.joints:
         if j.type not in ("revolute", "continuous", "fixed"):
             raise URDFError(
-                f"{where}: joint {j.name!r}: type {j.type!r} is not supported (only revolute or continuous joints about one axis, and fixed joints)"
+                f"{where}: joint {j.name!r}: type {j.type!r} is not supported (only "
+                "revolute or continuous joints about one axis, and fixed joints)"
             )
         if j.mimic is not None:
             raise URDFError(
@@ -305,7 +312,8 @@ def from_urdf(source, **overrides) -> RobotDescription:
             )
         if j.dynamics is not None and ((j.dynamics.damping or 0.0) != 0.0 or (j.dynamics.friction or 0.0) != 0.0):
             raise URDFError(
-                f"{where}: joint {j.name!r}: <dynamics damping/friction> is not supported (the model has no joint friction; use the simulator's JointFriction disturbance)"
+                f"{where}: joint {j.name!r}: <dynamics damping/friction> is not supported (the "
+                "model has no joint friction; use the simulator's JointFriction disturbance)"
             )
     if not moving:
         raise URDFError(f"{where}: no revolute joint")
@@ -316,14 +324,16 @@ def from_urdf(source, **overrides) -> RobotDescription:
         k = int(np.argmax(np.abs(a)))
         if abs(abs(a[k]) - 1.0) > 1e-12 or k == 0:
             raise URDFError(
-                f"{where}: joint {j.name!r}: axis {a.tolist()} is not the normal of a plane of the walk (z for the x-y plane, y for the x-z plane)"
+                f"{where}: joint {j.name!r}: axis {a.tolist()} is not the normal "
+                "of a plane of the walk (z for the x-y plane, y for the x-z plane)"
             )
         axes[j.name] = (k, float(np.sign(a[k])))
     normals = {k for k, _ in axes.values()}
     if len(normals) != 1:
         names = {k: [n for n, (kk, _) in axes.items() if kk == k] for k in normals}
         raise URDFError(
-            f"{where}: joints turn about different axes ({ {'xyz'[k]: v for k, v in names.items()} }): a planar robot has one"
+            f"{where}: joints turn about different axes "
+            f"({ {'xyz'[k]: v for k, v in names.items()} }): a planar robot has one"
         )
     normal = normals.pop()
 
@@ -356,7 +366,8 @@ def from_urdf(source, **overrides) -> RobotDescription:
             continue
         if children.get(j.child):
             raise URDFError(
-                f"{where}: fixed joint {j.name!r}: its child link {j.child!r} has children (only frames and rigid masses may be fixed)"
+                f"{where}: fixed joint {j.name!r}: its child link {j.child!r} has "
+                "children (only frames and rigid masses may be fixed)"
             )
         u, v, ang = _in_plane(j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}")
         ine = inertial(links[j.child], f"{where}: link {j.child!r}")
@@ -451,7 +462,8 @@ def from_urdf(source, **overrides) -> RobotDescription:
         feet = {side: frame_by_name.get(f"{side}_foot") for side in ("left", "right")}
         if feet["left"] is None or feet["right"] is None:
             raise URDFError(
-                f"{where}: no legs: name the feet's frames left_foot and right_foot (fixed joints to massless links on the legs' last links)"
+                f"{where}: no legs: name the feet's frames left_foot and right_foot "
+                "(fixed joints to massless links on the legs' last links)"
             )
         left, right = chain_to(feet["left"][0]), chain_to(feet["right"][0])
     foot_frame = frame_by_name.get("left_foot")

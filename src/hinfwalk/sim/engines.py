@@ -1,4 +1,5 @@
-"""One entry point for every engine: :func:`simulate` and :func:`simulator`, with the engines by name in :data:`ENGINES`.
+"""One entry point for every engine: :func:`simulate` and :func:`simulator`, with the engines by name in
+:data:`ENGINES`.
 
 ``engine="rigid"`` is hinfwalk's hybrid simulator (:class:`~hinfwalk.sim.simulator.Simulator`:
 rigid impacts located to 1e-11 s, a whole controller sample compiled to C);

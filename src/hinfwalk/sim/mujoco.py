@@ -238,7 +238,8 @@ class ContactSettings:
         tc = _check_number(self.timeconst, "contact.timeconst", 0.0, 0.1, low_open=True)
         if tc < 2 * ts * (1 - 1e-12):
             raise ValueError(
-                f"contact.timeconst must be in [2 * timestep = {2 * ts:g}, 0.1] s (MuJoCo needs at least two steps per contact "
+                f"contact.timeconst must be in [2 * timestep = {2 * ts:g}, "
+                "0.1] s (MuJoCo needs at least two steps per contact "
                 f"time constant); got {self.timeconst!r}"
             )
         _check_number(self.dampratio, "contact.dampratio", 0.0, 10.0, low_open=True)
@@ -333,7 +334,8 @@ class MuJoCoOptions:
 # MJCF
 # ----------------------------------------------------------------------------------------------
 _ROOT_RADIUS, _LINK_RADIUS, _LAST_RADIUS = 0.04, 0.025, 0.02  # capsules: torso, leg/other links, the legs' last links
-_TIBIA_GAP = 0.06  # the last leg link's capsule stops this far (m) above the foot centre (the foot sphere is the only contact there)
+# the last leg link's capsule stops this far (m) above the foot centre (the foot sphere is the only contact there)
+_TIBIA_GAP = 0.06
 _PATCH_HALF = (0.06, 0.2, 0.05)  # foothold patch half-sizes (m): x, y, z
 _SEGMENT_HALF = (3.0, 0.3, 0.5)  # polyline segment boxes (links only)
 _HIDDEN = -50.0  # m: a patch moved this far down no longer touches its foot (scuffing "ignored")
@@ -447,7 +449,8 @@ class _Layout:
         # the torso's origin (MuJoCo's root) relative to the stance foot: sum_j w_j e^{i a_j}
         self.w_root = topo.rows[f"o{kT}"].copy()
         self.T = topo.T
-        # each leg's chain from the root for the foot state: (qpos index, joint angle, joint origin in the parent's frame)
+        # each leg's chain from the root for the foot state: (qpos index, joint angle, joint origin in the parent's
+        # frame)
         foot = complex(*d.legs.foot)
         self.foot = foot
         self.chains = []
@@ -659,7 +662,10 @@ def make_mjcf(params, contact: ContactSettings | None = None, *, torque_limit: f
         out = head + f"{pad}  {inertial(name, lk)}\n"
         out += f'{pad}  <geom name="{bname}" class="link" fromto="0 0 0 {vec(name, end)}" size="{radius}"{ground}/>\n'
         if last:
-            out += f'{pad}  <geom name="foot{leg}" class="foot" type="sphere" pos="{vec(name, lay.foot)}" size="{f(r)}" contype="{1 << (2 * leg)}"/>\n'
+            out += (
+                f'{pad}  <geom name="foot{leg}" class="foot" type="sphere" '
+                f'pos="{vec(name, lay.foot)}" size="{f(r)}" contype="{1 << (2 * leg)}"/>\n'
+            )
         kids = [c.name for c in d.links if c.parent == name]
         if lk.parent is None:
             first = [lay.legs[0][0], lay.legs[1][0]]
@@ -677,7 +683,8 @@ def make_mjcf(params, contact: ContactSettings | None = None, *, torque_limit: f
     tree = body(lay.root, 4).rstrip("\n")
     return f"""<mujoco model="hinfwalk_{d.name}">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="{f(c.timestep)}" gravity="0 0 {f(-d.gravity)}" integrator="{c.integrator}" cone="{c.cone}" impratio="{f(c.impratio)}" noslip_iterations="{int(c.noslip_iterations)}"/>
+  <option timestep="{f(c.timestep)}" gravity="0 0 {f(-d.gravity)}" integrator="{c.integrator}" cone="{c.cone}" \
+impratio="{f(c.impratio)}" noslip_iterations="{int(c.noslip_iterations)}"/>
   <size memory="4M"/>
   <default>
     <geom solref="{solref}" solimp="{solimp}" friction="{f(c.friction)} 0 0" condim="3" rgba="0.6 0.6 0.7 1"/>
@@ -687,10 +694,14 @@ def make_mjcf(params, contact: ContactSettings | None = None, *, torque_limit: f
   </default>
   <worldbody>
     <light pos="0 -3 3" dir="0 1 -1"/>
-    <body name="patch0" mocap="true" pos="0 0 {f(-r - pz)}"><geom name="patch0" class="ground" size="{px} {py} {pz}" conaffinity="3"/></body>
-    <body name="patch1" mocap="true" pos="0 0 {f(-r - pz)}"><geom name="patch1" class="ground" size="{px} {py} {pz}" conaffinity="6"/></body>
-    <body name="ground_ahead" mocap="true" pos="{sx} 0 {f(-r - sz)}"><geom name="ground_ahead" class="ground" size="{sx} {sy} {sz}" conaffinity="2" rgba="0.5 0.5 0.5 0.3"/></body>
-    <body name="ground_behind" mocap="true" pos="{-sx} 0 {f(-r - sz)}"><geom name="ground_behind" class="ground" size="{sx} {sy} {sz}" conaffinity="2" rgba="0.5 0.5 0.5 0.3"/></body>
+    <body name="patch0" mocap="true" pos="0 0 {f(-r - pz)}">\
+<geom name="patch0" class="ground" size="{px} {py} {pz}" conaffinity="3"/></body>
+    <body name="patch1" mocap="true" pos="0 0 {f(-r - pz)}">\
+<geom name="patch1" class="ground" size="{px} {py} {pz}" conaffinity="6"/></body>
+    <body name="ground_ahead" mocap="true" pos="{sx} 0 {f(-r - sz)}">\
+<geom name="ground_ahead" class="ground" size="{sx} {sy} {sz}" conaffinity="2" rgba="0.5 0.5 0.5 0.3"/></body>
+    <body name="ground_behind" mocap="true" pos="{-sx} 0 {f(-r - sz)}">\
+<geom name="ground_behind" class="ground" size="{sx} {sy} {sz}" conaffinity="2" rgba="0.5 0.5 0.5 0.3"/></body>
 {tree}
   </worldbody>
   <actuator>
@@ -809,7 +820,8 @@ def _quat_pitch(alpha: float) -> np.ndarray:
 
 
 class MuJoCoSimulator:
-    """The sampled-data closed loop on MuJoCo (soft contact); same interface and result as :class:`~hinfwalk.sim.Simulator`.
+    """The sampled-data closed loop on MuJoCo (soft contact); same interface and result as
+    :class:`~hinfwalk.sim.Simulator`.
 
     Parameters
     ----------
@@ -1046,7 +1058,8 @@ class MuJoCoSimulator:
         z0=None,
         progress: Callable[[float, int], None] | None = None,
     ) -> SimResult:
-        """Simulate from ``(q0, dq0)`` (stance foot at the origin, MuJoCo leg 0 on the ground) until ``steps`` touchdowns, ``t_max`` or a fall.
+        """Simulate from ``(q0, dq0)`` (stance foot at the origin, MuJoCo leg 0 on the ground) until ``steps``
+        touchdowns, ``t_max`` or a fall.
 
         Parameters
         ----------
@@ -1241,7 +1254,8 @@ class MuJoCoSimulator:
                 if d.warning[bad_qacc].number > 0 or not math.isfinite(float(d.qpos.sum())):
                     status, reason = (
                         "fall",
-                        f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {t:.4f} s",
+                        "MuJoCo became unstable (bad acceleration; "
+                        f"contact too stiff for the time step?) at t = {t:.4f} s",
                     )
                     break
                 diag["fn"] = max(diag["fn"], fn0, float(F1[0, 1]), float(F1[1, 1]))
@@ -1270,7 +1284,8 @@ class MuJoCoSimulator:
                     if d.warning[bad_qacc].number > 0 or not np.all(np.isfinite(d.qpos)):
                         status, reason = (
                             "fall",
-                            f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {tj:.4f} s",
+                            "MuJoCo became unstable (bad acceleration; "
+                            f"contact too stiff for the time step?) at t = {tj:.4f} s",
                         )
                         break
                     # ground forces (F_x, F_y) (N) on foot 0 and foot 1 at t_j (the state before this step)
@@ -1309,7 +1324,8 @@ class MuJoCoSimulator:
                         elif ds_lift is None and tj + dt - ds_start > opts.max_double_support:
                             status, reason = (
                                 "fall",
-                                f"new swing foot does not lift off ({1e3 * opts.max_double_support:.0f} ms after the touchdown at t = {ds_start:.4f} s)",
+                                f"new swing foot does not lift off ({1e3 * opts.max_double_support:.0f} ms "
+                                f"after the touchdown at t = {ds_start:.4f} s)",
                             )
                             break
                     elif section is not None:
@@ -1403,7 +1419,8 @@ class MuJoCoSimulator:
             elif buried is not None:
                 status, reason = (
                     "fall",
-                    f"swing foot inside the ground ahead of strike_min_x = {p.strike_min_x:g} m (scuffing is ignored only behind it) at t = {t:.4f} s",
+                    "swing foot inside the ground ahead of strike_min_x = "
+                    f"{p.strike_min_x:g} m (scuffing is ignored only behind it) at t = {t:.4f} s",
                 )
             elif t + h > t_max + 1e-12:
                 status, reason = "t_max", None

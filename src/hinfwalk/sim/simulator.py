@@ -299,7 +299,8 @@ class Simulator:
     ):
         if not isinstance(model, HybridBipedModel):
             raise TypeError(
-                f"model must be a hinfwalk.model.HybridBipedModel (e.g. hinfwalk.model.load('rabbit')), got {type(model).__name__}"
+                "model must be a hinfwalk.model.HybridBipedModel (e.g. "
+                f"hinfwalk.model.load('rabbit')), got {type(model).__name__}"
             )
         if not isinstance(controller, Controller):
             raise TypeError(f"controller must be a hinfwalk.control.Controller, got {type(controller).__name__}")
@@ -393,7 +394,9 @@ class Simulator:
         return d, s
 
     def accepts(self, disturbance: Disturbance | None = None, sensor: Sensor | None = None) -> bool:
-        """True if this simulator can run ``disturbance``/``sensor`` without new code (same structure, other magnitudes)."""
+        """True if this simulator can run ``disturbance``/``sensor`` without new code (same structure,
+        other magnitudes).
+        """
         d, s = self._candidate(disturbance, sensor)
         return s.measures_velocities == self.sensor.measures_velocities and self._structure_of(d, s) == self._structure
 
@@ -402,7 +405,8 @@ class Simulator:
         d, s = self._candidate(disturbance, sensor)
         if (d is not self.disturbance or s is not self.sensor) and not self.accepts(d, s):
             raise ValueError(
-                "this Simulator was built for another disturbance/sensor structure: only magnitudes may change between runs "
+                "this Simulator was built for another disturbance/sensor structure: "
+                "only magnitudes may change between runs "
                 f"(built: {self._structure}; given: {self._structure_of(d, s)}); build a new Simulator"
             )
         s.bind(self.model)
@@ -820,7 +824,8 @@ class Simulator:
             lengths.append(np.shape(z0)[0])
         if not lengths:
             raise ValueError(
-                "run_batch needs several runs: give q0/dq0 of shape (B, n), or seeds, disturbances or sensors of length B"
+                "run_batch needs several runs: give q0/dq0 of shape (B, n), "
+                "or seeds, disturbances or sensors of length B"
             )
         B = lengths[0]
         if any(k != B for k in lengths):
@@ -1044,7 +1049,9 @@ class Simulator:
                 )
 
     def _strike(self, runs, quant, clear_end) -> np.ndarray:
-        """Samples (B, N) whose end shows a swing-foot strike (or, with ``scuffing = "fall"``, any swing foot below the ground)."""
+        """Samples (B, N) whose end shows a swing-foot strike (or, with ``scuffing = "fall"``,
+        any swing foot below the ground).
+        """
         below = clear_end < 0.0
         if self.scuffing != "ignored":
             return below
@@ -1053,7 +1060,9 @@ class Simulator:
         return below & (clear_start >= 0.0) & (quant[_Layout.SWING_X] > self.strike_min_x)
 
     def _special_sample(self, r, tau_k, grf_k, z_next, s_next, y_k, d_k) -> None:
-        """Sample by sample in Python: faults at its start, an accurate (refined) integration, an impact inside it, falls at its end."""
+        """Sample by sample in Python: faults at its start, an accurate (refined) integration, an impact inside it,
+        falls at its end.
+        """
         lay, h, opts = self.layout, self.h, self.options
         t, p = r.t, r.p
         r.log.add(t, r.x, r.z, tau_k, grf_k, r.step, r.foot, y_k, d_k)
@@ -1066,7 +1075,8 @@ class Simulator:
             if opts.check_friction and abs(grf_k[0]) > self.mu * grf_k[1]:
                 return self._fall(
                     r,
-                    f"stance foot slipped (|F_x/F_y| = {abs(grf_k[0]) / grf_k[1]:.3f} > mu = {self.mu}) at t = {t:.4f} s",
+                    "stance foot slipped (|F_x/F_y| = "
+                    f"{abs(grf_k[0]) / grf_k[1]:.3f} > mu = {self.mu}) at t = {t:.4f} s",
                 )
         if t + h > r.t_max + 1e-12:
             r.status = "t_max"
@@ -1150,13 +1160,15 @@ class Simulator:
             r.log.add(t_hit, x_minus, z_now, tau_k, grf_k, r.step, r.foot)
             return self._fall(
                 r,
-                f"impact impulse outside the friction cone (F_t/F_n = {ft / max(fn, 1e-300):.3f}, F_n = {fn:.3g}) at t = {t_hit:.4f} s",
+                "impact impulse outside the friction cone (F_t/F_n = "
+                f"{ft / max(fn, 1e-300):.3f}, F_n = {fn:.3g}) at t = {t_hit:.4f} s",
             )
         elif check_lift and imp.lift_velocity[1] < -1e-9:
             r.log.add(t_hit, x_minus, z_now, tau_k, grf_k, r.step, r.foot)
             return self._fall(
                 r,
-                f"new swing foot does not lift off (vertical velocity {imp.lift_velocity[1]:.3g} m/s) at t = {t_hit:.4f} s",
+                "new swing foot does not lift off (vertical velocity "
+                f"{imp.lift_velocity[1]:.3g} m/s) at t = {t_hit:.4f} s",
             )
         q_p, dq_p = r.disturbance.impact(r.step, imp.q, imp.dq)
         r.impacts.add(t_hit, q_m, dq_m, q_p, dq_p, imp.impulse, r.alpha[0])
@@ -1210,7 +1222,9 @@ class Simulator:
         r.t = r.log.t[-1]
 
     def _maybe_section(self, r, t0, X0, tau, dt, section, th1=None):
-        """Record a crossing of theta = section (decreasing) in [t0, t0 + dt], if any (``th1``: theta at the end, if known)."""
+        """Record a crossing of theta = section (decreasing) in [t0, t0 + dt], if any (``th1``: theta at the end,
+        if known).
+        """
         if dt <= 0:
             return
         th0 = self._theta(X0)
@@ -1306,14 +1320,18 @@ class _Log:
         self.t: list[float] = []  # last time of each block (cheap access to the latest time)
 
     def add_block(self, acc, out, step, foot):
-        """Rows from packed states ``acc`` (n_acc, k) and the samples' outputs ``out`` (n_out, k) (see :class:`_Layout`)."""
+        """Rows from packed states ``acc`` (n_acc, k) and the samples' outputs ``out`` (n_out, k)
+        (see :class:`_Layout`).
+        """
         if acc.shape[1] == 0:
             return
         self.blocks.append((acc.copy(), out.copy(), int(step), (float(foot[0]), float(foot[1]))))
         self.t.append(float(acc[0, -1]))
 
     def add(self, t, x, z, tau, grf, step, foot, y=None, d=None):
-        """One row: state x (2n,), controller state z (n_z,), torque, force, and optionally y and d (NaN if not given)."""
+        """One row: state x (2n,), controller state z (n_z,), torque, force, and optionally y and d
+        (NaN if not given).
+        """
         lay = self.lay
         acc = np.zeros((lay.n_acc, 1))
         acc[0, 0] = t

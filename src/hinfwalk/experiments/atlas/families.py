@@ -334,7 +334,8 @@ _TABLE = [
     ),
     Family(
         "imu_noise",
-        "q1 from the hip IMU (1 % accelerometers, +/- 2 g), relative white noise on q1; observer sigma_y(q1) = 0.15 rad as in the IMU scenarios",
+        "q1 from the hip IMU (1 % accelerometers, +/- 2 g), relative white noise on q1; "
+        "observer sigma_y(q1) = 0.15 rad as in the IMU scenarios",
         "%",
         lambda p: {"sensor": {**_IMU, "q1_noise": _clean(p / 100.0)}},
         lo=0.0,

@@ -122,7 +122,9 @@ def set_path(partial: dict, path: str, value, full: dict) -> dict:
 
 
 def effective(dump: dict) -> dict:
-    """A scenario dump with the controller's table filled by the precedence rule (:func:`hinfwalk.control.config.resolve_table`)."""
+    """A scenario dump with the controller's table filled by the precedence rule
+    (:func:`hinfwalk.control.config.resolve_table`).
+    """
     from ...control.config import ControllerConfig, resolve_table
 
     c = dump.get("controller")
@@ -342,7 +344,8 @@ class Search:
         self.beyond = [m for m in self.scan[first + 1 :] if self.outcomes[m].get("survived")]
         if self.beyond:
             self.notes.append(
-                f"not monotone: survives again at {', '.join(_fmt(m) for m in self.beyond)}{u}, beyond the first failure "
+                f"not monotone: survives again at {', '.join(_fmt(m) for m in self.beyond)}{u}, "
+                "beyond the first failure "
                 f"(the result is the largest magnitude below which every scanned magnitude survives)"
             )
         self._next_bisect()
@@ -462,8 +465,10 @@ class Plan:
         return "vm" if fam is not None and fam.compiled else "c"
 
     def _choose_vm_designs(self) -> None:
-        """``engine = "auto"``: a design with fewer than :data:`MIN_CASES_TO_COMPILE` cases that could share its compiled
-        code (a grid point with one run-time family, say) runs in the VM: compiling its code would cost as much as its runs."""
+        """``engine = "auto"``: a design with fewer than :data:`MIN_CASES_TO_COMPILE` cases that could share its
+        compiled code (a grid point with one run-time family, say) runs in the VM: compiling its code would cost as much
+        as its runs.
+        """
         shared: dict[str, int] = {name: 1 for name in self.designs}
         for s in self.searches:
             if not s.family.compiled:
@@ -521,7 +526,8 @@ def make_plan(spec: AtlasSpec, code_version: str) -> Plan:
                     plan.baselines[name] = plan.case("baseline", des, "", None, {})
                 except ScenarioError as exc:
                     raise AtlasSpecError(
-                        f"invalid atlas spec: grids[{g.name}] ({g.x.key} = {xv!r}, {g.y.key} = {yv!r}): {_one_line(exc)}"
+                        f"invalid atlas spec: grids[{g.name}] ({g.x.key} = {xv!r}, "
+                        f"{g.y.key} = {yv!r}): {_one_line(exc)}"
                     ) from None
                 designs[name] = des
                 grid_pairs.extend((des, f) for f in g.families)
@@ -567,7 +573,8 @@ def make_plan(spec: AtlasSpec, code_version: str) -> Plan:
                     plan.search_case(search, "search", _clean(val))
                 except ScenarioError as exc:
                     raise AtlasSpecError(
-                        f"invalid atlas spec: families.{fname}.{end} = {val:g} {fam.unit} with designs[{des.name}]: {_one_line(exc)}"
+                        f"invalid atlas spec: families.{fname}.{end} = {val:g} "
+                        f"{fam.unit} with designs[{des.name}]: {_one_line(exc)}"
                     ) from None
         plan.searches.append(search)
 
@@ -585,7 +592,8 @@ def make_plan(spec: AtlasSpec, code_version: str) -> Plan:
                         raise AtlasSpecError(f"invalid atlas spec: basins[{b.name}]: {exc.args[0]}") from None
                     except ScenarioError as exc:
                         raise AtlasSpecError(
-                            f"invalid atlas spec: basins[{b.name}] ({b.x.key} = {xv!r}, {b.y.key} = {yv!r}) with designs[{des.name}]: {_one_line(exc)}"
+                            f"invalid atlas spec: basins[{b.name}] ({b.x.key} = {xv!r}, "
+                            f"{b.y.key} = {yv!r}) with designs[{des.name}]: {_one_line(exc)}"
                         ) from None
     plan._choose_vm_designs()
     return plan
