@@ -48,6 +48,7 @@ def check_controller_class(cls: type) -> type:
     Parameters
     ----------
     cls : type
+        The class to check.
 
     Returns
     -------
@@ -108,7 +109,18 @@ class Controller(ABC):  # noqa: B024 (the update is required by __init_subclass_
             check_controller_class(cls)
 
     def bind(self, model) -> "Controller":
-        """Make the controller ready for ``model`` (the simulator calls this; default: nothing to do)."""
+        """Make the controller ready for ``model`` (the simulator calls this; default: nothing to do).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot the controller will run on.
+
+        Returns
+        -------
+        Controller
+            The controller itself.
+        """
         return self
 
     @property
@@ -117,11 +129,33 @@ class Controller(ABC):  # noqa: B024 (the update is required by __init_subclass_
         return tuple(f"z{i}" for i in range(int(self.n_state)))
 
     def nominal_state(self, theta: float) -> np.ndarray:
-        """The internal state on the nominal orbit at phase ``theta`` (default: zeros)."""
+        """The internal state on the nominal orbit at phase ``theta`` (default: zeros).
+
+        Parameters
+        ----------
+        theta : float
+            Phase (rad).
+
+        Returns
+        -------
+        (n_state,) array
+        """
         return np.zeros(int(self.n_state))
 
     def initial_state(self, t0: float, y0: np.ndarray) -> np.ndarray:
-        """Internal state at the first sample, from the first measurement."""
+        """Internal state at the first sample, from the first measurement (default: zeros).
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample (s).
+        y0 : array
+            First measurement (the sensor's output: ``(q, dq)``, 2n entries, or ``q``, n entries).
+
+        Returns
+        -------
+        (n_state,) array
+        """
         return np.zeros(self.n_state)
 
     def casadi_update(self) -> ca.Function | None:
@@ -154,6 +188,31 @@ class Controller(ABC):  # noqa: B024 (the update is required by __init_subclass_
         """One sample: returns ``(torque (n_u,), z_next (n_state,))``.
 
         The default evaluates :meth:`casadi_update`; pure-Python controllers override this.
+
+        Parameters
+        ----------
+        t : float
+            Sample time (s).
+        h : float
+            Sample period (s).
+        y : array
+            Measurement: ``(q, dq)`` (2n entries, rad and rad/s) if :attr:`measures_velocities`, else ``q``.
+        impact : bool
+            True at the first sample after a swing-foot strike (the contact switch).
+        z : (n_state,) array
+            Internal state at this sample.
+
+        Returns
+        -------
+        torque : (n_u,) array
+            Joint torques (N m), held until the next sample.
+        z_next : (n_state,) array
+            Internal state at the next sample.
+
+        Raises
+        ------
+        NotImplementedError
+            If the class defines neither this method nor :meth:`casadi_update`.
         """
         fn = self.casadi_update()
         if fn is None:
@@ -162,7 +221,17 @@ class Controller(ABC):  # noqa: B024 (the update is required by __init_subclass_
         return np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()
 
     def on_sample_log(self, z: np.ndarray) -> np.ndarray:
-        """What the simulator records of the internal state (default: all of it)."""
+        """What the simulator records of the internal state (default: all of it).
+
+        Parameters
+        ----------
+        z : (n_state,) array
+            Internal state at a sample.
+
+        Returns
+        -------
+        array
+        """
         return z
 
 
@@ -200,11 +269,28 @@ class _ModelFree(Controller, abstract=True):
 
 
 class ZeroTorque(_ModelFree):
-    """No actuation at all (a passive robot)."""
+    """No actuation at all (a passive robot).
+
+    Parameters
+    ----------
+    model : HybridBipedModel, optional
+        The robot (its sizes); default: given later by :meth:`bind`.
+    """
 
     name = "zero"
 
     def casadi_update(self) -> ca.Function:
+        """The sample update ``(t, h, y, impact, z) -> (torque = 0 (n_u,), z)``.
+
+        Returns
+        -------
+        casadi.Function
+
+        Raises
+        ------
+        ValueError
+            If the controller does not know its robot yet (no ``model``, not bound).
+        """
         n, nu = self._sizes()
         t, h, y, impact, z = _sym_inputs(2 * n, 0)
         return ca.Function(
@@ -217,7 +303,15 @@ class ZeroTorque(_ModelFree):
 
 
 class ConstantTorque(_ModelFree):
-    """A constant torque vector (N m, one per actuated joint), e.g. for testing the zero-order hold."""
+    """A constant torque vector (N m, one per actuated joint), e.g. for testing the zero-order hold.
+
+    Parameters
+    ----------
+    torque : (n_u,) array_like
+        The torque (N m), one entry per actuated joint.
+    model : HybridBipedModel, optional
+        The robot (its sizes); default: given later by :meth:`bind`.
+    """
 
     name = "constant"
 
@@ -226,6 +320,17 @@ class ConstantTorque(_ModelFree):
         self.torque = as_vector(torque, "torque", len(np.atleast_1d(torque)))
 
     def casadi_update(self) -> ca.Function:
+        """The sample update ``(t, h, y, impact, z) -> (torque, z)`` with the constant torque.
+
+        Returns
+        -------
+        casadi.Function
+
+        Raises
+        ------
+        ValueError
+            If the controller does not know its robot yet, or ``torque`` has not one entry per actuated joint.
+        """
         n, nu = self._sizes()
         if len(self.torque) != nu:
             raise ValueError(f"torque must have one entry per actuated joint ({nu}); got {len(self.torque)}")
@@ -249,6 +354,17 @@ class JointPD(_ModelFree):
 
     ``torque = Kp (q_a,ref - q_a) - Kd dq_a`` with scalar or (n_u,) gains.
     Used for the standing demo; it does not walk.
+
+    Parameters
+    ----------
+    q_ref : (n_u,) array_like
+        Set point of the actuated joints (rad).
+    kp : float or (n_u,) array_like
+        Proportional gain (N m/rad).
+    kd : float or (n_u,) array_like
+        Derivative gain (N m s/rad).
+    model : HybridBipedModel, optional
+        The robot (its sizes and actuated coordinates); default: given later by :meth:`bind`.
     """
 
     name = "joint_pd"
@@ -260,6 +376,17 @@ class JointPD(_ModelFree):
         self.kd = np.broadcast_to(np.asarray(kd, dtype=float), self.q_ref.shape).copy()
 
     def casadi_update(self) -> ca.Function:
+        """The sample update ``(t, h, y, impact, z) -> (torque, z)`` of the PD loops (``y = (q, dq)``).
+
+        Returns
+        -------
+        casadi.Function
+
+        Raises
+        ------
+        ValueError
+            If the controller does not know its robot yet, or ``q_ref`` has not one entry per actuated joint.
+        """
         n, nu = self._sizes()
         if len(self.q_ref) != nu:
             raise ValueError(f"q_ref must have one entry per actuated joint ({nu}); got {len(self.q_ref)}")

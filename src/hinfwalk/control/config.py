@@ -145,6 +145,15 @@ class DisturbanceObserverConfig(BaseModel):
     intensity the observer assumes (N/sqrt(s) for a force, N m/sqrt(s) for a
     moment or torque, a fraction per impact for ``impact_map``): larger is
     faster and noisier. Observer-based controllers only.
+
+    Attributes
+    ----------
+    channels : dict of str to float
+        Channel -> rate (unit/sqrt(s)), at least one; each rate in (0, 1e7].
+    time_constant : float
+        Correlation time (s) of the disturbance, > 0; ``inf`` (the default): a random walk (constant forces).
+    at_impact : {"keep", "reset"}
+        The estimate across an impact: kept (mapped through the channels' impact map) or reset to 0.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, ser_json_inf_nan="constants")
@@ -445,6 +454,8 @@ class HZDConfig(ControllerConfig):
 
     Attributes
     ----------
+    type, variant, blend, contact_aware, mu_c, f_min, torque_limit
+        As for :class:`ControllerConfig`.
     kp, kd : float
         PD gains on eta (1/s^2) and eta' (1/s), > 0.
     blend_from : {"measurement", "prediction"}
@@ -548,12 +559,16 @@ class StateFeedbackConfig(_RiccatiConfig):
 
     Attributes
     ----------
+    type, variant, blend, contact_aware, mu_c, f_min, torque_limit
+        As for :class:`ControllerConfig`.
     gamma, eps : float
-        Attenuation level and epsilon of (16).
+        Attenuation level, in (0, 1e8], and epsilon of (16), in (0, 1].
     rho : (float, float, float)
         Output weights (rho0, rho1, rho2) of (73).
     jump : {"impact", "blended"}
+        Jump condition of (16): the impact map's (23), or the one for the blended reference.
     terminal : {"eps", "steady"}
+        Jump weight of (16): eps I, or also the mid-step cost of what the blend discards.
     channels : dict or None
         The synthesis' disturbance on physical channels (name -> scale); None: the paper's B1.
     blend_from : {"measurement", "prediction"}
@@ -584,6 +599,8 @@ class OutputFeedbackConfig(_RiccatiConfig):
 
     Attributes
     ----------
+    type, variant, blend, contact_aware, mu_c, f_min, torque_limit
+        As for :class:`ControllerConfig`.
     gamma, eps, rho, jump, terminal, channels
         As for :class:`StateFeedbackConfig` (the transverse design Gamma*^s takes them too).
     rho3 : float

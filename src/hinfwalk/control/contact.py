@@ -86,7 +86,18 @@ class ContactLimits:
             raise ValueError(f"contact iterations must be an integer in [1, 20]; got {self.iterations!r}")
 
     def check_ground(self, mu: float) -> None:
-        """Raise if ``mu_c`` is not below the ground's friction coefficient ``mu``."""
+        """Raise if ``mu_c`` is not below the ground's friction coefficient ``mu``.
+
+        Parameters
+        ----------
+        mu : float
+            The ground's friction coefficient.
+
+        Raises
+        ------
+        ValueError
+            If ``mu_c >= mu``.
+        """
         if self.mu_c >= mu:
             raise ValueError(f"contact mu_c = {self.mu_c} must be below the ground's friction coefficient mu = {mu}")
 
@@ -100,6 +111,22 @@ def force_map(model: HybridBipedModel, q, dq, w_e=None):
     an external extended generalized force (an estimated hip force, say: it
     changes the accelerations and, through its last two entries, the stance
     foot's balance); none by default.
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The controller's model of the robot.
+    q, dq : CasADi (n,)
+        The state (rad, rad/s).
+    w_e : CasADi (n + 2,), optional
+        An external extended generalized force (N or N m per coordinate); None: none.
+
+    Returns
+    -------
+    a : CasADi (2,)
+        The stance-foot ground force (F_x, F_y) (N) with zero torque.
+    Lambda : CasADi (2, n_u)
+        Its sensitivity to the torque (N per N m).
     """
     nu = model.n_u
     D = model.casadi.D(q)
@@ -219,6 +246,7 @@ def contact_aware_torque(model: HybridBipedModel, q, dq, tau_cmd, limits: Contac
     tau_cmd : CasADi (n_u,)
         The controller's command (N m).
     limits : ContactLimits
+        The friction ratio, normal force and torque limits.
     w_e : CasADi (n + 2,), optional
         An estimated external extended generalized force (:func:`force_map`).
 
@@ -270,6 +298,29 @@ def shape_torque(
     with the estimated external force ``w_e`` if given. Returns ``(tau,
     diagnostics)``; the diagnostics (``CONTACT_DIAGNOSTICS``) are empty
     without ``contact``.
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The controller's model of the robot.
+    q, dq : CasADi (n,)
+        The state the controller acts on (measured or estimated; rad, rad/s).
+    tau_cmd : CasADi (n_u,)
+        The law's command (N m).
+    contact : ContactLimits, optional
+        Limits of the contact-aware torque; None: no QP.
+    torque_limit : float, optional
+        Limit (N m) of each joint torque: the QP's box (the smaller of it and ``contact.torque_max``), or a plain
+        saturation without ``contact``; None: none.
+    w_e : CasADi (n + 2,), optional
+        Estimated external extended generalized force for the force prediction (:func:`force_map`).
+
+    Returns
+    -------
+    tau : CasADi (n_u,)
+        The torque to apply (N m).
+    diagnostics : CasADi (3,) or (0,)
+        ``CONTACT_DIAGNOSTICS`` with ``contact`` (:func:`contact_aware_torque`), empty without.
     """
     if contact is not None:
         tmax = contact.torque_max

@@ -157,15 +157,44 @@ class DisturbanceModel:
 
     @property
     def force_rates(self) -> tuple:
+        """The rates of the force channels (every channel but ``impact_map``), in order."""
         return tuple(r for c, r in zip(self.channels, self.rates) if c != IMPACT_CHANNEL)
 
     def channel_set(self, model: HybridBipedModel) -> DisturbanceChannels | None:
-        """The force channels in physical units (scale 1), validated for ``model`` (None if there are none)."""
+        """The force channels in physical units (scale 1), validated for ``model`` (None if there are none).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot the channels act on.
+
+        Returns
+        -------
+        DisturbanceChannels or None
+
+        Raises
+        ------
+        ChannelError
+            If a channel is not one of ``model``'s.
+        """
         names = list(self.force_channels)
         return parse_channels(model, names) if names else None
 
     def impact_map(self, model: HybridBipedModel) -> np.ndarray:
-        """J_d (k, k): the estimate just after an impact from the one just before."""
+        """J_d (k, k): the estimate just after an impact from the one just before.
+
+        Zero with ``at_impact = "reset"``; otherwise the identity but for the force channels' block, their
+        impact map (:meth:`hinfwalk.model.channels.DisturbanceChannels.impact_map`).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot (its impact relabeling).
+
+        Returns
+        -------
+        (k, k) array
+        """
         k = self.size
         if self.at_impact == "reset":
             return np.zeros((k, k))
@@ -181,6 +210,7 @@ class DisturbanceModel:
         return (tuple(self.channels), tuple(float(r) for r in self.rates), float(self.time_constant), self.at_impact)
 
     def as_dict(self) -> dict:
+        """Plain data (lists and floats) of the four fields, as JSON and the design store keep them."""
         return {
             "channels": list(self.channels),
             "rates": [float(r) for r in self.rates],
@@ -192,7 +222,23 @@ class DisturbanceModel:
 def channel_matrix_along(
     model: HybridBipedModel, channels: DisturbanceChannels, q_star: np.ndarray, *, inverse_inertia: bool = True
 ) -> np.ndarray:
-    """D(q*)^-1 G(q*) (or G(q*) alone) at each row of ``q_star`` (N, n): an array (N, n, k)."""
+    """D(q*)^-1 G(q*) (or G(q*) alone) at each row of ``q_star`` (N, n): an array (N, n, k).
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot.
+    channels : DisturbanceChannels
+        The k channels (columns of G).
+    q_star : (N, n) array
+        Configurations (rad), one per row.
+    inverse_inertia : bool
+        True: D(q*)^-1 G(q*) (the channels' effect on the accelerations); False: G(q*).
+
+    Returns
+    -------
+    (N, n, k) array
+    """
     return channels.along(model, q_star, inverse_inertia=inverse_inertia)
 
 
@@ -205,17 +251,28 @@ def check_detectability(
     column scaled to unit norm, has a null vector v exactly when the
     combination v of channels is invisible to y = q along the whole orbit.
 
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot.
+    dist : DisturbanceModel
+        The disturbance the observer assumes.
+    q_star : (N, n) array
+        Configurations along the orbit (rad), one per row.
+    tol : float
+        Smallest margin that counts as detectable.
+
     Returns
     -------
     dict
         ``margin`` (sigma_min / sigma_max of the stacked matrix, in [0, 1]),
         ``weakest`` (the least visible combination: channel -> coefficient),
-        ``detectable`` (bool).
+        ``detectable`` (bool), ``channels`` (the force channels' names).
 
     Raises
     ------
     DetectabilityError
-        If the margin is below ``tol`` and the disturbance does not decay
+        If a channel is not one of ``model``'s, or the margin is below ``tol`` and the disturbance does not decay
         (``time_constant = inf``), naming the invisible combination.
     """
     try:

@@ -85,7 +85,33 @@ class HZDController(FullStateBlend, Controller):
         self._fns = {}
 
     def law(self, q, dq, offset=None):
-        """Symbolic torque (after the contact-aware QP or saturation), outputs and diagnostics for state (q, dq)."""
+        r"""Symbolic torque (after the contact-aware QP or saturation), outputs and diagnostics for state (q, dq).
+
+        The PD law on the outputs through the exact input-output linearization (the exact form of (64), with
+        :math:`J = \partial\eta/\partial q`), which makes :math:`\ddot\eta = v`:
+
+        .. math::
+
+            v = -K_p \eta - K_d \dot\eta, \qquad
+            \Gamma = (J D^{-1} B)^{-1} \big(v + J D^{-1} H + \phi_a''(\theta)\,\dot\theta^2\big).
+
+        Parameters
+        ----------
+        q, dq : CasADi (n,)
+            The measured state (rad, rad/s).
+        offset : (c, c', c''), optional
+            Correction of the virtual constraint by the impact-aware reference
+            (:func:`hinfwalk.gait.outputs.outputs`); None: the plain virtual constraint.
+
+        Returns
+        -------
+        tau : CasADi (n_u,)
+            The torque (N m), after :func:`~hinfwalk.control.contact.shape_torque`.
+        outputs : dict
+            The outputs and their derivatives (:func:`hinfwalk.gait.outputs.io_linearization`).
+        diagnostics : CasADi
+            The contact-aware torque's diagnostics (empty without ``contact``).
+        """
         o = outputs(self.gait, q, dq, offset)
         v = -ca.DM(self.kp) * o["eta"] - ca.DM(self.kd) * o["deta"]
         tau, o = io_linearization(self.model, self.gait, q, dq, v, offset=offset)
@@ -93,6 +119,15 @@ class HZDController(FullStateBlend, Controller):
         return tau, o, diag
 
     def casadi_update(self) -> ca.Function:
+        """The sample update ``(t, h, y, impact, z) -> (torque, z_next[, diagnostics])``, ``y = (q, dq)``.
+
+        At a sample with ``impact = 1`` the blend restarts (from the measurement or the impact map's prediction,
+        ``blend_from``) before the law is evaluated.
+
+        Returns
+        -------
+        casadi.Function
+        """
         if "update" not in self._fns:
             n = self.model.n
             t, h, impact = ca.SX.sym("t"), ca.SX.sym("h"), ca.SX.sym("impact")

@@ -66,11 +66,32 @@ class GainSchedule(ABC):
     kind: str = "constant"
 
     @abstractmethod
-    def lookup(self, model: HybridBipedModel, xh, tau_since) -> dict: ...
+    def lookup(self, model: HybridBipedModel, xh, tau_since) -> dict:
+        """The gains at the estimate ``xh`` and the time ``tau_since`` since the impact.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The controller's model (its phase).
+        xh : CasADi (2n,)
+            The estimate (q^, dq^).
+        tau_since : CasADi scalar
+            Time (s) since the last detected impact.
+
+        Returns
+        -------
+        dict of str to CasADi matrix
+        """
 
 
 class ConstantSchedule(GainSchedule):
-    """Constant gains (a dict name -> 2-D array)."""
+    """Constant gains (a dict name -> 2-D array).
+
+    Parameters
+    ----------
+    gains : dict of str to array_like
+        Name -> matrix; a 1-D array becomes a column.
+    """
 
     kind = "constant"
 
@@ -83,6 +104,21 @@ class ConstantSchedule(GainSchedule):
         }
 
     def lookup(self, model, xh, tau_since) -> dict:
+        """The constant gains, whatever the estimate (see :meth:`GainSchedule.lookup`).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            Unused.
+        xh : CasADi (2n,)
+            Unused.
+        tau_since : CasADi scalar
+            Unused.
+
+        Returns
+        -------
+        dict of str to casadi.DM
+        """
         return {k: ca.DM(v) for k, v in self.gains.items()}
 
 
@@ -91,6 +127,24 @@ class TableSchedule(GainSchedule):
 
     ``kind = "phase"``: looked up at the estimated phase theta^ (the table is
     over theta*(t)); ``kind = "time"``: at the time since the detected impact.
+
+    Parameters
+    ----------
+    gait : Gait
+        The orbit (its period and phase theta*(t)).
+    t : (N,) array
+        Nominal times (s) of the table's rows, in [0, T].
+    tables : dict of str to (N, r, c) array
+        Name -> the gain matrix at each time.
+    kind : {"phase", "time"}
+        How the table is indexed.
+    name : str
+        Name of the CasADi interpolant.
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is neither ``"phase"`` nor ``"time"``.
     """
 
     def __init__(self, gait: Gait, t: np.ndarray, tables: dict, kind: str = "phase", name: str = "gains"):
@@ -111,6 +165,21 @@ class TableSchedule(GainSchedule):
         self.table = phase_table(gait.orbit(), t, flat, name) if kind == "phase" else grid_table(t, flat, name)
 
     def lookup(self, model, xh, tau_since) -> dict:
+        """The gains interpolated at the estimated phase (``kind = "phase"``) or at ``tau_since`` in [0, T].
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The controller's model (its phase of q^).
+        xh : CasADi (2n,)
+            The estimate (q^, dq^).
+        tau_since : CasADi scalar
+            Time (s) since the last detected impact.
+
+        Returns
+        -------
+        dict of str to CasADi matrix
+        """
         if self.kind == "phase":
             vec = self.table(phase_of(model, xh[: model.n]))  # phase_table clamps theta to the step
         else:
@@ -293,7 +362,17 @@ class ObserverBasedController(Controller):
         return tuple(labels)
 
     def nominal_state(self, theta: float) -> np.ndarray:
-        """The controller state z on the orbit at phase ``theta``: x^ = x*(theta), t*(theta), no blend correction."""
+        """The controller state z on the orbit at phase ``theta``: x^ = x*(theta), t*(theta), no blend correction.
+
+        Parameters
+        ----------
+        theta : float
+            Phase (rad).
+
+        Returns
+        -------
+        (n_state,) array
+        """
         q, dq = self.gait.state_on_section(theta)
         z = [q, dq, np.zeros(self._nd), [float(self._orbit.time_at(theta))]]
         if self.blend is not None:
@@ -303,6 +382,22 @@ class ObserverBasedController(Controller):
         return np.concatenate(z)
 
     def initial_state(self, t0, y0):
+        """The state at the first sample: the initial estimate, d^ = 0, no time since the impact, its blend.
+
+        With ``initial_positions = "measured"`` the last entry is 0: the first sampled update then takes the
+        positions from ``y`` (inside :meth:`casadi_update`), so the state does not depend on ``y0``.
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample (s); unused.
+        y0 : (n,) array
+            First measurement; unused.
+
+        Returns
+        -------
+        (n_state,) array
+        """
         n = self.model.n
         z = [self.initial_estimate, np.zeros(self._nd), [0.0]]
         if self.blend is not None:
@@ -410,6 +505,15 @@ class ObserverBasedController(Controller):
         return self.casadi_jump()
 
     def casadi_update(self) -> ca.Function:
+        """The sample update ``(t, h, y, impact, z) -> (torque, z_next[, diagnostics])``, ``y = q`` (n).
+
+        The law at the estimate, then the observer integrated over the sample (RK4, ``observer_substeps``
+        steps; module docstring). The impact reset is :meth:`casadi_sample_reset`, not done here.
+
+        Returns
+        -------
+        casadi.Function
+        """
         if "update" in self._fns:
             return self._fns["update"]
         n, nu = self.model.n, self.model.n_u
@@ -465,6 +569,12 @@ class ObserverBasedController(Controller):
         return fn
 
     def casadi_continuous(self) -> ca.Function:
+        """Continuous-time form ``(t, y, z) -> (torque, dz/dt)``: the law and the observer's right-hand side.
+
+        Returns
+        -------
+        casadi.Function
+        """
         if "continuous" in self._fns:
             return self._fns["continuous"]
         t = ca.SX.sym("t")
@@ -481,6 +591,12 @@ class ObserverBasedController(Controller):
         return fn
 
     def casadi_jump(self) -> ca.Function:
+        """The impact reset ``z -> z+``: x^+ = mu(x^-) (84), d^ through its impact map, the blend restarted.
+
+        Returns
+        -------
+        casadi.Function
+        """
         if "jump" not in self._fns:
             n = self.model.n
             z = ca.SX.sym("z", self.n_state)
@@ -498,11 +614,32 @@ class ObserverBasedController(Controller):
         return self._fns["jump"]
 
     def estimate_error(self, q, dq, z) -> np.ndarray:
-        """Estimation error x^ - x (N, 2n) for logged states and controller states."""
+        """Estimation error x^ - x (N, 2n) for logged states and controller states.
+
+        Parameters
+        ----------
+        q, dq : (N, n) array
+            Logged plant state (rad, rad/s).
+        z : (N, n_state) array
+            Logged controller states.
+
+        Returns
+        -------
+        (N, 2n) array
+        """
         return np.asarray(z)[:, : self._nx] - np.hstack([q, dq])
 
     def disturbance_estimate(self, z) -> np.ndarray:
         """The disturbance estimate d^ (N, k) in the channels' physical units from logged controller states
         ((N, 0) without a disturbance model).
+
+        Parameters
+        ----------
+        z : (N, n_state) array
+            Logged controller states.
+
+        Returns
+        -------
+        (N, k) array
         """
         return np.asarray(z)[:, self._nx : self._nx + self._nd]

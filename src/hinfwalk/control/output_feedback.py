@@ -105,15 +105,22 @@ class OutputFeedbackDesign:
     P, Z : PeriodicRiccatiSolution
         Solutions of (16) and (17) on the error system.
     gamma, eps, rho3 : float
+        Attenuation level, epsilon of (16), (17) and the weight of (77).
     sigma_y : ndarray (n,)
         Scale (rad) of the measurement disturbance of each joint: y = x1 + diag(sigma_y) w_y.
     sigma_c : float
         Scale (N m) of the generalized-force disturbance w_c in (16), (17): B1 -> sigma_c B1.
     conditions : dict
         C1-C4 by name: ``{"C1": {"ok": bool, ...}, ...}``.
+    meta : dict
+        What else the synthesis reports: ``terminal``, and ``detectability``
+        (:func:`~hinfwalk.control.disturbance_observer.check_detectability`) with a disturbance model,
+        ``channels`` and ``channel_spec`` with physical channels.
     jump : str
         ``"impact"`` or ``"blended"``: the jump of the control equation (16)
         (the filter equation (17) always takes the impact map's).
+    disturbance : DisturbanceModel or None
+        The disturbance the filter estimates (k states), or None (the paper's filter).
     """
 
     state_feedback: StateFeedbackDesign
@@ -224,7 +231,7 @@ def design_output_feedback(
     disturbance: DisturbanceModel | None = None,
     channels=None,
 ) -> OutputFeedbackDesign:
-    """The output-feedback synthesis of section 5.3.2 (defaults: rho3 = 100, eps = 0.001, gamma = 10000).
+    r"""The output-feedback synthesis of section 5.3.2 (defaults: rho3 = 100, eps = 0.001, gamma = 10000).
 
     ``sigma_y`` (a scalar, or one value per joint) is the unit in which the
     measurement disturbance w_y is counted: y = x1 + diag(sigma_y) w_y, i.e.
@@ -268,8 +275,60 @@ def design_output_feedback(
     (:mod:`hinfwalk.control.disturbance_observer`), after its detectability
     is checked (``meta["detectability"]``), and Z, L cover 2n + k states.
 
+    The pair solved on the error system (79)-(85), with the jumps (23), (24):
+
+    .. math::
+
+        -\dot P_\varepsilon = P_\varepsilon A + A^T P_\varepsilon + C_1^T C_1
+            + P_\varepsilon \big[\gamma^{-2} B_1 B_1^T - B_2 B_2^T\big] P_\varepsilon + \varepsilon I, \qquad (16)
+
+        \dot Z_\varepsilon = A_\varepsilon Z_\varepsilon + Z_\varepsilon A_\varepsilon^T + B_1 B_1^T
+            + Z_\varepsilon \big[\gamma^{-2} P_\varepsilon B_2 B_2^T P_\varepsilon - C_2^T C_2\big] Z_\varepsilon
+            + \varepsilon I, \quad A_\varepsilon = A + \gamma^{-2} B_1 B_1^T P_\varepsilon. \qquad (17)
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The controller's model of the robot.
+    gait : Gait
+        The orbit to stabilize.
+    rho : (float, float, float)
+        Output weights (rho0, rho1, rho2) of (73) for the transverse state feedback Gamma*^s.
+    rho3 : float
+        Weight of (77).
+    eps : float
+        Epsilon of (16), (17).
+    gamma : float
+        Attenuation level.
+    sigma_y : float or (n,) array_like
+        Unit (rad) of the measurement disturbance w_y (above).
+    sigma_c : float
+        Unit (N m) of the generalized-force disturbance w_c (above), > 0.
+    n : int
+        Grid points of the linearizations along the period.
+    state_feedback : StateFeedbackDesign, optional
+        The transverse design Gamma*^s to use; default: designed here with ``rho``, ``eps``, ``gamma``, ``jump``,
+        ``terminal`` and ``channels``.
+    strict : bool
+        Raise if a condition C1-C4 fails (otherwise the design reports it in ``conditions``).
+    jump : {"impact", "blended"}
+        Jump condition of (16) (above).
+    terminal : {"eps", "steady"}
+        Jump weight of (16): eps I, or also the mid-step cost of what the blend discards
+        (:func:`~hinfwalk.control.state_feedback.steady_jump_weight`).
+    disturbance : DisturbanceModel, optional
+        Disturbance states of the filter (above).
+    channels : dict or list, optional
+        Physical disturbance channels with their scales (above); None: every generalized force.
+
+    Returns
+    -------
+    OutputFeedbackDesign
+
     Raises
     ------
+    ValueError
+        If ``sigma_c`` is not a finite number > 0, or ``jump``/``terminal`` is not one of the above.
     DesignConditionError
         If ``strict`` and a condition C1-C4 fails (the report names which).
     DetectabilityError
@@ -361,6 +420,22 @@ def error_input(err: ErrorLinearization, model: HybridBipedModel, sigma_c: float
     (the paper's), or on physical channels.
 
     The first n columns (w_y, which enters the measurement only) are zero either way.
+
+    Parameters
+    ----------
+    err : ErrorLinearization
+        The error system (79)-(85) (its B1 of (80), one column per generalized force).
+    model : HybridBipedModel
+        The robot.
+    sigma_c : float
+        Unit (N m) of w_c when ``channels`` is None.
+    channels : dict or list, optional
+        Physical channels with their scales (:func:`hinfwalk.model.channels.parse_channels`); None: every
+        generalized force (k = n).
+
+    Returns
+    -------
+    (N, 2n, n + k) array
     """
     if channels is None:
         return err.B1 * float(sigma_c)
@@ -453,11 +528,29 @@ class HinfOutputFeedback(ObserverBasedController):
 
 
 def pd_luenberger_gains(design: OutputFeedbackDesign) -> dict:
-    """Constant gains (91), (92) and K_perp: averages of the H-infinity gains over one step.
+    r"""Constant gains (91), (92) and K_perp: averages of the H-infinity gains over one step.
 
     An undisturbed H-infinity run started on the orbit traverses the nominal
     period exactly, so the averages over its first step are the time averages
-    of the gains along the nominal period (trapezoidal rule on the design grid).
+    of the gains along the nominal period (trapezoidal rule on the design grid):
+
+    .. math::
+
+        L = \frac{1}{t_1} \int_0^{t_1} Z_\varepsilon(t) C_2^T(t)\, dt, \qquad (91)
+
+        K = \frac{1}{t_1} \int_0^{t_1} B_2^T(t) P_\varepsilon(t)\, dt, \qquad (92)
+
+    and K_perp the average of the transverse gain the same way.
+
+    Parameters
+    ----------
+    design : OutputFeedbackDesign
+        The H-infinity output-feedback design whose gains are averaged.
+
+    Returns
+    -------
+    dict
+        ``L`` (2n + k, n), ``K`` (n_u, 2n), ``K_perp`` (n_u, 2n - 1) and ``period`` (s, the t_1 of the average).
     """
     t, P, L, K = design.tables()
     sf = design.state_feedback
@@ -467,10 +560,32 @@ def pd_luenberger_gains(design: OutputFeedbackDesign) -> dict:
 
 
 class PDLuenberger(ObserverBasedController):
-    """PD + Luenberger (89)-(92): the same observer with constant gains L, K and K_perp.
+    r"""PD + Luenberger (89)-(92): the same observer with constant gains L, K and K_perp.
 
     u = -K xi (90); the observer (89) is dx^/dt = F(x^, Gamma) + L (y - q^);
-    the transverse control of (64) is v = K_perp x_perp with constant K_perp.
+    the transverse control of (64) is v = K_perp x_perp with constant K_perp:
+
+    .. math::
+
+        \dot\xi = f(\xi, t) - g_2(\xi, t) K \xi + L \big[y - h_2(\xi, t)\big], \quad
+        \xi^+ = \Delta(\xi^-, t_i), \qquad (89)
+
+        u = -K \xi. \qquad (90)
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The controller's model of the robot.
+    gait : Gait
+        The orbit.
+    design : OutputFeedbackDesign
+        The H-infinity design the gains come from (and its transverse design and disturbance model).
+    gains : dict, optional
+        ``L``, ``K`` and ``K_perp`` (:func:`pd_luenberger_gains`); default: computed from ``design``.
+    reference : {"phase", "time", "surface", "surface_floor"}
+        How the nominal state is taken (:class:`~hinfwalk.control.observer.ObserverBasedController`).
+    **kw
+        The other options of :class:`~hinfwalk.control.observer.ObserverBasedController`.
     """
 
     name = "pd_luenberger"
@@ -500,7 +615,10 @@ class OutputFeedbackGammaSearch:
         positive definite periodic solutions and C1-C4 hold.
     gamma_infeasible : float or None
         Largest gamma found without (within ``rtol`` of ``gamma_min``).
+    rtol : float
+        Relative resolution of the bisection.
     history : list of (gamma, feasible, reason)
+        Every gamma tried, in order.
     """
 
     gamma_min: float
@@ -534,7 +652,11 @@ def gamma_min_output_feedback(
 
     Parameters
     ----------
-    rho3, eps, sigma_y, n, jump
+    model : HybridBipedModel
+        The controller's model of the robot.
+    gait : Gait
+        The orbit.
+    rho3, eps, sigma_y, sigma_c, n, jump
         As for :func:`design_output_feedback`.
     rtol : float
         Relative resolution of the bisection.
@@ -545,6 +667,17 @@ def gamma_min_output_feedback(
     channels : optional
         Physical disturbance channels (as for :func:`design_output_feedback`):
         gamma_min in units of z per channel unit.
+
+    Returns
+    -------
+    OutputFeedbackGammaSearch
+
+    Raises
+    ------
+    RiccatiError
+        If no gamma up to 1e12 is feasible.
+    ValueError
+        If ``jump`` is neither ``"impact"`` nor ``"blended"``.
     """
     from ..riccati import RiccatiError
 

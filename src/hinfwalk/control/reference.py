@@ -94,6 +94,7 @@ class FullStateBlend:
 
     @property
     def state_labels(self) -> tuple:
+        """Names of the entries of the state: the blend's, then ``q1 (last)`` ... ``dqn (last)`` if kept."""
         if self.blend is None:
             return ()
         labels = tuple(self.blend.state_labels)
@@ -103,7 +104,17 @@ class FullStateBlend:
         return labels
 
     def nominal_state(self, theta: float) -> np.ndarray:
-        """The controller state on the orbit: no blend correction (and the orbit's state as the last measurement)."""
+        """The controller state on the orbit: no blend correction (and the orbit's state as the last measurement).
+
+        Parameters
+        ----------
+        theta : float
+            Phase (rad).
+
+        Returns
+        -------
+        (n_state,) array
+        """
         if self.blend is None:
             return np.zeros(0)
         parts = [self.blend.nominal_state()]
@@ -113,6 +124,19 @@ class FullStateBlend:
         return np.concatenate(parts)
 
     def initial_state(self, t0, y0):
+        """The state at the first sample: the blend restarted from the first measurement (and that measurement).
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample (s).
+        y0 : (2n,) array
+            First measurement (q, dq) (rad, rad/s).
+
+        Returns
+        -------
+        (n_state,) array
+        """
         if self.blend is None:
             return np.zeros(0)
         y0 = np.asarray(y0, dtype=float)

@@ -54,9 +54,11 @@ class StateFeedbackDesign:
     Attributes
     ----------
     linearization : TransverseLinearization
+        The transverse linearization (68)-(73) the design is on.
     riccati : PeriodicRiccatiSolution
         P(t) on the linearization's grid (or denser).
     gamma, eps : float
+        Attenuation level and epsilon of (16).
     jump : str
         ``"impact"`` (the jump F of (23)) or ``"blended"`` (Pi F: the design for
         an impact-aware reference, :func:`hinfwalk.transverse.blended_jump`).
@@ -64,6 +66,8 @@ class StateFeedbackDesign:
         Grid times of the gain table.
     gain : ndarray (N, n_u, 2 n_u + 1)
         K(t) = B2(t)^T P(t): v = -K(s(theta)) x_perp.
+    meta : dict
+        What else the synthesis reports: ``terminal``, and ``channels`` with physical channels.
     """
 
     linearization: TransverseLinearization
@@ -104,6 +108,19 @@ def steady_jump_weight(solve, discard: np.ndarray, eps: float):
     P(T/2) makes the end of the step look like its middle: the gains stay
     flat up to the impact (neither the paper's x9 rise nor a collapse).
     ``solve(W)`` returns a :class:`~hinfwalk.riccati.PeriodicRiccatiSolution`.
+
+    Parameters
+    ----------
+    solve : callable
+        ``solve(W) -> PeriodicRiccatiSolution``: (16) with the jump weight W.
+    discard : (m, m) array
+        D = I - Pi, what the blend discards of the pre-impact state.
+    eps : float
+        The epsilon of (16).
+
+    Returns
+    -------
+    PeriodicRiccatiSolution
     """
     n = discard.shape[0]
     first = solve(eps * np.eye(n))
@@ -127,10 +144,21 @@ def design_state_feedback(
     channels=None,
     **riccati_options,
 ) -> StateFeedbackDesign:
-    """Solve (16) with (23) on the transverse linearization and tabulate K = B2^T P.
+    r"""Solve (16) with (23) on the transverse linearization and tabulate K = B2^T P.
+
+    .. math::
+
+        -\dot P_\varepsilon = P_\varepsilon A + A^T P_\varepsilon + C_1^T C_1
+            + P_\varepsilon \big[\gamma^{-2} B_1 B_1^T - B_2 B_2^T\big] P_\varepsilon + \varepsilon I, \qquad (16)
+
+        x^T P_\varepsilon(T^-) x \ge (F x)^T P_\varepsilon(0^+) (F x). \qquad (23)
 
     Parameters
     ----------
+    model : HybridBipedModel
+        The controller's model of the robot.
+    gait : Gait
+        The orbit.
     rho : (rho0, rho1, rho2)
         Output weights of (73).
     eps : float
@@ -141,6 +169,8 @@ def design_state_feedback(
         Grid points of the linearization.
     form : {"exact", "printed"}
         Transverse linearization variant (see :func:`hinfwalk.transverse.linearize`).
+    linearization : TransverseLinearization, optional
+        A linearization to reuse (then ``rho``, ``n`` and ``form`` are not used).
     jump : {"impact", "blended"}
         The jump condition: P(T-) >= F^T P(0+) F (the paper's (23)), or
         with Pi F for a controller with an impact-aware reference (the
@@ -158,6 +188,17 @@ def design_state_feedback(
         channel unit.
     riccati_options
         Passed to :func:`hinfwalk.riccati.solve_periodic_riccati`.
+
+    Returns
+    -------
+    StateFeedbackDesign
+
+    Raises
+    ------
+    ValueError
+        If ``jump`` or ``terminal`` is not one of the above.
+    RiccatiError
+        If (16) has no bounded positive definite periodic solution (gamma below gamma_min, say).
     """
     jump = check_jump(jump)
     terminal = check_terminal(terminal)
@@ -199,6 +240,21 @@ def design_state_feedback(
 def transverse_input(lin: TransverseLinearization, model: HybridBipedModel, gait: Gait, channels=None) -> np.ndarray:
     """B1 (N, m, k) of the transverse linearization on physical channels (every generalized force, B1 of (69),
     if None).
+
+    Parameters
+    ----------
+    lin : TransverseLinearization
+        The linearization (its B1 of (69) and phase grid).
+    model : HybridBipedModel
+        The robot.
+    gait : Gait
+        The orbit (q*(theta) along the grid).
+    channels : dict or list, optional
+        Physical channels with their scales (:func:`hinfwalk.model.channels.parse_channels`); None: ``lin.B1``.
+
+    Returns
+    -------
+    (N, m, k) array
     """
     if channels is None:
         return lin.B1
@@ -221,6 +277,31 @@ def gamma_min_state_feedback(
 ):
     """gamma_min of the state-feedback design by bisection (:func:`hinfwalk.riccati.find_gamma_min`);
     ``channels`` as for :func:`design_state_feedback`.
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The controller's model of the robot.
+    gait : Gait
+        The orbit.
+    rho, eps, n, form, jump, channels
+        As for :func:`design_state_feedback`.
+    rtol : float
+        Relative resolution of the bisection.
+    **kw
+        Passed to :func:`hinfwalk.riccati.find_gamma_min`.
+
+    Returns
+    -------
+    search : GammaSearch
+        The bisection's result (:func:`hinfwalk.riccati.find_gamma_min`).
+    linearization : TransverseLinearization
+        The linearization it was computed on.
+
+    Raises
+    ------
+    ValueError
+        If ``jump`` is neither ``"impact"`` nor ``"blended"``.
     """
     jump = check_jump(jump)
     lin = linearize(model, gait, rho, n, form=form)
@@ -288,7 +369,19 @@ class HinfStateFeedback(FullStateBlend, Controller):
         self._fns = {}
 
     def law(self, q, dq, gain=None, offset=None, w=None):
-        """Symbolic torque for the state (q, dq), before any saturation; returns (torque, x_perp, v).
+        r"""Symbolic torque for the state (q, dq), before any saturation; returns (torque, x_perp, v).
+
+        The feedback of Theorem 3 on the transverse coordinates (48), with
+        :math:`I = \dot\theta^2 - \dot\theta_\star(\theta)^2`, through the exact form of (64) (the
+        input-output linearization that makes :math:`\ddot\eta = v`):
+
+        .. math::
+
+            v = -B_2^T P_\varepsilon(s(\theta))\, x_\perp, \quad
+            x_\perp = [I, \eta^T, \dot\eta^T]^T, \qquad (57)
+
+            \Gamma = (J D^{-1} B)^{-1} \big(v + J D^{-1} (H - w) + \phi_a''(\theta)\,\dot\theta^2\big),
+            \quad J = \partial\eta/\partial q. \qquad (64)
 
         ``gain`` (n_u x m expression) replaces the phase-indexed table lookup when
         the caller has already looked it up (the output feedback does, together
@@ -298,6 +391,26 @@ class HinfStateFeedback(FullStateBlend, Controller):
         input-output linearization compensates (eta'' = v despite it: the
         feedforward the actuated joints can give; its effect on theta, the
         unactuated direction, is left to the feedback on I).
+
+        Parameters
+        ----------
+        q, dq : CasADi (n,)
+            The state the law acts on (measured or estimated; rad, rad/s).
+        gain : CasADi (n_u, 2 n_u + 1), optional
+            K(s(theta)) already looked up; default: the design's table at the phase of ``q``.
+        offset : (c, c', c''), optional
+            The impact-aware correction of the reference; None: the plain virtual constraint.
+        w : CasADi (n,), optional
+            An estimated generalized disturbance force (N m) to compensate; None: none.
+
+        Returns
+        -------
+        torque : CasADi (n_u,)
+            (N m), before the contact-aware torque or saturation.
+        x_perp : CasADi (2 n_u + 1,)
+            The transverse state (I, eta, eta').
+        v : CasADi (n_u,)
+            The transverse control (57).
         """
         theta = phase_of(self.model, q)
         dtheta = phase_of(self.model, dq)
@@ -310,6 +423,15 @@ class HinfStateFeedback(FullStateBlend, Controller):
         return tau, x_perp, v
 
     def casadi_update(self) -> ca.Function:
+        """The sample update ``(t, h, y, impact, z) -> (torque, z_next[, diagnostics])``, ``y = (q, dq)``.
+
+        The law, then the contact-aware torque or saturation; at a sample with ``impact = 1`` the blend restarts
+        first.
+
+        Returns
+        -------
+        casadi.Function
+        """
         if "update" not in self._fns:
             n = self.model.n
             t, h, impact = ca.SX.sym("t"), ca.SX.sym("h"), ca.SX.sym("impact")
@@ -327,6 +449,12 @@ class HinfStateFeedback(FullStateBlend, Controller):
         return self._fns["update"]
 
     def casadi_continuous(self) -> ca.Function:
+        """Continuous-time form ``(t, y, z) -> (torque, dz/dt = 0)`` (the blend state is constant between impacts).
+
+        Returns
+        -------
+        casadi.Function
+        """
         if "continuous" not in self._fns:
             n = self.model.n
             t = ca.SX.sym("t")

@@ -13,6 +13,20 @@ def grid_table(grid: np.ndarray, values: np.ndarray, name: str) -> ca.Function:
 
     ``values`` is (N,), (N, r) or (N, r, c) at the N grid points; x is clamped
     to the grid's range. A uniform grid is looked up in O(1).
+
+    Parameters
+    ----------
+    grid : (N,) array
+        Increasing grid.
+    values : (N,), (N, r) or (N, r, c) array
+        The table.
+    name : str
+        Name of the CasADi function.
+
+    Returns
+    -------
+    casadi.Function
+        ``x -> (r, c)`` matrix.
     """
     grid = np.asarray(grid, dtype=float)
     vals = np.asarray(values, dtype=float)
@@ -31,6 +45,22 @@ def phase_table(orbit, t: np.ndarray, values: np.ndarray, name: str) -> ca.Funct
 
     ``values`` (N, ...) are given at the nominal times ``t``; theta is clamped
     to the step [theta-, theta+].
+
+    Parameters
+    ----------
+    orbit : NominalOrbit
+        The orbit (theta*(t)).
+    t : (N,) array
+        Nominal times (s) of the table's rows.
+    values : (N,), (N, r) or (N, r, c) array
+        The table.
+    name : str
+        Name of the CasADi function.
+
+    Returns
+    -------
+    casadi.Function
+        ``theta -> (r, c)`` matrix.
     """
     theta = orbit.theta_at(t)
     order = np.argsort(theta)

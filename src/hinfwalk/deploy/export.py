@@ -141,6 +141,17 @@ class ExportedController:
     def load(cls, folder: str | Path, name: str | None = None) -> "ExportedController":
         """An export written earlier: the folder (and the name, if it holds several manifests).
 
+        Parameters
+        ----------
+        folder : str or Path
+            The export's folder.
+        name : str, optional
+            The C prefix (the manifest ``<name>.json``); default: the folder's only manifest beside its header.
+
+        Returns
+        -------
+        ExportedController
+
         Raises
         ------
         ExportError
@@ -172,6 +183,18 @@ _C_KEYWORDS = {"auto", "break", "case", "char", "const", "continue", "default", 
 def check_c_name(name: str) -> str:
     """``name`` if it can prefix C symbols (a letter, then letters, digits or _, at most 63; not a keyword).
 
+    Names starting with ``hwcg`` (any case) are refused too.
+
+    Parameters
+    ----------
+    name : str
+        The prefix to check.
+
+    Returns
+    -------
+    str
+        ``name``.
+
     Raises
     ------
     ExportError
@@ -186,6 +209,20 @@ def check_c_name(name: str) -> str:
 
 
 def default_c_name(*parts: str) -> str:
+    """A C prefix from ``parts`` (robot, controller, variant, ...): joined by ``_``, other characters replaced.
+
+    Runs of characters other than letters, digits and ``_`` become ``_``; a name that does not start with a
+    letter gets ``hw_`` in front; at most 63 characters. Empty parts are skipped.
+
+    Parameters
+    ----------
+    *parts : str
+        The words of the name.
+
+    Returns
+    -------
+    str
+    """
     text = "_".join(str(p) for p in parts if p)
     text = re.sub(r"[^A-Za-z0-9_]+", "_", text).strip("_")
     if not text or not text[0].isalpha():

@@ -227,7 +227,24 @@ class ExportedLibrary:
 
     @classmethod
     def build(cls, exported: ExportedController, **compile_options) -> "ExportedLibrary":
-        """Compile ``exported`` (:func:`compile_library` with ``compile_options``) and load it."""
+        """Compile ``exported`` (:func:`compile_library` with ``compile_options``) and load it.
+
+        Parameters
+        ----------
+        exported : ExportedController
+            What :func:`~hinfwalk.deploy.export.export_controller` wrote.
+        **compile_options
+            ``cflags``, ``cc``, ``werror``, ``cache`` of :func:`compile_library`.
+
+        Returns
+        -------
+        ExportedLibrary
+
+        Raises
+        ------
+        ExportError
+            Without a C compiler, if the compile fails, or if the library is not the manifest's.
+        """
         return cls(compile_library(exported, **compile_options), exported.manifest)
 
     def default_config(self):
@@ -282,12 +299,28 @@ class ExportedLibrary:
         return int(self._checksum())
 
     def status_name(self, status: int) -> str:
-        """The C name of a status code (``"OK"``, ``"BAD_MEASUREMENT"``, ...)."""
+        """The C name of a status code (``"OK"``, ``"BAD_MEASUREMENT"``, ...).
+
+        Parameters
+        ----------
+        status : int
+            A status code (:data:`STATUS`).
+
+        Returns
+        -------
+        str
+        """
         return self._status_name(int(status)).decode()
 
 
 class LibraryInstance:
-    """One ``<name>_state`` of an :class:`ExportedLibrary` (memory owned by this object)."""
+    """One ``<name>_state`` of an :class:`ExportedLibrary` (memory owned by this object).
+
+    Parameters
+    ----------
+    library : ExportedLibrary
+        The loaded library.
+    """
 
     def __init__(self, library: ExportedLibrary):
         self.library = library
@@ -305,6 +338,17 @@ class LibraryInstance:
 
     def init(self, t0: float, y0=None, z0=None, config=None) -> int:
         """``<name>_init``: from the first measurement ``y0`` (n_y), or the internal state ``z0`` (n_z).
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample (s).
+        y0 : (n_y,) array_like, optional
+            First measurement.
+        z0 : (n_z,) array_like, optional
+            Internal state to start from.
+        config : ctypes structure, optional
+            The library's configuration (``<name>_config``); default: the library's defaults.
 
         Returns
         -------
@@ -326,7 +370,24 @@ class LibraryInstance:
         )
 
     def step(self, t: float, y, impact: bool | int) -> tuple[int, np.ndarray]:
-        """``<name>_step``: (status, torque (n_u,)) of one sample."""
+        """``<name>_step``: (status, torque (n_u,)) of one sample.
+
+        Parameters
+        ----------
+        t : float
+            Sample time (s).
+        y : (n_y,) array_like
+            Measurement.
+        impact : bool or int
+            True (or 1) at the first sample after a swing-foot strike.
+
+        Returns
+        -------
+        status : int
+            A status code (:data:`STATUS`).
+        torque : (n_u,) array
+            (N m).
+        """
         self._y[: self.library.n_y] = y
         status = self.library._step(self._handle, float(t), self._y_ptr, 1 if impact else 0, self._tau_ptr)
         return int(status), self._tau[: self.library.n_u].copy()
@@ -337,7 +398,18 @@ class LibraryInstance:
         return self._z[: self.library.n_z].copy()
 
     def set_state(self, z) -> int:
-        """``<name>_set_state``: replace z (a status code)."""
+        """``<name>_set_state``: replace z (a status code).
+
+        Parameters
+        ----------
+        z : (n_z,) array_like
+            The new internal state.
+
+        Returns
+        -------
+        int
+            A status code (:data:`STATUS`).
+        """
         self._z[: self.library.n_z] = np.asarray(z, dtype=float).reshape(self.library.n_z)
         return int(self.library._set_state(self._handle, self._z_ptr))
 
@@ -408,7 +480,23 @@ class LibraryController(Controller):
         return self._labels
 
     def bind(self, model) -> "LibraryController":
-        """Check that ``model`` is the robot the library was exported for."""
+        """Check that ``model`` is the robot the library was exported for.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The simulator's robot.
+
+        Returns
+        -------
+        LibraryController
+            The controller itself.
+
+        Raises
+        ------
+        ValueError
+            If the sizes or the description's digest differ from the manifest's.
+        """
         m = self.library.manifest
         if model.n != m["n_q"] or model.n_u != m["n_u"] or model.description.digest() != m["robot_digest"]:
             raise ValueError(
@@ -418,7 +506,24 @@ class LibraryController(Controller):
         return self
 
     def initial_state(self, t0, y0) -> np.ndarray:
-        """``<name>_init`` from the first measurement; returns the library's initial state (n_state,)."""
+        """``<name>_init`` from the first measurement; returns the library's initial state (n_state,).
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample (s).
+        y0 : (n_y,) array
+            First measurement.
+
+        Returns
+        -------
+        (n_state,) array
+
+        Raises
+        ------
+        ValueError
+            If ``<name>_init`` rejects the measurement (naming the status).
+        """
         status = self._instance.init(t0, y0, None, self.config)
         if status != 0:
             raise ValueError(f"{self.library.name}_init from the first measurement: {self.library.status_name(status)}")
@@ -426,7 +531,34 @@ class LibraryController(Controller):
         return self._instance.state()
 
     def update(self, t, h, y, impact, z):
-        """One ``<name>_step`` from the state ``z``: ``(torque (n_u,), z_next (n_state,))``."""
+        """One ``<name>_step`` from the state ``z``: ``(torque (n_u,), z_next (n_state,))``.
+
+        The first call without :meth:`initial_state` initializes the library from ``z`` (``<name>_init``).
+
+        Parameters
+        ----------
+        t : float
+            Sample time (s).
+        h : float
+            Sample period (s); must be the library's configured sample time.
+        y : (n_y,) array
+            Measurement.
+        impact : bool
+            True at the first sample after a swing-foot strike.
+        z : (n_state,) array
+            The simulator's controller state.
+
+        Returns
+        -------
+        torque : (n_u,) array
+            (N m).
+        z_next : (n_state,) array
+
+        Raises
+        ------
+        ValueError
+            If ``h`` is not the library's sample time, or ``<name>_init`` rejects ``z``.
+        """
         if abs(float(h) - self.config.sample_time) > 1e-12 * self.config.sample_time:
             raise ValueError(
                 f"the library runs at h = {self.config.sample_time:g} s (its configuration); the simulator's sample "

@@ -70,6 +70,18 @@ def sample_rows(result) -> tuple[np.ndarray, np.ndarray]:
     Rows without a recorded measurement are not samples (the instant of the
     last impact, the point of a fall). A sample is the first after an impact
     when its step index exceeds the previous sample's.
+
+    Parameters
+    ----------
+    result : SimResult
+        A sampled run (its ``measurement``, ``step`` and ``t``).
+
+    Returns
+    -------
+    rows : (K,) int array
+        Indices of the samples in the result's rows.
+    flags : (K,) int array
+        1 at the first sample after an impact, else 0.
     """
     y = np.asarray(result.measurement, dtype=float)
     rows = np.flatnonzero(np.all(np.isfinite(y), axis=1)) if y.shape[1] else np.arange(len(result.t))

@@ -50,6 +50,24 @@ def frame_times(res: SimResult, fps: float = 30, speed: float = 1.0) -> np.ndarr
     One frame every ``speed / fps`` seconds of simulated time from ``res.t[0]``
     up to ``res.t[-1]``: ``floor((t_end - t_0) * fps / speed + 1e-9) + 1``
     frames.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    fps : float
+        Frames per second of the animation, > 0.
+    speed : float
+        Simulated seconds per second of animation, > 0.
+
+    Returns
+    -------
+    (n_frames,) array
+
+    Raises
+    ------
+    ValueError
+        If ``fps`` or ``speed`` is not positive.
     """
     if not (fps > 0 and speed > 0):
         raise ValueError(f"fps and speed must be positive; got fps={fps!r}, speed={speed!r}")

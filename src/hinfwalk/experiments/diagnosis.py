@@ -42,7 +42,23 @@ OBSERVER_CONTROLLERS = ("hinf_output_feedback", "pd_luenberger")
 def diagnosis_scenarios(
     variants=("robust", "paper"), controllers=OBSERVER_CONTROLLERS, *, steps: int = 10, cases=None
 ) -> list[Scenario]:
-    """One scenario per controller, variant and case (``diag_<case>_<type>[-paper]``), from the orbit."""
+    """One scenario per controller, variant and case (``diag_<case>_<type>[-paper]``), from the orbit.
+
+    Parameters
+    ----------
+    variants : sequence of {"robust", "paper"}
+        The configurations.
+    controllers : sequence of str
+        The controller types (default: the observer-based ones).
+    steps : int
+        Steps of each run.
+    cases : sequence of str, optional
+        Keys of ``DIAGNOSIS_CASES``; default: every case.
+
+    Returns
+    -------
+    list of Scenario
+    """
     out = []
     for case in cases or DIAGNOSIS_CASES:
         label, over = DIAGNOSIS_CASES[case]
@@ -71,7 +87,23 @@ def _per_step(res: SimResult, values: np.ndarray) -> list[float]:
 
 
 def estimation_record(res: SimResult, *, first_steady_step: int = 2) -> dict:
-    """The figures of one run (module docstring); the estimate is the first 2n controller states (q^, dq^)."""
+    """The figures of one run (module docstring); the estimate is the first 2n controller states (q^, dq^).
+
+    Parameters
+    ----------
+    res : SimResult
+        A run of an observer-based controller.
+    first_steady_step : int
+        Steps from this index on count as steady (the means and biases).
+
+    Returns
+    -------
+    dict
+        ``status``, ``steps``, ``fall_reason``, ``error_per_step`` (coordinate -> mean error per step),
+        ``mean_abs_error_steady``, ``bias_steady``, ``first_steady_step``, ``max_abs_dq1_error`` (rad/s),
+        ``friction_ratio`` (predicted against real, or None) and, with a disturbance estimate,
+        ``disturbance_estimate_steady``.
+    """
     n = res.q.shape[1]
     z = res.controller_state
     err = z[:, : 2 * n] - np.hstack([res.q, res.dq])
@@ -114,6 +146,16 @@ def estimation_record(res: SimResult, *, first_steady_step: int = 2) -> dict:
 def estimation_table(runs: dict) -> list[dict]:
     """Rows (case, controller, variant, record) for the diagnosis runs in ``runs``
     (name -> ScenarioRun or SimResult).
+
+    Parameters
+    ----------
+    runs : dict
+        Scenario name -> ScenarioRun or SimResult; missing diagnosis runs are skipped.
+
+    Returns
+    -------
+    list of dict
+        ``case``, ``label``, ``controller``, ``variant`` and the :func:`estimation_record` of the run.
     """
     rows = []
     for case, (label, _) in DIAGNOSIS_CASES.items():
@@ -129,7 +171,22 @@ def estimation_table(runs: dict) -> list[dict]:
 
 
 def figure_estimation(runs: dict, path, *, title: str = "Estimation error of the observer-based controllers"):
-    """q1' estimation error per step (one panel per case) and, for the hip force, predicted vs real friction ratio."""
+    """q1' estimation error per step (one panel per case) and, for the hip force, predicted vs real friction ratio.
+
+    Parameters
+    ----------
+    runs : dict
+        Scenario name -> ScenarioRun or SimResult (as for :func:`estimation_table`).
+    path : str or path-like
+        The PNG to write.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     from matplotlib.figure import Figure
 
     from .figures import save_figure

@@ -72,6 +72,17 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
     followed by a parenthesis); ``matches`` and ``differs`` say, in words with
     the measured figures, what agrees with the paper and what does not (empty
     when nothing does), so that a "reproduced" is never a bare word.
+
+    Parameters
+    ----------
+    summary : dict
+        The content of ``summary.json``.
+    runs : dict, optional
+        Not used (the claims are read from ``summary``).
+
+    Returns
+    -------
+    list of dict
     """
     rows = []
 
@@ -769,7 +780,19 @@ def _l2_lines(summary: dict) -> list[str]:
 
 
 def write_report(summary: dict, runs: dict | None = None) -> str:
-    """The Markdown report."""
+    """The Markdown report.
+
+    Parameters
+    ----------
+    summary : dict
+        The content of ``summary.json``.
+    runs : dict, optional
+        Passed to :func:`claims_table` (not used there).
+
+    Returns
+    -------
+    str
+    """
     lines = [
         "# hinfwalk: reproduction of Montano et al. (2016), section 5.4",
         "",

@@ -192,7 +192,39 @@ class PlantSpec(_Strict):
 
 
 class Scenario(_Strict):
-    """One numerical test (see the module docstring)."""
+    """One numerical test (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+        Identifier (letters, digits, ``_``, ``-``; at most 64 characters): the file stem of its results.
+    title, description : str
+        Descriptive text.
+    paper : str
+        Where in the paper (section, figures).
+    claim : str
+        What the paper reports for it.
+    robot : str
+        A shipped robot or a robot description file (.toml, .urdf).
+    gait : str or None
+        A shipped gait name or a gait JSON file; None: the robot's shipped gait.
+    steps : int
+        Steps to walk, in [1, 500].
+    seed : int
+        Seed of the random disturbances and noise, >= 0.
+    sample_time : float
+        Controller sample time (s), in [1e-4, 0.1].
+    mode : {"sampled", "continuous"}
+        Sampled-data loop, or the idealized continuous one.
+    contact : {"unilateral", "pinned"}
+        Stance contact: unilateral with friction (falls), or pinned (violations counted).
+    engine : {"rigid", "mujoco"}
+        The simulator.
+    controller : ControllerConfig
+        The controller's configuration (unset fields by the precedence rule for the robot and sample time).
+    initial, sensor, disturbances, terrain, plant : InitialSpec, SensorSpec, DisturbanceSpec, TerrainSpec, PlantSpec
+        The start, the sensors, the disturbances, the ground and the plant's model errors (their own tables).
+    """
 
     name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$", min_length=1, max_length=64)
     title: str = ""
@@ -386,6 +418,24 @@ class ScenarioError(ValueError):
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
+    """Validate a scenario given as a dictionary (a parsed TOML table, or a model dump).
+
+    Parameters
+    ----------
+    data : dict
+        The scenario's fields.
+    source : str
+        What the error message calls it.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        If a field is invalid (one line per error, naming the field and the value).
+    """
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
@@ -398,7 +448,24 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
 
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
-    """Read a scenario: a path to a TOML file, or the name of a shipped one."""
+    """Read a scenario: a path to a TOML file, or the name of a shipped one.
+
+    Files the scenario names (its robot, its gait) are taken relative to the scenario file.
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        A ``.toml`` file (or any existing path), or a shipped scenario's name.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        If the file does not exist, is not a text TOML file, no shipped scenario has the name, or a field is invalid.
+    """
     p = Path(path_or_name)
     if p.suffix == ".toml" or p.exists():
         if not p.exists():

@@ -19,7 +19,20 @@ __all__ = ["bezier", "bezier_ds", "bezier_dss", "bernstein"]
 
 
 def bernstein(M: int, s):
-    """Bernstein basis [C(M,k) s^k (1-s)^(M-k)]_{k=0..M} as a list (NumPy or CasADi)."""
+    """Bernstein basis [C(M,k) s^k (1-s)^(M-k)]_{k=0..M} as a list (NumPy or CasADi).
+
+    Parameters
+    ----------
+    M : int
+        Degree.
+    s : float, ndarray or CasADi expression
+        The polynomial's argument (in [0, 1] on the step).
+
+    Returns
+    -------
+    list
+        M + 1 terms, each of the type and shape of ``s``.
+    """
     return [comb(M, k) * s**k * (1 - s) ** (M - k) for k in range(M + 1)]
 
 
@@ -50,7 +63,19 @@ def bezier(alpha, s):
 
 
 def bezier_ds(alpha, s):
-    """First derivative d/ds of the Bézier polynomials (same shapes as :func:`bezier`)."""
+    """First derivative d/ds of the Bézier polynomials (same shapes as :func:`bezier`).
+
+    Parameters
+    ----------
+    alpha : ndarray or CasADi matrix, (rows, M + 1)
+        Coefficients, one polynomial per row.
+    s : float, ndarray (N,) or CasADi scalar
+        The argument.
+
+    Returns
+    -------
+    As for :func:`bezier`.
+    """
     rows, cols = _rows(alpha)
     M = cols - 1
     if M == 0:
@@ -60,7 +85,19 @@ def bezier_ds(alpha, s):
 
 
 def bezier_dss(alpha, s):
-    """Second derivative d^2/ds^2 of the Bézier polynomials (same shapes as :func:`bezier`)."""
+    """Second derivative d^2/ds^2 of the Bézier polynomials (same shapes as :func:`bezier`).
+
+    Parameters
+    ----------
+    alpha : ndarray or CasADi matrix, (rows, M + 1)
+        Coefficients, one polynomial per row.
+    s : float, ndarray (N,) or CasADi scalar
+        The argument.
+
+    Returns
+    -------
+    As for :func:`bezier`.
+    """
     rows, cols = _rows(alpha)
     M = cols - 1
     if M <= 1:

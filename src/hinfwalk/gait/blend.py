@@ -112,6 +112,19 @@ class ImpactBlend:
         """Blend state b (2 n_u + 1) that makes eta~ = 0 and eta~' = 0 at the state (q, dq).
 
         ``phi`` and ``dphi`` are phi_a and phi_a' at theta(q) (CasADi (n_u,)).
+
+        Parameters
+        ----------
+        q, dq : CasADi (n,)
+            The (post-impact) state (rad, rad/s).
+        phi, dphi : CasADi (n_u,)
+            phi_a(theta) (rad) and d phi_a/d theta at theta(q).
+
+        Returns
+        -------
+        CasADi (2 n_u + 1,)
+            (eta0, d eta/d theta at theta_0, theta_0); the phase rate is kept at least
+            ``_MIN_PHASE_RATE`` away from 0.
         """
         from .outputs import phase_of
 
@@ -126,7 +139,20 @@ class ImpactBlend:
         return ca.vertcat(eta, deta / rate, theta)
 
     def offset(self, theta, b):
-        """Correction c(theta) and its theta-derivatives c', c'' (CasADi (n_u,) each) for the blend state b."""
+        """Correction c(theta) and its theta-derivatives c', c'' (CasADi (n_u,) each) for the blend state b.
+
+        Parameters
+        ----------
+        theta : CasADi scalar
+            Phase (rad).
+        b : CasADi (2 n_u + 1,)
+            Blend state (:meth:`state_from`).
+
+        Returns
+        -------
+        c, dc, ddc : CasADi (n_u,)
+            c(theta) (rad) and its first and second derivatives in theta.
+        """
         nu = self.n_u
         eta0, slope0, theta0 = b[0:nu], b[nu : 2 * nu], b[2 * nu]
         L = self.length
@@ -146,14 +172,36 @@ class ImpactBlend:
 
     # -- numeric (analysis, tests, figures) ------------------------------------------------
     def offset_numeric(self, theta, b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """NumPy version of :meth:`offset` for one theta (float) and b (2 n_u + 1,)."""
+        """NumPy version of :meth:`offset` for one theta (float) and b (2 n_u + 1,).
+
+        Parameters
+        ----------
+        theta : float
+            Phase (rad).
+        b : (2 n_u + 1,) array
+            Blend state.
+
+        Returns
+        -------
+        c, dc, ddc : (n_u,) array
+        """
         th = ca.SX.sym("th")
         bs = ca.SX.sym("b", self.n_state)
         fn = ca.Function("blend_offset", [th, bs], list(self.offset(th, bs)))
         return tuple(np.asarray(v, dtype=float).ravel() for v in fn(float(theta), np.asarray(b, dtype=float)))
 
     def state_numeric(self, q, dq) -> np.ndarray:
-        """NumPy version of :meth:`state_from` (b (2 n_u + 1,) at the state (q, dq))."""
+        """NumPy version of :meth:`state_from` (b (2 n_u + 1,) at the state (q, dq)).
+
+        Parameters
+        ----------
+        q, dq : (n,) array
+            The state (rad, rad/s).
+
+        Returns
+        -------
+        (2 n_u + 1,) array
+        """
         q = np.asarray(q, dtype=float)
         dq = np.asarray(dq, dtype=float)
         m = self.gait.model

@@ -29,6 +29,20 @@ def model_for(params: dict) -> HybridBipedModel:
     (:mod:`hinfwalk.model.description`); any other dictionary is the
     ``BipedParameters`` of RABBIT's topology (the format of the shipped
     RABBIT gait).
+
+    Parameters
+    ----------
+    params : dict
+        The gait file's ``model_params``.
+
+    Returns
+    -------
+    HybridBipedModel
+
+    Raises
+    ------
+    ValueError
+        If a stored description does not match its stored digest.
     """
     key = json.dumps(params, sort_keys=True)
     m = _MODELS.get(key)
@@ -51,6 +65,15 @@ def model_for(params: dict) -> HybridBipedModel:
 
 def gait_robot(source: str | Path) -> tuple[str, str]:
     """(robot name, description digest) of a shipped gait name or a gait JSON file, without building its model.
+
+    Parameters
+    ----------
+    source : str or Path
+        A shipped gait's name, or a gait JSON file.
+
+    Returns
+    -------
+    (str, str)
 
     Raises
     ------
@@ -89,6 +112,16 @@ def model_spec(model: HybridBipedModel) -> dict:
 
     (Files written before robot descriptions store RABBIT-topology
     ``BipedParameters`` instead; :func:`model_for` reads both.)
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The gait's model.
+
+    Returns
+    -------
+    dict
+        ``description`` (its plain data) and ``digest``.
     """
     return {"description": model.description.to_dict(), "digest": model.description.digest()}
 
@@ -153,21 +186,61 @@ class Gait:
 
     # -- the virtual constraints ----------------------------------------------------------
     def s_of(self, theta):
-        """Normalized phase s(theta) = (theta - theta+) / (theta- - theta+)."""
+        """Normalized phase s(theta) = (theta - theta+) / (theta- - theta+).
+
+        Parameters
+        ----------
+        theta : float or (N,) array
+            Phase (rad).
+
+        Returns
+        -------
+        float or (N,) array
+            0 just after the impact, 1 just before the next.
+        """
         return (np.asarray(theta, dtype=float) - self.theta_plus) / (self.theta_minus - self.theta_plus)
 
     def phi(self, theta) -> np.ndarray:
         """phi_a(theta): desired actuated coordinates, (n_u,) or (N, n_u) (rad); Bézier on the step,
         quadratic beyond.
+
+        Parameters
+        ----------
+        theta : float or (N,) array
+            Phase (rad).
+
+        Returns
+        -------
+        (n_u,) or (N, n_u) array
         """
         return constraint_profile(self.alpha, self.s_of(theta))[0]
 
     def dphi(self, theta) -> np.ndarray:
-        """d phi_a / d theta, (n_u,) or (N, n_u)."""
+        """d phi_a / d theta, (n_u,) or (N, n_u).
+
+        Parameters
+        ----------
+        theta : float or (N,) array
+            Phase (rad).
+
+        Returns
+        -------
+        (n_u,) or (N, n_u) array
+        """
         return constraint_profile(self.alpha, self.s_of(theta))[1] / (self.theta_minus - self.theta_plus)
 
     def ddphi(self, theta) -> np.ndarray:
-        """d^2 phi_a / d theta^2, (n_u,) or (N, n_u)."""
+        """d^2 phi_a / d theta^2, (n_u,) or (N, n_u).
+
+        Parameters
+        ----------
+        theta : float or (N,) array
+            Phase (rad).
+
+        Returns
+        -------
+        (n_u,) or (N, n_u) array
+        """
         return constraint_profile(self.alpha, self.s_of(theta))[2] / (self.theta_minus - self.theta_plus) ** 2
 
     def _surface(self, theta, which: int) -> np.ndarray:
@@ -187,17 +260,59 @@ class Gait:
         return out
 
     def q_star(self, theta) -> np.ndarray:
-        """Full configuration on the zero-dynamics surface (theta = c q; RABBIT: q1 = theta - phi_2/2),
+        r"""Full configuration on the zero-dynamics surface (theta = c q; RABBIT: q1 = theta - phi_2/2),
         (n,) or (N, n).
+
+        The virtual constraints (60), with the unactuated coordinate from the phase (59):
+
+        .. math::
+
+            q_\star(\theta) = \Phi(\theta) = [\phi_1(\theta), \ldots, \phi_n(\theta)]^T, \qquad
+            q_a = \phi_a(\theta), \quad c\, q_\star(\theta) = \theta
+            \ \ (\text{RABBIT: } \theta = q_1 + q_2/2).
+
+        Parameters
+        ----------
+        theta : float or (N,) array
+            Phase (rad).
+
+        Returns
+        -------
+        (n,) or (N, n) array
         """
         return self._surface(theta, 0)
 
     def dq_dtheta(self, theta) -> np.ndarray:
-        """dq/dtheta on the zero-dynamics surface (n,) (RABBIT: (1 - phi_2'/2, phi_a')); dq = dq_dtheta theta'."""
+        r"""dq/dtheta on the zero-dynamics surface (n,) (RABBIT: (1 - phi_2'/2, phi_a')); dq = dq_dtheta theta'.
+
+        The velocity on the orbit (61) is :math:`\dot q_\star = \Phi'(\theta)\, \dot\theta`.
+
+        Parameters
+        ----------
+        theta : float or (N,) array
+            Phase (rad).
+
+        Returns
+        -------
+        (n,) or (N, n) array
+        """
         return self._surface(theta, 1)
 
     def d2q_dtheta2(self, theta) -> np.ndarray:
-        """d^2q/dtheta^2 on the zero-dynamics surface (n,) (RABBIT: (-phi_2''/2, phi_a''))."""
+        r"""d^2q/dtheta^2 on the zero-dynamics surface (n,) (RABBIT: (-phi_2''/2, phi_a'')).
+
+        The acceleration on the orbit (62) is
+        :math:`\ddot q_\star = \Phi'(\theta)\, \ddot\theta + \Phi''(\theta)\, \dot\theta^2`.
+
+        Parameters
+        ----------
+        theta : float or (N,) array
+            Phase (rad).
+
+        Returns
+        -------
+        (n,) or (N, n) array
+        """
         return self._surface(theta, 2)
 
     # -- the model and the orbit --------------------------------------------------------------
@@ -207,7 +322,17 @@ class Gait:
         return model_for(self.model_params)
 
     def orbit(self, n: int = 2000) -> NominalOrbit:
-        """The nominal orbit by exact quadrature of the zero dynamics (cached per n)."""
+        """The nominal orbit by exact quadrature of the zero dynamics (cached per n).
+
+        Parameters
+        ----------
+        n : int
+            Grid points of the quadrature over the step.
+
+        Returns
+        -------
+        NominalOrbit
+        """
         orb = self._orbits.get(n)
         if orb is None:
             orb = self._orbits[n] = compute_orbit(self.model, self.alpha, self.theta_plus, self.theta_minus, n=n)
@@ -231,6 +356,20 @@ class Gait:
         step the swing foot is on the ground, so one of the two signs puts it
         below the ground; the admissible one (swing foot above the ground) is
         returned. For RABBIT's gait and 5 % that is the -5 % deviation.
+
+        Parameters
+        ----------
+        fraction : float
+            Relative deviation.
+
+        Returns
+        -------
+        q, dq : (n,) array
+
+        Raises
+        ------
+        ValueError
+            If neither sign keeps the swing foot above the ground.
         """
         q, dq = self.initial_state()
         for sign in (1.0, -1.0):
@@ -242,7 +381,17 @@ class Gait:
         )
 
     def state_on_section(self, theta: float = np.pi / 2) -> tuple[np.ndarray, np.ndarray]:
-        """The orbit's state where it crosses theta = const (the Poincaré fixed point)."""
+        """The orbit's state where it crosses theta = const (the Poincaré fixed point).
+
+        Parameters
+        ----------
+        theta : float
+            The section (rad).
+
+        Returns
+        -------
+        q, dq : (n,) array
+        """
         q = self.q_star(theta)
         return q, self.dq_dtheta(theta) * float(self.orbit().dtheta_at(theta))
 
@@ -275,6 +424,7 @@ class Gait:
 
     # -- persistence ----------------------------------------------------------------------
     def to_dict(self) -> dict:
+        """The gait as plain data (the JSON of :meth:`save`): the fields, ``alpha`` as nested lists."""
         return {
             "alpha": self.alpha.tolist(),
             "theta_plus": self.theta_plus,
@@ -291,6 +441,22 @@ class Gait:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Gait":
+        """The gait of :meth:`to_dict`'s data.
+
+        Parameters
+        ----------
+        d : dict
+            The fields (``meta`` optional).
+
+        Returns
+        -------
+        Gait
+
+        Raises
+        ------
+        ValueError
+            If a field is missing or a number is not admissible.
+        """
         required = (
             "alpha",
             "theta_plus",
@@ -315,16 +481,46 @@ class Gait:
         )
 
     def save(self, path: str | Path) -> Path:
-        """Write the gait as JSON (atomically)."""
+        """Write the gait as JSON (atomically).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file.
+
+        Returns
+        -------
+        Path
+        """
         return atomic_write_json(path, self.to_dict())
 
     @classmethod
     def load(cls, path: str | Path) -> "Gait":
-        """Read a gait written by :meth:`save`."""
+        """Read a gait written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The JSON file.
+
+        Returns
+        -------
+        Gait
+        """
         return cls.from_dict(json.loads(Path(path).read_text()))
 
     def plot(self, path: str | Path | None = None):
-        """Figure of the gait (virtual constraints, theta'*, torques, ground forces, snapshots)."""
+        """Figure of the gait (virtual constraints, theta'*, torques, ground forces, snapshots).
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            Where to save it as a PNG; None: not saved.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
         from .plots import plot_gait
 
         return plot_gait(self, path)

@@ -76,6 +76,39 @@ class GaitSettings:
     cone (ratio 0.6000), so that any perturbation of the impact state slips;
     the default 0.55 keeps a margin of 0.05 for a 1.5 % higher cost. ``None``
     means ``mu``.
+
+    Attributes
+    ----------
+    step_length : float
+        Step length (m).
+    speed : float
+        Average speed (m/s).
+    mu : float
+        Friction ratio |F_x/F_y| allowed along the step.
+    impact_mu : float or None
+        Friction ratio allowed for the impact impulse (above); None: ``mu``.
+    clearance : float
+        Swing-foot height >= ``clearance`` sin(pi s) inside the step (m).
+    min_normal_force : float
+        Smallest stance normal force along the step (N).
+    max_torque : float
+        Bound on each joint torque (N m).
+    min_zeta : float
+        Smallest zeta* = theta'*^2 / 2 along the step (rad^2/s^2): the robot keeps moving forward.
+    min_alpha_bar : float
+        Lower bound of alpha_bar(theta) of (32) along the step (the virtual inertia never crosses zero).
+    max_stability : float
+        Largest delta^2 psi of the restricted Poincare map (< 1: the zero dynamics are stable).
+    min_strike_velocity : float
+        Smallest downward swing-foot velocity at the strike (m/s).
+    strike_window : float
+        Share of the end of the step over which an early strike must be admissible (above); 0: off.
+    n_grid : int
+        RK4 intervals in s of the zero dynamics and the constraints' grid (even, in [10, 400]).
+    degree : int
+        Degree of the Bézier polynomials.
+    torso_lean_max : float or None
+        Largest torso angle from the vertical (rad, above); None: unbounded.
     """
 
     step_length: float = 0.45
@@ -100,6 +133,22 @@ class GaitSettings:
 
         Without a ``max_torque`` target, the robot's torque limit is used if
         its description gives one (else the default 150 N m).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot (its description's gait targets and torque limit).
+        **overrides
+            Settings by name; None values are ignored.
+
+        Returns
+        -------
+        GaitSettings
+
+        Raises
+        ------
+        ValueError
+            If a name is not a setting.
         """
         values: dict = {}
         desc = getattr(model, "description", None)
@@ -482,7 +531,25 @@ def finalize_gait(
     meta: dict | None = None,
     n: int = 2000,
 ) -> Gait:
-    """Build a :class:`Gait` from its coefficients, with every number from the dense orbit."""
+    """Build a :class:`Gait` from its coefficients, with every number from the dense orbit.
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot.
+    alpha : (n_u, M + 1) array
+        Bézier coefficients of the virtual constraints.
+    theta_plus, theta_minus : float
+        Phase just after and just before the impact (rad).
+    meta : dict, optional
+        What the gait's ``meta`` starts from (the optimizer's report); ``margins`` and ``delta2_psi`` are added.
+    n : int
+        Grid points of the orbit.
+
+    Returns
+    -------
+    Gait
+    """
     orb = compute_orbit(model, alpha, theta_plus, theta_minus, n=n)
     st = orb.step
     dth = -np.sqrt(2 * orb.zeta[st])

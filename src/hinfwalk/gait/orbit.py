@@ -85,10 +85,22 @@ class NominalOrbit:
         Stance ground force along the orbit (N).
     swing_foot : ndarray (N, 2)
         Swing-foot position (m).
+    swing_foot_velocity : ndarray (N, 2)
+        Swing-foot velocity (m/s).
     alpha_bar, beta_bar, gamma_bar : ndarray (N,)
         Coefficients of (32).
     i_plus, i_minus : int
         Grid indices of theta+ (s = 0) and theta- (s = 1).
+    theta_plus, theta_minus : float
+        Phase just after and just before the impact (rad).
+    delta : float
+        theta'+ / theta'- of the impact on the orbit.
+    psi, K : float
+        The zero dynamics' linear map over the step, zeta- = psi zeta+ + K (the restricted Poincare map is
+        zeta-_{k+1} = delta^2 psi zeta-_k + K).
+    extra : dict
+        ``impulse_per_dtheta`` and ``lift_per_dtheta`` (the impact's ground impulse and the new swing foot's
+        vertical velocity per unit theta'-) and ``n`` (the grid size).
     """
 
     s: np.ndarray
@@ -123,10 +135,12 @@ class NominalOrbit:
 
     @property
     def zeta_minus(self) -> float:
+        """zeta* = theta'*^2 / 2 just before the impact (rad^2/s^2)."""
         return float(self.zeta[self.i_minus])
 
     @property
     def zeta_plus(self) -> float:
+        """zeta* just after the impact (rad^2/s^2)."""
         return float(self.zeta[self.i_plus])
 
     @property
@@ -163,27 +177,90 @@ class NominalOrbit:
         return CubicHermiteSpline(self.time, self.theta, -np.sqrt(2 * self.zeta))
 
     def zeta_at(self, theta):
-        """zeta*(theta) (rad^2/s^2)."""
+        """zeta*(theta) (rad^2/s^2), a cubic Hermite spline through the grid.
+
+        Parameters
+        ----------
+        theta : float or array
+            Phase (rad).
+
+        Returns
+        -------
+        float or array
+        """
         return self._zeta_spline(theta)
 
     def dtheta_at(self, theta):
-        """Nominal phase velocity theta'*(theta) (rad/s, negative)."""
+        """Nominal phase velocity theta'*(theta) (rad/s, negative).
+
+        Parameters
+        ----------
+        theta : float or array
+            Phase (rad).
+
+        Returns
+        -------
+        float or array
+        """
         return -np.sqrt(2 * np.maximum(self._zeta_spline(theta), 0.0))
 
     def ddtheta_at(self, theta):
-        """Nominal phase acceleration theta''*(theta) = d zeta*/d theta (rad/s^2)."""
+        """Nominal phase acceleration theta''*(theta) = d zeta*/d theta (rad/s^2).
+
+        Parameters
+        ----------
+        theta : float or array
+            Phase (rad).
+
+        Returns
+        -------
+        float or array
+        """
         return self._zeta_spline.derivative()(theta)
 
     def time_at(self, theta):
-        """Nominal time since the impact at which theta*(t) = theta: the phase index s(theta) of Theorem 3."""
+        """Nominal time since the impact at which theta*(t) = theta: the phase index s(theta) of Theorem 3.
+
+        Parameters
+        ----------
+        theta : float or array
+            Phase (rad).
+
+        Returns
+        -------
+        float or array
+            (s).
+        """
         return self._time_spline(theta)
 
     def theta_at(self, t):
-        """Nominal phase theta*(t) at time t since the impact."""
+        """Nominal phase theta*(t) at time t since the impact.
+
+        Parameters
+        ----------
+        t : float or array
+            Time since the impact (s).
+
+        Returns
+        -------
+        float or array
+            (rad).
+        """
         return self._theta_spline(t)
 
     def state_at_time(self, t) -> tuple[np.ndarray, np.ndarray]:
-        """Nominal (q*, dq*) at time t in [0, T] since the impact (interpolated from the grid)."""
+        """Nominal (q*, dq*) at time t in [0, T] since the impact (interpolated from the grid).
+
+        Parameters
+        ----------
+        t : float
+            Time since the impact (s).
+
+        Returns
+        -------
+        q, dq : (n,) array
+            (rad, rad/s).
+        """
         th = float(self.theta_at(t))
         q = np.array([np.interp(-th, -self.theta, self.q[:, i]) for i in range(self.q.shape[1])])
         dq_dth = np.array([np.interp(-th, -self.theta, self.dq_dtheta[:, i]) for i in range(self.q.shape[1])])

@@ -27,7 +27,25 @@ __all__ = ["outputs", "io_linearization", "phase_of"]
 
 
 def phase_of(model: HybridBipedModel, v):
-    """theta = c v (or theta' = c dv) as a CasADi expression, with c = ``model.phase_row``."""
+    r"""theta = c v (or theta' = c dv) as a CasADi expression, with c = ``model.phase_row``.
+
+    For RABBIT this is the phase (59), the angle of the stance foot -> hip line:
+
+    .. math::
+
+        \theta = c\, q = q_1 + 0.5\, q_2. \qquad (59)
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot (its ``phase_row``).
+    v : CasADi (n,)
+        Configuration q (or velocity dq).
+
+    Returns
+    -------
+    CasADi scalar
+    """
     c = np.asarray(model.phase_row, dtype=float)
     return sum(float(c[i]) * v[i] for i in range(model.n) if c[i] != 0.0)
 

@@ -17,6 +17,15 @@ def skeleton(model) -> list[tuple[str, ...]]:
 
     ``model.skeleton`` if the model gives one; otherwise the points in order
     without the torso's, and hip -> each torso point.
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot (its ``skeleton`` or ``point_names``).
+
+    Returns
+    -------
+    list of tuple of str
     """
     sk = getattr(model, "skeleton", None)
     if sk:
@@ -27,7 +36,25 @@ def skeleton(model) -> list[tuple[str, ...]]:
 
 
 def draw_robot(ax, model, q, origin=(0.0, 0.0), color="k", alpha=1.0, lw=2.0):
-    """Stick figure of the biped at configuration q with the stance foot at ``origin`` (m)."""
+    """Stick figure of the biped at configuration q with the stance foot at ``origin`` (m).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    model : HybridBipedModel
+        The robot (its points and skeleton).
+    q : (n,) array
+        Configuration (rad).
+    origin : (float, float)
+        Stance-foot position (m).
+    color : color
+        Line colour.
+    alpha : float
+        Opacity.
+    lw : float
+        Line width of the legs (the torso's is ``lw + 1``).
+    """
     p = model.points(q)
     o = np.asarray(origin, dtype=float)
     for k, line in enumerate(skeleton(model)):
@@ -42,6 +69,13 @@ def plot_gait(gait, path: str | Path | None = None):
 
     A :class:`matplotlib.figure.Figure` on an Agg canvas: no pyplot, the
     user's matplotlib backend is left as it is.
+
+    Parameters
+    ----------
+    gait : Gait
+        The gait.
+    path : str or Path, optional
+        Where to save the PNG; None: not saved.
 
     Returns
     -------

@@ -33,6 +33,20 @@ def leg_segment_angles(lengths, line_angle: float, flexion: float) -> list[float
     One segment: the line itself. Two: the exact triangle (l1 e(a1) + l2 e(a1 + k) is
     along the line). More: the flexion spread evenly over the joints, the
     offset from the line computed from the sum of the segments.
+
+    Parameters
+    ----------
+    lengths : sequence of float
+        The segments' lengths (m), foot first.
+    line_angle : float
+        Angle of the foot -> hip line from +x (rad).
+    flexion : float
+        Knee flexion (rad).
+
+    Returns
+    -------
+    list of float
+        One absolute angle per segment (rad).
     """
     lengths = list(lengths)
     m = len(lengths)
@@ -47,7 +61,19 @@ def leg_segment_angles(lengths, line_angle: float, flexion: float) -> list[float
 
 
 def leg_line_length(model: HybridBipedModel, flexion: float) -> float:
-    """Foot-hip distance (m) of a leg with knee flexion ``flexion`` (rad)."""
+    """Foot-hip distance (m) of a leg with knee flexion ``flexion`` (rad).
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot (its leg segments' lengths).
+    flexion : float
+        Knee flexion (rad), spread evenly over the leg's joints.
+
+    Returns
+    -------
+    float
+    """
     _, _, lengths = _structure(model)
     m = len(lengths)
     rel = [0.0] + [flexion / (m - 1)] * (m - 1) if m > 1 else [0.0]
@@ -67,7 +93,23 @@ def posture(
     flexion_swing: float,
     torso: float,
 ) -> np.ndarray:
-    """q (n,) of the posture: the legs' foot -> hip line angles, knee flexions and the torso's absolute angle (rad)."""
+    """q (n,) of the posture: the legs' foot -> hip line angles, knee flexions and the torso's absolute angle (rad).
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot.
+    theta_stance, theta_swing : float
+        Foot -> hip line angles of the stance and swing legs (rad, from +x).
+    flexion_stance, flexion_swing : float
+        Knee flexions (rad).
+    torso : float
+        Absolute angle of the torso links (rad).
+
+    Returns
+    -------
+    (n,) array
+    """
     T, names, lengths = _structure(model)
     m = len(lengths)
     a = np.zeros(len(names))

@@ -39,6 +39,21 @@ def surface_state(model: HybridBipedModel, theta, qa, dqa=None, ddqa=None):
     (c = ``model.phase_row``, a = ``model.actuated``). NumPy vectors (n_u,)
     or CasADi columns; returns the (n,) vectors in the same kind (None for
     a derivative that was not given).
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot.
+    theta : float or CasADi scalar
+        Phase (rad).
+    qa : (n_u,) array or CasADi column
+        phi_a(theta) (rad).
+    dqa, ddqa : (n_u,) array or CasADi column, optional
+        Its first and second theta-derivatives.
+
+    Returns
+    -------
+    q, dq_dtheta, d2q_dtheta2 : (n,) array or CasADi column, or None
     """
     c = np.asarray(model.phase_row, dtype=float)
     u, act = model.unactuated, [int(i) for i in model.actuated]
@@ -97,6 +112,15 @@ def hzd_first_columns(model: HybridBipedModel, alpha_tail, theta_minus):
     fixes the post-impact direction and hence column 1, so that a motion on
     the zero dynamics stays on it through the impact.
 
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot (its relabeling and impact map).
+    alpha_tail : (n_u, M - 1) array or CasADi matrix
+        The last M - 1 columns.
+    theta_minus : float or CasADi scalar
+        Phase just before the impact (rad).
+
     Returns
     -------
     alpha : (n_u, M + 1) matrix, theta_plus : scalar, delta : scalar (theta'+ / theta'-)
@@ -148,6 +172,13 @@ class ZeroDynamicsFunctions:
     + torque_c``, the stance ground force likewise, and the swing foot's
     velocity is ``swing_foot_velocity * theta'``. ``alpha_flat`` is the
     (n_u, M + 1) coefficient matrix in column-major order.
+
+    Attributes
+    ----------
+    point : casadi.Function
+        The function above.
+    degree : int
+        Degree M of the Bézier polynomials.
     """
 
     point: ca.Function
@@ -155,6 +186,29 @@ class ZeroDynamicsFunctions:
 
     @classmethod
     def build(cls, model: HybridBipedModel, degree: int = 5) -> "ZeroDynamicsFunctions":
+        r"""Derive :attr:`point` for ``model`` (row u: the unactuated coordinate, :math:`B^\perp` of (32)).
+
+        The zero dynamics (32) with the coefficients (33)-(35) on the surface :math:`q = \Phi(\theta)`
+        (:math:`C(\Phi, \Phi')\Phi'` is the velocity-quadratic part of H at unit theta'):
+
+        .. math::
+
+            \bar\alpha(\theta)\ddot\theta + \bar\beta(\theta)\dot\theta^2 + \bar\gamma(\theta) = 0,
+            \quad \bar\alpha = B^\perp D(\Phi)\Phi', \quad
+            \bar\beta = B^\perp [C(\Phi, \Phi')\Phi' + D(\Phi)\Phi''], \quad
+            \bar\gamma = B^\perp G(\Phi).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot.
+        degree : int
+            Degree M of the Bézier polynomials.
+
+        Returns
+        -------
+        ZeroDynamicsFunctions
+        """
         n, n_u = model.n, model.n_u
         af = ca.SX.sym("alpha", n_u * (degree + 1))
         alpha = ca.reshape(af, n_u, degree + 1)

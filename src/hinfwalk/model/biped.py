@@ -61,7 +61,17 @@ class ImpactResult:
     lift_velocity: np.ndarray
 
     def admissible(self, mu: float) -> bool:
-        """True if F_y > 0, |F_x| <= mu F_y and the new swing foot lifts off."""
+        """True if F_y > 0, |F_x| <= mu F_y and the new swing foot lifts off.
+
+        Parameters
+        ----------
+        mu : float
+            The ground's friction coefficient.
+
+        Returns
+        -------
+        bool
+        """
         fx, fy = self.impulse
         return bool(fy > 0 and abs(fx) <= mu * fy and self.lift_velocity[1] >= 0)
 
@@ -396,20 +406,66 @@ class PlanarBiped(HybridBipedModel):
 
     # -- dynamics ----------------------------------------------------------------------
     def D(self, q) -> np.ndarray:
-        """Inertia matrix D(q), (n, n) (or (N, n, n) for a batch), kg m^2."""
+        """Inertia matrix D(q), (n, n) (or (N, n, n) for a batch), kg m^2.
+
+        Parameters
+        ----------
+        q : (n,) or (N, n) array
+            Configuration (rad), or a batch of them.
+
+        Returns
+        -------
+        (n, n) or (N, n, n) array
+        """
         return self._call("D", [(q, "q", self.n)])
 
     def C(self, q, dq) -> np.ndarray:
-        """Coriolis matrix C(q, dq), (n, n), from the Christoffel symbols of D."""
+        """Coriolis matrix C(q, dq), (n, n), from the Christoffel symbols of D.
+
+        Parameters
+        ----------
+        q, dq : (n,) or (N, n) array
+            Configuration (rad) and velocity (rad/s), or batches of them.
+
+        Returns
+        -------
+        (n, n) or (N, n, n) array
+        """
         n = self.n
         return self._call("C", [(q, "q", n), (dq, "dq", n)])
 
     def G(self, q) -> np.ndarray:
-        """Gravity vector G(q) = dV/dq, (n,), N m."""
+        """Gravity vector G(q) = dV/dq, (n,), N m.
+
+        Parameters
+        ----------
+        q : (n,) or (N, n) array
+            Configuration (rad), or a batch of them.
+
+        Returns
+        -------
+        (n,) or (N, n) array
+        """
         return self._call("G", [(q, "q", self.n)])
 
     def H(self, q, dq) -> np.ndarray:
-        """Bias H(q, dq) = C(q, dq) dq + G(q), (n,), N m."""
+        r"""Bias H(q, dq) = C(q, dq) dq + G(q), (n,), N m.
+
+        The swing phase (1), (58) in these terms, with the torque Gamma and the disturbance w_c:
+
+        .. math::
+
+            D(q)\ddot q + H(q, \dot q) = B\Gamma + w_c, \qquad H = C(q, \dot q)\dot q + G(q).
+
+        Parameters
+        ----------
+        q, dq : (n,) or (N, n) array
+            Configuration (rad) and velocity (rad/s), or batches of them.
+
+        Returns
+        -------
+        (n,) or (N, n) array
+        """
         n = self.n
         return self._call("H", [(q, "q", n), (dq, "dq", n)])
 
@@ -433,6 +489,11 @@ class PlanarBiped(HybridBipedModel):
     def points(self, q) -> dict[str, np.ndarray]:
         """Named points (m), stance foot at the origin.
 
+        Parameters
+        ----------
+        q : (n,) or (N, n) array
+            Configuration (rad), or a batch of them.
+
         Returns
         -------
         dict
@@ -446,7 +507,18 @@ class PlanarBiped(HybridBipedModel):
         return {name: pts[:, :, i].copy() for i, name in enumerate(self.point_names)}
 
     def point_velocities(self, q, dq) -> dict[str, np.ndarray]:
-        """Velocities (m/s) of the named points, same keys as :meth:`points`."""
+        """Velocities (m/s) of the named points, same keys as :meth:`points`.
+
+        Parameters
+        ----------
+        q, dq : (n,) or (N, n) array
+            Configuration (rad) and velocity (rad/s), or batches of them.
+
+        Returns
+        -------
+        dict
+            One (2,) array (or (N, 2)) per point name.
+        """
         n = self.n
         vel = self._call("point_velocities", [(q, "q", n), (dq, "dq", n)])
         if vel.ndim == 2:
@@ -454,23 +526,63 @@ class PlanarBiped(HybridBipedModel):
         return {name: vel[:, :, i].copy() for i, name in enumerate(self.point_names)}
 
     def swing_foot_height(self, q) -> float | np.ndarray:
-        """Height F(q) (m) of the swing foot above the stance foot's level."""
+        """Height F(q) (m) of the swing foot above the stance foot's level.
+
+        Parameters
+        ----------
+        q : (n,) or (N, n) array
+            Configuration (rad), or a batch of them.
+
+        Returns
+        -------
+        float or (N,) array
+        """
         pos = self._call("swing_foot", [(q, "q", self.n)])
         return float(pos[1]) if pos.ndim == 1 else pos[:, 1]
 
     def energy(self, q, dq) -> float | np.ndarray:
-        """Total mechanical energy (J): kinetic (rotors included) plus potential."""
+        """Total mechanical energy (J): kinetic (rotors included) plus potential.
+
+        Parameters
+        ----------
+        q, dq : (n,) or (N, n) array
+            Configuration (rad) and velocity (rad/s), or batches of them.
+
+        Returns
+        -------
+        float or (N,) array
+        """
         n = self.n
         kin, pot = self._call("energy", [(q, "q", n), (dq, "dq", n)])
         return kin + pot
 
     def kinetic_energy(self, q, dq) -> float | np.ndarray:
-        """Kinetic energy 0.5 dq^T D(q) dq (J)."""
+        """Kinetic energy 0.5 dq^T D(q) dq (J).
+
+        Parameters
+        ----------
+        q, dq : (n,) or (N, n) array
+            Configuration (rad) and velocity (rad/s), or batches of them.
+
+        Returns
+        -------
+        float or (N,) array
+        """
         n = self.n
         return self._call("energy", [(q, "q", n), (dq, "dq", n)])[0]
 
     def potential_energy(self, q) -> float | np.ndarray:
-        """Potential energy (J), zero at the stance foot's level."""
+        """Potential energy (J), zero at the stance foot's level.
+
+        Parameters
+        ----------
+        q : (n,) or (N, n) array
+            Configuration (rad), or a batch of them.
+
+        Returns
+        -------
+        float or (N,) array
+        """
         n = self.n
         q = as_array(q, "q", (n,), allow_batch=True)
         return self._call("energy", [(q, "q", n), (np.zeros_like(q), "dq", n)])[1]
@@ -509,11 +621,31 @@ class PlanarBiped(HybridBipedModel):
         return self._call("ground_reaction", [(q, "q", n), (dq, "dq", n), (ddq, "ddq", n), (w_ext_e, "w_ext_e", n + 2)])
 
     def extended_inertia(self, q) -> np.ndarray:
-        """Extended inertia matrix D_e(q) (n + 2, n + 2) in q_e = (q, x_st, y_st)."""
+        """Extended inertia matrix D_e(q) (n + 2, n + 2) in q_e = (q, x_st, y_st).
+
+        Parameters
+        ----------
+        q : (n,) or (N, n) array
+            Configuration (rad), or a batch of them.
+
+        Returns
+        -------
+        (n + 2, n + 2) or (N, n + 2, n + 2) array
+        """
         return self._call("extended_inertia", [(q, "q", self.n)])
 
     def swing_foot_jacobian_e(self, q) -> np.ndarray:
-        """Jacobian E (2, n + 2) of the swing foot position in extended coordinates."""
+        """Jacobian E (2, n + 2) of the swing foot position in extended coordinates.
+
+        Parameters
+        ----------
+        q : (n,) or (N, n) array
+            Configuration (rad), or a batch of them.
+
+        Returns
+        -------
+        (2, n + 2) or (N, 2, n + 2) array
+        """
         return self._call("swing_foot_jacobian_e", [(q, "q", self.n)])
 
     def info(self) -> dict:

@@ -75,7 +75,17 @@ def _joint_key(label: str) -> str:
 
 
 def channel_names(model: HybridBipedModel) -> list[str]:
-    """Every channel name ``model`` admits (``torque:`` per actuated joint, ``generalized:`` per coordinate)."""
+    """Every channel name ``model`` admits (``torque:`` per actuated joint, ``generalized:`` per coordinate).
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot.
+
+    Returns
+    -------
+    list of str
+    """
     out = ["hip_force_x", "hip_force_y", "torso_moment", "ankle_moment"]
     out += [f"torque:{_joint_key(lb)}" for lb in model.torque_labels]
     out += [f"generalized:{i + 1}" for i in range(model.n)]
@@ -87,11 +97,22 @@ def parse_channels(model: HybridBipedModel, spec) -> "DisturbanceChannels":
 
     ``generalized`` (without an index) expands to all n generalized forces.
 
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot.
+    spec : dict of str to float, sequence of str, or DisturbanceChannels
+        The channels (a :class:`DisturbanceChannels` is returned as it is).
+
+    Returns
+    -------
+    DisturbanceChannels
+
     Raises
     ------
     ChannelError
         Naming an unknown channel (and listing the known ones), a repeated
-        channel, or a scale that is not a finite number > 0.
+        channel, a scale that is not a finite number > 0, or no channel at all.
     """
     if isinstance(spec, DisturbanceChannels):
         return spec
@@ -156,6 +177,17 @@ class DisturbanceChannels:
         """Extended generalized forces G_e(q) diag(scales) (n + 2, k), CasADi (q symbolic or numeric).
 
         Column k is the extended generalized force of one unit of channel k.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot.
+        q : CasADi (n,) or (n,) array
+            Configuration (rad).
+
+        Returns
+        -------
+        CasADi (n + 2, k)
         """
         n, ne = model.n, model.n_e
         cols = []
@@ -186,11 +218,37 @@ class DisturbanceChannels:
         return ca.horzcat(*cols)
 
     def generalized_force(self, model: HybridBipedModel, q):
-        """G(q) diag(scales) (n, k): the swing-dynamics part of :meth:`columns_e`."""
+        """G(q) diag(scales) (n, k): the swing-dynamics part of :meth:`columns_e`.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot.
+        q : CasADi (n,) or (n,) array
+            Configuration (rad).
+
+        Returns
+        -------
+        CasADi (n, k)
+        """
         return self.columns_e(model, q)[: model.n, :]
 
     def along(self, model: HybridBipedModel, q_star, *, inverse_inertia: bool = False) -> np.ndarray:
-        """G(q) diag(scales) (or D(q)^-1 G(q) diag(scales)) at each row of ``q_star`` (N, n): an array (N, n, k)."""
+        """G(q) diag(scales) (or D(q)^-1 G(q) diag(scales)) at each row of ``q_star`` (N, n): an array (N, n, k).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot.
+        q_star : (N, n) array
+            Configurations (rad), one per row.
+        inverse_inertia : bool
+            True: D(q)^-1 G(q) diag(scales).
+
+        Returns
+        -------
+        (N, n, k) array
+        """
         q = ca.SX.sym("q", model.n)
         G = self.generalized_force(model, q)
         M = ca.solve(model.casadi.D(q), G) if inverse_inertia else G
@@ -205,17 +263,57 @@ class DisturbanceChannels:
         A linearization's input matrix for w_c (the paper's B1 of (69) or
         (80), one column per generalized force) times G(q*) diag(scales): the
         same system driven by the channels in their physical units.
+
+        Parameters
+        ----------
+        B1_generalized : (N, rows, n) array
+            The input matrix of every generalized force along the orbit.
+        model : HybridBipedModel
+            The robot.
+        q_star : (N, n) array
+            The configurations of the N grid points (rad).
+
+        Returns
+        -------
+        (N, rows, k) array
         """
         return np.einsum("kij,kjl->kil", np.asarray(B1_generalized, dtype=float), self.along(model, q_star))
 
     def numeric(self, model: HybridBipedModel, q) -> np.ndarray:
-        """:meth:`columns_e` at a numeric q (n,), as an array (n + 2, k)."""
+        """:meth:`columns_e` at a numeric q (n,), as an array (n + 2, k).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot.
+        q : (n,) array
+            Configuration (rad).
+
+        Returns
+        -------
+        (n + 2, k) array
+        """
         qs = ca.SX.sym("q", model.n)
         fn = ca.Function("channels", [qs], [self.columns_e(model, qs)])
         return np.array(fn(np.asarray(q, dtype=float)))
 
     def impact_map(self, model: HybridBipedModel) -> np.ndarray:
-        """(k, k): the channel values just after an impact from those just before (module docstring)."""
+        """(k, k): the channel values just after an impact from those just before (module docstring).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The robot (its torque relabeling).
+
+        Returns
+        -------
+        (k, k) array
+
+        Raises
+        ------
+        ChannelError
+            If a joint-torque channel moves to a joint whose channel is not estimated.
+        """
         k = self.size
         M = np.eye(k)
         labels = [_joint_key(lb) for lb in model.torque_labels]

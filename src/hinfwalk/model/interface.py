@@ -104,19 +104,23 @@ class HybridBipedModel(ABC):
 
     @property
     @abstractmethod
-    def B(self) -> np.ndarray: ...
+    def B(self) -> np.ndarray:
+        """Input matrix (n, n_u): the generalized force of the joint torques is ``B @ torque``."""
 
     @property
     @abstractmethod
-    def phase_row(self) -> np.ndarray: ...
+    def phase_row(self) -> np.ndarray:
+        """Row c (n,) of the phase theta = c q (RABBIT: [1, 1/2, 0, 0, 0], (59))."""
 
     @property
     @abstractmethod
-    def relabel(self) -> np.ndarray: ...
+    def relabel(self) -> np.ndarray:
+        """Relabeling R (n, n) at an impact: q+ = R q- (the legs swap roles)."""
 
     @property
     @abstractmethod
-    def torque_relabel(self) -> np.ndarray: ...
+    def torque_relabel(self) -> np.ndarray:
+        """(n_u, n_u): a torque held across an impact in the new labels (the motors push the same joints)."""
 
     @property
     def actuated(self) -> np.ndarray:
@@ -135,23 +139,108 @@ class HybridBipedModel(ABC):
         return self.n + 2
 
     def phase(self, q) -> np.ndarray | float:
-        """theta = phase_row @ q for one state (n,) or a batch (N, n)."""
+        """theta = phase_row @ q for one state (n,) or a batch (N, n).
+
+        Parameters
+        ----------
+        q : (n,) or (N, n) array_like
+            Configuration (rad).
+
+        Returns
+        -------
+        float or (N,) array
+            (rad).
+        """
         return np.asarray(q, dtype=float) @ self.phase_row
 
     @abstractmethod
-    def D(self, q) -> np.ndarray: ...
+    def D(self, q) -> np.ndarray:
+        """Inertia matrix D(q) (n, n), kg m^2.
+
+        Parameters
+        ----------
+        q : (n,) array_like
+            Configuration (rad).
+
+        Returns
+        -------
+        (n, n) array
+        """
 
     @abstractmethod
-    def H(self, q, dq) -> np.ndarray: ...
+    def H(self, q, dq) -> np.ndarray:
+        """Bias H(q, dq) = C(q, dq) dq + G(q) (n,), N m.
+
+        Parameters
+        ----------
+        q, dq : (n,) array_like
+            Configuration (rad) and velocity (rad/s).
+
+        Returns
+        -------
+        (n,) array
+        """
 
     @abstractmethod
-    def forward_dynamics(self, q, dq, torque=None, w=None) -> np.ndarray: ...
+    def forward_dynamics(self, q, dq, torque=None, w=None) -> np.ndarray:
+        """Accelerations ddq = D^-1 (B torque + w - H) (n,), rad/s^2.
+
+        Parameters
+        ----------
+        q, dq : (n,) array_like
+            State (rad, rad/s).
+        torque : (n_u,) array_like, optional
+            Joint torques (N m); zero by default.
+        w : (n,) array_like, optional
+            Generalized disturbance w_c of (1); zero by default.
+
+        Returns
+        -------
+        (n,) array
+        """
 
     @abstractmethod
-    def points(self, q) -> dict: ...
+    def points(self, q) -> dict:
+        """Named points (m), stance foot at the origin.
+
+        Parameters
+        ----------
+        q : (n,) array_like
+            Configuration (rad).
+
+        Returns
+        -------
+        dict of str to (2,) array
+            One entry per name of :attr:`point_names`.
+        """
 
     @abstractmethod
-    def impact(self, q, dq): ...
+    def impact(self, q, dq):
+        """Rigid impact of the swing foot with relabeling (SPEC section 2).
+
+        Parameters
+        ----------
+        q, dq : (n,) array_like
+            Pre-impact state (the swing foot on the ground).
+
+        Returns
+        -------
+        ImpactResult
+            The relabeled post-impact state, the ground impulse and the new swing foot's velocity.
+        """
 
     @abstractmethod
-    def ground_reaction(self, q, dq, ddq, w_ext_e=None) -> np.ndarray: ...
+    def ground_reaction(self, q, dq, ddq, w_ext_e=None) -> np.ndarray:
+        """Ground force (F_x, F_y) (N) on the stance foot during the swing phase.
+
+        Parameters
+        ----------
+        q, dq, ddq : (n,) array_like
+            State and accelerations (the stance foot pinned).
+        w_ext_e : (n + 2,) array_like, optional
+            External generalized force in the extended coordinates (q, x_st, y_st).
+
+        Returns
+        -------
+        (2,) array
+        """

@@ -29,6 +29,28 @@ class BipedParameters(BaseModel):
     The reflected rotor inertia ``rotor_inertia * gear_ratio**2`` is added to
     the diagonal of the inertia matrix for each actuated joint when
     ``use_rotor_inertia`` is true.
+
+    Attributes
+    ----------
+    torso_mass, femur_mass, tibia_mass : float
+        Link masses (kg), > 0.
+    torso_length, femur_length, tibia_length : float
+        Link lengths (m), > 0 (the torso's from the hip to the head).
+    torso_inertia, femur_inertia, tibia_inertia : float
+        Inertias about the link's centre of mass (kg m^2), >= 0.
+    torso_com, femur_com, tibia_com : float
+        Centre-of-mass distances along the link (m): the torso's above the hip, the femur's from the hip, the
+        tibia's from the knee.
+    rotor_inertia : float
+        Motor rotor inertia (kg m^2), >= 0.
+    gear_ratio : float
+        Motor to joint, > 0.
+    use_rotor_inertia : bool
+        Add the reflected rotor inertia to D.
+    gravity : float
+        m/s^2, > 0.
+    friction_coefficient : float
+        Ground Coulomb coefficient, for feasibility checks, > 0.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -80,7 +102,17 @@ class BipedParameters(BaseModel):
 
 
 def rabbit_parameters(rotor_inertia: bool = True) -> BipedParameters:
-    """RABBIT's parameters (SPEC section 2); ``rotor_inertia=False`` drops the reflected rotor inertia."""
+    """RABBIT's parameters (SPEC section 2); ``rotor_inertia=False`` drops the reflected rotor inertia.
+
+    Parameters
+    ----------
+    rotor_inertia : bool
+        Include the reflected rotor inertia in D.
+
+    Returns
+    -------
+    BipedParameters
+    """
     return BipedParameters(use_rotor_inertia=rotor_inertia)
 
 

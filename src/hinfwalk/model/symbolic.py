@@ -115,7 +115,20 @@ def _term(w: complex, a):
 
 
 def absolute_angles(q):
-    """RABBIT's absolute link angles (stance tibia, stance femur, torso, swing femur, swing tibia)."""
+    """RABBIT's absolute link angles (stance tibia, stance femur, torso, swing femur, swing tibia).
+
+    SPEC section 1: a_t,st = q1, a_f,st = q1 + q2, a_T = a_f,st + q3, a_f,sw = a_T - q4, a_t,sw = a_f,sw - q5.
+
+    Parameters
+    ----------
+    q : sequence of 5 (numbers or CasADi expressions)
+        RABBIT's coordinates (rad).
+
+    Returns
+    -------
+    tuple of 5
+        The absolute angles (rad), of the type of ``q``'s entries.
+    """
     a_tst = q[0]
     a_fst = q[0] + q[1]
     a_T = a_fst + q[2]

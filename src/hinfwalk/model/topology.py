@@ -33,7 +33,17 @@ __all__ = ["Topology", "compile_topology", "exact_unit"]
 
 
 def exact_unit(angle: float) -> complex:
-    """e^{i angle}, exact for multiples of pi/2 (within 1e-12 rad)."""
+    """e^{i angle}, exact for multiples of pi/2 (within 1e-12 rad).
+
+    Parameters
+    ----------
+    angle : float
+        (rad).
+
+    Returns
+    -------
+    complex
+    """
     k = round(angle / (math.pi / 2))
     if abs(angle - k * (math.pi / 2)) < 1e-12:
         return (1.0 + 0j, 1j, -1.0 + 0j, -1j)[k % 4]
@@ -75,6 +85,9 @@ class Topology:
     masses, inertias : ndarray (n,)
     rotor : ndarray (n,)
         Reflected rotor inertia (kg m^2) on the diagonal of D per coordinate.
+    units : tuple of complex
+        Unit complex numbers, one per link: a vector r of link k's description frame is ``r units[k] e(a_k)``
+        in the plane (a_k the model's absolute angle of the link).
     origins, coms, points : dict of str -> Term
         Position chains (origins keyed ``o<k>``; CoMs by link label; points by name).
     rows : dict of str -> ndarray (n,) complex
@@ -90,6 +103,10 @@ class Topology:
     leg_length : float
         |hip - foot| at zero joint angles (m).
     fall_points : tuple of str
+    mirror_link : tuple of int
+        The model index of each link's counterpart on the other leg (itself for the torso links).
+    mirror_coordinate : tuple of int
+        The coordinate that names the same role after an impact (its joint is then the mirror joint).
     """
 
     n: int
@@ -128,7 +145,22 @@ def leg_point_role(name: str, side: str) -> str:
 
 
 def compile_topology(d) -> Topology:
-    """Compile a :class:`~hinfwalk.model.description.RobotDescription` (raises ValueError naming the field)."""
+    """Compile a :class:`~hinfwalk.model.description.RobotDescription` (raises ValueError naming the field).
+
+    Parameters
+    ----------
+    d : RobotDescription
+        The validated description.
+
+    Returns
+    -------
+    Topology
+
+    Raises
+    ------
+    ValueError
+        If the legs are not two identical chains from the torso, or another structural rule fails.
+    """
     index = {lk.name: i for i, lk in enumerate(d.links)}
     root = next(lk for lk in d.links if lk.parent is None)
     left, right = list(d.legs.left), list(d.legs.right)

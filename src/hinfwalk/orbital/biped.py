@@ -95,7 +95,17 @@ def biped_orbit(
 
 
 def biped_phase(gait: Gait) -> np.ndarray:
-    """Weights ``c`` (2n,) of the biped's phase :math:`\\theta = c^T x` (its ``phase_row`` on the positions)."""
+    """Weights ``c`` (2n,) of the biped's phase :math:`\\theta = c^T x` (its ``phase_row`` on the positions).
+
+    Parameters
+    ----------
+    gait : Gait
+        The gait (its model's ``phase_row``).
+
+    Returns
+    -------
+    (2n,) array
+    """
     c = np.asarray(gait.model.phase_row, dtype=float)
     return np.concatenate([c, np.zeros_like(c)])
 
@@ -106,6 +116,17 @@ def biped_coordinate_map(gait: Gait, lin: TransverseLinearization) -> np.ndarray
     ``x_perp_b = (I, eta, eta')`` are the biped's transverse coordinates
     (:class:`hinfwalk.transverse.TransverseCoordinates`); ``lin`` must be on the
     biped's phase sections (``section="phase"``, ``phase=biped_phase(gait)``) or orthogonal ones.
+
+    Parameters
+    ----------
+    gait : Gait
+        The biped's gait.
+    lin : TransverseLinearization
+        The generic transverse linearization of its orbit (K grid points, state of size 2n).
+
+    Returns
+    -------
+    (K, 2n - 1, 2n - 1) array
     """
     model = gait.model
     n = model.n

@@ -72,6 +72,25 @@ def closed_loop_return(
 ):
     """One return of the closed loop from :math:`(\\xi, e)` on :math:`S(0)` (see the module).
 
+    Parameters
+    ----------
+    system : HybridSystem
+        The plant.
+    lin : TransverseLinearization
+        The orbit's linearization (its first section S(0) and its frame).
+    controller : OrbitalController or None
+        The controller; None: open loop.
+    xi : (N-1,) array_like
+        Transverse coordinates of the start on S(0).
+    e : (n_z,) array_like, optional
+        The controller state's initial error (internal state = start + e); default zero.
+    dt : float
+        Integration step (s).
+    sample_time : float, optional
+        Controller sample time (s); None: continuous.
+    t_max : float, optional
+        Longest time to wait for the return (s); default three periods.
+
     Returns
     -------
     (xi_next (N-1,), e_next (n_z,), return time (s)) or None if there is no return within ``t_max``.

@@ -53,7 +53,20 @@ class SectionProjector:
         return n / np.linalg.norm(n)
 
     def interval(self, x) -> tuple[int, float]:
-        """(grid interval k, weight in [0, 1]) of the phase of ``x``."""
+        """(grid interval k, weight in [0, 1]) of the phase of ``x``.
+
+        The phase is where ``x`` crosses the moving section near the closest point of the orbit, refined to
+        round-off on the Hermite orbit.
+
+        Parameters
+        ----------
+        x : (N,) array_like
+            A state near the orbit.
+
+        Returns
+        -------
+        (int, float)
+        """
         x = np.asarray(x, dtype=float)
         d = x[None, :] - self.x
         s = np.einsum("ki,ki->k", self.normal, d)
@@ -106,6 +119,22 @@ class SectionProjector:
 
         Outside the orbit's phase range (before the first section of a hybrid
         orbit, or past the last) the phase is clamped to 0 or ``period``.
+
+        Parameters
+        ----------
+        x : (N,) array_like
+            A state near the orbit.
+
+        Returns
+        -------
+        tau : float
+            Phase (s).
+        x_perp : (N-1,) array
+            Transverse coordinates.
+        k : int
+            Grid interval.
+        weight : float
+            Position in the interval, in [0, 1].
         """
         k, s = self.interval(x)
         tau = (1 - s) * self.t[k] + s * self.t[k + 1]
@@ -114,7 +143,21 @@ class SectionProjector:
         return float(tau), xp, k, s
 
     def table(self, values: np.ndarray, k: int, s: float) -> np.ndarray:
-        """Linear interpolation of a tabulated quantity (K, ...) at (k, s)."""
+        """Linear interpolation of a tabulated quantity (K, ...) at (k, s).
+
+        Parameters
+        ----------
+        values : (K, ...) array
+            The table, one entry per grid point.
+        k : int
+            Grid interval.
+        s : float
+            Weight in [0, 1].
+
+        Returns
+        -------
+        array
+        """
         return (1 - s) * values[k] + s * values[k + 1]
 
 
@@ -126,19 +169,69 @@ class OrbitalController:
     name: str = "controller"
 
     def initial_state(self, x0) -> np.ndarray:
-        """Internal state at the start (size ``n_z``)."""
+        """Internal state at the start (size ``n_z``).
+
+        Parameters
+        ----------
+        x0 : (N,) array
+            The plant's initial state.
+
+        Returns
+        -------
+        (n_z,) array
+        """
         return np.zeros(self.n_z)
 
     def control(self, t: float, z: np.ndarray, measurement: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
-        """The input ``u`` (m,) from the internal state and the measurement (the state or the output)."""
+        """The input ``u`` (m,) from the internal state and the measurement (the state or the output).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        z : (n_z,) array
+            Internal state.
+        measurement : array
+            The state (``measures = "state"``) or the output y = h(x) (``"output"``).
+
+        Returns
+        -------
+        (m,) array
+        """
         raise NotImplementedError
 
     def derivative(self, t: float, z: np.ndarray, measurement: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``dz/dt`` between samples (size ``n_z``)."""
+        """``dz/dt`` between samples (size ``n_z``).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        z : (n_z,) array
+            Internal state.
+        measurement : array
+            The state or the output.
+        u : (m,) array
+            The applied input.
+
+        Returns
+        -------
+        (n_z,) array
+        """
         return np.zeros(self.n_z)
 
     def jump(self, z: np.ndarray) -> np.ndarray:
-        """The internal state just after an impact of the plant."""
+        """The internal state just after an impact of the plant.
+
+        Parameters
+        ----------
+        z : (n_z,) array
+            The internal state just before.
+
+        Returns
+        -------
+        (n_z,) array
+        """
         return z
 
 
@@ -157,6 +250,21 @@ class OpenLoop(OrbitalController):
         self.lin = lin
 
     def control(self, t, z, x):
+        """The nominal input at the phase of ``x`` (an empty array for a passive orbit).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        z : (n_z,) array
+            Internal state.
+        x : (N,) array
+            The measured state.
+
+        Returns
+        -------
+        (m,) array
+        """
         if self.lin.u_star.shape[1] == 0:
             return np.zeros(0)
         _, _, k, s = self.proj.project(x)
@@ -182,6 +290,21 @@ class TransverseStateFeedback(OrbitalController):
         self.limit = None if limit is None else np.broadcast_to(np.asarray(limit, float), (self.lin.B.shape[2],))
 
     def control(self, t, z, x):
+        """``u = u*(tau) - K(tau) x_perp`` at the phase and coordinates of ``x`` (saturated with ``limit``).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        z : (n_z,) array
+            Internal state.
+        x : (N,) array
+            The measured state.
+
+        Returns
+        -------
+        (m,) array
+        """
         _, xp, k, s = self.proj.project(x)
         u = self.proj.table(self.lin.u_star, k, s) - self.proj.table(self.design.gain, k, s) @ xp
         return u if self.limit is None else np.clip(u, -self.limit, self.limit)
@@ -223,14 +346,57 @@ class TransverseOutputFeedback(OrbitalController):
         self._zero_w = np.zeros(system.n_w)
 
     def initial_state(self, x0):
+        """The estimate starts at ``x0`` (a copy).
+
+        Parameters
+        ----------
+        x0 : (N,) array_like
+            The initial estimate.
+
+        Returns
+        -------
+        (N,) array
+        """
         return np.asarray(x0, dtype=float).copy()
 
     def control(self, t, z, y):
+        """``u = u*(tau^) - K(tau^) x^_perp`` at the estimate ``z`` (saturated with ``limit``).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        z : (N,) array
+            The estimate x^.
+        y : array
+            The measured output (not used by the law).
+
+        Returns
+        -------
+        (m,) array
+        """
         _, xp, k, s = self.proj.project(z)
         u = self.proj.table(self.lin.u_star, k, s) - self.proj.table(self.design.state.gain, k, s) @ xp
         return u if self.limit is None else np.clip(u, -self.limit, self.limit)
 
     def derivative(self, t, z, y, u):
+        """The observer's right-hand side (above), with the worst case :math:`\\hat w` if ``worst_case``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        z : (N,) array
+            The estimate x^.
+        y : array
+            The measured output.
+        u : (m,) array
+            The applied input.
+
+        Returns
+        -------
+        (N,) array
+        """
         tau, _, k, s = self.proj.project(z)
         L = self.proj.table(self.design.observer_gain, k, s)
         innov = np.asarray(y, float) - self.system.output(z)[0]
@@ -244,6 +410,17 @@ class TransverseOutputFeedback(OrbitalController):
         return self.system.flow(z, uu, w) + L @ innov
 
     def jump(self, z):
+        """:math:`\\hat x^+ = \\Delta(\\hat x^-)` for a hybrid plant; unchanged otherwise.
+
+        Parameters
+        ----------
+        z : (N,) array
+            The estimate just before the plant's impact.
+
+        Returns
+        -------
+        (N,) array
+        """
         if self.system.hybrid:
             return self.system.reset(z)[0]
         return z

@@ -48,7 +48,17 @@ class Guard:
 
 
 def system_guard(system: HybridSystem) -> Guard:
-    """The impact guard of a hybrid system as a :class:`Guard`."""
+    """The impact guard of a hybrid system as a :class:`Guard`.
+
+    Parameters
+    ----------
+    system : HybridSystem
+        The system (its ``guard``, ``guard_direction`` and ``enabled``).
+
+    Returns
+    -------
+    Guard
+    """
     return Guard(value=system.guard, direction=system.guard_direction, enabled=system.enabled)
 
 
@@ -79,7 +89,22 @@ class FlowSegment:
     pieces: list = field(repr=False)
 
     def state(self, t) -> np.ndarray:
-        """Dense states at times ``t`` (array (k,)) inside the segment: shape (k, N)."""
+        """Dense states at times ``t`` (array (k,)) inside the segment: shape (k, N).
+
+        Parameters
+        ----------
+        t : float or (k,) array_like
+            Times (s) in ``[t0, t_end]``.
+
+        Returns
+        -------
+        (k, N) array
+
+        Raises
+        ------
+        ValueError
+            If a time is outside the segment.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         n = self.x0.size
         out = np.empty((t.size, n))

@@ -104,17 +104,47 @@ class PeriodicOrbit:
         return float(np.abs(self.multipliers).max()) if self.multipliers.size else 0.0
 
     def state_at(self, t) -> np.ndarray:
-        """States at times ``t`` in ``[0, period]`` by cubic Hermite interpolation (with the flow as slope): (k, N)."""
+        """States at times ``t`` in ``[0, period]`` by cubic Hermite interpolation (with the flow as slope): (k, N).
+
+        Parameters
+        ----------
+        t : float or (k,) array_like
+            Times (s), clipped to ``[0, period]``.
+
+        Returns
+        -------
+        (k, N) array (or (N,) for a scalar t)
+        """
         return CubicHermiteSpline(self.t, self.x, self.f, axis=0)(np.clip(np.asarray(t, float), 0.0, self.period))
 
     def input_at(self, t) -> np.ndarray:
-        """Nominal input at times ``t`` (cubic spline of the samples): (k, m)."""
+        """Nominal input at times ``t`` (cubic spline of the samples): (k, m).
+
+        Parameters
+        ----------
+        t : float or (k,) array_like
+            Times (s), clipped to ``[0, period]``.
+
+        Returns
+        -------
+        (k, m) array (or (m,) for a scalar t)
+        """
         if self.u.shape[1] == 0:
             return np.zeros(np.shape(t) + (0,))
         return CubicSpline(self.t, self.u, axis=0)(np.clip(np.asarray(t, float), 0.0, self.period))
 
     def save(self, path) -> Path:
-        """Write ``<path>.npz`` and ``<path>.json`` atomically; returns the ``.npz`` path."""
+        """Write ``<path>.npz`` and ``<path>.json`` atomically; returns the ``.npz`` path.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem (a ``.npz`` or ``.json`` suffix is dropped).
+
+        Returns
+        -------
+        Path
+        """
         stem = result_stem(path)
         arrays = dict(
             t=self.t,
@@ -144,7 +174,22 @@ class PeriodicOrbit:
 
     @classmethod
     def load(cls, path) -> "PeriodicOrbit":
-        """Read an orbit written by :meth:`save`."""
+        """Read an orbit written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem (or either file).
+
+        Returns
+        -------
+        PeriodicOrbit
+
+        Raises
+        ------
+        ValueError
+            If the files are not a saved orbit.
+        """
         stem = result_stem(path)
         info = json.loads(stem.with_name(stem.name + ".json").read_text())
         if info.get("format") != _FORMAT:

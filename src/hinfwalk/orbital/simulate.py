@@ -49,6 +49,8 @@ class Trajectory:
     status : str
         ``"completed"``, ``"failed"`` (``failure`` said so) or ``"diverged"``.
     reason : str
+    meta : dict
+        ``dt``, ``sample_time`` and the controller's name.
     """
 
     t: np.ndarray

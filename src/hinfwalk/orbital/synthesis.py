@@ -141,6 +141,15 @@ class TransverseDesign:
     def save(self, path) -> Path:
         """Write the design (linearization, Riccati solution, gains) under the stem ``path``;
         returns the ``.npz`` path.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        Path
         """
         stem = result_stem(path)
         self.linearization.save(stem.with_name(stem.name + "_linearization"))
@@ -156,7 +165,22 @@ class TransverseDesign:
 
     @classmethod
     def load(cls, path) -> "TransverseDesign":
-        """Read a design written by :meth:`save`."""
+        """Read a design written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        TransverseDesign
+
+        Raises
+        ------
+        ValueError
+            If the files are not a saved design.
+        """
         stem = result_stem(path)
         info = json.loads(stem.with_name(stem.name + ".json").read_text())
         if info.get("format") != _FORMAT:
@@ -380,6 +404,8 @@ class OutputFeedbackDesign:
     output_jacobian : ndarray (K, p, N)
     conditions : dict
         ``C1`` (P > 0), ``C2`` (Z > 0), ``C4`` (jump margins of (23) and (24)).
+    meta : dict
+        ``eps`` and the filter's spectral radius.
     """
 
     state: TransverseDesign

@@ -108,11 +108,39 @@ class HybridSystem:
 
     # -- NumPy evaluation -------------------------------------------------------------------
     def flow(self, x, u=None, w=None) -> np.ndarray:
-        """``f(x, u, w)``, shape (n_x,); ``u``, ``w`` default to zero."""
+        """``f(x, u, w)``, shape (n_x,); ``u``, ``w`` default to zero.
+
+        Parameters
+        ----------
+        x : (n_x,) array_like
+            State.
+        u : (n_u,) array_like, optional
+            Control input; zero by default.
+        w : (n_w,) array_like, optional
+            Disturbance; zero by default.
+
+        Returns
+        -------
+        (n_x,) array
+        """
         return self.fast["flow"](np.asarray(x, float), self._u(u), self._w(w))
 
     def jacobians(self, x, u=None, w=None):
-        """``(f, f_x, f_u, f_w)`` at one point: shapes (n_x,), (n_x, n_x), (n_x, n_u), (n_x, n_w)."""
+        """``(f, f_x, f_u, f_w)`` at one point: shapes (n_x,), (n_x, n_x), (n_x, n_u), (n_x, n_w).
+
+        Parameters
+        ----------
+        x : (n_x,) array_like
+            State.
+        u : (n_u,) array_like, optional
+            Control input; zero by default.
+        w : (n_w,) array_like, optional
+            Disturbance; zero by default.
+
+        Returns
+        -------
+        tuple of 4 arrays
+        """
         f, fx, fu, fw = self.fast["flow_jacobians"](np.asarray(x, float), self._u(u), self._w(w))
         return (
             np.atleast_1d(f),
@@ -122,24 +150,84 @@ class HybridSystem:
         )
 
     def guard(self, x) -> tuple[float, np.ndarray]:
-        """``(g(x), dg/dx)`` (hybrid systems only)."""
+        """``(g(x), dg/dx)`` (hybrid systems only).
+
+        Parameters
+        ----------
+        x : (n_x,) array_like
+            State.
+
+        Returns
+        -------
+        (float, (n_x,) array)
+
+        Raises
+        ------
+        ValueError
+            For a smooth system.
+        """
         self._need_hybrid("guard")
         g, gx = self.fast["guard"](np.asarray(x, float))
         return float(g), np.ravel(gx)
 
     def enabled(self, x) -> bool:
-        """True if a guard crossing at ``x`` is an impact (``enabled(x) > 0``)."""
+        """True if a guard crossing at ``x`` is an impact (``enabled(x) > 0``).
+
+        Parameters
+        ----------
+        x : (n_x,) array_like
+            State.
+
+        Returns
+        -------
+        bool
+
+        Raises
+        ------
+        ValueError
+            For a smooth system.
+        """
         self._need_hybrid("enabled")
         return float(self.fast["enabled"](np.asarray(x, float))) > 0.0
 
     def reset(self, x) -> tuple[np.ndarray, np.ndarray]:
-        """``(Delta(x), dDelta/dx)`` (hybrid systems only)."""
+        """``(Delta(x), dDelta/dx)`` (hybrid systems only).
+
+        Parameters
+        ----------
+        x : (n_x,) array_like
+            State.
+
+        Returns
+        -------
+        ((n_x,) array, (n_x, n_x) array)
+
+        Raises
+        ------
+        ValueError
+            For a smooth system.
+        """
         self._need_hybrid("reset")
         d, dx = self.fast["reset"](np.asarray(x, float))
         return np.atleast_1d(d), np.reshape(dx, (self.n_x, self.n_x))
 
     def output(self, x) -> tuple[np.ndarray, np.ndarray]:
-        """``(h(x), dh/dx)``: the measured output and its Jacobian."""
+        """``(h(x), dh/dx)``: the measured output and its Jacobian.
+
+        Parameters
+        ----------
+        x : (n_x,) array_like
+            State.
+
+        Returns
+        -------
+        ((n_y,) array, (n_y, n_x) array)
+
+        Raises
+        ------
+        ValueError
+            If the system has no output.
+        """
         if "output" not in self.functions:
             raise ValueError(f"system {self.name!r} has no output: give output= to hybrid_system/smooth_system")
         h, hx = self.fast["output"](np.asarray(x, float))

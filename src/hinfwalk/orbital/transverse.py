@@ -138,7 +138,17 @@ class TransverseLinearization:
         return int(self.A.shape[1])
 
     def sampled(self, name: str):
-        """``(t, values)`` of a tabulated matrix, the sampled form :mod:`hinfwalk.riccati` takes."""
+        """``(t, values)`` of a tabulated matrix, the sampled form :mod:`hinfwalk.riccati` takes.
+
+        Parameters
+        ----------
+        name : str
+            An attribute holding a table on the grid (``"A"``, ``"B"``, ``"Bw"``, ...).
+
+        Returns
+        -------
+        ((K,) array, (K, ...) array)
+        """
         return self.t, getattr(self, name)
 
     def transition(self, gain=None, *, rtol: float = 1e-10) -> np.ndarray:
@@ -149,6 +159,7 @@ class TransverseLinearization:
         gain : ndarray (K, m, N-1), optional
             State feedback :math:`\\delta u = -K x_\\perp` on the grid (none: the open loop).
         rtol : float
+            Relative tolerance of the integration.
 
         Returns
         -------
@@ -165,16 +176,50 @@ class TransverseLinearization:
         return sol.y[:, -1].reshape(m, m)
 
     def monodromy(self, gain=None, *, rtol: float = 1e-10) -> np.ndarray:
-        """:math:`F \\Psi(T, 0)`: the linearized Poincaré map of the transverse state (N-1, N-1)."""
+        """:math:`F \\Psi(T, 0)`: the linearized Poincaré map of the transverse state (N-1, N-1).
+
+        Parameters
+        ----------
+        gain : ndarray (K, m, N-1), optional
+            State feedback on the grid (none: the open loop), as for :meth:`transition`.
+        rtol : float
+            Relative tolerance of the integration.
+
+        Returns
+        -------
+        ndarray (N-1, N-1)
+        """
         return self.F @ self.transition(gain, rtol=rtol)
 
     def multipliers(self, gain=None, *, rtol: float = 1e-10) -> np.ndarray:
-        """Eigenvalues of :meth:`monodromy`, by decreasing modulus."""
+        """Eigenvalues of :meth:`monodromy`, by decreasing modulus.
+
+        Parameters
+        ----------
+        gain : ndarray (K, m, N-1), optional
+            State feedback on the grid (none: the open loop).
+        rtol : float
+            Relative tolerance of the integration.
+
+        Returns
+        -------
+        ndarray complex (N-1,)
+        """
         ev = np.linalg.eigvals(self.monodromy(gain, rtol=rtol))
         return ev[np.argsort(-np.abs(ev), kind="stable")]
 
     def save(self, path) -> Path:
-        """Write ``<path>.npz`` and ``<path>.json`` atomically; returns the ``.npz`` path."""
+        """Write ``<path>.npz`` and ``<path>.json`` atomically; returns the ``.npz`` path.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        Path
+        """
         stem = result_stem(path)
         npz = atomic_save_npz(stem.with_name(stem.name + ".npz"), **{k: getattr(self, k) for k in _ARRAYS})
         atomic_write_json(
@@ -191,7 +236,22 @@ class TransverseLinearization:
 
     @classmethod
     def load(cls, path) -> "TransverseLinearization":
-        """Read a linearization written by :meth:`save`."""
+        """Read a linearization written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        TransverseLinearization
+
+        Raises
+        ------
+        ValueError
+            If the files are not a saved linearization.
+        """
         stem = result_stem(path)
         info = json.loads(stem.with_name(stem.name + ".json").read_text())
         if info.get("format") != _FORMAT:

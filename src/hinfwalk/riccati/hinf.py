@@ -104,7 +104,17 @@ class _HinfProblem:
 
 
 def solve_periodic_riccati(A, B1, B2, C1, period, jump, gamma, eps, **kw) -> PeriodicRiccatiSolution:
-    """Periodic solution of the H-infinity control Riccati equation (16) with jump (23).
+    r"""Periodic solution of the H-infinity control Riccati equation (16) with jump (23).
+
+    Backward in time, with the jump weight W (``eps I`` by default):
+
+    .. math::
+
+        -\dot P = P A + A^T P + C_1^T C_1 + P\big[\gamma^{-2} B_1 B_1^T - B_2 B_2^T\big] P + \varepsilon I,
+        \qquad (16)
+
+        P(T^-) = J^T P(0^+) J + W, \quad W \succeq 0 \ \ (\text{so that } x^T P(T^-) x \ge (Jx)^T P(0^+) (Jx)).
+        \qquad (23)
 
     Parameters
     ----------
@@ -175,11 +185,17 @@ class _SolutionCoefficient(Coefficient):
 
 
 def solve_periodic_filter_riccati(A, B1, B2, C2, P, period, jump, gamma, eps, **kw) -> PeriodicRiccatiSolution:
-    """Periodic solution of the H-infinity filter Riccati equation (17) with jump (24).
+    r"""Periodic solution of the H-infinity filter Riccati equation (17) with jump (24).
 
-    ``dZ/dt = A_eps Z + Z A_eps^T + B1 B1^T + Z [gamma^-2 P B2 B2^T P - C2^T C2] Z + eps I``
-    forward in time, ``A_eps = A + gamma^-2 B1 B1^T P(t)``, with
-    ``Z(0+) = J Z(T-) J^T + W``.
+    Forward in time:
+
+    .. math::
+
+        \dot Z = A_\varepsilon Z + Z A_\varepsilon^T + B_1 B_1^T
+            + Z\big[\gamma^{-2} P B_2 B_2^T P - C_2^T C_2\big] Z + \varepsilon I, \quad
+        A_\varepsilon = A + \gamma^{-2} B_1 B_1^T P(t), \qquad (17)
+
+        Z(0^+) = J Z(T^-) J^T + W. \qquad (24)
 
     Parameters
     ----------

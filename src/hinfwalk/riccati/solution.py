@@ -203,7 +203,18 @@ class PeriodicRiccatiSolution:
         return self.interpolate_window(tw)
 
     def interpolate_window(self, tw) -> np.ndarray:
-        """Interpolate at times already in ``[0, period]`` (no wrapping: ``period`` gives ``T-``)."""
+        """Interpolate at times already in ``[0, period]`` (no wrapping: ``period`` gives ``T-``).
+
+        Parameters
+        ----------
+        tw : float or array_like
+            Times (s), clipped to ``[0, period]``.
+
+        Returns
+        -------
+        (n, n) or (..., n, n) array
+            Symmetrized.
+        """
         tw = np.clip(np.asarray(tw, dtype=float), 0.0, self.period)
         val = np.asarray(self._spline(tw))
         return 0.5 * (val + np.swapaxes(val, -1, -2))

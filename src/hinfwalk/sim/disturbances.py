@@ -84,15 +84,53 @@ class Disturbance(Magnitudes):
     """
 
     def generalized_force(self, model, t, q, dq):
-        """Extended generalized force (n + 2,) as a CasADi expression."""
+        """Extended generalized force (n + 2,) as a CasADi expression (default: zero).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant (its sizes and kinematics).
+        t : float or CasADi scalar
+            Time (s).
+        q, dq : CasADi (n,)
+            State (rad, rad/s).
+
+        Returns
+        -------
+        CasADi (n + 2,)
+        """
         return ca.SX.zeros(model.n_e)
 
     def measurement_offset(self, t, n: int):
-        """Deterministic offset (n,) on the measured positions, CasADi expression of t."""
+        """Deterministic offset (n,) on the measured positions, CasADi expression of t (default: zero).
+
+        Parameters
+        ----------
+        t : float or CasADi scalar
+            Time (s).
+        n : int
+            Number of measured positions.
+
+        Returns
+        -------
+        CasADi (n,)
+        """
         return ca.SX.zeros(n)
 
     def impact(self, step: int, q_plus: np.ndarray, dq_plus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Post-impact state after the disturbance (default: unchanged)."""
+        """Post-impact state after the disturbance (default: unchanged).
+
+        Parameters
+        ----------
+        step : int
+            Index of the impact (0 for the first).
+        q_plus, dq_plus : (n,) array
+            The post-impact state of the impact map (relabeled).
+
+        Returns
+        -------
+        q_plus, dq_plus : (n,) array
+        """
         return q_plus, dq_plus
 
     def structure(self) -> tuple:
@@ -105,7 +143,18 @@ class NoDisturbance(Disturbance):
 
 
 class CompositeDisturbance(Disturbance):
-    """Several disturbances at once: forces and offsets add, impact changes compose in order."""
+    """Several disturbances at once: forces and offsets add, impact changes compose in order.
+
+    Parameters
+    ----------
+    parts : sequence of Disturbance
+        The disturbances; their magnitudes are concatenated in this order.
+
+    Raises
+    ------
+    TypeError
+        If a part is not a :class:`Disturbance`.
+    """
 
     def __init__(self, parts: Sequence[Disturbance]):
         self.parts = list(parts)
@@ -114,22 +163,62 @@ class CompositeDisturbance(Disturbance):
                 raise TypeError(f"parts[{i}] must be a Disturbance, got {type(p).__name__}")
 
     def generalized_force(self, model, t, q, dq):
+        """The sum of the parts' extended generalized forces.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant (its sizes and kinematics).
+        t : float or CasADi scalar
+            Time (s).
+        q, dq : CasADi (n,)
+            State (rad, rad/s).
+
+        Returns
+        -------
+        CasADi (n + 2,)
+        """
         total = ca.SX.zeros(model.n_e)
         for p in self.parts:
             total = total + p.generalized_force(model, t, q, dq)
         return total
 
     def measurement_offset(self, t, n: int):
+        """The sum of the parts' measurement offsets.
+
+        Parameters
+        ----------
+        t : float or CasADi scalar
+            Time (s).
+        n : int
+            Number of measured positions.
+
+        Returns
+        -------
+        CasADi (n,)
+        """
         total = ca.SX.zeros(n)
         for p in self.parts:
             total = total + p.measurement_offset(t, n)
         return total
 
     def parameter_values(self) -> np.ndarray:
+        """The parts' magnitudes, concatenated in order."""
         vals = [p.parameter_values() for p in self.parts]
         return np.concatenate(vals) if vals else np.zeros(0)
 
     def symbolic(self, p) -> "Disturbance":
+        """A composite of the parts' symbolic copies, each taking its slice of ``p``.
+
+        Parameters
+        ----------
+        p : CasADi (n_parameters,)
+            The magnitudes as symbols.
+
+        Returns
+        -------
+        CompositeDisturbance
+        """
         parts, off = [], 0
         for part in self.parts:
             k = part.n_parameters
@@ -138,9 +227,23 @@ class CompositeDisturbance(Disturbance):
         return CompositeDisturbance(parts)
 
     def structure(self) -> tuple:
+        """The type and the parts' structures, in order."""
         return ("CompositeDisturbance", tuple(p.structure() for p in self.parts))
 
     def impact(self, step, q_plus, dq_plus):
+        """The parts' impact changes applied in order.
+
+        Parameters
+        ----------
+        step : int
+            Index of the impact (0 for the first).
+        q_plus, dq_plus : (n,) array
+            The post-impact state of the impact map (relabeled).
+
+        Returns
+        -------
+        q_plus, dq_plus : (n,) array
+        """
         for p in self.parts:
             q_plus, dq_plus = p.impact(step, q_plus, dq_plus)
         return q_plus, dq_plus
@@ -179,7 +282,17 @@ class RandomGeneralizedForce(Disturbance):
         self.phi = rng.uniform(0, 2 * np.pi, size=(self.n, modes))
 
     def signal(self, t):
-        """w_c(t) (n,) as a CasADi expression (or NumPy for a float t)."""
+        """w_c(t) (n,) as a CasADi expression (or NumPy for a float t).
+
+        Parameters
+        ----------
+        t : float, array or CasADi scalar
+            Time (s).
+
+        Returns
+        -------
+        (n,) array or CasADi (n,)
+        """
         lib = np if isinstance(t, (float, int, np.ndarray)) else ca
         win = lib.sin(np.pi * t / self.duration) ** 2
         rows = []
@@ -192,6 +305,21 @@ class RandomGeneralizedForce(Disturbance):
         return w * win * active
 
     def generalized_force(self, model, t, q, dq):
+        """``(w_c(t), 0, 0)``: the signal on the n coordinates, nothing on the stance foot's two.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant (its sizes and kinematics).
+        t : float or CasADi scalar
+            Time (s).
+        q, dq : CasADi (n,)
+            State (rad, rad/s).
+
+        Returns
+        -------
+        CasADi (n + 2,)
+        """
         return ca.vertcat(self.signal(t), ca.SX.zeros(2))
 
 
@@ -233,13 +361,38 @@ class ChannelSignal(Disturbance):
         self.values = v
 
     def signal(self, t):
-        """d(t) as a CasADi expression."""
+        """d(t) as a CasADi expression.
+
+        Parameters
+        ----------
+        t : CasADi scalar
+            Time (s).
+
+        Returns
+        -------
+        CasADi scalar
+        """
         table = ca.interpolant(f"channel_signal_{len(self.t)}", "linear", [self.t.tolist()], 1)
         inside = ca.if_else(ca.logic_and(t >= self.t[0], t <= self.t[-1]), 1.0, 0.0)
         tt = ca.fmin(ca.fmax(t, self.t[0]), self.t[-1])
         return table(tt, _cas(self.values)) * inside
 
     def generalized_force(self, model, t, q, dq):
+        """``g_e(q) d(t)``: the channel's extended column times the signal.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant (its sizes and kinematics).
+        t : float or CasADi scalar
+            Time (s).
+        q, dq : CasADi (n,)
+            State (rad, rad/s).
+
+        Returns
+        -------
+        CasADi (n + 2,)
+        """
         from ..model.channels import parse_channels
 
         col = parse_channels(model, [self.channel]).columns_e(model, q)
@@ -323,6 +476,15 @@ class JointFriction(Disturbance):
         """Friction generalized force w_c (n,) (N m) at joint velocities ``dq`` (rad/s).
 
         NumPy in, NumPy out; a CasADi expression for a CasADi ``dq``.
+
+        Parameters
+        ----------
+        dq : (n,) array_like or CasADi (n,)
+            Velocities (rad/s).
+
+        Returns
+        -------
+        (n,) array or CasADi (n,)
         """
         if _is_symbolic(dq):
             return self._sign * _cas(self.coefficients) * ca.tanh(dq / self.smoothing)
@@ -330,6 +492,26 @@ class JointFriction(Disturbance):
         return self._sign * self.coefficients * np.tanh(dq / self.smoothing)
 
     def generalized_force(self, model, t, q, dq):
+        """The friction torque :meth:`torque` on the n coordinates, zero on the stance foot's two.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant (its sizes and kinematics).
+        t : float or CasADi scalar
+            Time (s).
+        q, dq : CasADi (n,)
+            State (rad, rad/s).
+
+        Returns
+        -------
+        CasADi (n + 2,)
+
+        Raises
+        ------
+        ValueError
+            If the coefficients are not one per coordinate of ``model``.
+        """
         n_c = self.coefficients.shape[0] if isinstance(self.coefficients, np.ndarray) else self.coefficients.numel()
         if n_c != model.n:
             raise ValueError(
@@ -367,6 +549,21 @@ class HipForce(Disturbance):
         self.start = check_positive(start, "start", strict=False)
 
     def generalized_force(self, model, t, q, dq):
+        """``J_hip_e(q)^T f`` from ``t >= start`` on, zero before.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant (its sizes and kinematics).
+        t : float or CasADi scalar
+            Time (s).
+        q, dq : CasADi (n,)
+            State (rad, rad/s).
+
+        Returns
+        -------
+        CasADi (n + 2,)
+        """
         J = model.casadi.hip_jacobian_e(q)  # (2, n + 2)
         w = ca.mtimes(J.T, _cas(self.force))
         if _is_symbolic(t):
@@ -401,6 +598,21 @@ class HipPush(Disturbance):
         self.duration = check_positive(duration, "duration")
 
     def generalized_force(self, model, t, q, dq):
+        """``J_hip_e(q)^T impulse / duration`` during ``[start, start + duration)``, zero otherwise.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant (its sizes and kinematics).
+        t : float or CasADi scalar
+            Time (s).
+        q, dq : CasADi (n,)
+            State (rad, rad/s).
+
+        Returns
+        -------
+        CasADi (n + 2,)
+        """
         J = model.casadi.hip_jacobian_e(q)  # (2, n + 2)
         w = ca.mtimes(J.T, _cas(self.impulse) / self.duration)
         t1 = self.start + self.duration
@@ -429,6 +641,19 @@ class ImpactPerturbation(Disturbance):
         self.fraction = check_range(fraction, "fraction", -0.5, 0.5)
 
     def impact(self, step, q_plus, dq_plus):
+        """``(q+, (1 + fraction) dq+)`` at every impact.
+
+        Parameters
+        ----------
+        step : int
+            Index of the impact (0 for the first).
+        q_plus, dq_plus : (n,) array
+            The post-impact state of the impact map (relabeled).
+
+        Returns
+        -------
+        q_plus, dq_plus : (n,) array
+        """
         return np.array(q_plus, dtype=float, copy=True), (1.0 + self.fraction) * np.asarray(dq_plus, dtype=float)
 
 
@@ -476,6 +701,19 @@ class MeasurementBias(Disturbance):
         self.joints = _joints(joints)
 
     def measurement_offset(self, t, n: int):
+        """``bias`` on the chosen joints, zero on the others.
+
+        Parameters
+        ----------
+        t : float or CasADi scalar
+            Time (s).
+        n : int
+            Number of measured positions.
+
+        Returns
+        -------
+        CasADi (n,)
+        """
         tt = t if _is_symbolic(t) else ca.SX(float(t))
         return _cas(self.bias) * ca.DM(_mask(self.joints, n)) + 0 * tt
 
@@ -512,11 +750,36 @@ class MeasurementSine(Disturbance):
         self.joints = _joints(joints)
 
     def signal(self, t, n: int = 5) -> np.ndarray:
-        """w_y(t) (n,) in rad, NumPy (``t`` a float or an array of shape (N,) gives (N, n))."""
+        """w_y(t) (n,) in rad, NumPy (``t`` a float or an array of shape (N,) gives (N, n)).
+
+        Parameters
+        ----------
+        t : float or (N,) array_like
+            Time (s).
+        n : int
+            Number of measured positions.
+
+        Returns
+        -------
+        (n,) or (N, n) array
+        """
         t = np.asarray(t, dtype=float)
         return self.amplitude * np.sin(self.omega * t)[..., None] * _mask(self.joints, n)
 
     def measurement_offset(self, t, n: int):
+        """``amplitude sin(omega t)`` on the chosen joints, zero on the others.
+
+        Parameters
+        ----------
+        t : float or CasADi scalar
+            Time (s).
+        n : int
+            Number of measured positions.
+
+        Returns
+        -------
+        CasADi (n,)
+        """
         if not _is_symbolic(t):
             t = ca.SX(float(t))
         return _cas(self.amplitude) * ca.DM(_mask(self.joints, n)) * ca.sin(self.omega * t)

@@ -75,6 +75,22 @@ def integrate_fixed(f, t, x, h, n_sub: int, *, rtol: float, atol: float):
     """Integrate over ``[t, t + h]`` with ``n_sub`` equal Dormand-Prince steps.
 
     Returns the final state and the largest scaled error estimate of the substeps.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x)`` returning a CasADi expression of the shape of ``x``.
+    t, x, h : CasADi expressions
+        Start time (s), state and interval length (s).
+    n_sub : int
+        Number of substeps.
+    rtol, atol : float
+        Tolerances used to scale the error estimate.
+
+    Returns
+    -------
+    x_end : CasADi expression
+    error : CasADi scalar
     """
     dt = h / n_sub
     err = 0

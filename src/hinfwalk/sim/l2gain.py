@@ -98,8 +98,11 @@ class ClosedLoopLinearization:
     E : ndarray (N_X, 1)
         Post-impact state change per unit impact-map error.
     channels, output : list of str, str
+        The input channels and the output (:data:`OUTPUTS`).
     units : list of str
+        The channels' units.
     meta : dict
+        ``kinds`` of the channels, ``orbit_output_residual`` and what else the linearization reports.
     """
 
     t: np.ndarray
@@ -118,6 +121,7 @@ class ClosedLoopLinearization:
 
     @property
     def size(self) -> int:
+        """N_X: the closed loop's state size (plant and controller)."""
         return int(self.S.shape[0])
 
 
@@ -174,6 +178,7 @@ class L2Gain:
     nonlinear: dict | None = None
 
     def summary(self) -> dict:
+        """The scalar fields as a dict (no arrays; ``nonlinear`` if checked), as ``summary.json`` keeps them."""
         out = {
             "channel": self.channel,
             "unit": self.unit,
@@ -380,6 +385,25 @@ def gain_operator(lin: ClosedLoopLinearization, channel, steps: int) -> LinearOp
     impact values (``impact_map``: one per step), outputs ``sqrt(h_k) z_k``, so
     that Euclidean norms are the L2 norms of the discretization; ``rmatvec``
     is the exact adjoint (the backward recursion of the same matrices).
+
+    Parameters
+    ----------
+    lin : ClosedLoopLinearization
+        The closed loop.
+    channel : str or list of str
+        The input channel(s) (``impact_map`` alone).
+    steps : int
+        Horizon in steps, >= 1.
+
+    Returns
+    -------
+    scipy.sparse.linalg.LinearOperator
+
+    Raises
+    ------
+    ValueError
+        If a channel is not one of ``lin``'s, ``steps`` is not an integer >= 1, or ``impact_map`` is combined with
+        other channels.
     """
     names = [channel] if isinstance(channel, str) else list(channel)
     for nm in names:
@@ -532,10 +556,28 @@ def check_nonlinear(gain: L2Gain, controller, gait: Gait, *, amplitudes=(1.0, 0.
     channel's unit); the ratio tends to the linear gain as ``a`` -> 0.
     Only flow channels (forces, moments, torques) are checked.
 
+    Parameters
+    ----------
+    gain : L2Gain
+        The linear gain and its worst-case input.
+    controller : Controller
+        The controller (with a continuous form).
+    gait : Gait
+        The orbit (the runs start on it).
+    amplitudes : sequence of float
+        Peak amplitudes of the input (the channel's unit).
+    sample_time : float
+        Sample time (s) at which the output is read.
+
     Returns
     -------
     dict
         ``{"amplitudes": [...], "ratios": [...], "linear": gain, "status": [...]}``
+
+    Raises
+    ------
+    ValueError
+        For the impact-map or a measurement channel.
     """
     from .disturbances import ChannelSignal
     from .simulator import SimOptions, Simulator
@@ -594,6 +636,8 @@ def design_l2_gain(design, gait: Gait, inputs: np.ndarray | None = None, *, step
         w = [w_y; w_c] (e.g. one physical channel: no measurement part).
     steps : int
         Horizon in steps.
+    seed : int
+        Seed of the starting vector of the largest-singular-value iteration.
 
     Returns
     -------
@@ -703,6 +747,25 @@ def closed_loop_gains(
 
     Measurement channels are left out for a controller that measures
     velocities too (its y includes q'; the channel here perturbs positions only).
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller (with a continuous form).
+    gait : Gait
+        The orbit.
+    channels : sequence of str
+        Input channels (:data:`GAIN_CHANNELS` by default).
+    outputs : sequence of str
+        Outputs (:data:`OUTPUTS` keys; ``speed`` and ``eta`` by default).
+    steps : int
+        Horizon in steps.
+    grid : int
+        Grid points of the linearization along the period.
+    check : str, optional
+        The channel whose speed gain is checked on the nonlinear loop (:func:`check_nonlinear`); None: no check.
+    check_amplitudes : sequence of float
+        The check's peak amplitudes.
 
     Returns
     -------

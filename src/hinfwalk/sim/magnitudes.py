@@ -41,7 +41,17 @@ class Magnitudes:
         return int(self.parameter_values().size)
 
     def symbolic(self, p):
-        """A copy whose magnitudes are the entries of the CasADi vector ``p`` (``n_parameters`` long), shapes kept."""
+        """A copy whose magnitudes are the entries of the CasADi vector ``p`` (``n_parameters`` long), shapes kept.
+
+        Parameters
+        ----------
+        p : CasADi (n_parameters,)
+            The symbols, in :meth:`parameter_values` order (matrices column-major).
+
+        Returns
+        -------
+        A shallow copy of this object.
+        """
         out = copy.copy(self)
         off = 0
         for f in self.parameter_fields:

@@ -38,7 +38,11 @@ class PoincareJacobian:
     fixed_point_residual : float
         max |P(x*) - x*| (how exactly the nominal point is a fixed point).
     section : float
+        The Poincare section theta = section (rad).
     labels : list of str
+        Names of the m coordinates.
+    meta : dict
+        The controller's name and the number of map evaluations.
     """
 
     matrix: np.ndarray
@@ -51,6 +55,7 @@ class PoincareJacobian:
     meta: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
+        """Spectral radius, eigenvalue moduli, fixed-point residual and steps, as plain data (``summary.json``)."""
         return {
             "spectral_radius": self.spectral_radius,
             "eigenvalues_abs": np.abs(self.eigenvalues).tolist(),
@@ -80,6 +85,19 @@ def poincare_map(
     sim: Simulator, gait: Gait, x_perp: np.ndarray, z: np.ndarray | None = None, *, section: float = np.pi / 2
 ):
     """One application of the Poincaré map: (x_perp, z) on the section -> the next crossing.
+
+    Parameters
+    ----------
+    sim : Simulator
+        The closed loop (its section must be ``section``).
+    gait : Gait
+        The orbit (the transverse coordinates).
+    x_perp : (2 n_u + 1,) array
+        Transverse state (I, eta, eta') on the section.
+    z : (n_z,) array, optional
+        Controller state; default the controller's own.
+    section : float
+        The section theta = section (rad).
 
     Returns
     -------

@@ -50,6 +50,18 @@ class Diagnostics(np.ndarray):
     array (whose values it is, bit for bit). The names are the controller's
     ``diagnostic_names`` (``SimResult.meta["diagnostic_names"]``).
 
+    Parameters
+    ----------
+    values : (M, n_d) array_like
+        The diagnostics.
+    names : sequence of str
+        One name per column (or none).
+
+    Raises
+    ------
+    ValueError
+        If the names are not one per column.
+
     Examples
     --------
     >>> d = Diagnostics(np.zeros((3, 2)), ("qp_correction", "predicted_fy"))
@@ -239,6 +251,11 @@ class SimResult:
 
         The exact crossings located during the run are returned when the run
         recorded this section; otherwise they are interpolated between samples.
+
+        Parameters
+        ----------
+        theta_section : float
+            The section (rad).
 
         Returns
         -------
@@ -459,6 +476,11 @@ class SimResult:
         :class:`matplotlib.figure.Figure` on an Agg canvas, no pyplot).
         Saved as PNG (atomically) if ``path`` is given.
 
+        Parameters
+        ----------
+        path : str or Path, optional
+            Where to save the PNG; None: not saved.
+
         Returns
         -------
         matplotlib.figure.Figure
@@ -573,7 +595,18 @@ class SimResult:
         return fig
 
     def save(self, path: str | Path) -> tuple[Path, Path]:
-        """Write ``<path>.npz`` (arrays) and ``<path>.json`` (status, meta), each atomically."""
+        """Write ``<path>.npz`` (arrays) and ``<path>.json`` (status, meta), each atomically.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        (Path, Path)
+            The two files.
+        """
         stem = result_stem(path)
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
         npz = atomic_save_npz(stem.with_suffix(".npz"), **arrays)
@@ -591,7 +624,17 @@ class SimResult:
 
     @classmethod
     def load(cls, path: str | Path) -> "SimResult":
-        """Read a result written by :meth:`save`."""
+        """Read a result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        SimResult
+        """
         stem = result_stem(path)
         with np.load(stem.with_suffix(".npz")) as data:
             arrays = {name: data[name] for name in _ARRAYS if name in data}

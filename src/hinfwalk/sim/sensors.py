@@ -54,7 +54,17 @@ class Sensor(Magnitudes, ABC):
     function_name: str = "sensor"
 
     def bind(self, model) -> "Sensor":
-        """Take the model's sizes (the simulator calls this); returns self."""
+        """Take the model's sizes (the simulator calls this); returns self.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant.
+
+        Returns
+        -------
+        Sensor
+        """
         self.model = model
         return self
 
@@ -65,10 +75,46 @@ class Sensor(Magnitudes, ABC):
         The simulator calls this with symbols, and with a copy of the sensor
         whose magnitudes are symbols too (:meth:`symbolic`), to build its
         compiled sample.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant.
+        t : CasADi scalar
+            Sample time (s).
+        x : CasADi (2n,)
+            Plant state (q, dq).
+        torque_prev : CasADi (n_u,)
+            Torque held during the last sample (N m).
+        s : CasADi (n_state,)
+            The sensor's state.
+        noise : CasADi (n_noise,)
+            Standard-normal draws of this sample.
+        impact : CasADi scalar
+            Contact flag (1 at the first sample after an impact).
+        offset : CasADi (2n,)
+            Deterministic measurement disturbance w_y and its rate dw_y/dt.
+
+        Returns
+        -------
+        y : CasADi (n_y,)
+            The measurement.
+        s_next : CasADi (n_state,)
+            The sensor's state at the next sample.
         """
 
     def casadi_function(self, model) -> ca.Function:
-        """``(t, x, torque_prev, s, noise, impact, offset) -> (y, s_next)`` with the sensor's magnitudes as numbers."""
+        """``(t, x, torque_prev, s, noise, impact, offset) -> (y, s_next)`` with the sensor's magnitudes as numbers.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant (the sensor is bound to it).
+
+        Returns
+        -------
+        casadi.Function
+        """
         self.bind(model)
         inputs = _inputs(model, self.n_state, self.n_noise)
         y, s_next = self.expressions(model, *inputs)
@@ -80,6 +126,15 @@ class Sensor(Magnitudes, ABC):
         A sensor holding the simulator's own disturbance (``shared_disturbance``,
         e.g. the IMU's model of the accelerations) depends only on its
         structure; any other disturbance it holds is compiled in, values and all.
+
+        Parameters
+        ----------
+        shared_disturbance : Disturbance, optional
+            The simulator's disturbance.
+
+        Returns
+        -------
+        tuple
         """
         items = self._structure_items(skip=("model", "disturbance"))
         dist = getattr(self, "disturbance", None)
@@ -92,7 +147,19 @@ class Sensor(Magnitudes, ABC):
         return (type(self).__name__, tuple(items), d)
 
     def initial_state(self, model, q0: np.ndarray, dq0: np.ndarray) -> np.ndarray:
-        """Sensor state at t = 0."""
+        """Sensor state at t = 0 (default: zeros).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant.
+        q0, dq0 : (n,) array
+            The plant's initial state (rad, rad/s).
+
+        Returns
+        -------
+        (n_state,) array
+        """
         return np.zeros(self.n_state)
 
     def on_impact(
@@ -110,6 +177,21 @@ class Sensor(Magnitudes, ABC):
         t_k + h > t_impact. ``dt_after`` (s), if the caller knows it, is
         t_k + h - t_impact, which lets a sensor bring ``s`` back to the
         impact instant before changing it (optional; None if unknown).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant.
+        s : (n_state,) array
+            The sensor state (above).
+        x_minus, x_plus : (2n,) array
+            Plant states just before and just after the impact.
+        dt_after : float, optional
+            Time (s) from the impact to the next sample.
+
+        Returns
+        -------
+        (n_state,) array
         """
         return s
 
@@ -144,6 +226,8 @@ class JointSensor(Sensor):
         Standard deviation (rad) of white noise on each position.
     velocity_noise : float
         Standard deviation (rad/s) of white noise on each velocity.
+    model : HybridBipedModel, optional
+        The plant (its size); default: given later by :meth:`bind`.
     """
 
     parameter_fields = ("position_noise", "velocity_noise")
@@ -158,11 +242,13 @@ class JointSensor(Sensor):
 
     @property
     def n_y(self) -> int:
+        """n, or 2n with velocities."""
         n = self._n()
         return 2 * n if self.measures_velocities else n
 
     @property
     def n_noise(self) -> int:
+        """One draw per measured entry if there is noise, else 0."""
         return self.n_y if self.noisy else 0
 
     def _n(self) -> int:
@@ -173,6 +259,34 @@ class JointSensor(Sensor):
         return self.model.n
 
     def expressions(self, model, t, x, tau, s, noise, impact, offset) -> tuple:
+        """``y = q + w_y (+ noise)`` and, with velocities, ``dq + dw_y/dt (+ noise)``; no sensor state.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant.
+        t : CasADi scalar
+            Sample time (s).
+        x : CasADi (2n,)
+            Plant state (q, dq).
+        tau : CasADi (n_u,)
+            Torque held during the last sample (N m).
+        s : CasADi (n_state,)
+            The sensor's state.
+        noise : CasADi (n_noise,)
+            Standard-normal draws of this sample.
+        impact : CasADi scalar
+            Contact flag (1 at the first sample after an impact).
+        offset : CasADi (2n,)
+            Deterministic measurement disturbance w_y and its rate dw_y/dt.
+
+        Returns
+        -------
+        y : CasADi (n_y,)
+            The measurement.
+        s_next : CasADi (n_state,)
+            The sensor's state at the next sample.
+        """
         self.bind(model)
         n = model.n
         q, dq = x[:n], x[n:]
@@ -377,13 +491,31 @@ class IMUSensor(Sensor):
 
     @property
     def n_y(self) -> int:
+        """n: the positions, q1 from the IMU.
+
+        Raises
+        ------
+        ValueError
+            Before the sensor is bound to a model.
+        """
         if self.model is None:
             raise ValueError("IMUSensor does not know its robot yet: call bind(model) (a Simulator does) first")
         return self.model.n
 
     # -- helpers ------------------------------------------------------------------------
     def check_sample_time(self, h: float) -> None:
-        """Raise ValueError unless the simulator's sample time ``h`` (s) equals :attr:`sample_time`."""
+        """Raise ValueError unless the simulator's sample time ``h`` (s) equals :attr:`sample_time`.
+
+        Parameters
+        ----------
+        h : float
+            The simulator's sample time (s).
+
+        Raises
+        ------
+        ValueError
+            If ``h`` is not positive or differs from :attr:`sample_time`.
+        """
         h = check_positive(h, "h")
         if not math.isclose(h, self.sample_time, rel_tol=1e-9, abs_tol=0.0):
             raise ValueError(
@@ -399,14 +531,40 @@ class IMUSensor(Sensor):
         return entry[1]
 
     def hip_state(self, model, q, dq) -> tuple[np.ndarray, np.ndarray]:
-        """True hip position (m) and velocity (m/s) relative to the stance foot, each (2,)."""
+        """True hip position (m) and velocity (m/s) relative to the stance foot, each (2,).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant.
+        q, dq : (n,) array_like
+            State (rad, rad/s).
+
+        Returns
+        -------
+        p, v : (2,) array
+        """
         q = as_vector(q, "q", model.n)
         dq = as_vector(dq, "dq", model.n)
         p, v, _ = self._kinematics(model)(q, dq, np.zeros(model.n))
         return np.asarray(p, dtype=float).ravel(), np.asarray(v, dtype=float).ravel()
 
     def estimate_unactuated(self, model, s, q) -> float:
-        """The unactuated angle (rad) reconstructed from a sensor state ``s`` and the encoders of ``q``."""
+        """The unactuated angle (rad) reconstructed from a sensor state ``s`` and the encoders of ``q``.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant.
+        s : (4,) array_like
+            Sensor state (the hip position first).
+        q : (n,) array_like
+            Configuration (the actuated entries are used).
+
+        Returns
+        -------
+        float
+        """
         s = np.asarray(s, dtype=float).ravel()
         key = ("qu", id(model))
         fn = self._kin.get(key)
@@ -424,6 +582,17 @@ class IMUSensor(Sensor):
         the half-sample velocity v_{-1/2} = v(0) - (h/2) a(0), a(0) the hip
         acceleration under zero torque (the simulator holds no torque before
         its first sample) and ``disturbance`` at t = 0.
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant.
+        q0, dq0 : (n,) array_like
+            The plant's initial state (rad, rad/s).
+
+        Returns
+        -------
+        (4,) array
         """
         n = model.n
         q0 = as_vector(q0, "q0", n)
@@ -439,6 +608,34 @@ class IMUSensor(Sensor):
         return np.concatenate([p, v])
 
     def expressions(self, model, t, x, tau, s, noise, impact, offset) -> tuple:
+        """The measurement with q1 reconstructed from the hip and the integrators one sample forward (steps 1-5).
+
+        Parameters
+        ----------
+        model : HybridBipedModel
+            The plant.
+        t : CasADi scalar
+            Sample time (s).
+        x : CasADi (2n,)
+            Plant state (q, dq).
+        tau : CasADi (n_u,)
+            Torque held during the last sample (N m).
+        s : CasADi (n_state,)
+            The sensor's state.
+        noise : CasADi (n_noise,)
+            Standard-normal draws of this sample.
+        impact : CasADi scalar
+            Contact flag (1 at the first sample after an impact).
+        offset : CasADi (2n,)
+            Deterministic measurement disturbance w_y and its rate dw_y/dt.
+
+        Returns
+        -------
+        y : CasADi (n_y,)
+            The measurement.
+        s_next : CasADi (n_state,)
+            The sensor's state at the next sample.
+        """
         self.bind(model)
         n, u = model.n, model.unactuated
         q, dq = x[:n], x[n:]

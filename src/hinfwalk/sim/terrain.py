@@ -23,7 +23,18 @@ class Terrain:
     """Flat ground by default; subclasses give a slope per step."""
 
     def slope(self, step: int) -> float:
-        """Virtual slope (rad) ahead of the stance foot during step ``step`` (0-based)."""
+        """Virtual slope (rad) ahead of the stance foot during step ``step`` (0-based).
+
+        Parameters
+        ----------
+        step : int
+            Step index (0 before the first impact).
+
+        Returns
+        -------
+        float
+            0 for flat ground.
+        """
         return 0.0
 
 
@@ -47,6 +58,17 @@ class SlopeSequence(Terrain):
         self.repeat = bool(repeat)
 
     def slope(self, step: int) -> float:
+        """The step's slope from the list (in rad), 0 past its end unless ``repeat``.
+
+        Parameters
+        ----------
+        step : int
+            Step index (0 before the first impact).
+
+        Returns
+        -------
+        float
+        """
         if not self.slopes_deg:
             return 0.0
         if self.repeat:

@@ -43,7 +43,24 @@ class TransverseCoordinates:
 
     # -- NumPy --------------------------------------------------------------------------
     def to_transverse(self, q, dq) -> np.ndarray:
-        """x_perp (2n-1,) (or (N, 2n-1)) of states (q, dq) ((n,) or (N, n))."""
+        r"""x_perp (2n-1,) (or (N, 2n-1)) of states (q, dq) ((n,) or (N, n)).
+
+        The transverse coordinates (48), with the outputs (63) and the speed error of SPEC section 3.3:
+
+        .. math::
+
+            x_\perp = [I, \eta^T, \dot\eta^T]^T, \quad \eta = q_a - \phi_a(\theta), \quad
+            I = \dot\theta^2 - \dot\theta_\star(\theta)^2.
+
+        Parameters
+        ----------
+        q, dq : (n,) or (N, n) array_like
+            States (rad, rad/s).
+
+        Returns
+        -------
+        (2n-1,) or (N, 2n-1) array
+        """
         n = self.n
         q = as_array(q, "q", (n,), allow_batch=True)
         dq = as_array(dq, "dq", (n,), allow_batch=True)
@@ -62,6 +79,22 @@ class TransverseCoordinates:
         """The state (q, dq) at phase ``theta`` with transverse coordinates ``x_perp`` (2n-1,).
 
         theta' is taken negative (walking forward): theta' = -sqrt(theta'*^2 + I).
+
+        Parameters
+        ----------
+        theta : float
+            Phase (rad).
+        x_perp : (2n-1,) array_like
+            Transverse coordinates.
+
+        Returns
+        -------
+        q, dq : (n,) array
+
+        Raises
+        ------
+        ValueError
+            If I < -theta'*^2 (no real theta').
         """
         nu = self.n_u
         x = as_array(x_perp, "x_perp", (self.size,))
@@ -82,7 +115,17 @@ class TransverseCoordinates:
 
     # -- CasADi -----------------------------------------------------------------------------
     def constraint_exprs(self, theta):
-        """phi, phi', phi'' at the symbolic phase ``theta`` (n_u, each)."""
+        """phi, phi', phi'' at the symbolic phase ``theta`` (n_u, each).
+
+        Parameters
+        ----------
+        theta : CasADi scalar
+            Phase (rad).
+
+        Returns
+        -------
+        phi, dphi, ddphi : CasADi (n_u,)
+        """
         g = self.gait
         span = g.theta_minus - g.theta_plus
         s = (theta - g.theta_plus) / span
@@ -91,7 +134,21 @@ class TransverseCoordinates:
         return b, bs / span, bss / span**2
 
     def state_exprs(self, theta, zeta_star, x_perp):
-        """(q, dq) as CasADi expressions of theta, the value zeta*(theta) and x_perp."""
+        """(q, dq) as CasADi expressions of theta, the value zeta*(theta) and x_perp.
+
+        Parameters
+        ----------
+        theta : CasADi scalar
+            Phase (rad).
+        zeta_star : CasADi scalar
+            zeta*(theta) = theta'*^2 / 2.
+        x_perp : CasADi (2n-1,)
+            Transverse coordinates.
+
+        Returns
+        -------
+        q, dq : CasADi (n,)
+        """
         nu = self.n_u
         phi, dphi, _ = self.constraint_exprs(theta)
         I, eta, deta = x_perp[0], x_perp[1 : 1 + nu], x_perp[1 + nu : 1 + 2 * nu]
@@ -103,7 +160,19 @@ class TransverseCoordinates:
         return q, dq
 
     def transverse_exprs(self, q, dq, zeta_star_of_theta):
-        """x_perp of symbolic (q, dq); ``zeta_star_of_theta`` maps a theta expression to zeta*(theta)."""
+        """x_perp of symbolic (q, dq); ``zeta_star_of_theta`` maps a theta expression to zeta*(theta).
+
+        Parameters
+        ----------
+        q, dq : CasADi (n,)
+            State.
+        zeta_star_of_theta : callable
+            theta expression -> zeta*(theta) expression (an interpolant, or a local model).
+
+        Returns
+        -------
+        CasADi (2n-1,)
+        """
         theta = phase_of(self.model, q)
         dtheta = phase_of(self.model, dq)
         phi, dphi, _ = self.constraint_exprs(theta)

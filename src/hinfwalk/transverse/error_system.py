@@ -55,12 +55,17 @@ class ErrorLinearization:
     B1 : ndarray (N, 2n, 2n)
         w = [w_y; w_c]: the first n columns are zero (w_y enters y only).
     B2 : ndarray (N, 2n, n_u)
-    C1 : ndarray (2 n_u, 2n), D12 : ndarray (2 n_u, n_u)
-    C2 : ndarray (n, 2n), D21 : ndarray (n, 2n)
+    C1 : ndarray (2 n_u, 2n)
+    D12 : ndarray (2 n_u, n_u)
+    C2 : ndarray (n, 2n)
+    D21 : ndarray (n, 2n)
+        The output matrices (:func:`error_output_matrices`).
     jump : ndarray (2n, 2n)
         d mu at the nominal pre-impact state: x+ = jump x- (84).
     period : float
     rho3 : float
+    meta : dict
+        ``n`` (the grid size) and ``orbit_residual`` (how exactly the nominal motion solves (76) at x = 0).
     """
 
     t: np.ndarray
@@ -80,17 +85,46 @@ class ErrorLinearization:
     meta: dict = field(default_factory=dict)
 
     def sampled(self, name: str):
+        """``(t, values)`` of a time-varying matrix, the sampled form the Riccati solver takes.
+
+        Parameters
+        ----------
+        name : str
+            ``"A"``, ``"B1"`` or ``"B2"``.
+
+        Returns
+        -------
+        ((N,) array, (N, ...) array)
+        """
         return self.t, getattr(self, name)
 
     _ARRAYS = ("t", "theta", "x_star", "ddq_star", "A", "B1", "B2", "C1", "D12", "C2", "D21", "jump")
 
     def save(self, path: str | Path):
+        """Write ``<path>.npz`` (the arrays) and ``<path>.json`` (period, rho3, meta), atomically.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+        """
         stem = result_stem(path)
         atomic_save_npz(stem.with_suffix(".npz"), **{k: getattr(self, k) for k in self._ARRAYS})
         atomic_write_json(stem.with_suffix(".json"), {"period": self.period, "rho3": self.rho3, "meta": self.meta})
 
     @classmethod
     def load(cls, path: str | Path) -> "ErrorLinearization":
+        """Read a linearization written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        ErrorLinearization
+        """
         stem = result_stem(path)
         info = json.loads(stem.with_suffix(".json").read_text())
         with np.load(stem.with_suffix(".npz")) as d:
@@ -99,7 +133,27 @@ class ErrorLinearization:
 
 
 def error_output_matrices(rho3: float, n: int = 5, actuated=(1, 2, 3, 4)):
-    """C1 (2 n_u x 2n), D12 (2 n_u x n_u), C2 (n x 2n), D21 (n x 2n) of (77), (78), (81)-(83)."""
+    r"""C1 (2 n_u x 2n), D12 (2 n_u x n_u), C2 (n x 2n), D21 (n x 2n) of (77), (78), (81)-(83).
+
+    .. math::
+
+        z = C_1 x + D_{12} u = \begin{bmatrix} u \\ \rho_3 (q_a - q_{a\star}) \end{bmatrix}, \qquad (77)
+
+        y = C_2 x + D_{21} w = x_1 + w_y, \quad w = [w_y; w_c]. \qquad (78)
+
+    Parameters
+    ----------
+    rho3 : float
+        Weight on the actuated position errors.
+    n : int
+        Number of generalized coordinates.
+    actuated : sequence of int
+        Indices of the actuated coordinates.
+
+    Returns
+    -------
+    C1, D12, C2, D21 : array
+    """
     act = list(actuated)
     nu = len(act)
     C1 = np.zeros((2 * nu, 2 * n))
@@ -112,7 +166,22 @@ def error_output_matrices(rho3: float, n: int = 5, actuated=(1, 2, 3, 4)):
 
 
 def nominal_state_table(model: HybridBipedModel, gait: Gait, t: np.ndarray):
-    """Nominal (q*, dq*, ddq*, theta*) at the times t since the impact (exact on the zero dynamics)."""
+    """Nominal (q*, dq*, ddq*, theta*) at the times t since the impact (exact on the zero dynamics).
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot.
+    gait : Gait
+        The orbit.
+    t : (N,) array
+        Times since the impact (s).
+
+    Returns
+    -------
+    q, dq, ddq : (N, n) array
+    theta : (N,) array
+    """
     orb = gait.orbit()
     theta = orb.theta_at(t)
     zeta = orb.zeta_at(theta)
@@ -128,14 +197,35 @@ def nominal_state_table(model: HybridBipedModel, gait: Gait, t: np.ndarray):
 def linearize_error_system(
     model: HybridBipedModel, gait: Gait, rho3: float = 100.0, n: int = 1000
 ) -> ErrorLinearization:
-    """Linearize (76) at x = 0 along the nominal motion (79)-(85).
+    r"""Linearize (76) at x = 0 along the nominal motion (79)-(85).
+
+    The error dynamics of x = (q - q*, dq - dq*):
+
+    .. math::
+
+        \dot x_1 = x_2, \qquad
+        \dot x_2 = D(x_1 + q_\star)^{-1} \big[D(q_\star)\ddot q_\star + H(q_\star, \dot q_\star)
+            - H(x_1 + q_\star, x_2 + \dot q_\star) + B u + w_c\big] - \ddot q_\star. \qquad (76)
 
     Parameters
     ----------
+    model : HybridBipedModel
+        The controller's model of the robot.
+    gait : Gait
+        The orbit.
     rho3 : float
         Weight on the actuated position errors in (77); §5.4 uses 100.
     n : int
-        Grid points over the period.
+        Grid points over the period, >= 10.
+
+    Returns
+    -------
+    ErrorLinearization
+
+    Raises
+    ------
+    ValueError
+        If ``rho3`` is not positive or ``n`` is not an integer >= 10.
     """
     rho3 = check_positive(rho3, "rho3")
     if int(n) != n or n < 10:
@@ -195,15 +285,31 @@ def linearize_error_system(
 
 
 def zero_dynamics_projection(gait: Gait, theta: float, dtheta: float) -> np.ndarray:
-    """Linearization (2n x 2n) of (q, dq) -> (q*(theta), q*'(theta) theta') at the orbit's state of phase ``theta``.
+    r"""Linearization (2n x 2n) of (q, dq) -> (q*(theta), q*'(theta) theta') at the orbit's state of phase ``theta``.
 
     theta = c q, theta' = c dq with c = ``model.phase_row``: the state moved
     onto the zero-dynamics surface at equal phase and phase rate, which is
     what an impact-aware reference does to the error right after an impact:
 
-        Pi = [[n c^T, 0], [n' theta' c^T, n c^T]],   n = dq*/dtheta, n' = d^2q*/dtheta^2 at theta.
+    .. math::
+
+        \Pi = \begin{bmatrix} n c^T & 0 \\ n' \dot\theta\, c^T & n c^T \end{bmatrix}, \qquad
+        n = \frac{dq_\star}{d\theta}, \quad n' = \frac{d^2 q_\star}{d\theta^2} \text{ at } \theta.
 
     (c . n = 1, so Pi is a projection.)
+
+    Parameters
+    ----------
+    gait : Gait
+        The orbit.
+    theta : float
+        Phase (rad).
+    dtheta : float
+        Phase rate theta' (rad/s).
+
+    Returns
+    -------
+    (2n, 2n) array
     """
     c = np.asarray(gait.model.phase_row, dtype=float)
     nq = len(c)
@@ -225,6 +331,13 @@ def blended_error_jump(err: ErrorLinearization, gait: Gait) -> np.ndarray:
     nominal post-impact state. The estimation error still jumps through J
     (the observer is reset through the impact map), so only the control
     equation (16) takes Pi J.
+
+    Parameters
+    ----------
+    err : ErrorLinearization
+        The error system (its impact Jacobian J).
+    gait : Gait
+        The orbit (its post-impact state).
 
     Returns
     -------

@@ -76,6 +76,7 @@ class TransverseLinearization:
         Input matrix of v (the desired eta'').
     C1 : ndarray (n_u + m, m)
     D12 : ndarray (n_u + m, n_u)
+        The controlled output (73) (:func:`output_matrices`).
     F : ndarray (m, m)
         Impact jump x_perp+ = F x_perp- (51).
     period : float
@@ -105,11 +106,31 @@ class TransverseLinearization:
         return int(self.A.shape[1])
 
     def sampled(self, name: str):
-        """``(t, values)`` pair of a time-varying matrix, the sampled form the Riccati solver takes."""
+        """``(t, values)`` pair of a time-varying matrix, the sampled form the Riccati solver takes.
+
+        Parameters
+        ----------
+        name : str
+            ``"A"``, ``"B1"`` or ``"B2"``.
+
+        Returns
+        -------
+        ((N,) array, (N, ...) array)
+        """
         return self.t, getattr(self, name)
 
     def save(self, path: str | Path) -> tuple[Path, Path]:
-        """Write ``<path>.npz`` and ``<path>.json``."""
+        """Write ``<path>.npz`` and ``<path>.json``.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        (Path, Path)
+        """
         stem = result_stem(path)
         npz = atomic_save_npz(
             stem.with_suffix(".npz"),
@@ -130,6 +151,17 @@ class TransverseLinearization:
 
     @classmethod
     def load(cls, path: str | Path) -> "TransverseLinearization":
+        """Read a linearization written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        TransverseLinearization
+        """
         stem = result_stem(path)
         info = json.loads(stem.with_suffix(".json").read_text())
         with np.load(stem.with_suffix(".npz")) as d:
@@ -138,7 +170,24 @@ class TransverseLinearization:
 
 
 def output_matrices(rho, n_u: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """C1 (n_u + m, m) and D12 (n_u + m, n_u) of the controlled output (73), m = 2 n_u + 1."""
+    r"""C1 (n_u + m, m) and D12 (n_u + m, n_u) of the controlled output (73), m = 2 n_u + 1.
+
+    .. math::
+
+        z = C_1 x_\perp + D_{12} v
+          = \begin{bmatrix} v \\ \rho_0 I \\ \rho_1 \eta \\ \rho_2 \dot\eta \end{bmatrix}. \qquad (73)
+
+    Parameters
+    ----------
+    rho : (float, float, float)
+        (rho0, rho1, rho2).
+    n_u : int
+        Number of actuated joints.
+
+    Returns
+    -------
+    C1, D12 : array
+    """
     rho0, rho1, rho2 = rho
     m = 2 * n_u + 1
     C1 = np.zeros((n_u + m, m))
@@ -149,10 +198,30 @@ def output_matrices(rho, n_u: int = 4) -> tuple[np.ndarray, np.ndarray]:
 
 
 def transverse_dynamics(model: HybridBipedModel, gait: Gait) -> ca.Function:
-    """CasADi function ``(theta, zeta*, zeta*', x_perp, v, w) -> dx_perp/dt`` (exact, nonlinear).
+    r"""CasADi function ``(theta, zeta*, zeta*', x_perp, v, w) -> dx_perp/dt`` (exact, nonlinear).
 
     ``zeta*`` and ``zeta*'`` are the values of zeta*(theta) and d zeta*/d theta
     at ``theta`` (the Jacobians are taken at fixed theta, so only values are needed).
+
+    The transverse dynamics (50) under the input-output linearization of (64), exactly:
+
+    .. math::
+
+        \dot x_\perp = f(x_\perp, t) + g_1(x_\perp, t)\, w + g_2(x_\perp, t)\, v, \qquad (50)
+
+        \dot I = 2\dot\theta\big(\ddot\theta - \zeta_\star'(\theta)\big), \quad
+        \frac{d\eta}{dt} = \dot\eta, \quad \ddot\eta = J \ddot q - \phi_a''(\theta)\,\dot\theta^2.
+
+    Parameters
+    ----------
+    model : HybridBipedModel
+        The robot.
+    gait : Gait
+        The orbit.
+
+    Returns
+    -------
+    casadi.Function
     """
     tc = TransverseCoordinates(gait)
     nu, m = model.n_u, tc.size
@@ -310,15 +379,32 @@ def _zeta_local(orb, theta0: float):
 
 
 def impact_jump(model: HybridBipedModel, gait: Gait, method: str = "ad") -> np.ndarray:
-    """Jacobian F (m x m, m = 2 n_u + 1) of the impact map in transverse coordinates (51)-(54), (72).
+    r"""Jacobian F (m x m, m = 2 n_u + 1) of the impact map in transverse coordinates (51)-(54), (72).
+
+    .. math::
+
+        x_\perp^+ = F x_\perp^-, \qquad F = P^+_{n(0)}\, d\mu(q, \dot q)\, P^-_{n(T_s)}. \qquad (72)
 
     Parameters
     ----------
+    model : HybridBipedModel
+        The robot (its impact map).
+    gait : Gait
+        The orbit.
     method : {"ad", "projection"}
         ``"ad"``: automatic differentiation of the composite map "x_perp- ->
         state on the guard (theta found by a Newton root finder) -> impact ->
         x_perp+". ``"projection"``: F = P+ dmu P- with the projections (53),
         (54), n(t) = [dq*; ddq*] the orbit's tangent and m the guard's normal.
+
+    Returns
+    -------
+    (m, m) array
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is neither ``"ad"`` nor ``"projection"``.
     """
     if method not in ("ad", "projection"):
         raise ValueError(f"method must be 'ad' or 'projection'; got {method!r}")

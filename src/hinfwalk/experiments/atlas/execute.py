@@ -285,6 +285,21 @@ class _Callback(_Reporter):
 def make_reporter(progress) -> _Reporter:
     """``"auto"`` (a bar on a terminal, lines otherwise), ``"bar"``, ``"lines"``, ``None``/``"none"``,
     or a callable(event dict).
+
+    Parameters
+    ----------
+    progress : str, None, False or callable
+        One of the above (``False`` is ``"none"``).
+
+    Returns
+    -------
+    _Reporter
+        The progress reporter of a sweep.
+
+    Raises
+    ------
+    ValueError
+        If ``progress`` is none of the above.
     """
     if callable(progress):
         return _Callback(progress)
@@ -365,12 +380,27 @@ class Driver:
 
     # -- requests ------------------------------------------------------------------------------
     def want(self, case: Case, cb: Callable[[Case, dict], None]) -> None:
-        """Ask for one case (``cb(case, outcome)`` when its outcome is known)."""
+        """Ask for one case (``cb(case, outcome)`` when its outcome is known).
+
+        Parameters
+        ----------
+        case : Case
+            The case to run (or to take from the store, or from a run of the same scenario).
+        cb : callable
+            ``cb(case, outcome)``, called once the outcome (a dict) is known.
+        """
         self.want_many([(case, cb)])
 
     def want_many(self, items: list[tuple[Case, Callable[[Case, dict], None]]]) -> None:
         """Ask for several cases; those neither known nor in flight go to the workers together
         (tasks of <= batch_size cases).
+
+        A case whose design's baseline has not finished yet is held until it has.
+
+        Parameters
+        ----------
+        items : list of (Case, callable)
+            The cases and their callbacks (as for :meth:`want`).
         """
         new: dict[str, list] = {}  # digest -> its requests, in order (the same scenario twice is one run)
         held: dict[str, list] = defaultdict(list)
@@ -524,7 +554,13 @@ class Driver:
         self.ready.extend(ready)
 
     def run(self, desc: str) -> None:
-        """Run every case of the plan (blocking)."""
+        """Run every case of the plan (blocking).
+
+        Parameters
+        ----------
+        desc : str
+            What the progress reporter shows.
+        """
         self.rep.start(desc, self.plan.n_cases_upper())
         for case in self.plan.baselines.values():
             self.want(case, lambda c, o: None)

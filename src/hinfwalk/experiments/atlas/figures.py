@@ -81,7 +81,19 @@ def _short(reason: str, n: int = 48) -> str:
 
 
 def family_chart(rows: list[dict], path: str | Path | None = None) -> Figure:
-    """Survived magnitude per design for one family (rows of max_magnitude with the same family)."""
+    """Survived magnitude per design for one family (rows of max_magnitude with the same family).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of the ``max_magnitude`` table, one per design, all of one family.
+    path : str or Path, optional
+        Where to save the figure; None: not saved.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     r0 = rows[0]
     fig = _fig(7.5, max(2.2, 1.1 + 0.55 * len(rows)))
     ax = fig.add_subplot()
@@ -99,7 +111,19 @@ def family_chart(rows: list[dict], path: str | Path | None = None) -> Figure:
 
 
 def overview_chart(by_family: dict[str, list[dict]], path: str | Path | None = None) -> Figure:
-    """Every family's chart as one panel of a grid."""
+    """Every family's chart as one panel of a grid.
+
+    Parameters
+    ----------
+    by_family : dict of str to list of dict
+        Family -> its ``max_magnitude`` rows (as for :func:`family_chart`).
+    path : str or Path, optional
+        Where to save the figure; None: not saved.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     n = len(by_family)
     cols = 2 if n > 1 else 1
     nrows = math.ceil(n / cols)
@@ -127,6 +151,23 @@ def grid_heatmap(
 ) -> Figure:
     """A 2-D design sweep: cell (y, x) = survived magnitude of one family ("falls": not even undisturbed; "no design":
     the synthesis failed).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of the ``max_magnitude`` table of the grid's designs (``grid_x``, ``grid_y`` as strings).
+    x_values, y_values : list
+        The grid's axis values.
+    x_label, y_label : str
+        Axis labels.
+    title : str
+        The figure's title.
+    path : str or Path, optional
+        Where to save the figure; None: not saved.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     xs = [str(v) for v in x_values]
     ys = [str(v) for v in y_values]
@@ -189,6 +230,25 @@ def basin_image(
     """Steps survived over a 2-D grid of initial conditions, one panel per design.
 
     ``points[design]`` holds dicts with ``x``, ``y`` (the axis values) and ``steps``.
+
+    Parameters
+    ----------
+    points : dict of str to list of dict
+        Design -> its basin points.
+    x_values, y_values : list
+        The grid's axis values (points off the grid are not drawn).
+    x_label, y_label : str
+        Axis labels.
+    steps : int
+        Steps of a run (the colour scale's top).
+    title : str
+        The figure's title.
+    path : str or Path, optional
+        Where to save the figure (:func:`hinfwalk.experiments.figures.save_figure`); None: not saved.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     n = len(points)
     fig = _fig(max(5.0, 0.8 + 2.6 * n), 1.8 + 0.32 * len(y_values))

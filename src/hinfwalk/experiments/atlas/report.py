@@ -16,7 +16,17 @@ def _g(v, digits: int = 4) -> str:
 
 
 def format_magnitude(r: dict) -> str:
-    """``'>= 16 deg'``, ``'4.75 deg'``, ``'falls'``, ``'n/a'`` for one max_magnitude row."""
+    """``'>= 16 deg'``, ``'4.75 deg'``, ``'falls'``, ``'n/a'`` for one max_magnitude row.
+
+    Parameters
+    ----------
+    r : dict
+        A row of the ``max_magnitude`` table.
+
+    Returns
+    -------
+    str
+    """
     u = f" {r['unit']}" if r["unit"] else ""
     if r["evaluations"] == 0:
         return "n/a"
@@ -50,7 +60,17 @@ def _claim(r: dict) -> str:
 
 
 def summary_rows(rows: list[dict]) -> list[dict]:
-    """Rows of the summary table (strings), main designs first, then grid points."""
+    """Rows of the summary table (strings), main designs first, then grid points.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of the ``max_magnitude`` table.
+
+    Returns
+    -------
+    list of dict of str to str
+    """
     out = []
     for r in sorted(
         rows,
@@ -78,7 +98,21 @@ _COMPACT = ("design", "family", "survived", "fails at", "fall reason", "paper")
 
 
 def rich_table(rows: list[dict], title: str = "robustness atlas", width: int | None = None):
-    """A Rich table of :func:`summary_rows`; on a console narrower than 150 columns, without the probe columns."""
+    """A Rich table of :func:`summary_rows`; on a console narrower than 150 columns, without the probe columns.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of the ``max_magnitude`` table.
+    title : str
+        The table's title.
+    width : int, optional
+        The console's width (columns); None: every column, nothing shortened.
+
+    Returns
+    -------
+    rich.table.Table
+    """
     from rich.table import Table
     from rich.text import Text
 
@@ -113,6 +147,19 @@ def plain_lines(rows: list[dict], title: str, width: int = 80) -> list[str]:
     Design and family names are never cut (they are the keys a spec needs);
     the fall reason gets the room that is left. The probe columns of the wide
     table are named in a closing line, not dropped silently.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of the ``max_magnitude`` table.
+    title : str
+        The first line.
+    width : int
+        Largest line length (characters).
+
+    Returns
+    -------
+    list of str
     """
     srows = summary_rows(rows)
     lines = [title[:width]]
@@ -172,6 +219,20 @@ def comparison_lines(
     H-inf state feedback of the ``paper`` spec); the columns are left out if
     the spec has no such designs. A capped magnitude (the far end survives)
     is a lower bound, marked "≥".
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of the ``max_magnitude`` table.
+    position_only : str
+        The design that measures joint positions only.
+    state_feedback : str
+        The design that measures velocities too.
+
+    Returns
+    -------
+    list of str
+        One Markdown table (empty if no family has two designs with a magnitude).
     """
     by = {}
     for r in rows:

@@ -99,7 +99,17 @@ class _Strict(BaseModel):
 
 
 class Axis(_Strict):
-    """One axis of a grid or a basin: a scenario key (dotted path; an integer part indexes a list) and its values."""
+    """One axis of a grid or a basin: a scenario key (dotted path; an integer part indexes a list) and its values.
+
+    Attributes
+    ----------
+    key : str
+        The scenario key (``controller.gamma``, ``controller.rho.2``).
+    values : list of float, int, bool or str
+        Its values (1 to 64).
+    label : str
+        Axis label; default: the key.
+    """
 
     key: str = Field(min_length=1, pattern=r"^[A-Za-z_][A-Za-z0-9_]*(\.([A-Za-z_][A-Za-z0-9_]*|[0-9]+))*$")
     values: list[float | int | bool | str] = Field(min_length=1, max_length=64)
@@ -107,11 +117,20 @@ class Axis(_Strict):
 
     @property
     def title(self) -> str:
+        """The axis label: ``label``, else ``key``."""
         return self.label or self.key
 
 
 class DesignSpec(BaseModel):
-    """A design: ``name``, ``label`` and top-level scenario keys (validated by the scenario schema)."""
+    """A design: ``name``, ``label`` and top-level scenario keys (validated by the scenario schema).
+
+    Attributes
+    ----------
+    name : str
+        Identifier (at most 48 characters).
+    label : str
+        Human-readable description; default: the name.
+    """
 
     model_config = ConfigDict(extra="allow", frozen=True, strict=True)
 
@@ -125,7 +144,19 @@ class DesignSpec(BaseModel):
 
 
 class FamilySettings(_Strict):
-    """Search settings of one family (defaults: the family's own, see ``FAMILIES``)."""
+    """Search settings of one family (defaults: the family's own, see ``FAMILIES``).
+
+    Attributes
+    ----------
+    lo, hi : float or None
+        The search interval (the family's unit).
+    resolution : float or None
+        The bisection stops when the bracket is this narrow.
+    scan_points : int or None
+        Magnitudes of the coarse scan, in [1, 64]; None: the spec's ``scan_points``.
+    designs : list of str or None
+        Only these designs; None: every design.
+    """
 
     lo: float | None = Field(None, description="low end of the search interval (the family's unit)")
     hi: float | None = Field(None, description="high end of the search interval")
@@ -140,7 +171,19 @@ class FamilySettings(_Strict):
 
 
 class GridSpec(_Strict):
-    """A 2-D sweep of one design's keys; each point is a design searched in ``families`` (a heatmap each)."""
+    """A 2-D sweep of one design's keys; each point is a design searched in ``families`` (a heatmap each).
+
+    Attributes
+    ----------
+    name : str
+        Identifier (at most 32 characters).
+    design : str
+        The design whose keys are swept.
+    families : list of str
+        The families searched at each point (at least one).
+    x, y : Axis
+        The swept keys.
+    """
 
     name: str = Field(pattern=_NAME, min_length=1, max_length=32)
     design: str
@@ -150,7 +193,19 @@ class GridSpec(_Strict):
 
 
 class BasinSpec(_Strict):
-    """A 2-D grid of initial conditions (any two scenario keys) -> steps survived, per design."""
+    """A 2-D grid of initial conditions (any two scenario keys) -> steps survived, per design.
+
+    Attributes
+    ----------
+    name : str
+        Identifier (at most 32 characters).
+    designs : list of str or None
+        The designs run on the grid; None: every design.
+    steps : int or None
+        Steps of each run, in [1, 200]; None: the spec's.
+    x, y : Axis
+        The grid's axes.
+    """
 
     name: str = Field(pattern=_NAME, min_length=1, max_length=32)
     designs: list[str] | None = None
@@ -160,7 +215,41 @@ class BasinSpec(_Strict):
 
 
 class AtlasSpec(_Strict):
-    """A robustness atlas (module docstring)."""
+    """A robustness atlas (module docstring).
+
+    Attributes
+    ----------
+    name : str
+        Identifier (letters, digits, ``_``, ``-``; at most 64 characters).
+    title, description : str
+        Descriptive text for the report.
+    steps : int
+        N in [1, 200]: a run survives if it completes N steps.
+    gait : str
+        The gait every case walks (a shipped gait's name or a gait file).
+    seed : int
+        Seed of the random disturbances, >= 0.
+    probe_fractions : list of float
+        Poincare deviation and 10-step time at these fractions of the survived range (at most 10).
+    probe_tolerance : float
+        An evaluated magnitude this close (fraction of the survived range, in [0, 0.5)) stands in for a probe.
+    scan_points : int
+        Magnitudes of a search's coarse scan, in [1, 64] (1: bisection only).
+    batch_size : int
+        At most this many cases per Dask task, in [1, 256].
+    engine : {"auto", "compiled", "vm"}
+        Simulator code (:meth:`hinfwalk.experiments.atlas.plan.Plan.engine`).
+    base : dict
+        Scenario keys shared by every case.
+    designs : list of DesignSpec
+        At least one.
+    families : dict of str to FamilySettings
+        The families searched, with their settings.
+    grids : list of GridSpec
+        2-D design sweeps.
+    basins : list of BasinSpec
+        2-D grids of initial conditions.
+    """
 
     name: str = Field(pattern=_NAME, min_length=1, max_length=64)
     title: str = ""
@@ -204,7 +293,17 @@ class AtlasSpec(_Strict):
     basins: list[BasinSpec] = Field(default_factory=list)
 
     def family_interval(self, family: str) -> tuple[float, float, float]:
-        """(lo, hi, resolution) of a family: the spec's settings over the family's defaults."""
+        """(lo, hi, resolution) of a family: the spec's settings over the family's defaults.
+
+        Parameters
+        ----------
+        family : str
+            A family of ``FAMILIES``.
+
+        Returns
+        -------
+        (float, float, float)
+        """
         f = FAMILIES[family]
         s = self.families.get(family) or FamilySettings()
         return (
@@ -214,7 +313,17 @@ class AtlasSpec(_Strict):
         )
 
     def family_scan_points(self, family: str) -> int:
-        """Magnitudes of a family's coarse scan: the family's setting, else the spec's ``scan_points``."""
+        """Magnitudes of a family's coarse scan: the family's setting, else the spec's ``scan_points``.
+
+        Parameters
+        ----------
+        family : str
+            A family's name.
+
+        Returns
+        -------
+        int
+        """
         s = self.families.get(family) or FamilySettings()
         return self.scan_points if s.scan_points is None else s.scan_points
 
@@ -247,7 +356,24 @@ def _loc(loc: tuple, root: dict) -> str:
 
 
 def spec_from_dict(data: dict, source: str = "<dict>") -> AtlasSpec:
-    """Validate an atlas spec given as a dictionary (the parsed TOML); see :func:`validate_spec` for the checks."""
+    """Validate an atlas spec given as a dictionary (the parsed TOML); see :func:`validate_spec` for the checks.
+
+    Parameters
+    ----------
+    data : dict
+        The spec.
+    source : str
+        What the error messages call it.
+
+    Returns
+    -------
+    AtlasSpec
+
+    Raises
+    ------
+    AtlasSpecError
+        If ``data`` is not a dict or a field is invalid (the message names it).
+    """
     if not isinstance(data, dict):
         raise AtlasSpecError(f"{source}: an atlas spec is a table, got {type(data).__name__}")
     try:
@@ -335,6 +461,15 @@ def _check(spec: AtlasSpec) -> list[str]:
 
 def load_spec(path_or_name: str | Path) -> AtlasSpec:
     """Read an atlas spec: a path to a TOML file, or the name of a shipped one (``paper``, ``design_space``, ``smoke``).
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        A ``.toml`` file (or any existing path), or a shipped spec's name.
+
+    Returns
+    -------
+    AtlasSpec
 
     Raises
     ------

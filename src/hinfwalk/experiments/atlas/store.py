@@ -145,7 +145,22 @@ BASIN_SCHEMA = pa.schema(
 
 
 def write_table(path: str | os.PathLike, rows: list[dict], schema: pa.Schema) -> Path:
-    """Write ``rows`` (dicts with the schema's columns; missing ones are null) as one Parquet file, atomically."""
+    """Write ``rows`` (dicts with the schema's columns; missing ones are null) as one Parquet file, atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write (replaced if it exists).
+    rows : list of dict
+        The rows; keys outside the schema are ignored.
+    schema : pyarrow.Schema
+        The columns and their types.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     table = pa.Table.from_pylist([{c: r.get(c) for c in schema.names} for r in rows], schema=schema)
     with atomic_output(path, suffix=".parquet.tmp") as tmp:
         pq.write_table(table, tmp, compression="zstd")
@@ -153,7 +168,17 @@ def write_table(path: str | os.PathLike, rows: list[dict], schema: pa.Schema) ->
 
 
 def read_table(path: str | os.PathLike) -> list[dict]:
-    """The rows of a Parquet file (or a folder of partitions) as dicts."""
+    """The rows of a Parquet file (or a folder of partitions) as dicts.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A Parquet file or a folder of partitions.
+
+    Returns
+    -------
+    list of dict
+    """
     return pq.read_table(path).to_pylist()
 
 
@@ -176,6 +201,7 @@ class RunStore:
         self.n_rows_loaded = 0
 
     def partitions(self) -> list[Path]:
+        """The partition files of ``runs/`` (``part-*.parquet``, hidden temporaries excluded), sorted by name."""
         return sorted(p for p in self.runs.glob("part-*.parquet") if not p.name.startswith("."))
 
     def load(self) -> int:
@@ -203,7 +229,21 @@ class RunStore:
         return list(by_key.values())
 
     def append(self, rows: list[dict]) -> Path | None:
-        """Write ``rows`` as a new partition (atomic) and index them."""
+        """Write ``rows`` as a new partition (atomic) and index them.
+
+        Rows already in the store (by ``row_key``) are skipped; rows with status ``"error"`` are written but not
+        indexed (they run again on resume).
+
+        Parameters
+        ----------
+        rows : list of dict
+            Run rows (the columns of ``RUN_SCHEMA``); ``finished_at`` is set if missing.
+
+        Returns
+        -------
+        Path or None
+            The new partition, or None if every row was already stored.
+        """
         rows = [r for r in rows if r["row_key"] not in self.row_keys]
         if not rows:
             return None

@@ -135,6 +135,16 @@ def worker_info() -> dict:
 def warm_up(gait: str) -> float:
     """Import the simulation stack and load the gait on this worker (``client.run`` at the start of a sweep);
     seconds.
+
+    Parameters
+    ----------
+    gait : str
+        The sweep's gait (a shipped gait's name or a gait file).
+
+    Returns
+    -------
+    float
+        The time it took (s).
     """
     t = time.perf_counter()
     _designs(gait)
