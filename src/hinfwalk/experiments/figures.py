@@ -93,7 +93,22 @@ def _new_figure(figsize) -> Figure:
 
 
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = _DPI) -> Path:
-    """Write ``fig`` as a PNG at ``path`` atomically (temporary file in the same folder, then ``os.replace``)."""
+    """Write ``fig`` as a PNG at ``path`` atomically (temporary file in the same folder, then ``os.replace``).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or path-like
+        The PNG to write.
+    dpi : int
+        Resolution (dots per inch).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     path = Path(path)
     with atomic_output(path, suffix=".png.tmp") as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
@@ -131,6 +146,15 @@ def step_start_mask(res: SimResult) -> np.ndarray:
     At those samples an observer's logged estimate is still in the previous
     step's leg labels (the controller applies the impact map to it only at that
     sample), so estimation errors there are meaningless.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+
+    Returns
+    -------
+    (M,) bool array
     """
     m = np.zeros(len(res.t), dtype=bool)
     if len(res.step) > 1:
@@ -173,6 +197,17 @@ def fall_label(label: str, res: SimResult) -> str:
 
     k counts the impacts, as the report does; the reason is the simulator's,
     without its own ``at t = ...`` tail.
+
+    Parameters
+    ----------
+    label : str
+        The run's label.
+    res : SimResult
+        The run.
+
+    Returns
+    -------
+    str
     """
     if res.completed:
         return f"{label} ({res.steps} steps)"
@@ -273,6 +308,19 @@ def poincare_map(runs, gait, path=None, title: str | None = None, section: float
     counted). A run that fell says so in the legend and its last crossing is
     marked with an X.
 
+    Parameters
+    ----------
+    runs : SimResult or sequence of SimResult or of (label, SimResult)
+        The runs drawn.
+    gait : Gait
+        The gait (the nominal theta'*(section)).
+    path : str or path-like, optional
+        Where to save the figure as a PNG (:func:`save_figure`); None: not saved.
+    title : str, optional
+        The figure's title; default: a description of what it shows.
+    section : float
+        The Poincare section theta = section (rad).
+
     Returns
     -------
     matplotlib.figure.Figure
@@ -314,6 +362,19 @@ def joint_positions(res: SimResult, gait, path=None, steps: int = 4, title: str 
     theta - phi_2(theta)/2, all evaluated at the run's own theta(t). Lines are
     broken at the impacts (the joints are relabeled there); the impacts are
     the dotted vertical lines.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait whose references are drawn.
+    path : str or path-like, optional
+        Where to save the figure as a PNG (:func:`save_figure`); None: not saved.
+    steps : int
+        Steps shown (from the start).
+    title : str, optional
+        The figure's title; default: a description of what it shows.
 
     Returns
     -------
@@ -369,6 +430,17 @@ def riccati_eigenvalues(solution, path=None, steps: int = 2, title: str | None =
     (drawn as the vertical segments); the impact instants are the dotted lines.
     Eigenvalues are sorted ascending at each instant (lambda_1 smallest).
 
+    Parameters
+    ----------
+    solution : PeriodicRiccatiSolution
+        The periodic solution (P of (16), or Z of (17)).
+    path : str or path-like, optional
+        Where to save the figure as a PNG (:func:`save_figure`); None: not saved.
+    steps : int
+        Periods shown.
+    title : str, optional
+        The figure's title; default: a description of what it shows.
+
     Returns
     -------
     matplotlib.figure.Figure
@@ -407,22 +479,32 @@ def estimation_error(
 ) -> Figure:
     """Estimation errors vs time (Fig. 17: velocity errors xi_2 = dq^ - dq, 5 components).
 
+    The first sample of each step after an impact is masked out (the logged
+    estimate is still in the previous step's labels there, see
+    :func:`step_start_mask`). Lines are broken at the impacts (dotted lines).
+
     Parameters
     ----------
     res : SimResult
     error : ndarray (M, 10), optional
         Estimate minus true state (``controller.estimate_error(res.q, res.dq,
         res.controller_state)``); by default ``res.controller_state[:, :10] - (q, dq)``.
+    path : str or path-like, optional
+        Where to save the figure as a PNG (:func:`save_figure`); None: not saved.
     which : {"velocity", "position", "both"}
         xi_2 (rad/s), xi_1 (rad) or both panels.
-
-    The first sample of each step after an impact is masked out (the logged
-    estimate is still in the previous step's labels there, see
-    :func:`step_start_mask`). Lines are broken at the impacts (dotted lines).
+    title : str, optional
+        The figure's title; default: a description of what it shows.
 
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        If ``which`` is not one of the above, ``error`` has not the shape (M, 2n), or it is not given and the run
+        has no observer state.
     """
     if which not in ("velocity", "position", "both"):
         raise ValueError(f"which must be 'velocity', 'position' or 'both'; got {which!r}")
@@ -480,16 +562,25 @@ def q1_estimate(
         unless ``estimate`` is given.
     measured_q1 : array_like (M,)
         The (noisy) measurement of q1 at each sample (e.g. from the IMU).
+    path : str or path-like, optional
+        Where to save the figure as a PNG (:func:`save_figure`); None: not saved.
     step : int
         Which step to show (0 = until the first impact). The first sample of a
         step after an impact is left out (the estimate is still in the previous
         step's labels there).
     estimate : array_like (M,), optional
         Estimated q1 at each sample.
+    title : str, optional
+        The figure's title; default: a description of what it shows.
 
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        If ``measured_q1`` has not one value per sample, there is no estimate, or the step has no sample.
     """
     meas = np.asarray(measured_q1, dtype=float).reshape(-1)
     if meas.shape != res.t.shape:
@@ -627,9 +718,27 @@ def stick_figures(res: SimResult, model, path=None, every: float = 0.1, title: s
     Snapshots are coloured by time (colour bar); the ground is drawn through
     the footholds (triangles), so steps on virtual slopes show.
 
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    model : HybridBipedModel
+        The robot drawn (its points).
+    path : str or path-like, optional
+        Where to save the figure as a PNG (:func:`save_figure`); None: not saved.
+    every : float
+        Time between snapshots (s), > 0.
+    title : str, optional
+        The figure's title; default: a description of what it shows.
+
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        If ``every`` is not positive.
     """
     if every <= 0:
         raise ValueError("every must be positive")
@@ -676,14 +785,22 @@ def stick_figures(res: SimResult, model, path=None, every: float = 0.1, title: s
 def speed_recovery(panels, nominal_speed: float, path=None, title: str | None = None) -> Figure:
     """Average speed per step after a disturbance, one panel per disturbance, one line per controller.
 
+    A run that fell ends with an X at its last step (and says so in the legend).
+
     Parameters
     ----------
     panels : list of (panel title, list of (label, SimResult))
         E.g. ``[("push of 10 N s at mid-step 1", [("H-inf", res), ...]), ("one 5 degree up-slope step", [...])]``.
     nominal_speed : float
         The gait's speed (m/s), drawn as the blue line with a +-2 % band.
+    path : str or path-like, optional
+        Where to save the figure as a PNG (:func:`save_figure`); None: not saved.
+    title : str, optional
+        The figure's title; default: a description of what it shows.
 
-    A run that fell ends with an X at its last step (and says so in the legend).
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     from .robustness import recovery_steps, speed_per_step
 
@@ -717,6 +834,19 @@ def gain_profiles(profiles, path=None, title: str | None = None) -> Figure:
 
     ``profiles`` is a list of ``(label, dict)`` from
     :func:`hinfwalk.experiments.robustness.gain_profile`.
+
+    Parameters
+    ----------
+    profiles : list of (str, dict)
+        The designs' labels and gain profiles.
+    path : str or path-like, optional
+        Where to save the figure as a PNG (:func:`save_figure`); None: not saved.
+    title : str, optional
+        The figure's title; default: a description of what it shows.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     fig = _new_figure((10.0, 6.5))
     ax_e, ax_i = fig.subplots(2, 1, sharex=True)

@@ -40,14 +40,38 @@ __all__ = [
 
 
 def tracking_error(res: SimResult, gait: Gait) -> np.ndarray:
-    """e(t) = ||q_a - phi_a(theta)|| at each sample (rad)."""
+    """e(t) = ||q_a - phi_a(theta)|| at each sample (rad).
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+
+    Returns
+    -------
+    (M,) array
+    """
     if len(res.t) == 0:
         return np.zeros(0)
     return np.linalg.norm(res.q[:, 1:] - gait.phi(res.theta), axis=1)
 
 
 def cumulative_tracking_error(res: SimResult, gait: Gait) -> np.ndarray:
-    """E(t) = int_0^t e dt at each sample (rad s)."""
+    """E(t) = int_0^t e dt at each sample (rad s), by the trapezoidal rule on the samples.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+
+    Returns
+    -------
+    (M,) array
+    """
     e = tracking_error(res, gait)
     if len(e) < 2:
         return np.zeros(len(e))
@@ -56,7 +80,19 @@ def cumulative_tracking_error(res: SimResult, gait: Gait) -> np.ndarray:
 
 
 def cumulative_tracking_error_per_step(res: SimResult, gait: Gait) -> np.ndarray:
-    """E at each impact (one value per completed step)."""
+    """E at each impact (one value per completed step).
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+
+    Returns
+    -------
+    (steps,) array
+    """
     E = cumulative_tracking_error(res, gait)
     if len(res.impact_t) == 0 or len(E) == 0:
         return np.zeros(0)
@@ -64,7 +100,24 @@ def cumulative_tracking_error_per_step(res: SimResult, gait: Gait) -> np.ndarray
 
 
 def poincare_deviations(res: SimResult, gait: Gait, section: float = np.pi / 2) -> tuple[np.ndarray, np.ndarray]:
-    """(step index, |theta' - theta'*|) at each crossing of the section."""
+    """(step index, |theta' - theta'*|) at each crossing of the section.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+    section : float
+        The Poincare section theta = section (rad).
+
+    Returns
+    -------
+    steps : (K,) int array
+        The step during which each crossing happened (0 before the first impact).
+    deviations : (K,) array
+        |theta' - theta'*(section)| (rad/s).
+    """
     _, xc, st = res.poincare(section)
     if len(xc) == 0:
         return np.zeros(0, dtype=int), np.zeros(0)
@@ -99,7 +152,21 @@ def max_poincare_deviation(res: SimResult, gait: Gait, section: float = np.pi / 
 
 
 def final_poincare_deviation(res: SimResult, gait: Gait, section: float = np.pi / 2) -> float | None:
-    """|theta' - theta'*| (rad/s) at the last crossing of a completed run; None for a run that fell or never crossed."""
+    """|theta' - theta'*| (rad/s) at the last crossing of a completed run; None for a run that fell or never crossed.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+    section : float
+        The Poincare section theta = section (rad).
+
+    Returns
+    -------
+    float or None
+    """
     if not res.completed:
         return None
     _, dev = poincare_deviations(res, gait, section)
@@ -107,7 +174,21 @@ def final_poincare_deviation(res: SimResult, gait: Gait, section: float = np.pi 
 
 
 def run_metrics(res: SimResult, gait: Gait) -> dict:
-    """The per-run record of ``summary.json`` (plain Python types)."""
+    """The per-run record of ``summary.json`` (plain Python types).
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+
+    Returns
+    -------
+    dict
+        Status, steps, fall reason, end time, the Poincare deviations, the time of 10 steps, the cumulative tracking
+        error per step, the stance-force summary, the largest torque, the mean step length and the wall time.
+    """
     st, dev = poincare_deviations(res, gait)
     cte = cumulative_tracking_error_per_step(res, gait)
     model = gait.model

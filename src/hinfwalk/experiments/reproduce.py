@@ -221,6 +221,19 @@ def variant_scenario(sc: Scenario, variant: str = "robust", contact: str = "unil
     (:meth:`~hinfwalk.control.config.ControllerConfig.with_variant`: a scenario's own
     ``sigma_c = 100`` for the robust design is dropped); the others (``sigma_y``,
     ``observer_substeps``, ``eps``, ...) are kept.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+    variant : {"robust", "paper"}
+        The configuration of the copy.
+    contact : {"unilateral", "pinned"}
+        The contact model of the copy.
+
+    Returns
+    -------
+    Scenario
     """
     d = sc.model_dump()
     d["name"] = (

@@ -154,6 +154,29 @@ def max_slope(
     the first failure, then bisected to ``tol_deg``: every slope of the scan
     up to ``max_deg`` is survived. Returns the :func:`largest_survived` record
     with the keys ``max_deg``, ``first_failure_deg``, ``tolerance_deg``, ``scan_deg``.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller.
+    gait : Gait
+        The gait (its model and initial state).
+    direction : float
+        +1 (up) or -1 (down).
+    steps : int
+        Steps a run must complete.
+    tol_deg : float
+        Bisection resolution (deg).
+    hi_deg : float
+        The cap of the search (deg).
+    scan_deg : float, optional
+        Step of the ascending scan (deg); None: plain bisection.
+    options : SimOptions, optional
+        Simulator options; default: 3 s per step at most, no Poincare section.
+
+    Returns
+    -------
+    dict
     """
     m = gait.model
     q0, dq0 = gait.initial_state()
@@ -188,6 +211,24 @@ def max_measurement_sine(
 
     Amplitudes 0, 0.01, 0.02, ... rad (``scan_step``) are tried up to the first failure, then bisected to
     ``resolution``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario whose ``disturbances.measurement_amplitude`` is searched.
+    designs : Syntheses
+        The design cache the runs use.
+    high : float
+        The cap of the search (rad).
+    resolution : float
+        Bisection resolution (rad).
+    scan_step : float, optional
+        Step of the ascending scan (rad); None: plain bisection.
+
+    Returns
+    -------
+    dict
+        The :func:`largest_survived` record, with ``scenario``.
     """
     from .runner import run_scenario
 
@@ -213,6 +254,24 @@ def speed_recovery_scenarios(
 ) -> list[Scenario]:
     """Scenarios ``recovery_push_<type>`` (a forward push of ``push`` N s at mid-step 1) and ``recovery_slope_<type>``
     (one step ``slope_deg`` up).
+
+    Parameters
+    ----------
+    controller_types : sequence of str
+        The controllers.
+    push : float
+        The push's impulse (N s).
+    slope_deg : float
+        The slope of the one step up (deg).
+    steps : int
+        Steps of each run.
+    variant : {"robust", "paper"}
+        The controllers' configuration (``-<variant>`` ends the names of the paper's).
+
+    Returns
+    -------
+    list of Scenario
+        Two per controller type, the push first.
     """
     out = []
     for t in controller_types:
@@ -243,7 +302,17 @@ def speed_recovery_scenarios(
 
 
 def speed_per_step(res: SimResult) -> np.ndarray:
-    """Average speed (m/s) of each completed step after the first impact: step length / step duration."""
+    """Average speed (m/s) of each completed step after the first impact: step length / step duration.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+
+    Returns
+    -------
+    (K,) array
+    """
     L = res.step_lengths()
     T = res.step_durations()
     n = min(len(L) - 1, len(T))
@@ -255,6 +324,21 @@ def speed_per_step(res: SimResult) -> np.ndarray:
 def recovery_steps(speeds: np.ndarray, nominal: float, *, tolerance: float = 0.02, after: int = 0) -> int | None:
     """Steps (from index ``after``) until the speed stays within ``tolerance`` (relative) of ``nominal``;
     None if it never does.
+
+    Parameters
+    ----------
+    speeds : (K,) array
+        Speed of each step (m/s), :func:`speed_per_step`.
+    nominal : float
+        The gait's speed (m/s).
+    tolerance : float
+        Relative tolerance.
+    after : int
+        Index of the first step counted.
+
+    Returns
+    -------
+    int or None
     """
     rel = np.abs(np.asarray(speeds) - nominal) / nominal
     for k in range(after, len(rel)):
@@ -269,6 +353,15 @@ def gain_profile(design) -> dict:
     ``design`` is a :class:`~hinfwalk.control.state_feedback.StateFeedbackDesign`.
     Returns ``t`` (s), ``s`` (t / T), ``eta``, ``deta``, ``I`` (arrays) and the
     summary ratios of the eta gain near the impact (s = 0.9, 0.98) to mid-step.
+
+    Parameters
+    ----------
+    design : StateFeedbackDesign
+        The transverse design (RABBIT's x_perp layout: I, eta (4), eta' (4)).
+
+    Returns
+    -------
+    dict
     """
     K = np.asarray(design.gain)
     t = np.asarray(design.gain_t)
@@ -295,7 +388,19 @@ def gain_profile(design) -> dict:
 
 
 def contact_torque_activity(res: SimResult) -> dict | None:
-    """How often and how much the contact-aware torque acted in a run (None if the controller has none)."""
+    """How often and how much the contact-aware torque acted in a run (None if the controller has none).
+
+    Parameters
+    ----------
+    res : SimResult
+        The run (its ``torque_correction`` diagnostic).
+
+    Returns
+    -------
+    dict or None
+        ``samples``, ``samples_acted``, ``fraction_acted``, ``max_correction`` and
+        ``mean_correction_when_acting`` (N m).
+    """
     names = list(res.meta.get("diagnostic_names", []))
     if "torque_correction" not in names or len(res.t) == 0:
         return None

@@ -53,6 +53,15 @@ def load_gait(spec: str) -> Gait:
 def scenario_gait(scenario: Scenario) -> Gait:
     """The scenario's gait, checked to be designed for the scenario's robot.
 
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its ``gait`` and ``robot``).
+
+    Returns
+    -------
+    Gait
+
     Raises
     ------
     ValueError
@@ -72,7 +81,19 @@ def scenario_gait(scenario: Scenario) -> Gait:
 
 
 def plant_model(scenario: Scenario, gait: Gait):
-    """The simulated robot: the gait's model, or a mismatched one (``[plant]``)."""
+    """The simulated robot: the gait's model, or a mismatched one (``[plant]``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its ``plant`` errors).
+    gait : Gait
+        The gait (its model is the controllers').
+
+    Returns
+    -------
+    HybridBipedModel
+    """
     p = scenario.plant
     if p.torso_mass_error == 0 and p.leg_length_error == 0 and p.torso_inertia_error == 0:
         return gait.model
@@ -152,7 +173,19 @@ def build(scenario: Scenario, designs: Syntheses, *, controller_builder=None):
 
 @dataclass
 class ScenarioRun:
-    """A scenario's simulated run and its metrics."""
+    """A scenario's simulated run and its metrics.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario.
+    result : SimResult
+        Its run.
+    metrics : dict
+        :func:`hinfwalk.experiments.metrics.run_metrics` of the run.
+    controller : Controller or None
+        The controller that ran it (None for a run loaded from disk).
+    """
 
     scenario: Scenario
     result: SimResult
@@ -185,7 +218,19 @@ class ScenarioRun:
 
     @classmethod
     def load(cls, folder: str | Path, scenario: Scenario) -> "ScenarioRun | None":
-        """A saved run of this scenario with the same settings, or None."""
+        """A saved run of this scenario with the same settings, or None.
+
+        Parameters
+        ----------
+        folder : str or Path
+            Where runs are saved (``<name>.npz`` and ``<name>.metrics.json``).
+        scenario : Scenario
+            The scenario (its digest must match the saved one).
+
+        Returns
+        -------
+        ScenarioRun or None
+        """
         folder = Path(folder)
         mfile = folder / f"{scenario.name}.metrics.json"
         if not mfile.exists() or not (folder / f"{scenario.name}.npz").exists():
@@ -200,7 +245,19 @@ class ScenarioRun:
 
 
 def scenario_options(scenario: Scenario, **overrides) -> SimOptions:
-    """Simulator options of a scenario: its contact model and ground friction, 3 s per step at most."""
+    """Simulator options of a scenario: its contact model and ground friction, 3 s per step at most.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    **overrides
+        Other :class:`~hinfwalk.sim.SimOptions` fields, or replacements.
+
+    Returns
+    -------
+    SimOptions
+    """
     kw = {
         "max_step_time": 3.0,
         "contact": scenario.contact,

@@ -218,6 +218,15 @@ class PointSpec(_Strict):
 
     A point on a leg link (of either leg) names two model points,
     ``stance_<name>`` and ``swing_<name>``; a point on another link keeps its name.
+
+    Attributes
+    ----------
+    name : str
+        The point's name.
+    link : str
+        The link it is fixed to.
+    position : (float, float)
+        Its position in the link's frame (m).
     """
 
     name: str = Field(pattern=_NAME)
@@ -260,6 +269,13 @@ class PhaseSpec(_Strict):
     straight legs); ``kind = "row"``: the given ``row`` (n entries).
     In both cases theta must decrease as the stance leg pivots forward over its
     foot (the motion of every step), else it is not monotone along a gait.
+
+    Attributes
+    ----------
+    kind : {"foot_hip", "row"}
+        How theta is defined.
+    row : list of float or None
+        The n coefficients, for ``kind = "row"``.
     """
 
     kind: Literal["foot_hip", "row"] = "foot_hip"
@@ -304,7 +320,13 @@ class ContactSpec(_Strict):
 
 
 class ActuatorSpec(_Strict):
-    """Actuators: ``torque_limit`` (N m, > 0) of every motor, or None if the source gives none."""
+    """Actuators: ``torque_limit`` (N m, > 0) of every motor, or None if the source gives none.
+
+    Attributes
+    ----------
+    torque_limit : float or None
+        In (0, 1e5] N m.
+    """
 
     torque_limit: float | None = Field(None, gt=0.0, le=1e5)
 
@@ -363,6 +385,8 @@ class RobotDescription(_Strict):
     links, legs, points, phase, contact, actuators, gait
         See :class:`LinkSpec`, :class:`LegsSpec`, :class:`PointSpec`,
         :class:`PhaseSpec`, :class:`ContactSpec`, :class:`ActuatorSpec`, :class:`GaitTargets`.
+    disturbances : DisturbanceDefaults
+        Values the disturbance experiments use for this robot (not part of the digest).
     """
 
     name: str = Field(pattern=_NAME)
@@ -395,7 +419,22 @@ class RobotDescription(_Strict):
 
     # -- conveniences ----------------------------------------------------------------
     def link(self, name: str) -> LinkSpec:
-        """The link called ``name``."""
+        """The link called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A link's name.
+
+        Returns
+        -------
+        LinkSpec
+
+        Raises
+        ------
+        KeyError
+            If there is no such link.
+        """
         for lk in self.links:
             if lk.name == name:
                 return lk
@@ -417,7 +456,22 @@ class RobotDescription(_Strict):
 
     @classmethod
     def from_dict(cls, data: dict) -> "RobotDescription":
-        """Validate a dictionary (as :meth:`to_dict` writes it); errors name the field."""
+        """Validate a dictionary (as :meth:`to_dict` writes it); errors name the field.
+
+        Parameters
+        ----------
+        data : dict
+            The description.
+
+        Returns
+        -------
+        RobotDescription
+
+        Raises
+        ------
+        DescriptionError
+            Naming the field.
+        """
         return validate_description_data(data, "description")
 
     def digest(self) -> str:
@@ -483,7 +537,17 @@ class RobotDescription(_Strict):
         return validate_description_data(data, "perturbed description")
 
     def with_rotor_inertia(self, on: bool) -> "RobotDescription":
-        """The same description with the reflected rotor inertia switched on or off."""
+        """The same description with the reflected rotor inertia switched on or off.
+
+        Parameters
+        ----------
+        on : bool
+            The switch.
+
+        Returns
+        -------
+        RobotDescription
+        """
         return self if self.rotor_inertia == bool(on) else self.model_copy(update={"rotor_inertia": bool(on)})
 
 
@@ -576,7 +640,22 @@ def list_robots() -> list[str]:
 
 
 def robot_path(name: str) -> Path:
-    """Path of a shipped robot's description file (``.toml``) or of a project-written file (``rabbit.urdf``)."""
+    """Path of a shipped robot's description file (``.toml``) or of a project-written file (``rabbit.urdf``).
+
+    Parameters
+    ----------
+    name : str
+        The file's name, with or without ``.toml``.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        If there is no such file.
+    """
     p = _robots_dir() / name
     if not p.is_file():
         p = _robots_dir() / f"{name}.toml"
@@ -590,10 +669,21 @@ def robot_path(name: str) -> Path:
 def load_description(source: str | Path | dict | RobotDescription) -> RobotDescription:
     """A validated description from a shipped name, a ``.toml``/``.urdf`` path, a dict or a description.
 
+    Parameters
+    ----------
+    source : str, Path, dict or RobotDescription
+        The robot (a description is returned as it is).
+
+    Returns
+    -------
+    RobotDescription
+
     Raises
     ------
     DescriptionError
         Naming the file and the field path (``links[2].mass``) with the allowed range.
+    ValueError
+        If ``source`` is neither a file nor a shipped robot's name.
     """
     if isinstance(source, RobotDescription):
         return source

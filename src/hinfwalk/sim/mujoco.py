@@ -721,6 +721,11 @@ def build_model(
 ) -> tuple[str, mujoco.MjModel]:
     """The MJCF (:func:`make_mjcf`) and its compiled ``mujoco.MjModel``.
 
+    Parameters
+    ----------
+    params, contact, torque_limit
+        As for :func:`make_mjcf`.
+
     Returns
     -------
     xml : str
@@ -782,6 +787,15 @@ def qpos_from_project(
 
 def project_from_qpos(params, qpos, qvel, stance: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Project coordinates of stance leg ``stance`` from MuJoCo's state (inverse of :func:`qpos_from_project`).
+
+    Parameters
+    ----------
+    params : PlanarBiped, RobotDescription or BipedParameters
+        The robot (as for :func:`make_mjcf`).
+    qpos, qvel : (nv,) array_like
+        MuJoCo's positions and velocities.
+    stance : {0, 1}
+        The MuJoCo leg on the ground.
 
     Returns
     -------

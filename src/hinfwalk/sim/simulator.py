@@ -241,6 +241,19 @@ def offset_expr_at(disturbance: Disturbance, t, n: int):
 
     A sensor that also reports velocities adds the rate to them (velocities
     derived from disturbed encoder readings carry the disturbance's derivative).
+
+    Parameters
+    ----------
+    disturbance : Disturbance
+        The disturbance (its ``measurement_offset``).
+    t : CasADi scalar or float
+        Time (s); the rate is zero unless ``t`` is a symbol.
+    n : int
+        Number of generalized coordinates.
+
+    Returns
+    -------
+    CasADi (2n,)
     """
     w = ca.densify(ca.reshape(disturbance.measurement_offset(t, n), n, 1))
     rate = ca.densify(ca.jacobian(w, t)) if isinstance(t, (ca.SX, ca.MX)) and t.is_symbolic() else ca.DM.zeros(n, 1)
@@ -396,6 +409,17 @@ class Simulator:
     def accepts(self, disturbance: Disturbance | None = None, sensor: Sensor | None = None) -> bool:
         """True if this simulator can run ``disturbance``/``sensor`` without new code (same structure,
         other magnitudes).
+
+        Parameters
+        ----------
+        disturbance : Disturbance, optional
+            A candidate disturbance; None: the simulator's own.
+        sensor : Sensor, optional
+            A candidate sensor; None: the simulator's own.
+
+        Returns
+        -------
+        bool
         """
         d, s = self._candidate(disturbance, sensor)
         return s.measures_velocities == self.sensor.measures_velocities and self._structure_of(d, s) == self._structure
@@ -1416,6 +1440,15 @@ def simulate(
 ) -> SimResult:
     """Simulate the hybrid closed loop (see :class:`Simulator` and the module docstring).
 
+    ``Simulator(model, controller, ...).run(q0, dq0, ...)`` in one call.
+
+    Parameters
+    ----------
+    model, controller, sample_time, sensor, disturbance, terrain, options, mode
+        As for :class:`Simulator`.
+    q0, dq0, steps, t_max, seed, z0, progress
+        As for :meth:`Simulator.run`.
+
     Returns
     -------
     SimResult
@@ -1458,6 +1491,8 @@ def integrate_swing(
     h : float
         Output interval (s); each interval is refined until the Dormand-Prince
         error estimate meets ``rtol``/``atol``.
+    rtol, atol : float
+        Relative and absolute tolerances of the error control.
 
     Returns
     -------

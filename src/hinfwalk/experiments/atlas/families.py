@@ -57,7 +57,18 @@ __all__ = ["Family", "FAMILIES", "family_names", "position_only_controller", "cl
 
 
 def clean_magnitude(x: float) -> float:
-    """Round away binary noise and turn -0.0 into 0.0 (scenario digests are taken of the JSON)."""
+    """Round away binary noise and turn -0.0 into 0.0 (scenario digests are taken of the JSON).
+
+    Parameters
+    ----------
+    x : float
+        A magnitude.
+
+    Returns
+    -------
+    float
+        ``x`` rounded to 12 decimals.
+    """
     v = round(float(x), 12)
     return 0.0 if v == 0 else v
 
@@ -66,7 +77,19 @@ _clean = clean_magnitude
 
 
 def position_only_controller(scenario: dict) -> str | None:
-    """``None`` if the design measures joint positions only (an IMU for q1 can replace an encoder), else why not."""
+    """``None`` if the design measures joint positions only (an IMU for q1 can replace an encoder), else why not.
+
+    An ``applies`` of :class:`Family` (the IMU families).
+
+    Parameters
+    ----------
+    scenario : dict
+        The design's scenario dump (its ``controller.type``).
+
+    Returns
+    -------
+    str or None
+    """
     ctype = scenario.get("controller", {}).get("type", "hinf_output_feedback")
     if ctype in ("hinf_output_feedback", "pd_luenberger"):
         return None
@@ -116,6 +139,9 @@ class Family:
         design admits only part of the interval (e.g. a contact-aware
         controller needs the ground's mu above its own friction ratio); the
         search interval is clipped and the note is reported.
+    design_overrides : callable, optional
+        ``design_overrides(design_scenario_dict) -> dict``: a partial scenario that depends on the design, merged
+        under the magnitude's (:meth:`scenario_overrides`).
     """
 
     name: str
@@ -141,6 +167,17 @@ class Family:
         observer substeps of the sample-time family, for a full-state
         controller) are left out: a controller configuration accepts only its
         own fields.
+
+        Parameters
+        ----------
+        magnitude : float
+            The family's magnitude (its unit).
+        design : dict
+            The design's full scenario dump.
+
+        Returns
+        -------
+        dict
         """
         out = self.overrides(magnitude)
         if self.design_overrides is not None:

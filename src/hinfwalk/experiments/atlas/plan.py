@@ -94,6 +94,26 @@ def set_path(partial: dict, path: str, value, full: dict) -> dict:
 
     ``full`` is the complete scenario of ``partial`` (its model dump): a list
     entry is set in the list the scenario would otherwise use.
+
+    Parameters
+    ----------
+    partial : dict
+        A partial scenario (not modified).
+    path : str
+        Dotted key; only the last part may be a list index.
+    value : Any
+        The value to set.
+    full : dict
+        The complete scenario of ``partial``.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    KeyError
+        If an index is not last, the key above it is not a list of the scenario, or the index is out of range.
     """
     out = copy.deepcopy(partial)
     parts = path.split(".")
@@ -152,7 +172,21 @@ def _fmt(v) -> str:
 
 @dataclass(frozen=True)
 class Design:
-    """A design of the atlas: a partial scenario (``base`` merged in), maybe a grid point."""
+    """A design of the atlas: a partial scenario (``base`` merged in), maybe a grid point.
+
+    Attributes
+    ----------
+    name : str
+        The design's name (a grid point's says its axis values).
+    label : str
+        Human-readable description.
+    scenario : dict
+        The partial scenario.
+    grid : str or None
+        The grid this design is a point of (None for a design of the spec).
+    grid_x, grid_y : Any
+        The grid point's axis values.
+    """
 
     name: str
     label: str
@@ -164,7 +198,25 @@ class Design:
 
 @dataclass(frozen=True)
 class Case:
-    """One simulation (module docstring)."""
+    """One simulation (module docstring).
+
+    Attributes
+    ----------
+    kind : {"baseline", "search", "probe", "basin"}
+        What the run is for.
+    design : str
+        The design's name.
+    family : str
+        The family's name; the basin's name for a basin point; "" for the baseline.
+    magnitude : float or None
+        The family's magnitude (None for the baseline and basin points).
+    x, y : Any
+        A basin point's axis values (None otherwise).
+    scenario : dict
+        The validated scenario (its JSON-able model dump).
+    digest : str
+        Hash of the scenario and the code version: cases with one digest are one run.
+    """
 
     kind: str  # "baseline", "search", "probe" or "basin"
     design: str
@@ -245,14 +297,17 @@ class Search:
 
     @property
     def key(self) -> tuple[str, str]:
+        """(design name, family name)."""
         return (self.design.name, self.family.name)
 
     @property
     def done(self) -> bool:
+        """True once the search requests nothing more (after the probes, or at once if skipped)."""
         return self.phase == "done"
 
     @property
     def note(self) -> str:
+        """The search's notes (skip reason, interval limits, what it found), joined by ``"; "``."""
         return "; ".join(self.notes)
 
     def max_evaluations(self) -> int:
@@ -307,7 +362,15 @@ class Search:
         return out
 
     def feed(self, magnitude: float, outcome: dict) -> None:
-        """Record the outcome of a magnitude this search requested, and advance."""
+        """Record the outcome of a magnitude this search requested, and advance.
+
+        Parameters
+        ----------
+        magnitude : float
+            A magnitude the search requested.
+        outcome : dict
+            Its run's outcome (``survived`` and the metrics).
+        """
         m = _clean(magnitude)
         self.outcomes[m] = outcome
         ok = bool(outcome.get("survived"))
@@ -414,7 +477,25 @@ class Search:
 
 @dataclass
 class Plan:
-    """Everything a sweep runs, built and validated from a spec."""
+    """Everything a sweep runs, built and validated from a spec.
+
+    Attributes
+    ----------
+    spec : AtlasSpec
+        The validated spec.
+    code_version : str
+        :func:`hinfwalk.experiments.atlas.worker.code_version`, part of every case's digest.
+    designs : dict of str to Design
+        The spec's designs and the grid points.
+    baselines : dict of str to Case
+        Each design's undisturbed run.
+    searches : list of Search
+        One per (design, family) pair.
+    basins : list of Case
+        The basin points.
+    vm_designs : set of str
+        Designs whose runs use CasADi's VM under ``engine = "auto"`` (:meth:`engine`).
+    """
 
     spec: AtlasSpec
     code_version: str
@@ -426,6 +507,21 @@ class Plan:
     _case_cache: dict = field(default_factory=dict, repr=False)
 
     def scenario_dict(self, design: Design, overrides: dict, steps: int | None = None) -> dict:
+        """The scenario of ``design`` with ``overrides`` and the spec's steps, seed and gait (not validated).
+
+        Parameters
+        ----------
+        design : Design
+            The design.
+        overrides : dict
+            A partial scenario merged over the design's.
+        steps : int, optional
+            Steps of the run; default: the spec's.
+
+        Returns
+        -------
+        dict
+        """
         s = self.spec
         return merge(
             design.scenario, overrides, {"name": "atlas", "steps": steps or s.steps, "seed": s.seed, "gait": s.gait}
@@ -434,12 +530,54 @@ class Plan:
     def case(
         self, kind: str, design: Design, family: str, magnitude, overrides: dict, x=None, y=None, steps=None
     ) -> Case:
-        """Build and validate a case (raises ScenarioError on an invalid scenario)."""
+        """Build and validate a case (raises ScenarioError on an invalid scenario).
+
+        Parameters
+        ----------
+        kind : {"baseline", "search", "probe", "basin"}
+            What the run is for.
+        design : Design
+            The design.
+        family : str
+            The family's (or basin's) name; "" for the baseline.
+        magnitude : float or None
+            The family's magnitude.
+        overrides : dict
+            The partial scenario of the magnitude or basin point (:meth:`scenario_dict`).
+        x, y : Any, optional
+            A basin point's axis values.
+        steps : int, optional
+            Steps of the run; default: the spec's.
+
+        Returns
+        -------
+        Case
+
+        Raises
+        ------
+        ScenarioError
+            If the scenario is not valid.
+        """
         sc = scenario_from_dict(self.scenario_dict(design, overrides, steps), source=f"{design.name}")
         digest = hashlib.sha256(f"{STORE_FORMAT}|{self.code_version}|{sc.digest()}".encode()).hexdigest()[:20]
         return Case(kind, design.name, family, magnitude, x, y, sc.model_dump(mode="json"), digest)
 
     def search_case(self, search: Search, kind: str, magnitude: float) -> Case:
+        """The case of ``magnitude`` of a search (built once, then cached).
+
+        Parameters
+        ----------
+        search : Search
+            The (design, family) search.
+        kind : {"search", "probe"}
+            What the run is for.
+        magnitude : float
+            The family's magnitude.
+
+        Returns
+        -------
+        Case
+        """
         key = (search.key, kind, magnitude)
         if key not in self._case_cache:
             full = self.baselines[search.design.name].scenario if search.design.name in self.baselines else {}
@@ -455,6 +593,15 @@ class Plan:
         is compiled into the C code today (each new magnitude would compile
         new code, 1-20 s, for a run of 0.1-0.5 s), compiled code otherwise
         (the design's code, compiled once and cached).
+
+        Parameters
+        ----------
+        case : Case
+            The case to run.
+
+        Returns
+        -------
+        {"c", "vm"}
         """
         mode = self.spec.engine
         if mode == "compiled":
@@ -488,6 +635,22 @@ def make_plan(spec: AtlasSpec, code_version: str) -> Plan:
     Every design is built as a scenario; every (design, family) pair at both
     ends of its interval; every basin point. The first invalid one raises
     :class:`AtlasSpecError` naming the spec field and the scenario field.
+
+    Parameters
+    ----------
+    spec : AtlasSpec
+        The validated spec.
+    code_version : str
+        :func:`hinfwalk.experiments.atlas.worker.code_version` (part of the digests).
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    AtlasSpecError
+        On the first invalid scenario.
     """
     designs: dict[str, Design] = {}
     plan = Plan(spec, code_version, designs, {}, [], [])
