@@ -314,7 +314,8 @@ class _Claim:
                     self.lock = None
                     self._cleanup_folders()
                     _fail(
-                        f"{self.option}: another hinfwalk process (pid {pid}) is writing {self.paths[0]}; wait for it to finish or choose another {self.option}"
+                        f"{self.option}: another hinfwalk process (pid {pid}) is writing {self.paths[0]}; "
+                        f"wait for it to finish or choose another {self.option}"
                     )
                 try:  # its process is gone: a stale lock
                     self.lock.unlink()
@@ -405,7 +406,8 @@ def gait_optimize(
     verbose: bool = typer.Option(False, help="Show IPOPT's log."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """Optimize a gait (IPOPT): minimal sthenic cost for a step length and speed; the defaults regenerate the shipped gait."""
+    """Optimize a gait (IPOPT): minimal sthenic cost for a step length and speed; \
+the defaults regenerate the shipped gait."""
     from .gait import GaitOptimizationError, GaitSettings, optimize_gait
 
     _check_output(out, ".json")
@@ -429,7 +431,7 @@ def gait_optimize(
             err_console.print(
                 f"[red]error:[/] gait optimization failed: {escape(_one_line(exc))}", soft_wrap=True, highlight=False
             )
-            raise typer.Exit(1)
+            raise typer.Exit(1) from None
         gait.save(out)
     _print_gait(gait)
     console.print(f"wrote {out} ({gait.meta['total_time']:.1f} s)")
@@ -477,7 +479,8 @@ def gait_info(
     robot: str = typer.Option(None, help=ROBOT_HELP + " Its shipped gait, when no gait is given."),
     as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ):
-    """Period, speed, cost and constraint margins of a gait (recomputed for the gait's stored robot; a file whose robot does not match its digest is refused)."""
+    """Period, speed, cost and constraint margins of a gait (recomputed for the gait's stored robot; \
+a file whose robot does not match its digest is refused)."""
     g = _load_gait(gait, robot)
     if as_json:
         _print_json(
@@ -580,7 +583,9 @@ def _tty() -> bool:
 
 
 def run_stem(name: str, engine: str) -> str:
-    """The file stem of a run: the scenario's name, with ``_mujoco`` for the MuJoCo engine (the engines' runs sit side by side)."""
+    """The file stem of a run: the scenario's name, with ``_mujoco`` for the MuJoCo engine
+    (the engines' runs sit side by side).
+    """
     return name if engine == "rigid" else f"{name}_{engine}"
 
 
@@ -601,7 +606,8 @@ def simulate_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """Run one scenario and write its result and metrics (an existing result of the same name and engine is kept unless --force)."""
+    """Run one scenario and write its result and metrics (an existing result of the same name and engine is kept \
+unless --force)."""
     import numpy as np
 
     from .experiments.runner import run_scenario
@@ -664,7 +670,8 @@ def simulate_cmd(
     peak = float(np.abs(run.result.torque).max()) if run.result.torque.size else 0.0
     if limit is not None and peak > limit + 1e-9:
         err_console.print(
-            f"[yellow]warning:[/] the run's peak torque {peak:.0f} N m exceeds {sc.robot}'s motor limit {limit:g} N m (controller.torque_limit caps it)",
+            f"[yellow]warning:[/] the run's peak torque {peak:.0f} N m exceeds "
+            f"{sc.robot}'s motor limit {limit:g} N m (controller.torque_limit caps it)",
             soft_wrap=True,
             highlight=False,
         )
@@ -676,7 +683,9 @@ def _num(v, fmt: str = ".3g") -> str:
 
 
 def _run_summary(sc, m: dict, meta: dict | None = None) -> list[str]:
-    """The lines `simulate` prints (each <= 100 characters but a fall's reason): the verdict, the Poincare deviation, the stance force."""
+    """The lines `simulate` prints (each <= 100 characters but a fall's reason): the verdict, the Poincare deviation,
+    the stance force.
+    """
     meta = meta or {}
     head = f"{sc.name} ({sc.robot}, {sc.engine}): "
     if m["status"] == "fall":
@@ -725,11 +734,13 @@ def _scenario_warnings(sc) -> list[str]:
     expected_end = sc.steps * period
     if any(d.push) and d.push_time > 1.5 * expected_end:
         out.append(
-            f"disturbances.push_time = {d.push_time:g} s is after the run's expected end (about {sc.steps} steps x {period:.2f} s = {expected_end:.1f} s): the push will not happen"
+            f"disturbances.push_time = {d.push_time:g} s is after the run's expected end (about "
+            f"{sc.steps} steps x {period:.2f} s = {expected_end:.1f} s): the push will not happen"
         )
     if len(sc.terrain.slopes_deg) > sc.steps and not sc.terrain.repeat:
         out.append(
-            f"terrain.slopes_deg has {len(sc.terrain.slopes_deg)} entries for {sc.steps} steps: the ones after step {sc.steps} are never walked"
+            f"terrain.slopes_deg has {len(sc.terrain.slopes_deg)} entries for "
+            f"{sc.steps} steps: the ones after step {sc.steps} are never walked"
         )
     return out
 
@@ -785,7 +796,8 @@ def export_cmd(
     out: Path = typer.Option(None, help="File to write (default: next to the run, .csv or .parquet)."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """A run's samples as a table (one row per sample: t, step, theta, q, dq, torques, ground force), with units and the run's metadata."""
+    """A run's samples as a table (one row per sample: t, step, theta, q, dq, torques, ground force), \
+with units and the run's metadata."""
     if format not in ("csv", "parquet"):
         _fail(f"--format must be 'csv' or 'parquet'; got {format!r}")
     stem, res = _load_run(result)
@@ -793,7 +805,8 @@ def export_cmd(
     with _Claim([target], force):
         res.write_table(target, format)
     console.print(
-        f"wrote {target} ({len(res.t)} rows, {len(res.to_table())} columns; units and metadata in the {'header comments' if format == 'csv' else 'schema'})",
+        f"wrote {target} ({len(res.t)} rows, {len(res.to_table())} columns; "
+        f"units and metadata in the {'header comments' if format == 'csv' else 'schema'})",
         soft_wrap=True,
         highlight=False,
     )
@@ -848,7 +861,8 @@ def control_gains(
 
     if controller not in ("hinf_output_feedback", "hinf_state_feedback"):
         _fail(
-            f"--controller must be hinf_output_feedback or hinf_state_feedback (the Riccati designs); got {controller!r}"
+            "--controller must be hinf_output_feedback or hinf_state_feedback (the Riccati designs); "
+            f"got {controller!r}"
         )
     if variant not in VARIANT_NAMES:
         _fail(f"--variant must be one of {', '.join(VARIANT_NAMES)}; got {variant!r}")
@@ -924,7 +938,9 @@ def _matrix_lines(M, row_labels: list[str], col_labels: list[str], width: int = 
 
 
 def _plot_gains(tables: dict, path: Path, title: str, model=None) -> None:
-    """Norms of each gain row over the step, and the eigenvalues of P (log scale); a Figure on an Agg canvas (no pyplot)."""
+    """Norms of each gain row over the step, and the eigenvalues of P (log scale); a Figure on an Agg canvas
+    (no pyplot).
+    """
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -1002,8 +1018,9 @@ def control_export(
         _fail(exc)
     m = exported.manifest
     console.print(
-        f"wrote {out}/{exported.name}.h, .c, _selftest.c, .json, Makefile, README.md: {m['controller']} ({m['variant']}) on {m['robot']}, "
-        f"y {m['n_y']}, torque {m['n_u']}, state {m['n_z']}, {m['table_values']} table values (checksum {m['table_checksum']})",
+        f"wrote {out}/{exported.name}.h, .c, _selftest.c, .json, Makefile, README.md: {m['controller']} "
+        f"({m['variant']}) on {m['robot']}, y {m['n_y']}, torque {m['n_u']}, state {m['n_z']}, {m['table_values']} "
+        f"table values (checksum {m['table_checksum']})",
         soft_wrap=True,
     )
     if check:
@@ -1023,7 +1040,8 @@ def _export_selftest(exported) -> None:
     if status != 0:
         _fail(f"{exported.name}_selftest: {lib.status_name(status)}", code=1)
     console.print(
-        f"compiled and self-tested: {lib.status_name(status)} (state {lib.state_size} bytes); build it yourself with `make -C {exported.folder} check`"
+        f"compiled and self-tested: {lib.status_name(status)} (state {lib.state_size} bytes); "
+        f"build it yourself with `make -C {exported.folder} check`"
     )
 
 
@@ -1100,7 +1118,8 @@ def reproduce_cmd(
     if falls:
         console.print("falls:\n" + escape("\n".join(falls)), soft_wrap=True, highlight=False)
     console.print(
-        "max dev / final: |theta' - theta'*| at the Poincaré section (rad/s), largest and last; 10 st: time of the first 10 steps",
+        "max dev / final: |theta' - theta'*| at the Poincaré section (rad/s), "
+        "largest and last; 10 st: time of the first 10 steps",
         soft_wrap=True,
     )
     console.print(f"report: {out}/report.md ({time.perf_counter() - t0:.0f} s)")
@@ -1114,7 +1133,8 @@ def validate_cmd(
     variant: str = typer.Option("robust", help="Controller configuration of the controller runs: robust or paper."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """Every controller from the orbit and 5 % off, the slope and persistent scenarios, on MuJoCo beside the rigid simulator."""
+    """Every controller from the orbit and 5 % off, the slope and persistent scenarios, \
+on MuJoCo beside the rigid simulator."""
     if engine != "mujoco":
         _fail(f"--engine must be 'mujoco' (the only independent engine); got {engine!r}")
     if variant not in ("robust", "paper"):
@@ -1141,7 +1161,8 @@ def demo(
     robot: str = typer.Option("rabbit", help=ROBOT_HELP + " Its shipped gait gives the posture."),
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
-    """Stance held by joint PD in the gait's mid-step posture (the ankle is passive, so it topples) and a passive collapse."""
+    """Stance held by joint PD in the gait's mid-step posture (the ankle is passive, \
+so it topples) and a passive collapse."""
     from .control import JointPD, ZeroTorque
     from .sim import SimOptions, simulate
 
@@ -1165,8 +1186,8 @@ def demo(
     for name, r in (("stance, joint PD", stand), ("passive", fall)):
         rtf = r.end_time / max(r.meta["wall_time"], 1e-9)
         console.print(
-            f"[bold]{name}[/]: {r.status}{' - ' + escape(r.fall_reason) if r.fall_reason else ''}; {r.steps} impact(s); "
-            f"{len(r.t)} samples, {r.meta['wall_time'] * 1e3:.1f} ms wall ({rtf:.0f}x real time)",
+            f"[bold]{name}[/]: {r.status}{' - ' + escape(r.fall_reason) if r.fall_reason else ''}; {r.steps} "
+            f"impact(s); {len(r.t)} samples, {r.meta['wall_time'] * 1e3:.1f} ms wall ({rtf:.0f}x real time)",
             soft_wrap=True,
         )
     console.print(f"results in {out}/")

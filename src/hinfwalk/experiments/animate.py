@@ -50,6 +50,24 @@ def frame_times(res: SimResult, fps: float = 30, speed: float = 1.0) -> np.ndarr
     One frame every ``speed / fps`` seconds of simulated time from ``res.t[0]``
     up to ``res.t[-1]``: ``floor((t_end - t_0) * fps / speed + 1e-9) + 1``
     frames.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    fps : float
+        Frames per second of the animation, > 0.
+    speed : float
+        Simulated seconds per second of animation, > 0.
+
+    Returns
+    -------
+    (n_frames,) array
+
+    Raises
+    ------
+    ValueError
+        If ``fps`` or ``speed`` is not positive.
     """
     if not (fps > 0 and speed > 0):
         raise ValueError(f"fps and speed must be positive; got fps={fps!r}, speed={speed!r}")
@@ -178,7 +196,10 @@ def animate(
     ax.grid(alpha=0.2)
     if title is None:
         ctrl = _controller_name(res)
-        title = f"{_robot_title(model)} walking{(' — ' + ctrl) if ctrl else ''}: {res.steps} steps in {res.t[-1] - res.t[0]:.2f} s"
+        title = (
+            f"{_robot_title(model)} walking{(' — ' + ctrl) if ctrl else ''}: "
+            f"{res.steps} steps in {res.t[-1] - res.t[0]:.2f} s"
+        )
         if speed != 1.0:
             title += f" (played ×{speed:g})"
     fig.suptitle(title, fontsize=10, y=0.985)
@@ -232,8 +253,9 @@ def animate(
             for f in range(n):
                 cx, cy = float(hip[f, 0]), float(org[f, 1])  # camera: hip x, stance-foot height
 
+                # rel is called at once, for this frame only
                 def rel(*names):
-                    return [W[k][f, 0] - cx for k in names], [W[k][f, 1] - cy for k in names]
+                    return [W[k][f, 0] - cx for k in names], [W[k][f, 1] - cy for k in names]  # noqa: B023
 
                 stance_line.set_data(*rel(*limbs["stance"]))
                 swing_line.set_data(*rel(*limbs["swing"]))

@@ -42,14 +42,38 @@ __all__ = [
 
 
 def tracking_error(res: SimResult, gait: Gait) -> np.ndarray:
-    """e(t) = ||q_a - phi_a(theta)|| at each sample (rad)."""
+    """e(t) = ||q_a - phi_a(theta)|| at each sample (rad).
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+
+    Returns
+    -------
+    (M,) array
+    """
     if len(res.t) == 0:
         return np.zeros(0)
     return np.linalg.norm(res.q[:, 1:] - gait.phi(res.theta), axis=1)
 
 
 def cumulative_tracking_error(res: SimResult, gait: Gait) -> np.ndarray:
-    """E(t) = int_0^t e dt at each sample (rad s)."""
+    """E(t) = int_0^t e dt at each sample (rad s), by the trapezoidal rule on the samples.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+
+    Returns
+    -------
+    (M,) array
+    """
     e = tracking_error(res, gait)
     if len(e) < 2:
         return np.zeros(len(e))
@@ -58,7 +82,19 @@ def cumulative_tracking_error(res: SimResult, gait: Gait) -> np.ndarray:
 
 
 def cumulative_tracking_error_per_step(res: SimResult, gait: Gait) -> np.ndarray:
-    """E at each impact (one value per completed step)."""
+    """E at each impact (one value per completed step).
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+
+    Returns
+    -------
+    (steps,) array
+    """
     E = cumulative_tracking_error(res, gait)
     if len(res.impact_t) == 0 or len(E) == 0:
         return np.zeros(0)
@@ -66,7 +102,24 @@ def cumulative_tracking_error_per_step(res: SimResult, gait: Gait) -> np.ndarray
 
 
 def poincare_deviations(res: SimResult, gait: Gait, section: float = np.pi / 2) -> tuple[np.ndarray, np.ndarray]:
-    """(step index, |theta' - theta'*|) at each crossing of the section."""
+    """(step index, |theta' - theta'*|) at each crossing of the section.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+    section : float
+        The Poincare section theta = section (rad).
+
+    Returns
+    -------
+    steps : (K,) int array
+        The step during which each crossing happened (0 before the first impact).
+    deviations : (K,) array
+        |theta' - theta'*(section)| (rad/s).
+    """
     _, xc, st = res.poincare(section)
     if len(xc) == 0:
         return np.zeros(0, dtype=int), np.zeros(0)
@@ -101,7 +154,21 @@ def max_poincare_deviation(res: SimResult, gait: Gait, section: float = np.pi / 
 
 
 def final_poincare_deviation(res: SimResult, gait: Gait, section: float = np.pi / 2) -> float | None:
-    """|theta' - theta'*| (rad/s) at the last crossing of a completed run; None for a run that fell or never crossed."""
+    """|theta' - theta'*| (rad/s) at the last crossing of a completed run; None for a run that fell or never crossed.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+    section : float
+        The Poincare section theta = section (rad).
+
+    Returns
+    -------
+    float or None
+    """
     if not res.completed:
         return None
     _, dev = poincare_deviations(res, gait, section)
@@ -109,7 +176,21 @@ def final_poincare_deviation(res: SimResult, gait: Gait, section: float = np.pi 
 
 
 def run_metrics(res: SimResult, gait: Gait) -> dict:
-    """The per-run record of ``summary.json`` (plain Python types)."""
+    """The per-run record of ``summary.json`` (plain Python types).
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    gait : Gait
+        The gait it walks (its virtual constraints).
+
+    Returns
+    -------
+    dict
+        Status, steps, fall reason, end time, the Poincare deviations, the time of 10 steps, the cumulative tracking
+        error per step, the stance-force summary, the largest torque, the mean step length and the wall time.
+    """
     st, dev = poincare_deviations(res, gait)
     cte = cumulative_tracking_error_per_step(res, gait)
     model = gait.model
@@ -133,7 +214,17 @@ def run_metrics(res: SimResult, gait: Gait) -> dict:
 
 
 def speed_per_step(res: SimResult) -> np.ndarray:
-    """Average speed (m/s) of each completed step after the first impact: step length / step duration."""
+    """Average speed (m/s) of each completed step after the first impact: step length / step duration.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+
+    Returns
+    -------
+    (K,) array
+    """
     L = res.step_lengths()
     T = res.step_durations()
     n = min(len(L) - 1, len(T))
@@ -143,7 +234,24 @@ def speed_per_step(res: SimResult) -> np.ndarray:
 
 
 def recovery_steps(speeds: np.ndarray, nominal: float, *, tolerance: float = 0.02, after: int = 0) -> int | None:
-    """Steps (from index ``after``) until the speed stays within ``tolerance`` (relative) of ``nominal``; None if it never does."""
+    """Steps (from index ``after``) until the speed stays within ``tolerance`` (relative) of ``nominal``;
+    None if it never does.
+
+    Parameters
+    ----------
+    speeds : (K,) array
+        Speed of each step (m/s), :func:`speed_per_step`.
+    nominal : float
+        The gait's speed (m/s).
+    tolerance : float
+        Relative tolerance.
+    after : int
+        Index of the first step counted.
+
+    Returns
+    -------
+    int or None
+    """
     rel = np.abs(np.asarray(speeds) - nominal) / nominal
     for k in range(after, len(rel)):
         if np.all(rel[k:] <= tolerance):

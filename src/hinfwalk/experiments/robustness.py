@@ -1,4 +1,5 @@
-"""Robustness measurements: largest disturbances survived, speed recovery, gains near the impact, contact-torque activity.
+"""Robustness measurements: largest disturbances survived, speed recovery, gains near the impact, contact-torque
+activity.
 
 * :func:`largest_survived`: bisection on a disturbance magnitude between 0
   (survived) and a cap, to a stated resolution, with the fall reason just
@@ -154,6 +155,29 @@ def max_slope(
     the first failure, then bisected to ``tol_deg``: every slope of the scan
     up to ``max_deg`` is survived. Returns the :func:`largest_survived` record
     with the keys ``max_deg``, ``first_failure_deg``, ``tolerance_deg``, ``scan_deg``.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller.
+    gait : Gait
+        The gait (its model and initial state).
+    direction : float
+        +1 (up) or -1 (down).
+    steps : int
+        Steps a run must complete.
+    tol_deg : float
+        Bisection resolution (deg).
+    hi_deg : float
+        The cap of the search (deg).
+    scan_deg : float, optional
+        Step of the ascending scan (deg); None: plain bisection.
+    options : SimOptions, optional
+        Simulator options; default: 3 s per step at most, no Poincare section.
+
+    Returns
+    -------
+    dict
     """
     m = gait.model
     q0, dq0 = gait.initial_state()
@@ -183,9 +207,29 @@ def max_slope(
 def max_measurement_sine(
     scenario: Scenario, designs, *, high: float = 0.1, resolution: float = 0.0025, scan_step: float | None = 0.01
 ) -> dict:
-    """Largest amplitude (rad) of the measurement sine of ``scenario`` that it survives (``steps`` steps), the rest unchanged.
+    """Largest amplitude (rad) of the measurement sine of ``scenario`` that it survives (``steps`` steps), the rest
+    unchanged.
 
-    Amplitudes 0, 0.01, 0.02, ... rad (``scan_step``) are tried up to the first failure, then bisected to ``resolution``.
+    Amplitudes 0, 0.01, 0.02, ... rad (``scan_step``) are tried up to the first failure, then bisected to
+    ``resolution``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario whose ``disturbances.measurement_amplitude`` is searched.
+    designs : Syntheses
+        The design cache the runs use.
+    high : float
+        The cap of the search (rad).
+    resolution : float
+        Bisection resolution (rad).
+    scan_step : float, optional
+        Step of the ascending scan (rad); None: plain bisection.
+
+    Returns
+    -------
+    dict
+        The :func:`largest_survived` record, with ``scenario``.
     """
     from .runner import run_scenario
 
@@ -209,7 +253,27 @@ def speed_recovery_scenarios(
     steps: int = 10,
     variant: str = "robust",
 ) -> list[Scenario]:
-    """Scenarios ``recovery_push_<type>`` (a forward push of ``push`` N s at mid-step 1) and ``recovery_slope_<type>`` (one step ``slope_deg`` up)."""
+    """Scenarios ``recovery_push_<type>`` (a forward push of ``push`` N s at mid-step 1) and ``recovery_slope_<type>``
+    (one step ``slope_deg`` up).
+
+    Parameters
+    ----------
+    controller_types : sequence of str
+        The controllers.
+    push : float
+        The push's impulse (N s).
+    slope_deg : float
+        The slope of the one step up (deg).
+    steps : int
+        Steps of each run.
+    variant : {"robust", "paper"}
+        The controllers' configuration (``-<variant>`` ends the names of the paper's).
+
+    Returns
+    -------
+    list of Scenario
+        Two per controller type, the push first.
+    """
     out = []
     for t in controller_types:
         ctrl = {"type": t, "variant": variant}
@@ -244,6 +308,15 @@ def gain_profile(design) -> dict:
     ``design`` is a :class:`~hinfwalk.control.state_feedback.StateFeedbackDesign`.
     Returns ``t`` (s), ``s`` (t / T), ``eta``, ``deta``, ``I`` (arrays) and the
     summary ratios of the eta gain near the impact (s = 0.9, 0.98) to mid-step.
+
+    Parameters
+    ----------
+    design : StateFeedbackDesign
+        The transverse design (RABBIT's x_perp layout: I, eta (4), eta' (4)).
+
+    Returns
+    -------
+    dict
     """
     K = np.asarray(design.gain)
     t = np.asarray(design.gain_t)
@@ -270,7 +343,19 @@ def gain_profile(design) -> dict:
 
 
 def contact_torque_activity(res: SimResult) -> dict | None:
-    """How often and how much the contact-aware torque acted in a run (None if the controller has none)."""
+    """How often and how much the contact-aware torque acted in a run (None if the controller has none).
+
+    Parameters
+    ----------
+    res : SimResult
+        The run (its ``torque_correction`` diagnostic).
+
+    Returns
+    -------
+    dict or None
+        ``samples``, ``samples_acted``, ``fraction_acted``, ``max_correction`` and
+        ``mean_correction_when_acting`` (N m).
+    """
     names = list(res.meta.get("diagnostic_names", []))
     if "torque_correction" not in names or len(res.t) == 0:
         return None

@@ -67,6 +67,15 @@ def load_gait(spec: str) -> Gait:
 def scenario_gait(scenario: Scenario) -> Gait:
     """The scenario's gait, checked to be designed for the scenario's robot.
 
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its ``gait`` and ``robot``).
+
+    Returns
+    -------
+    Gait
+
     Raises
     ------
     ValueError
@@ -77,14 +86,28 @@ def scenario_gait(scenario: Scenario) -> Gait:
     have = gait.model.description
     if have.digest() != want.digest():
         raise ValueError(
-            f"gait {scenario.gait!r} was designed for robot {have.name!r} (digest {have.digest()[:12]}), not for the scenario's "
-            f"robot {scenario.robot!r} ({want.name}, digest {want.digest()[:12]}): optimize a gait for it (`hinfwalk gait optimize --robot {scenario.robot}`)"
+            f"gait {scenario.gait!r} was designed for robot {have.name!r} "
+            f"(digest {have.digest()[:12]}), not for the scenario's "
+            f"robot {scenario.robot!r} ({want.name}, digest {want.digest()[:12]}): "
+            f"optimize a gait for it (`hinfwalk gait optimize --robot {scenario.robot}`)"
         )
     return gait
 
 
 def plant_model(scenario: Scenario, gait: Gait):
-    """The simulated robot: the gait's model, or a mismatched one (``[plant]``)."""
+    """The simulated robot: the gait's model, or a mismatched one (``[plant]``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its ``plant`` errors).
+    gait : Gait
+        The gait (its model is the controllers').
+
+    Returns
+    -------
+    HybridBipedModel
+    """
     p = scenario.plant
     if p.torso_mass_error == 0 and p.leg_length_error == 0 and p.torso_inertia_error == 0:
         return gait.model
@@ -164,7 +187,19 @@ def build(scenario: Scenario, designs: Syntheses, *, controller_builder=None):
 
 @dataclass
 class ScenarioRun:
-    """A scenario's simulated run and its metrics."""
+    """A scenario's simulated run and its metrics.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario.
+    result : SimResult
+        Its run.
+    metrics : dict
+        :func:`hinfwalk.experiments.metrics.run_metrics` of the run.
+    controller : Controller or None
+        The controller that ran it (None for a run loaded from disk).
+    """
 
     scenario: Scenario
     result: SimResult
@@ -197,7 +232,19 @@ class ScenarioRun:
 
     @classmethod
     def load(cls, folder: str | Path, scenario: Scenario) -> "ScenarioRun | None":
-        """A saved run of this scenario with the same settings, or None."""
+        """A saved run of this scenario with the same settings, or None.
+
+        Parameters
+        ----------
+        folder : str or Path
+            Where runs are saved (``<name>.npz`` and ``<name>.metrics.json``).
+        scenario : Scenario
+            The scenario (its digest must match the saved one).
+
+        Returns
+        -------
+        ScenarioRun or None
+        """
         folder = Path(folder)
         mfile = folder / f"{scenario.name}.metrics.json"
         if not mfile.exists() or not (folder / f"{scenario.name}.npz").exists():
@@ -212,7 +259,19 @@ class ScenarioRun:
 
 
 def scenario_options(scenario: Scenario, **overrides) -> SimOptions:
-    """Simulator options of a scenario: its contact model and ground friction, 3 s per step at most."""
+    """Simulator options of a scenario: its contact model and ground friction, 3 s per step at most.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    **overrides
+        Other :class:`~hinfwalk.sim.SimOptions` fields, or replacements.
+
+    Returns
+    -------
+    SimOptions
+    """
     kw = {
         "max_step_time": 3.0,
         "contact": scenario.contact,
@@ -257,7 +316,8 @@ def run_scenario_mujoco(
     options: MuJoCoOptions | None = None,
     progress=None,
 ) -> ScenarioRun:
-    """Simulate one scenario on MuJoCo; the same :class:`~hinfwalk.experiments.runner.ScenarioRun` as the rigid ``run_scenario``.
+    """Simulate one scenario on MuJoCo; the same :class:`~hinfwalk.experiments.runner.ScenarioRun` as the rigid
+    ``run_scenario``.
 
     The controller, sensor, disturbances, terrain and initial state come from
     :func:`hinfwalk.experiments.runner.build`, exactly as for the rigid run;

@@ -119,7 +119,8 @@ class DisturbanceSpec(_Strict):
     friction: bool = Field(False, description="Coulomb friction (88) on the actuated joints")
     friction_coefficients: tuple[float, ...] | None = Field(
         None,
-        description="Coulomb coefficients (N m) of (88), one per coordinate (q1 first); default: the robot's disturbances.joint_friction",
+        description="Coulomb coefficients (N m) of (88), one per coordinate (q1 first); "
+        "default: the robot's disturbances.joint_friction",
     )
     impact_perturbation: float = Field(
         0.0, ge=-0.5, le=0.5, description="relative change of the post-impact velocities"
@@ -142,7 +143,8 @@ class DisturbanceSpec(_Strict):
             raise ValueError(f"{info.field_name} entries must be finite numbers of magnitude <= 1e5; got {v}")
         if info.field_name == "friction_coefficients" and v is not None and any(x < 0 for x in v):
             raise ValueError(
-                f"friction_coefficients entries are Coulomb magnitudes (N m), >= 0 (the sign follows the motion); got {v}"
+                "friction_coefficients entries are Coulomb magnitudes (N m), "
+                f">= 0 (the sign follows the motion); got {v}"
             )
         return v
 
@@ -190,7 +192,39 @@ class PlantSpec(_Strict):
 
 
 class Scenario(_Strict):
-    """One numerical test (see the module docstring)."""
+    """One numerical test (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+        Identifier (letters, digits, ``_``, ``-``; at most 64 characters): the file stem of its results.
+    title, description : str
+        Descriptive text.
+    paper : str
+        Where in the paper (section, figures).
+    claim : str
+        What the paper reports for it.
+    robot : str
+        A shipped robot or a robot description file (.toml, .urdf).
+    gait : str or None
+        A shipped gait name or a gait JSON file; None: the robot's shipped gait.
+    steps : int
+        Steps to walk, in [1, 500].
+    seed : int
+        Seed of the random disturbances and noise, >= 0.
+    sample_time : float
+        Controller sample time (s), in [1e-4, 0.1].
+    mode : {"sampled", "continuous"}
+        Sampled-data loop, or the idealized continuous one.
+    contact : {"unilateral", "pinned"}
+        Stance contact: unilateral with friction (falls), or pinned (violations counted).
+    engine : {"rigid", "mujoco"}
+        The simulator.
+    controller : ControllerConfig
+        The controller's configuration (unset fields by the precedence rule for the robot and sample time).
+    initial, sensor, disturbances, terrain, plant : InitialSpec, SensorSpec, DisturbanceSpec, TerrainSpec, PlantSpec
+        The start, the sensors, the disturbances, the ground and the plant's model errors (their own tables).
+    """
 
     name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$", min_length=1, max_length=64)
     title: str = ""
@@ -219,7 +253,8 @@ class Scenario(_Strict):
     )
     controller: ControllerConfig = Field(
         default_factory=lambda: ControllerConfig.from_table({}, robot_description("rabbit")),
-        description="the controller's configuration: its type, variant and fields (hinfwalk.control.config; unset fields by the precedence rule)",
+        description="the controller's configuration: its type, variant and fields "
+        "(hinfwalk.control.config; unset fields by the precedence rule)",
     )
     initial: InitialSpec = InitialSpec()
     sensor: SensorSpec = SensorSpec()
@@ -235,7 +270,7 @@ class Scenario(_Strict):
         # code would take minutes to compile), and the observer then takes one substep per 2 ms
         if not (math.isfinite(v) and 1e-4 <= v <= 0.1):
             raise ValueError(
-                f"sample_time must be in [1e-4, 0.1] s: the controllers are continuous-time designs (1 ms in the paper; "
+                "sample_time must be in [1e-4, 0.1] s: the controllers are continuous-time designs (1 ms in the paper; "
                 f"at 0.1 s every controller falls within a step); got {v!r}"
             )
         return v
@@ -243,7 +278,9 @@ class Scenario(_Strict):
     @model_validator(mode="before")
     @classmethod
     def _controller_table(cls, data):
-        """``[controller]``: filled by the precedence rule for the scenario's robot and sample time (hinfwalk.control.config)."""
+        """``[controller]``: filled by the precedence rule for the scenario's robot and sample time
+        (hinfwalk.control.config).
+        """
         if not isinstance(data, dict):
             return data
         table = data.get("controller", {})
@@ -321,15 +358,18 @@ class Scenario(_Strict):
         d = self.disturbances
         if d.friction_coefficients is not None and len(d.friction_coefficients) != n:
             raise ValueError(
-                f"disturbances.friction_coefficients must have {n} entries (one per coordinate of {desc.name}, q1 first); got {len(d.friction_coefficients)}"
+                f"disturbances.friction_coefficients must have {n} entries (one per "
+                f"coordinate of {desc.name}, q1 first); got {len(d.friction_coefficients)}"
             )
         if d.friction and d.friction_coefficients is None and desc.disturbances.joint_friction is None:
             raise ValueError(
-                f"disturbances.friction = true needs disturbances.friction_coefficients ({n} values): robot {desc.name!r} gives no joint_friction"
+                "disturbances.friction = true needs disturbances.friction_coefficients "
+                f"({n} values): robot {desc.name!r} gives no joint_friction"
             )
         if d.measurement_joints is not None and any(j >= n for j in d.measurement_joints):
             raise ValueError(
-                f"disturbances.measurement_joints must be indices in 0..{n - 1} (robot {desc.name!r} has {n} coordinates); got {d.measurement_joints}"
+                f"disturbances.measurement_joints must be indices in 0..{n - 1} (robot "
+                f"{desc.name!r} has {n} coordinates); got {d.measurement_joints}"
             )
         from ..gait.gait import gait_robot
 
@@ -339,8 +379,9 @@ class Scenario(_Strict):
             raise ValueError(f"gait: {exc}") from None
         if gait_digest != desc.digest():
             raise ValueError(
-                f"gait {self.gait!r} was designed for robot {gait_name!r}, not for robot {self.robot!r} (their descriptions differ): "
-                f"optimize a gait for it (`hinfwalk gait optimize --robot {self.robot} --out gait.json`)"
+                f"gait {self.gait!r} was designed for robot {gait_name!r}, not for robot {self.robot!r} (their "
+                f"descriptions differ): optimize a gait for it (`hinfwalk gait optimize --robot {self.robot} --out "
+                "gait.json`)"
             )
         mu = (
             self.terrain.friction_coefficient
@@ -349,17 +390,20 @@ class Scenario(_Strict):
         )
         if r.contact_aware and r.mu_c >= mu:
             raise ValueError(
-                f"controller.mu_c = {r.mu_c} must be below the ground's friction coefficient mu = {mu} (terrain.friction_coefficient)"
+                f"controller.mu_c = {r.mu_c} must be below the ground's friction coefficient mu = {mu} "
+                "(terrain.friction_coefficient)"
             )
         if self.engine == "mujoco" and (self.contact == "pinned" or self.mode == "continuous"):
             raise ValueError(
-                "engine = 'mujoco' needs contact = 'unilateral' and mode = 'sampled' (MuJoCo's contacts are unilateral, its loop is sampled)"
+                "engine = 'mujoco' needs contact = 'unilateral' and mode = 'sampled' (MuJoCo's contacts are "
+                "unilateral, its loop is sampled)"
             )
         from ..control.registry import controller_entry
 
         if self.sensor.type == "imu" and controller_entry(self.controller.type).measures_velocities:
             raise ValueError(
-                f"sensor.type = 'imu' measures positions only; controller.type = {self.controller.type!r} needs velocities (use hinf_output_feedback or pd_luenberger)"
+                "sensor.type = 'imu' measures positions only; controller.type = "
+                f"{self.controller.type!r} needs velocities (use hinf_output_feedback or pd_luenberger)"
             )
         return self
 
@@ -374,6 +418,24 @@ class ScenarioError(ValueError):
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
+    """Validate a scenario given as a dictionary (a parsed TOML table, or a model dump).
+
+    Parameters
+    ----------
+    data : dict
+        The scenario's fields.
+    source : str
+        What the error message calls it.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        If a field is invalid (one line per error, naming the field and the value).
+    """
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
@@ -386,7 +448,24 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
 
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
-    """Read a scenario: a path to a TOML file, or the name of a shipped one."""
+    """Read a scenario: a path to a TOML file, or the name of a shipped one.
+
+    Files the scenario names (its robot, its gait) are taken relative to the scenario file.
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        A ``.toml`` file (or any existing path), or a shipped scenario's name.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        If the file does not exist, is not a text TOML file, no shipped scenario has the name, or a field is invalid.
+    """
     p = Path(path_or_name)
     if p.suffix == ".toml" or p.exists():
         if not p.exists():

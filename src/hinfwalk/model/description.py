@@ -135,7 +135,8 @@ class JointSpec(_Strict):
     def _planar_type(cls, v: str) -> str:
         if v not in ("revolute", "continuous"):
             raise ValueError(
-                f"unsupported joint type {v!r}: only 'revolute' (or 'continuous') joints about the plane's normal [0, 0, +-1] are supported"
+                f"unsupported joint type {v!r}: only 'revolute' (or 'continuous') "
+                "joints about the plane's normal [0, 0, +-1] are supported"
             )
         return v
 
@@ -145,7 +146,8 @@ class JointSpec(_Strict):
         x, y, z = v
         if not (x == 0.0 and y == 0.0 and abs(z) == 1.0):
             raise ValueError(
-                f"non-planar joint: the axis must be [0, 0, 1] or [0, 0, -1] (the normal of the x-y plane of the walk); got {list(v)}"
+                "non-planar joint: the axis must be [0, 0, 1] or [0, 0, -1] "
+                f"(the normal of the x-y plane of the walk); got {list(v)}"
             )
         return v
 
@@ -217,6 +219,15 @@ class PointSpec(_Strict):
 
     A point on a leg link (of either leg) names two model points,
     ``stance_<name>`` and ``swing_<name>``; a point on another link keeps its name.
+
+    Attributes
+    ----------
+    name : str
+        The point's name.
+    link : str
+        The link it is fixed to.
+    position : (float, float)
+        Its position in the link's frame (m).
     """
 
     name: str = Field(pattern=_NAME)
@@ -259,6 +270,13 @@ class PhaseSpec(_Strict):
     straight legs); ``kind = "row"``: the given ``row`` (n entries).
     In both cases theta must decrease as the stance leg pivots forward over its
     foot (the motion of every step), else it is not monotone along a gait.
+
+    Attributes
+    ----------
+    kind : {"foot_hip", "row"}
+        How theta is defined.
+    row : list of float or None
+        The n coefficients, for ``kind = "row"``.
     """
 
     kind: Literal["foot_hip", "row"] = "foot_hip"
@@ -303,7 +321,13 @@ class ContactSpec(_Strict):
 
 
 class ActuatorSpec(_Strict):
-    """Actuators: ``torque_limit`` (N m, > 0) of every motor, or None if the source gives none."""
+    """Actuators: ``torque_limit`` (N m, > 0) of every motor, or None if the source gives none.
+
+    Attributes
+    ----------
+    torque_limit : float or None
+        In (0, 1e5] N m.
+    """
 
     torque_limit: float | None = Field(None, gt=0.0, le=1e5)
 
@@ -362,6 +386,8 @@ class RobotDescription(_Strict):
     links, legs, points, phase, contact, actuators, gait
         See :class:`LinkSpec`, :class:`LegsSpec`, :class:`PointSpec`,
         :class:`PhaseSpec`, :class:`ContactSpec`, :class:`ActuatorSpec`, :class:`GaitTargets`.
+    disturbances : DisturbanceDefaults
+        Values the disturbance experiments use for this robot (not part of the digest).
     """
 
     name: str = Field(pattern=_NAME)
@@ -384,7 +410,8 @@ class RobotDescription(_Strict):
         jf = self.disturbances.joint_friction
         if jf is not None and len(jf) != len(self.links):
             raise ValueError(
-                f"disturbances.joint_friction must have one entry per generalized coordinate ({len(self.links)}); got {len(jf)}"
+                "disturbances.joint_friction must have one entry per "
+                f"generalized coordinate ({len(self.links)}); got {len(jf)}"
             )
         from .topology import compile_topology
 
@@ -393,7 +420,22 @@ class RobotDescription(_Strict):
 
     # -- conveniences ----------------------------------------------------------------
     def link(self, name: str) -> LinkSpec:
-        """The link called ``name``."""
+        """The link called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A link's name.
+
+        Returns
+        -------
+        LinkSpec
+
+        Raises
+        ------
+        KeyError
+            If there is no such link.
+        """
         for lk in self.links:
             if lk.name == name:
                 return lk
@@ -415,11 +457,28 @@ class RobotDescription(_Strict):
 
     @classmethod
     def from_dict(cls, data: dict) -> "RobotDescription":
-        """Validate a dictionary (as :meth:`to_dict` writes it); errors name the field."""
+        """Validate a dictionary (as :meth:`to_dict` writes it); errors name the field.
+
+        Parameters
+        ----------
+        data : dict
+            The description.
+
+        Returns
+        -------
+        RobotDescription
+
+        Raises
+        ------
+        DescriptionError
+            Naming the field.
+        """
         return validate_description_data(data, "description")
 
     def digest(self) -> str:
-        """SHA-256 (hex) of the description's content (``title``, ``source``, the gait targets and the disturbance defaults excluded)."""
+        """SHA-256 (hex) of the description's content (``title``, ``source``,
+        the gait targets and the disturbance defaults excluded).
+        """
         d = self.to_dict()
         d.pop("title", None)
         d.pop("source", None)
@@ -479,7 +538,17 @@ class RobotDescription(_Strict):
         return validate_description_data(data, "perturbed description")
 
     def with_rotor_inertia(self, on: bool) -> "RobotDescription":
-        """The same description with the reflected rotor inertia switched on or off."""
+        """The same description with the reflected rotor inertia switched on or off.
+
+        Parameters
+        ----------
+        on : bool
+            The switch.
+
+        Returns
+        -------
+        RobotDescription
+        """
         return self if self.rotor_inertia == bool(on) else self.model_copy(update={"rotor_inertia": bool(on)})
 
 
@@ -508,7 +577,8 @@ def _check_tree(d: RobotDescription) -> None:
             raise ValueError(f"links[{i}].joint: required (the joint between {lk.name!r} and its parent {lk.parent!r})")
         if lk.joint.name in joints:
             raise ValueError(
-                f"links[{i}].joint.name: duplicate joint name {lk.joint.name!r} (also links[{joints[lk.joint.name]}].joint)"
+                f"links[{i}].joint.name: duplicate joint name "
+                f"{lk.joint.name!r} (also links[{joints[lk.joint.name]}].joint)"
             )
         joints[lk.joint.name] = i
     # loops: follow parents from every link; a tree reaches the root within len(links) steps
@@ -552,7 +622,9 @@ def _format(exc: ValidationError, where: str) -> str:
 
 
 def validate_description_data(data: dict, where: str) -> RobotDescription:
-    """A :class:`RobotDescription` from plain data; :class:`DescriptionError` naming ``where`` and each field otherwise."""
+    """A :class:`RobotDescription` from plain data; :class:`DescriptionError` naming ``where`` and each field
+    otherwise.
+    """
     try:
         return RobotDescription.model_validate(data)
     except ValidationError as exc:
@@ -569,7 +641,22 @@ def list_robots() -> list[str]:
 
 
 def robot_path(name: str) -> Path:
-    """Path of a shipped robot's description file (``.toml``) or of a project-written file (``rabbit.urdf``)."""
+    """Path of a shipped robot's description file (``.toml``) or of a project-written file (``rabbit.urdf``).
+
+    Parameters
+    ----------
+    name : str
+        The file's name, with or without ``.toml``.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        If there is no such file.
+    """
     p = _robots_dir() / name
     if not p.is_file():
         p = _robots_dir() / f"{name}.toml"
@@ -606,10 +693,21 @@ def register_file_format(suffix: str, reader) -> None:
 def load_description(source: str | Path | dict | RobotDescription) -> RobotDescription:
     """A validated description from a shipped name, a ``.toml``/``.urdf`` path, a dict or a description.
 
+    Parameters
+    ----------
+    source : str, Path, dict or RobotDescription
+        The robot (a description is returned as it is).
+
+    Returns
+    -------
+    RobotDescription
+
     Raises
     ------
     DescriptionError
         Naming the file and the field path (``links[2].mass``) with the allowed range.
+    ValueError
+        If ``source`` is neither a file nor a shipped robot's name.
     """
     if isinstance(source, RobotDescription):
         return source

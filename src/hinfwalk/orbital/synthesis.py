@@ -139,7 +139,18 @@ class TransverseDesign:
         return float(np.abs(self.multipliers).max())
 
     def save(self, path) -> Path:
-        """Write the design (linearization, Riccati solution, gains) under the stem ``path``; returns the ``.npz`` path."""
+        """Write the design (linearization, Riccati solution, gains) under the stem ``path``;
+        returns the ``.npz`` path.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        Path
+        """
         stem = result_stem(path)
         self.linearization.save(stem.with_name(stem.name + "_linearization"))
         self.riccati.save(stem.with_name(stem.name + "_riccati"))
@@ -154,7 +165,22 @@ class TransverseDesign:
 
     @classmethod
     def load(cls, path) -> "TransverseDesign":
-        """Read a design written by :meth:`save`."""
+        """Read a design written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            The stem.
+
+        Returns
+        -------
+        TransverseDesign
+
+        Raises
+        ------
+        ValueError
+            If the files are not a saved design.
+        """
         stem = result_stem(path)
         info = json.loads(stem.with_name(stem.name + ".json").read_text())
         if info.get("format") != _FORMAT:
@@ -304,7 +330,8 @@ def design_hinf(
 def gamma_min(
     lin: TransverseLinearization, *, Q=None, R=None, sigma_w: float = 1.0, eps: float = 1e-6, rtol: float = 1e-3, **kw
 ) -> GammaSearch:
-    """Smallest attenuation level with a stabilizing periodic solution of (16) (:func:`hinfwalk.riccati.find_gamma_min`).
+    """Smallest attenuation level with a stabilizing periodic solution of (16)
+    (:func:`hinfwalk.riccati.find_gamma_min`).
 
     Parameters
     ----------
@@ -327,7 +354,8 @@ def gamma_min(
 def design_state_feedback(
     lin: TransverseLinearization, *, method: str = "lqr", gamma: float | None = None, **kw
 ) -> TransverseDesign:
-    """State feedback by ``method``: ``"lqr"`` (:func:`design_lqr`) or ``"hinf"`` (:func:`design_hinf`, needs ``gamma``).
+    """State feedback by ``method``: ``"lqr"`` (:func:`design_lqr`) or ``"hinf"`` (:func:`design_hinf`, needs
+    ``gamma``).
 
     Parameters
     ----------
@@ -376,6 +404,8 @@ class OutputFeedbackDesign:
     output_jacobian : ndarray (K, p, N)
     conditions : dict
         ``C1`` (P > 0), ``C2`` (Z > 0), ``C4`` (jump margins of (23) and (24)).
+    meta : dict
+        ``eps`` and the filter's spectral radius.
     """
 
     state: TransverseDesign

@@ -27,7 +27,9 @@ class Magnitudes:
     derived_fields: tuple = ()
 
     def parameter_values(self) -> np.ndarray:
-        """The magnitudes, flattened in ``parameter_fields`` order (arrays column-major, as ``casadi.reshape`` reads them)."""
+        """The magnitudes, flattened in ``parameter_fields`` order (arrays column-major,
+        as ``casadi.reshape`` reads them).
+        """
         vals = [
             np.atleast_1d(np.asarray(getattr(self, f), dtype=float)).ravel(order="F") for f in self.parameter_fields
         ]
@@ -39,7 +41,17 @@ class Magnitudes:
         return int(self.parameter_values().size)
 
     def symbolic(self, p):
-        """A copy whose magnitudes are the entries of the CasADi vector ``p`` (``n_parameters`` long), shapes kept."""
+        """A copy whose magnitudes are the entries of the CasADi vector ``p`` (``n_parameters`` long), shapes kept.
+
+        Parameters
+        ----------
+        p : CasADi (n_parameters,)
+            The symbols, in :meth:`parameter_values` order (matrices column-major).
+
+        Returns
+        -------
+        A shallow copy of this object.
+        """
         out = copy.copy(self)
         off = 0
         for f in self.parameter_fields:

@@ -98,14 +98,16 @@ def connect(
             client = Client(address, timeout=f"{timeout}s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
             raise AtlasError(
-                f"scheduler: cannot reach {address} within {timeout:g} s ({type(exc).__name__}: {exc}); start one with `dask scheduler`"
+                f"scheduler: cannot reach {address} within {timeout:g} s ({type(exc).__name__}: {exc}); start one with "
+                "`dask scheduler`"
             ) from None
         try:
             client.wait_for_workers(1, timeout=worker_timeout)
         except (TimeoutError, OSError):
             client.close()
             raise AtlasError(
-                f"scheduler: {address} has no workers after {worker_timeout:g} s; start one with `dask worker {address}`"
+                f"scheduler: {address} has no workers after {worker_timeout:g} s; "
+                f"start one with `dask worker {address}`"
             ) from None
         cluster, desc = None, f"scheduler {address}"
     else:
@@ -168,7 +170,8 @@ def _check_workers(client) -> dict:
         infos = client.run(worker_info)
     except Exception as exc:
         raise AtlasError(
-            f"scheduler: its workers cannot run hinfwalk ({type(exc).__name__}: {exc}); install hinfwalk where the workers run"
+            f"scheduler: its workers cannot run hinfwalk ({type(exc).__name__}: "
+            f"{exc}); install hinfwalk where the workers run"
         ) from None
     bad = {w: i["code_version"] for w, i in infos.items() if i["code_version"] != mine}
     if bad:
@@ -280,7 +283,24 @@ class _Callback(_Reporter):
 
 
 def make_reporter(progress) -> _Reporter:
-    """``"auto"`` (a bar on a terminal, lines otherwise), ``"bar"``, ``"lines"``, ``None``/``"none"``, or a callable(event dict)."""
+    """``"auto"`` (a bar on a terminal, lines otherwise), ``"bar"``, ``"lines"``, ``None``/``"none"``,
+    or a callable(event dict).
+
+    Parameters
+    ----------
+    progress : str, None, False or callable
+        One of the above (``False`` is ``"none"``).
+
+    Returns
+    -------
+    _Reporter
+        The progress reporter of a sweep.
+
+    Raises
+    ------
+    ValueError
+        If ``progress`` is none of the above.
+    """
     if callable(progress):
         return _Callback(progress)
     if progress in (None, False, "none"):
@@ -314,8 +334,8 @@ def describe_search(s: Search) -> str:
         else ""
     )
     return (
-        head
-        + f"{word} survived {r['max_magnitude']:g}{u}, fails at {r['first_failure']:g}{u}{again}: {r['fall_reason']}; {r['evaluations']} runs"
+        head + f"{word} survived {r['max_magnitude']:g}{u}, "
+        f"fails at {r['first_failure']:g}{u}{again}: {r['fall_reason']}; {r['evaluations']} runs"
     )
 
 
@@ -360,11 +380,28 @@ class Driver:
 
     # -- requests ------------------------------------------------------------------------------
     def want(self, case: Case, cb: Callable[[Case, dict], None]) -> None:
-        """Ask for one case (``cb(case, outcome)`` when its outcome is known)."""
+        """Ask for one case (``cb(case, outcome)`` when its outcome is known).
+
+        Parameters
+        ----------
+        case : Case
+            The case to run (or to take from the store, or from a run of the same scenario).
+        cb : callable
+            ``cb(case, outcome)``, called once the outcome (a dict) is known.
+        """
         self.want_many([(case, cb)])
 
     def want_many(self, items: list[tuple[Case, Callable[[Case, dict], None]]]) -> None:
-        """Ask for several cases; those neither known nor in flight go to the workers together (tasks of <= batch_size cases)."""
+        """Ask for several cases; those neither known nor in flight go to the workers together
+        (tasks of <= batch_size cases).
+
+        A case whose design's baseline has not finished yet is held until it has.
+
+        Parameters
+        ----------
+        items : list of (Case, callable)
+            The cases and their callbacks (as for :meth:`want`).
+        """
         new: dict[str, list] = {}  # digest -> its requests, in order (the same scenario twice is one run)
         held: dict[str, list] = defaultdict(list)
         for case, cb in items:
@@ -517,9 +554,15 @@ class Driver:
         self.ready.extend(ready)
 
     def run(self, desc: str) -> None:
-        """Run every case of the plan (blocking)."""
+        """Run every case of the plan (blocking).
+
+        Parameters
+        ----------
+        desc : str
+            What the progress reporter shows.
+        """
         self.rep.start(desc, self.plan.n_cases_upper())
-        for name, case in self.plan.baselines.items():
+        for case in self.plan.baselines.values():
             self.want(case, lambda c, o: None)
         for s in self.plan.searches:
             self._advance(s)
@@ -533,7 +576,7 @@ class Driver:
             fut = next(self.ac)
             self._complete(fut)
             self._drain()
-        for design, groups in list(self.deferred.items()):  # only if a baseline never finished (cannot happen)
+        for groups in list(self.deferred.values()):  # only if a baseline never finished (cannot happen)
             for group in groups:
                 self.want_many(group)
 
@@ -568,7 +611,8 @@ def _outcome_of_row(r: dict) -> dict:
 
 
 def timing_summary(outcomes: list[dict], wall: float, n_workers: int) -> dict:
-    """Aggregates of the runs executed in this sweep: runs/s, real-time factor, compile vs simulation per task, batching.
+    """Aggregates of the runs executed in this sweep: runs/s, real-time factor, compile vs simulation per task,
+    batching.
 
     ``runs_per_second`` and ``real_time_factor`` (simulated seconds per wall
     second) are the sweep's, cluster start included; ``cpu_bound_*`` are
