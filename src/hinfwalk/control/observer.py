@@ -55,7 +55,7 @@ __all__ = ["GainSchedule", "ConstantSchedule", "TableSchedule", "ObserverBasedCo
 REFERENCES = ("phase", "time", "surface", "surface_floor")
 
 #: Spread (rad) of the initial position estimate against which ``initial_positions = "measured"`` weighs the first
-#: measurement (see :class:`ObserverController`).
+#: measurement (see :class:`ObserverBasedController`).
 INITIAL_POSITION_STD = 0.05
 
 
