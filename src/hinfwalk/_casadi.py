@@ -40,7 +40,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ._io import pid_alive
+from ._io import pid_alive, reraise_interrupt
 
 __all__ = [
     "FastFunction",
@@ -196,7 +196,8 @@ def _structure_key(fns: list) -> str | None:
     """
     try:
         return "s:" + "\x00".join(f"{f.name()}\x01{f.serialize()}" for f in fns)
-    except Exception:
+    except Exception as exc:
+        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
         return None
 
 

@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
+    "caused_by_interrupt",
+    "reraise_interrupt",
     "resolve_beside",
     "read_toml_text",
     "result_stem",
@@ -151,3 +153,47 @@ def pid_alive(pid: int) -> bool:
         return stat[stat.rindex(")") + 2] != "Z"
     except (OSError, ValueError, IndexError):
         return True
+
+
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is in ``exc``'s chain of causes and contexts.
+
+    A Ctrl-C that lands inside a C extension's call (CasADi's SWIG functions, its
+    unpickling of a design) surfaces as a ``SystemError`` caused by the
+    KeyboardInterrupt: an ``except Exception`` would swallow it.
+
+    Parameters
+    ----------
+    exc : BaseException
+
+    Returns
+    -------
+    bool
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def reraise_interrupt(exc: BaseException) -> None:
+    """Raise KeyboardInterrupt if ``exc`` was caused by one (see :func:`caused_by_interrupt`); else nothing.
+
+    Called first in every ``except Exception`` block that may catch a C extension's error, so that a
+    Ctrl-C is never taken for a failure to recover from.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception being handled.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        If ``exc`` was caused by one.
+    """
+    if caused_by_interrupt(exc):
+        raise KeyboardInterrupt from exc

@@ -1198,14 +1198,10 @@ _RESUMING = ("reproduce", "atlas")
 
 
 def _caused_by_interrupt(exc: BaseException) -> bool:
-    """Whether a KeyboardInterrupt is in ``exc``'s chain of causes and contexts."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False
+    """Whether a KeyboardInterrupt is in the chain of ``exc`` (see ``hinfwalk._io.caused_by_interrupt``)."""
+    from ._io import caused_by_interrupt
+
+    return caused_by_interrupt(exc)
 
 
 def _interrupted(argv: list[str]) -> int:

@@ -80,3 +80,19 @@ def test_the_name_changes_with_the_configuration_and_the_gait(gait):
     assert design_store.design_digest("state_feedback", gait, key) == design_store.design_digest(
         "state_feedback", load("three_link"), key
     )
+
+
+def test_a_ctrl_c_while_reading_a_design_is_not_a_broken_file(store, gait, monkeypatch):
+    """A Ctrl-C inside CasADi's unpickling surfaces as a SystemError caused by it: the store must not take it for an
+    unreadable file and synthesize again (the interrupt would be lost)."""
+    Syntheses(gait).state_feedback(_robust(gait))  # stored
+
+    def interrupted(data):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as k:
+            raise SystemError("<built-in function> returned a result with an exception set") from k
+
+    monkeypatch.setattr(design_store.pickle, "loads", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        Syntheses(gait).state_feedback(_robust(gait))

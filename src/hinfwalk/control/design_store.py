@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Callable, TypeVar
 
 from .._casadi import cache_dir
-from .._io import atomic_write_bytes
+from .._io import atomic_write_bytes, reraise_interrupt
 
 __all__ = ["STORE_FORMAT", "design_store_enabled", "design_store_dir", "design_digest", "load_or_design"]
 
@@ -153,7 +153,8 @@ def load_or_design(kind: str, gait, key, design: Callable[[], T]) -> T:
         return pickle.loads(path.read_bytes())
     except FileNotFoundError:
         pass
-    except Exception:  # noqa: BLE001 - a truncated or unreadable pickle: synthesize again and replace it
+    except Exception as exc:  # noqa: BLE001 - a truncated or unreadable pickle: synthesize again and replace it
+        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
         pass
     result = design()
     try:

@@ -69,7 +69,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_write_json, atomic_write_text, to_jsonable
+from .._io import atomic_write_json, atomic_write_text, reraise_interrupt, to_jsonable
 from ..control.config import DEFAULT_SIGMA_Y, ControllerConfig, controller_config, retype_table
 from ..control.output_feedback import gamma_min_output_feedback, pd_luenberger_gains
 from ..control.registry import build_controller
@@ -584,6 +584,7 @@ def _run_tasks(
                     try:
                         result, seconds = f.result()
                     except Exception as exc:  # the others go on; raised at the end
+                        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
                         failures.append((key, exc))
                         progress.item(stage, done, total, key, kind, f"FAILED: {type(exc).__name__}: {exc}")
                         continue
@@ -597,6 +598,7 @@ def _run_tasks(
                 try:
                     result, seconds = _timed_task(kind, payload, str(folder), designs)
                 except Exception as exc:
+                    reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
                     failures.append((key, exc))
                     progress.item(stage, done, total, key, kind, f"FAILED: {type(exc).__name__}: {exc}")
                     continue
@@ -830,6 +832,7 @@ class _Figures:
             )
             detail = path.name
         except Exception as exc:  # a figure must not sink the reproduction; the report says so
+            reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
             self.files[key] = f"FAILED: {type(exc).__name__}: {exc}"
             detail = self.files[key]
         self.drawn += 1

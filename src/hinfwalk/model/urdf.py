@@ -48,6 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import reraise_interrupt
 from .description import DescriptionError, RobotDescription, register_file_format, validate_description_data
 from .topology import leg_point_role
 
@@ -295,6 +296,7 @@ def from_urdf(source, **overrides) -> RobotDescription:
             io.BytesIO(data), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
         )
     except Exception as exc:  # the parser's own errors (missing attributes, bad numbers)
+        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
         raise URDFError(f"{where}: not a readable URDF: {' '.join(str(exc).split()) or type(exc).__name__}") from None
     robot = urdf.robot
 

@@ -23,6 +23,8 @@ from scipy.interpolate import CubicSpline
 
 from hinfwalk._validation import as_array
 
+from .._io import reraise_interrupt
+
 __all__ = ["Coefficient", "as_coefficient", "Constant", "Combined", "Reversed"]
 
 _CACHE_SIZE = 8
@@ -169,7 +171,8 @@ def _is_sampled_pair(value) -> bool:
         return False
     try:
         return np.ndim(value[0]) == 1 and np.ndim(value[1]) == 3
-    except Exception:  # ragged nested sequences
+    except Exception as exc:  # ragged nested sequences
+        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
         return False
 
 
@@ -209,6 +212,7 @@ def as_coefficient(value, name: str, shape: tuple[int | None, int | None], perio
         try:
             v0 = value(0.0)
         except Exception as exc:  # the user's function failed
+            reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
             raise ValueError(f"{name}(t) could not be evaluated at t = 0: {exc}") from exc
         v0 = as_array(v0, f"{name}(t=0)", shape)
         return _Callable(value, name, v0.shape)

@@ -48,6 +48,7 @@ import uuid
 from collections import defaultdict, deque
 from collections.abc import Callable
 
+from ..._io import reraise_interrupt
 from .plan import Case, Plan, Search
 from .store import RunStore, jsonable_value
 from .worker import code_version, evaluate_cases, worker_info
@@ -169,6 +170,7 @@ def _check_workers(client) -> dict:
     try:
         infos = client.run(worker_info)
     except Exception as exc:
+        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
         raise AtlasError(
             f"scheduler: its workers cannot run hinfwalk ({type(exc).__name__}: "
             f"{exc}); install hinfwalk where the workers run"
@@ -535,6 +537,7 @@ class Driver:
             if len(outcomes) != len(digests):
                 raise RuntimeError(f"{len(outcomes)} outcomes for {len(digests)} cases")
         except Exception as exc:  # the task itself failed (a worker died twice, ...)
+            reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
             reason = f"error: task failed: {type(exc).__name__}: {exc}"[:500]
             outcomes = [
                 {"digest": d, "survived": False, "status": "error", "steps": 0, "fall_reason": reason} for d in digests

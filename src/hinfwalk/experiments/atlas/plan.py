@@ -51,6 +51,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..._io import reraise_interrupt
 from ..schema import ScenarioError, scenario_from_dict
 from .families import FAMILIES, Family, clean_magnitude, merge
 from .spec import AtlasSpec, AtlasSpecError, Axis
@@ -142,7 +143,8 @@ def effective(dump: dict) -> dict:
         resolved = ControllerConfig.model_validate(
             resolve_table(c, dump.get("robot", "rabbit"), dump.get("sample_time"))
         ).to_table()
-    except Exception:
+    except Exception as exc:
+        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
         return dump
     return {**dump, "controller": resolved}
 

@@ -8,7 +8,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..._io import atomic_write_json, atomic_write_text, pid_alive
+from ..._io import atomic_write_json, atomic_write_text, pid_alive, reraise_interrupt
 from .execute import AtlasError, Driver, connect, make_reporter, timing_summary
 from .plan import make_plan
 from .spec import AtlasSpec, load_spec, slug
@@ -281,6 +281,7 @@ def _figures(plan, out: Path, max_rows: list[dict], basin_rows: list[dict]) -> d
             fn(*a, path=out / name, **kw)
             files[key] = name
         except Exception as exc:  # a figure must not sink the sweep; atlas.json says so
+            reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
             files[key] = f"FAILED: {type(exc).__name__}: {exc}"
 
     folder.mkdir(parents=True, exist_ok=True)

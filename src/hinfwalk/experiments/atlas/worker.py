@@ -74,6 +74,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..._io import reraise_interrupt
+
 __all__ = ["evaluate_case", "evaluate_cases", "code_version", "worker_info", "warm_up", "MAX_SIMULATORS"]
 
 #: Simulators kept per worker process (least recently used dropped first).
@@ -208,6 +210,7 @@ def _synthesize(scenario, designs) -> float:
     try:
         designs.design(spec)
     except Exception as exc:  # remembered: the next cases of this design fail at once
+        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
         _FAILED[key] = f"synthesis failed: {type(exc).__name__}: {exc}"
         raise RuntimeError(_FAILED[key]) from None
     return time.perf_counter() - t
@@ -264,6 +267,7 @@ def evaluate_case(payload: dict) -> dict:
             run = run_scenario(sc, designs)
         out.update(_outcome(sc, run.result, run.metrics))
     except Exception as exc:
+        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
         out.update(_error(exc))
     out["synthesis_time"] = synth
     out["compile_time"] = float(_TIMER.compile) if timed else None
@@ -504,6 +508,7 @@ def evaluate_cases(payload: dict) -> list[dict]:
             sims[id(sim)] = sim
             groups.setdefault((id(sim), sc.steps), []).append((i, sc, (sensor, dist, terrain, q0, dq0, z0)))
         except Exception as exc:
+            reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
             outs[i].update(_error(exc))
 
     for (sid, steps), members in groups.items():
@@ -513,7 +518,10 @@ def evaluate_cases(payload: dict) -> list[dict]:
         if len(members) > 1:
             try:
                 results = _run_batch(sim, members, steps, t_max)
-            except Exception:  # a batch that cannot run (it should not happen): each case on its own, errors per case
+            except (
+                Exception
+            ) as exc:  # a batch that cannot run (it should not happen): each case on its own, errors per case
+                reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
                 results = None
         for k, (i, sc, parts) in enumerate(members):
             try:
@@ -521,6 +529,7 @@ def evaluate_cases(payload: dict) -> list[dict]:
                 outs[i].update(_outcome(sc, res, run_metrics(res, _designs(sc.gait).gait)))
                 outs[i]["batch"] = len(members) if results is not None else 1
             except Exception as exc:
+                reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
                 outs[i].update(_error(exc))
 
     c1 = _cpu_seconds()
