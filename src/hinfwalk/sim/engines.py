@@ -156,5 +156,5 @@ def simulate(
         seed=seed,
         z0=z0,
         progress=progress,
-        **({} if estimate is None else {"estimate": estimate}),
+        estimate=estimate,
     )

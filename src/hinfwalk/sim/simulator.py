@@ -930,12 +930,7 @@ class Simulator(Engine):
         if not self.pinned and self._quiet(runs, acc_start, outs):
             # no sample needs attention (the compiled sample's flag and the runs' time limits): accept all
             for i, r in enumerate(runs):
-                r.log.add_block(acc_start[:, i, :], outs[:, i, :], r.step, r.foot)
-                last = acc_out[:, i, N - 1]
-                r.t, r.x, r.taup = float(last[0]), last[lay.x].copy(), last[lay.tau].copy()
-                r.z, r.s = last[lay.z].copy(), last[lay.s].copy()
-                r.clearance = float(outs[lay.out_quant.start + _Layout.CLEARANCE, i, N - 1])
-                r.flag = 0.0
+                self._take_samples(r, i, N, acc_start, acc_out, outs)
             return
         grf = outs[lay.out_grf]
         quant = outs[lay.out_quant]
@@ -991,12 +986,7 @@ class Simulator(Engine):
                 if r.status is not None:
                     continue
             if k:
-                r.log.add_block(acc_start[:, i, :k], outs[:, i, :k], r.step, r.foot)
-                last = acc_out[:, i, k - 1]
-                r.t, r.x, r.taup = float(last[0]), last[lay.x].copy(), last[lay.tau].copy()
-                r.z, r.s = last[lay.z].copy(), last[lay.s].copy()
-                r.clearance = float(clear_end[i, k - 1])
-                r.flag = 0.0
+                self._take_samples(r, i, k, acc_start, acc_out, outs)
             if k < N:
                 o = outs[:, i, k]
                 self._special_sample(
@@ -1008,6 +998,16 @@ class Simulator(Engine):
                     o[lay.out_y],
                     o[lay.out_diag],
                 )
+
+    def _take_samples(self, r, i: int, k: int, acc_start, acc_out, outs) -> None:
+        """Log the first ``k`` samples of run ``r`` (column ``i`` of the chunk) and move the run to the end of them."""
+        lay = self.layout
+        r.log.add_block(acc_start[:, i, :k], outs[:, i, :k], r.step, r.foot)
+        last = acc_out[:, i, k - 1]
+        r.t, r.x, r.taup = float(last[0]), last[lay.x].copy(), last[lay.tau].copy()
+        r.z, r.s = last[lay.z].copy(), last[lay.s].copy()
+        r.clearance = float(outs[lay.out_quant.start + _Layout.CLEARANCE, i, k - 1])
+        r.flag = 0.0
 
     def _quiet(self, runs, acc_start, outs) -> bool:
         """Whether every sample of every run can be accepted without the exact tests of :meth:`_accept`."""
