@@ -53,7 +53,7 @@ def test_no_module_imports_another_modules_private_names():
     for path in (ROOT / "src" / "hinfwalk").rglob("*.py"):
         for lineno, line in enumerate(path.read_text().splitlines(), 1):
             m = re.match(r"\s*from (\.+[\w.]*) import (.+)", line)
-            if not m or m.group(1).lstrip(".").split(".")[0] in ("_casadi", "_io", "_validation"):
+            if not m or m.group(1).lstrip(".").split(".")[0] in ("_casadi", "_io", "_validation", "_store", "_hermite"):
                 continue
             private = [
                 n.strip().split(" as ")[0] for n in m.group(2).strip("()").split(",") if n.strip().startswith("_")

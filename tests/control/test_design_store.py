@@ -7,6 +7,7 @@ import pickle
 import numpy as np
 import pytest
 
+from hinfwalk import _store
 from hinfwalk.control import design_store
 from hinfwalk.control.config import StateFeedbackConfig
 from hinfwalk.control.registry import build_controller
@@ -93,6 +94,6 @@ def test_a_ctrl_c_while_reading_a_design_is_not_a_broken_file(store, gait, monke
         except KeyboardInterrupt as k:
             raise SystemError("<built-in function> returned a result with an exception set") from k
 
-    monkeypatch.setattr(design_store.pickle, "loads", interrupted)
+    monkeypatch.setattr(_store.pickle, "loads", interrupted)
     with pytest.raises(KeyboardInterrupt):
         Syntheses(gait).state_feedback(_robust(gait))

@@ -146,8 +146,19 @@ class OutputFeedbackDesign:
         """P(t) (N, 2n, 2n), L(t) = Z C2^T (N, 2n + k, n) and K(t) = B2^T P (N, n_u, 2n) on the error grid.
 
         RABBIT: n = 5, n_u = 4; k disturbance states (0 without a disturbance model).
+        Computed once and kept with the design (read-only arrays), so that a stored design builds its
+        controller without evaluating the Riccati splines again.
         """
-        t = self.error.t
+        cached = self.__dict__.get("_tables")
+        if cached is None:
+            cached = self._compute_tables()
+            for a in cached:
+                a.setflags(write=False)
+            object.__setattr__(self, "_tables", cached)  # frozen dataclass: a cache, not a field
+        return cached
+
+    def _compute_tables(self):
+        t = np.array(self.error.t, dtype=float)
         P = np.array([self.P.P_at(tk) for tk in t])
         Z = np.array([self.Z.P_at(tk) for tk in t])
         sig = np.asarray(self.sigma_y, dtype=float)
@@ -398,7 +409,7 @@ def design_output_feedback(
         ch = parse_channels(model, channels)
         meta["channels"] = ch.describe()
         meta["channel_spec"] = dict(zip(ch.names, ch.scales))
-    return OutputFeedbackDesign(
+    design = OutputFeedbackDesign(
         state_feedback=sf,
         error=err,
         P=P,
@@ -413,6 +424,8 @@ def design_output_feedback(
         meta=meta,
         disturbance=disturbance,
     )
+    design.tables()  # kept with the design (and in the design store)
+    return design
 
 
 def error_input(err: ErrorLinearization, model: HybridBipedModel, sigma_c: float = 1.0, channels=None) -> np.ndarray:

@@ -480,10 +480,12 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
             raise ScenarioError(f"{p} is not a text (UTF-8) TOML file") from None
         source = str(p)
     else:
-        shipped = {s.name: s for s in list_scenarios()}
-        if str(path_or_name) not in shipped:
-            raise ScenarioError(f"no scenario named {path_or_name!r}; shipped: {sorted(shipped)}")
-        return shipped[str(path_or_name)]
+        tables = _shipped_tables()
+        for file_name, data in tables:  # validate only the one asked for (each validation costs ~10 ms)
+            if data.get("name") == str(path_or_name):
+                return scenario_from_dict(data, file_name)
+        shipped = sorted(str(data.get("name")) for _, data in tables)
+        raise ScenarioError(f"no scenario named {path_or_name!r}; shipped: {shipped}")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -495,11 +497,16 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
     return scenario_from_dict(data, source)
 
 
+def _shipped_tables() -> list[tuple[str, dict]]:
+    """(file name, parsed TOML) of each shipped scenario, in file-name order (not validated)."""
+    folder = resources.files("hinfwalk.experiments") / "scenarios"
+    return [
+        (f.name, tomllib.loads(f.read_text()))
+        for f in sorted(folder.iterdir(), key=lambda x: x.name)
+        if f.name.endswith(".toml")
+    ]
+
+
 def list_scenarios() -> list[Scenario]:
     """The scenarios shipped with hinfwalk, in file-name order."""
-    folder = resources.files("hinfwalk.experiments") / "scenarios"
-    out = []
-    for f in sorted(folder.iterdir(), key=lambda x: x.name):
-        if f.name.endswith(".toml"):
-            out.append(scenario_from_dict(tomllib.loads(f.read_text()), f.name))
-    return out
+    return [scenario_from_dict(data, file_name) for file_name, data in _shipped_tables()]

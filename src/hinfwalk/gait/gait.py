@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write_json
+from .._store import digest, library_versions, load_or_compute, source_digest, store_dir, store_enabled
 from .._validation import as_array
 from ..model.biped import PlanarBiped
 from ..model.interface import HybridBipedModel
@@ -335,7 +336,7 @@ class Gait:
         """
         orb = self._orbits.get(n)
         if orb is None:
-            orb = self._orbits[n] = compute_orbit(self.model, self.alpha, self.theta_plus, self.theta_minus, n=n)
+            orb = self._orbits[n] = _stored_orbit(self, n)
         return orb
 
     def fixed_point(self) -> tuple[np.ndarray, np.ndarray]:
@@ -608,3 +609,24 @@ def load(name: str = "rabbit") -> Gait:
     if name not in available:
         raise ValueError(f"no shipped gait named {name!r}; available: {available}")
     return Gait.from_dict(json.loads((files / f"{name}.json").read_text()))
+
+
+#: Version of the stored orbit's form (part of its digest).
+ORBIT_STORE_FORMAT = 1
+# the parts of the package an orbit depends on
+_ORBIT_SOURCES = ("model", "gait", "_casadi.py", "_io.py", "_hermite.py", "_store.py")
+
+
+def _stored_orbit(gait: Gait, n: int) -> NominalOrbit:
+    """The orbit of ``gait`` on ``n`` points from the store (``<cache>/orbits``), or computed and stored.
+
+    Its name is a digest of the gait's JSON form, the robot's description digest, ``n``, the sources of the
+    model and gait stages and the library versions (the rules of :mod:`hinfwalk._store`); computing it takes
+    0.1-0.3 s of every process that loads a gait.
+    """
+    name = digest([ORBIT_STORE_FORMAT, gait.to_dict(), gait.model.digest, int(n), library_versions(),
+                   source_digest(_ORBIT_SOURCES)])  # fmt: skip
+    compute = lambda: compute_orbit(gait.model, gait.alpha, gait.theta_plus, gait.theta_minus, n=n)  # noqa: E731
+    if not store_enabled():
+        return compute()
+    return load_or_compute(store_dir("orbits") / f"orbit-{name}.pkl", compute)

@@ -24,8 +24,8 @@ from functools import cached_property
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
 
+from .._hermite import CubicHermite
 from ..model.interface import HybridBipedModel
 from .zero_dynamics import ZeroDynamicsFunctions
 
@@ -164,17 +164,24 @@ class NominalOrbit:
         return slice(self.i_plus, self.i_minus + 1)
 
     # -- interpolation ------------------------------------------------------------------
-    @cached_property
-    def _zeta_spline(self) -> CubicHermiteSpline:
-        return CubicHermiteSpline(self.theta[::-1], self.zeta[::-1], self.dzeta[::-1])
+    def __getstate__(self):
+        # pickles hold the grid, not the splines (rebuilt on first use): loading does not import scipy.interpolate
+        state = dict(self.__dict__)
+        for name in ("_zeta_spline", "_time_spline", "_theta_spline"):
+            state.pop(name, None)
+        return state
 
     @cached_property
-    def _time_spline(self) -> CubicHermiteSpline:
-        return CubicHermiteSpline(self.theta[::-1], self.time[::-1], -1.0 / np.sqrt(2 * self.zeta[::-1]))
+    def _zeta_spline(self):
+        return CubicHermite(self.theta[::-1], self.zeta[::-1], self.dzeta[::-1])
 
     @cached_property
-    def _theta_spline(self) -> CubicHermiteSpline:
-        return CubicHermiteSpline(self.time, self.theta, -np.sqrt(2 * self.zeta))
+    def _time_spline(self):
+        return CubicHermite(self.theta[::-1], self.time[::-1], -1.0 / np.sqrt(2 * self.zeta[::-1]))
+
+    @cached_property
+    def _theta_spline(self):
+        return CubicHermite(self.time, self.theta, -np.sqrt(2 * self.zeta))
 
     def zeta_at(self, theta):
         """zeta*(theta) (rad^2/s^2), a cubic Hermite spline through the grid.

@@ -17,9 +17,9 @@ bisection on ``gamma`` evaluates user callables only once per time point.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from functools import cached_property
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from hinfwalk._validation import as_array
 
@@ -119,9 +119,23 @@ class _Callable(Coefficient):
 class _Spline(Coefficient):
     def __init__(self, t: np.ndarray, values: np.ndarray, name: str) -> None:
         super().__init__()
-        self.spline = CubicSpline(t, values, axis=0)
+        self.t = np.array(t, copy=True)  # copies: the spline is built later, from these
+        self.values = np.array(values, copy=True)
         self.name = name
         self.shape = values.shape[1:]
+
+    @cached_property
+    def spline(self):
+        """The cubic spline through ``(t, values)``, built on first use (scipy.interpolate costs ~0.6 s to import)."""
+        from scipy.interpolate import CubicSpline
+
+        return CubicSpline(self.t, self.values, axis=0)
+
+    def __getstate__(self):
+        # a stored design holds the data, not the spline: loading it does not import scipy.interpolate
+        state = dict(self.__dict__)
+        state.pop("spline", None)
+        return state
 
     def _eval(self, ts):
         return np.asarray(self.spline(ts), dtype=float)

@@ -58,7 +58,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 __all__ = [
     "EscapeError",
@@ -649,6 +648,8 @@ class OdeFlow:
         opts = {"method": "DOP853", "rtol": 1e-12, "atol": 1e-12 * max(1.0, scale)}
         opts.update(self.options)
         with np.errstate(all="ignore"):
+            from scipy.integrate import solve_ivp  # lazy: the reference flow only
+
             sol = solve_ivp(fun, (T, 0.0), y0, t_eval=t_eval, events=escape, **opts)
         if sol.status == 1:
             raise EscapeError(float(sol.t_events[0][0]), f"||P|| > {_fmt(bound)}")

@@ -78,7 +78,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy.linalg import solve_discrete_lyapunov
 
 from hinfwalk._validation import as_array, check_positive
 
@@ -390,6 +389,8 @@ def _fixed_point(flow, J, W, P, tol, max_iter, monotone, start, locate=True):
         try:
             with np.errstate(all="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
+                from scipy.linalg import solve_discrete_lyapunov  # lazy: scipy.linalg costs ~0.3 s to import
+
                 D = sym(solve_discrete_lyapunov(M.T, -G))
         except (np.linalg.LinAlgError, ValueError):
             raise RiccatiError("no_convergence", "singular Stein equation in the Newton step") from None

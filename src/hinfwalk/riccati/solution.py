@@ -8,8 +8,8 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
 
+from hinfwalk._hermite import CubicHermite
 from hinfwalk._io import atomic_save_npz, atomic_write_json, result_stem
 
 __all__ = ["PeriodicRiccatiSolution", "RiccatiError"]
@@ -172,9 +172,15 @@ class PeriodicRiccatiSolution:
         ev.setflags(write=False)
         return ev
 
+    def __getstate__(self):
+        # pickles (the design store) hold the data, not the spline: loading a design does not import scipy.interpolate
+        state = dict(self.__dict__)
+        state.pop("_spline", None)
+        return state
+
     @cached_property
-    def _spline(self) -> CubicHermiteSpline:
-        return CubicHermiteSpline(self.t, self.P, self.dPdt, axis=0)
+    def _spline(self):
+        return CubicHermite(self.t, self.P, self.dPdt)
 
     def P_at(self, t) -> np.ndarray:
         """Interpolated solution at arbitrary times.
