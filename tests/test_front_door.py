@@ -55,6 +55,14 @@ def test_controller_names_the_bad_field_and_the_known_types():
         hw.controller(gait, "hzd", variant="fast")
 
 
+def test_arguments_in_the_wrong_order_say_which_comes_first():
+    gait = hw.load_gait("three_link")
+    with pytest.raises(TypeError, match=r"takes the controller type first.*got a Gait"):
+        hw.controller_config(gait, "hzd")
+    with pytest.raises(TypeError, match=r"takes the gait first \(hinfwalk.load_gait\('three_link'\)"):
+        hw.controller("three_link", "hzd")
+
+
 def test_simulate_checks_its_arguments():
     gait = hw.load_gait("three_link")
     ctrl = hw.controller(gait, "hzd")

@@ -390,7 +390,7 @@ def _check_folder(folder: Path, option: str = "--out") -> Path:
 @gait_app.command("optimize")
 def gait_optimize(
     robot: str = typer.Option("rabbit", help=ROBOT_HELP),
-    step_length: float = typer.Option(None, help="Step length (m); default: the robot's [gait] target, else 0.45."),
+    step_length: float = typer.Option(None, help="Step length (m); default: the robot's \\[gait] target, else 0.45."),
     speed: float = typer.Option(None, help="Average speed (m/s); default: the robot's target, else 0.80."),
     mu: float = typer.Option(
         None, help="Friction ratio allowed along the step (margin below the ground's); default 0.4."
@@ -828,7 +828,7 @@ def plot_cmd(
 
 @control_app.command("list")
 def control_list():
-    """The registered controller types (the names of a scenario's [controller] type)."""
+    """The registered controller types (the names of a scenario's \\[controller] type)."""
     from .control.registry import CONTROLLERS
 
     table = Table(title="controllers")

@@ -924,10 +924,17 @@ def controller_config(
     ------
     pydantic.ValidationError
         Naming the field that is wrong.
+    TypeError
+        If ``type`` is not a str (e.g. a gait given first: the gait is the ``robot`` argument).
 
     Examples
     --------
     >>> cfg = controller_config("hinf_output_feedback", "rabbit", "robust", gamma=3e4)   # doctest: +SKIP
     """
+    if not isinstance(type, str):
+        raise TypeError(
+            "controller_config(type, robot=None, variant='robust', ...) takes the controller type first, a str such "
+            f"as 'hinf_output_feedback'; got a {type.__class__.__name__} (for a gait: controller_config(type, gait))"
+        )
     table = {**(scenario or {}), **overrides, "type": type, "variant": variant}
     return ControllerConfig.from_table(table, robot, sample_time)

@@ -248,7 +248,17 @@ def controller(
     Returns
     -------
     Controller
+
+    Raises
+    ------
+    TypeError
+        If ``gait`` is a str (a gait's name: load it with :func:`hinfwalk.load_gait` first).
     """
+    if isinstance(gait, str):
+        raise TypeError(
+            f"controller(gait, type, variant='robust', ...) takes the gait first (hinfwalk.load_gait({gait!r}) for a "
+            f"shipped one), then the controller type; got the str {gait!r}"
+        )
     return build_controller(gait, controller_config(type, gait, variant, **overrides), designs)
 
 

@@ -103,7 +103,7 @@ def atlas_show(
 
 @atlas_app.command("specs")
 def atlas_specs():
-    """The shipped atlas specs and the disturbance families (their names are the keys of a spec's [families])."""
+    """The shipped atlas specs and the disturbance families (the keys of a spec's \\[families] table)."""
     import textwrap
 
     from rich.markup import escape
