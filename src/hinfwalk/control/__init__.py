@@ -29,12 +29,15 @@ from .contact import ContactLimits
 from .hzd import HZDController
 from .observer import ConstantSchedule, ObserverBasedController, TableSchedule
 from .output_feedback import (
+    HinfLaw,
     HinfOutputFeedback,
     OutputFeedbackDesign,
+    PDLaw,
     PDLuenberger,
     design_output_feedback,
     pd_luenberger_gains,
 )
+from .reference import FullStateController
 from .registry import CONTROLLERS, build_controller, controller, register_controller
 from .state_feedback import HinfStateFeedback, StateFeedbackDesign, design_state_feedback
 from .synthesis import Syntheses
@@ -50,6 +53,9 @@ __all__ = [
     "design_state_feedback",
     "HinfOutputFeedback",
     "PDLuenberger",
+    "HinfLaw",
+    "PDLaw",
+    "FullStateController",
     "OutputFeedbackDesign",
     "design_output_feedback",
     "pd_luenberger_gains",

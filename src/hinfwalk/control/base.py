@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 
 from .._validation import as_vector
+from .contact import ContactLimits, shape_torque
 
 __all__ = ["Controller", "ZeroTorque", "ConstantTorque", "JointPD", "check_controller_class"]
 
@@ -96,12 +97,18 @@ class Controller(ABC):  # noqa: B024 (the update is required by __init_subclass_
     diagnostic_names : tuple of str
         Names of the per-sample diagnostics :meth:`casadi_update` returns as
         a third output (empty: none).
+    contact : ContactLimits or None
+        Limits of the contact-aware torque :meth:`shape` applies (None: no QP).
+    torque_limit : float or None
+        Motor limit (N m) :meth:`shape` applies (None: none).
     """
 
     n_state: int = 0
     measures_velocities: bool = True
     name: str = "controller"
     diagnostic_names: tuple = ()
+    contact: ContactLimits | None = None
+    torque_limit: float | None = None
 
     def __init_subclass__(cls, abstract: bool = False, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -122,6 +129,32 @@ class Controller(ABC):  # noqa: B024 (the update is required by __init_subclass_
             The controller itself.
         """
         return self
+
+    def shape(self, q, dq, tau_cmd, w_e=None):
+        """The applied torque from the law's command: the one place every controller shapes its torque.
+
+        The contact-aware QP with :attr:`contact` (its box the smaller of
+        ``contact.torque_max`` and :attr:`torque_limit`), else saturation at
+        :attr:`torque_limit`, else the command as it is
+        (:func:`~hinfwalk.control.contact.shape_torque`).
+
+        Parameters
+        ----------
+        q, dq : CasADi (n,)
+            The state the controller acts on (measured or estimated; rad, rad/s).
+        tau_cmd : CasADi (n_u,)
+            The law's command (N m).
+        w_e : CasADi (n,), optional
+            An estimated external generalized force (N m) the QP's ground-force prediction includes.
+
+        Returns
+        -------
+        tau : CasADi (n_u,)
+            The applied torque (N m).
+        diagnostics : CasADi
+            The QP's diagnostics (``CONTACT_DIAGNOSTICS``; empty without :attr:`contact`).
+        """
+        return shape_torque(self.model, q, dq, tau_cmd, contact=self.contact, torque_limit=self.torque_limit, w_e=w_e)
 
     @property
     def state_labels(self) -> tuple:

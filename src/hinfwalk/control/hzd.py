@@ -26,14 +26,13 @@ from ..gait.blend import ImpactBlend
 from ..gait.gait import Gait
 from ..gait.outputs import io_linearization, outputs
 from ..model.interface import HybridBipedModel
-from .base import Controller
-from .contact import CONTACT_DIAGNOSTICS, ContactLimits, shape_torque
-from .reference import FullStateBlend
+from .contact import CONTACT_DIAGNOSTICS, ContactLimits
+from .reference import FullStateController
 
 __all__ = ["HZDController"]
 
 
-class HZDController(FullStateBlend, Controller):
+class HZDController(FullStateController):
     """Input-output linearization of the virtual constraints plus PD on eta.
 
     Parameters
@@ -56,7 +55,7 @@ class HZDController(FullStateBlend, Controller):
     """
 
     name = "hzd"
-    measures_velocities = True
+    function_prefix = "hzd"
 
     def __init__(
         self,
@@ -85,7 +84,7 @@ class HZDController(FullStateBlend, Controller):
         self._fns = {}
 
     def law(self, q, dq, offset=None):
-        r"""Symbolic torque (after the contact-aware QP or saturation), outputs and diagnostics for state (q, dq).
+        r"""Symbolic torque command (before the contact-aware QP or saturation) and outputs for state (q, dq).
 
         The PD law on the outputs through the exact input-output linearization (the exact form of (64), with
         :math:`J = \partial\eta/\partial q`), which makes :math:`\ddot\eta = v`:
@@ -106,63 +105,26 @@ class HZDController(FullStateBlend, Controller):
         Returns
         -------
         tau : CasADi (n_u,)
-            The torque (N m), after :func:`~hinfwalk.control.contact.shape_torque`.
+            The command (N m); :meth:`~hinfwalk.control.base.Controller.shape` makes it the applied torque.
         outputs : dict
             The outputs and their derivatives (:func:`hinfwalk.gait.outputs.io_linearization`).
-        diagnostics : CasADi
-            The contact-aware torque's diagnostics (empty without ``contact``).
         """
         o = outputs(self.gait, q, dq, offset)
         v = -ca.DM(self.kp) * o["eta"] - ca.DM(self.kd) * o["deta"]
-        tau, o = io_linearization(self.model, self.gait, q, dq, v, offset=offset)
-        tau, diag = shape_torque(self.model, q, dq, tau, contact=self.contact, torque_limit=self.torque_limit)
-        return tau, o, diag
+        return io_linearization(self.model, self.gait, q, dq, v, offset=offset)
 
-    def casadi_update(self) -> ca.Function:
-        """The sample update ``(t, h, y, impact, z) -> (torque, z_next[, diagnostics])``, ``y = (q, dq)``.
+    def command(self, q, dq, offset):
+        """The PD law's command (:meth:`law`) at the measured state (N m, before shaping).
 
-        At a sample with ``impact = 1`` the blend restarts (from the measurement or the impact map's prediction,
-        ``blend_from``) before the law is evaluated.
+        Parameters
+        ----------
+        q, dq : CasADi (n,)
+            The measured state (rad, rad/s).
+        offset : (c, c', c'') or None
+            The impact-aware correction of the reference; None: the plain virtual constraint.
 
         Returns
         -------
-        casadi.Function
+        CasADi (n_u,)
         """
-        if "update" not in self._fns:
-            n = self.model.n
-            t, h, impact = ca.SX.sym("t"), ca.SX.sym("h"), ca.SX.sym("impact")
-            y = ca.SX.sym("y", 2 * n)
-            z = ca.SX.sym("z", self.n_state)
-            q, dq = y[:n], y[n:]
-            b, z_next = self._sample_blend(y, z, impact)
-            tau, _, diag = self.law(q, dq, self._offset(q, b))
-            outs = [tau, z_next] + ([diag] if self.diagnostic_names else [])
-            names = ["torque", "z_next"] + (["diagnostics"] if self.diagnostic_names else [])
-            self._fns["update"] = ca.Function(
-                "hzd_update", [t, h, y, impact, z], outs, ["t", "h", "y", "impact", "z"], names
-            )
-        return self._fns["update"]
-
-    def casadi_continuous(self) -> ca.Function:
-        """Continuous-time form ``(t, y, z) -> (torque, dz/dt)``."""
-        if "continuous" not in self._fns:
-            n = self.model.n
-            t = ca.SX.sym("t")
-            y = ca.SX.sym("y", 2 * n)
-            z = ca.SX.sym("z", self.n_state)
-            tau, _, _ = self.law(y[:n], y[n:], self._offset(y[:n], z[: self._n_blend]))
-            self._fns["continuous"] = ca.Function(
-                "hzd_continuous", [t, y, z], [tau, ca.SX.zeros(self.n_state)], ["t", "y", "z"], ["torque", "dz"]
-            )
-        return self._fns["continuous"]
-
-    def casadi_jump(self) -> ca.Function | None:
-        """With a blend: ``(z, y+) -> z+``, the blend restarted from the post-impact state."""
-        if self.blend is None:
-            return None
-        if "jump" not in self._fns:
-            n = self.model.n
-            z = ca.SX.sym("z", self.n_state)
-            y = ca.SX.sym("y", 2 * n)
-            self._fns["jump"] = ca.Function("hzd_jump", [z, y], [self._jump_state(y)])
-        return self._fns["jump"]
+        return self.law(q, dq, offset)[0]

@@ -45,7 +45,7 @@ from ..gait.outputs import phase_of
 from ..model.interface import HybridBipedModel
 from ..transverse.coordinates import TransverseCoordinates
 from .base import Controller
-from .contact import CONTACT_DIAGNOSTICS, ContactLimits, shape_torque
+from .contact import CONTACT_DIAGNOSTICS, ContactLimits
 from .disturbance_observer import DisturbanceModel
 from .tables import grid_table, phase_table
 
@@ -187,8 +187,9 @@ class TableSchedule(GainSchedule):
         return {key: ca.reshape(vec[off : off + r * c], r, c) for key, off, r, c in self.layout}
 
 
-#: law(controller, xh, gains, offset, x_star, w_hat) -> (torque command (n_u), worst-case term (n));
-#: w_hat: the estimated generalized disturbance force (n) or None
+#: law(xh, gains, offset, x_star, w_hat) -> (torque command (n_u), worst-case term (n)): an object that holds
+#: what it needs (e.g. :class:`~hinfwalk.control.output_feedback.HinfLaw`); w_hat: the estimated generalized
+#: disturbance force (n) or None
 Law = Callable
 
 
@@ -202,7 +203,7 @@ class ObserverBasedController(Controller):
     schedule : GainSchedule
         Must provide ``"L"`` (2n + k x n), the observer gain applied to y - q^.
     law : callable
-        ``law(controller, xh, gains, offset, x_star, w_hat) -> (tau_cmd, worst)``.
+        ``law(xh, gains, offset, x_star, w_hat) -> (tau_cmd, worst)`` (:data:`Law`).
     reference : {"phase", "time", "surface", "surface_floor"}
         How the nominal state x* is taken (the schedule says how the gains
         are indexed):
@@ -464,10 +465,8 @@ class ObserverBasedController(Controller):
         gains = self.schedule.lookup(self.model, xh, tau_since)
         x_star = self._x_star(xh, tau_since, offset)
         w_hat, w_e = self._disturbance_forces(q, dh)
-        tau_cmd, worst = self.law(self, xh, gains, offset, x_star, w_hat)
-        tau, diag = shape_torque(
-            self.model, q, dq, tau_cmd, contact=self.contact, torque_limit=self.torque_limit, w_e=w_e
-        )
+        tau_cmd, worst = self.law(xh, gains, offset, x_star, w_hat)
+        tau, diag = self.shape(q, dq, tau_cmd, w_e=w_e)
         return tau, gains["L"], worst, diag
 
     def _observer_rhs(self, xh, y, tau_applied, L, worst):

@@ -32,6 +32,7 @@ the last detected impact instead, for comparison.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -65,6 +66,8 @@ __all__ = [
     "design_output_feedback",
     "HinfOutputFeedback",
     "PDLuenberger",
+    "HinfLaw",
+    "PDLaw",
     "pd_luenberger_gains",
     "DesignConditionError",
     "gamma_min_output_feedback",
@@ -459,34 +462,114 @@ def error_input(err: ErrorLinearization, model: HybridBipedModel, sigma_c: float
     return out
 
 
-def hinf_law(ctrl, xh, gains, offset, x_star, w_hat=None):
-    """Theorem 4: Gamma = Gamma*^s(x^) + u, u = -g2(x^)^T P_eps xi (22), (75); worst case gamma^-2 g1 g1^T P_eps xi.
+@dataclass(frozen=True, eq=False)
+class HinfLaw:
+    r"""Theorem 4's law at the estimate: :math:`\Gamma = \Gamma^{*s}(\hat x) + u`, :math:`u = -g_2^T P_\varepsilon \xi`.
 
-    g2 = [0; D^-1 B], g1 = [0 0; 0 D^-1]: only the velocity rows of P_eps
-    ((P xi)_2, the schedule's ``"P"``) are needed, and D is symmetric, so
-    u = -B^T D^-1 (P xi)_2 and the worst case is D^-1 D^-1 (P xi)_2 / gamma^2.
-    ``w_hat`` (an estimated generalized disturbance force) is compensated by
-    the input-output linearization of Gamma*^s.
+    .. math::
+
+        u = -g_2(\hat x)^T P_\varepsilon \xi = -B^T D^{-1} (P_\varepsilon \xi)_2, \qquad (22), (75)
+
+        w^\star = \gamma^{-2} g_1 g_1^T P_\varepsilon \xi = \gamma^{-2} D^{-1} D^{-1} (P_\varepsilon \xi)_2,
+
+    with :math:`g_2 = [0; D^{-1} B]`, :math:`g_1 = [0\ 0; 0\ D^{-1}]` (only the velocity rows of
+    :math:`P_\varepsilon`, the schedule's ``"P"``, are needed; D is symmetric). The estimated generalized
+    disturbance force ``w_hat`` is compensated by the input-output linearization of :math:`\Gamma^{*s}`.
+
+    Attributes
+    ----------
+    model : HybridBipedModel
+        The controller's model (D, B).
+    transverse : callable
+        :math:`\Gamma^{*s}`, the transverse state feedback of Theorem 3:
+        ``transverse(q, dq, gain=, offset=, w=) -> (tau, x_perp, v)`` (:meth:`HinfStateFeedback.law`).
+    gamma : float
+        The design's attenuation level.
     """
-    m = ctrl.model
-    n = m.n
-    q, dq = xh[:n], xh[n:]
-    tau_s, _, _ = ctrl.transverse.law(q, dq, gain=gains["K_sf"], offset=offset, w=w_hat)
-    xi = xh - x_star
-    Pxi2 = gains["P"] @ xi
-    D = m.casadi.D(q)
-    Dinv_Pxi2 = spd_solve(D, Pxi2)
-    u = -ca.vertcat(*[Dinv_Pxi2[int(i)] for i in m.actuated])
-    worst = spd_solve(D, Dinv_Pxi2) / ctrl.design.gamma**2
-    return tau_s + u, worst
+
+    model: HybridBipedModel
+    transverse: Callable
+    gamma: float
+
+    def __call__(self, xh, gains, offset, x_star, w_hat=None):
+        """(torque command (n_u,), worst-case disturbance (n,)) at the estimate ``xh`` (:data:`~.observer.Law`).
+
+        Parameters
+        ----------
+        xh : CasADi (2n,) or (2n + k,)
+            The estimate (q^, dq^[, d^]) (rad, rad/s).
+        gains : dict
+            The schedule's gains at the estimate.
+        offset : (c, c', c'') or None
+            The impact-aware correction of the reference.
+        x_star : CasADi (2n,)
+            The nominal state the error xi = x^ - x* is measured from.
+        w_hat : CasADi (n,), optional
+            The estimated generalized disturbance force (N m) the linearization compensates.
+
+        Returns
+        -------
+        tau_cmd : CasADi (n_u,)
+            The command (N m), before shaping.
+        worst : CasADi (n,)
+            The observer's worst-case term.
+        """
+        m = self.model
+        n = m.n
+        q, dq = xh[:n], xh[n:]
+        tau_s, _, _ = self.transverse(q, dq, gain=gains["K_sf"], offset=offset, w=w_hat)
+        xi = xh - x_star
+        Pxi2 = gains["P"] @ xi
+        D = m.casadi.D(q)
+        Dinv_Pxi2 = spd_solve(D, Pxi2)
+        u = -ca.vertcat(*[Dinv_Pxi2[int(i)] for i in m.actuated])
+        worst = spd_solve(D, Dinv_Pxi2) / self.gamma**2
+        return tau_s + u, worst
 
 
-def pd_law(ctrl, xh, gains, offset, x_star, w_hat=None):
-    """PD + Luenberger (89)-(92): Gamma = Gamma*^s(x^; v = K_perp x_perp) - K xi, no worst-case term."""
-    n = ctrl.model.n
-    q, dq = xh[:n], xh[n:]
-    tau_s, _, _ = ctrl.transverse.law(q, dq, gain=gains["K_perp"], offset=offset, w=w_hat)
-    return tau_s - gains["K"] @ (xh - x_star), ca.DM.zeros(n)
+@dataclass(frozen=True, eq=False)
+class PDLaw:
+    r"""PD + Luenberger (89)-(92): :math:`\Gamma = \Gamma^{*s}(\hat x;\ v = K_\perp x_\perp) - K \xi`.
+
+    No worst-case term (the observer is the plain Luenberger one).
+
+    Attributes
+    ----------
+    model : HybridBipedModel
+    transverse : callable
+        :math:`\Gamma^{*s}` as for :class:`HinfLaw`, with the constant gain ``K_perp``.
+    """
+
+    model: HybridBipedModel
+    transverse: Callable
+
+    def __call__(self, xh, gains, offset, x_star, w_hat=None):
+        """(torque command (n_u,), zero worst-case term (n,)) at the estimate ``xh`` (:data:`~.observer.Law`).
+
+        Parameters
+        ----------
+        xh : CasADi (2n,) or (2n + k,)
+            The estimate (q^, dq^[, d^]) (rad, rad/s).
+        gains : dict
+            The schedule's gains at the estimate.
+        offset : (c, c', c'') or None
+            The impact-aware correction of the reference.
+        x_star : CasADi (2n,)
+            The nominal state the error xi = x^ - x* is measured from.
+        w_hat : CasADi (n,), optional
+            The estimated generalized disturbance force (N m) the linearization compensates.
+
+        Returns
+        -------
+        tau_cmd : CasADi (n_u,)
+            The command (N m), before shaping.
+        worst : CasADi (n,)
+            The observer's worst-case term.
+        """
+        n = self.model.n
+        q, dq = xh[:n], xh[n:]
+        tau_s, _, _ = self.transverse(q, dq, gain=gains["K_perp"], offset=offset, w=w_hat)
+        return tau_s - gains["K"] @ (xh - x_star), ca.DM.zeros(n)
 
 
 class HinfOutputFeedback(ObserverBasedController):
@@ -496,7 +579,7 @@ class HinfOutputFeedback(ObserverBasedController):
     with the gains P_eps (velocity rows), L = Z C2^T / sigma_y^2 and the
     transverse gain K(s) tabulated along the period and looked up at the
     estimated phase (``reference="phase"``) or at the time since the impact
-    (``reference="time"``), and the law :func:`hinf_law`.
+    (``reference="time"``), and the law :class:`HinfLaw`.
 
     Parameters
     ----------
@@ -533,11 +616,12 @@ class HinfOutputFeedback(ObserverBasedController):
         schedule = TableSchedule(
             gait, t, {"P": P[:, n:, :], "L": L, "K_sf": K_sf}, kind=kind, name=f"{self.name}_gains"
         )
-        super().__init__(
-            model, gait, schedule, hinf_law, reference=reference, name=self.name, disturbance=design.disturbance, **kw
-        )
         self.design = design
         self.transverse = HinfStateFeedback(model, gait, sf)
+        law = HinfLaw(model, self.transverse.law, float(design.gamma))
+        super().__init__(
+            model, gait, schedule, law, reference=reference, name=self.name, disturbance=design.disturbance, **kw
+        )
 
 
 def pd_luenberger_gains(design: OutputFeedbackDesign) -> dict:
@@ -610,11 +694,18 @@ class PDLuenberger(ObserverBasedController):
         schedule = ConstantSchedule(
             {"L": self.gains["L"], "K": self.gains["K"], "K_perp": -np.asarray(self.gains["K_perp"])}
         )
-        super().__init__(
-            model, gait, schedule, pd_law, reference=reference, name=self.name, disturbance=design.disturbance, **kw
-        )
         self.design = design
         self.transverse = HinfStateFeedback(model, gait, design.state_feedback)
+        super().__init__(
+            model,
+            gait,
+            schedule,
+            PDLaw(model, self.transverse.law),
+            reference=reference,
+            name=self.name,
+            disturbance=design.disturbance,
+            **kw,
+        )
 
 
 @dataclass(frozen=True)

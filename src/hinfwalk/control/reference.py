@@ -2,7 +2,8 @@
 
 Both controllers measure (q, dq), keep the blend of :class:`~hinfwalk.gait.blend.ImpactBlend`
 as their internal state, restart it at each impact and shift their reference by its offset;
-this mixin holds that once.
+this mixin holds that once, and :class:`FullStateController` the sample update, continuous form and jump
+they share (a subclass gives the law's command, :meth:`FullStateController.command`).
 
 Where the blend restarts from (``blend_from``):
 
@@ -27,8 +28,9 @@ import casadi as ca
 import numpy as np
 
 from ..gait.outputs import outputs, phase_of
+from .base import Controller
 
-__all__ = ["FullStateBlend", "BLEND_FROM"]
+__all__ = ["FullStateBlend", "FullStateController", "BLEND_FROM"]
 
 #: Where a full-state controller restarts its impact-aware reference (module docstring).
 BLEND_FROM = ("measurement", "prediction")
@@ -145,3 +147,119 @@ class FullStateBlend:
         n = self.model.n
         b = self.blend.state_numeric(y0[:n], y0[n : 2 * n])
         return np.concatenate([b, y0[: 2 * n]]) if self._n_memory else b
+
+
+class FullStateController(FullStateBlend, Controller, abstract=True):
+    """A controller of the measured state (q, dq) with the impact-aware reference: the template of HZD and Theorem 3.
+
+    A subclass gives :meth:`command` (its law's torque before shaping) and
+    :attr:`function_prefix`; this class makes the sample update, the
+    continuous form and the impact jump from it: the blend restarts at an
+    impact (:meth:`FullStateBlend._sample_blend`), the command is evaluated
+    at the reference's offset, and :meth:`Controller.shape` turns it into the
+    applied torque (contact-aware QP or saturation), in that order, always.
+    """
+
+    measures_velocities = True
+    #: Prefix of the CasADi functions' names (``<prefix>_update`` ...).
+    function_prefix: str = "full_state"
+
+    def command(self, q, dq, offset):
+        """The law's torque command (N m, before shaping) at the state (q, dq) with the reference offset.
+
+        Parameters
+        ----------
+        q, dq : CasADi (n,)
+            The measured state (rad, rad/s).
+        offset : (c, c', c'') or None
+            The impact-aware correction of the reference; None: the plain virtual constraint.
+
+        Returns
+        -------
+        CasADi (n_u,)
+        """
+        raise NotImplementedError(f"{type(self).__name__} must define command(q, dq, offset)")
+
+    def torque(self, q, dq, offset):
+        """:meth:`command` shaped by :meth:`Controller.shape`.
+
+        Parameters
+        ----------
+        q, dq : CasADi (n,)
+            The measured state (rad, rad/s).
+        offset : (c, c', c'') or None
+            The impact-aware correction of the reference.
+
+        Returns
+        -------
+        tau : CasADi (n_u,)
+            The applied torque (N m).
+        diagnostics : CasADi
+            The contact-aware torque's diagnostics (empty without ``contact``).
+        """
+        return self.shape(q, dq, self.command(q, dq, offset))
+
+    def casadi_update(self) -> ca.Function:
+        """The sample update ``(t, h, y, impact, z) -> (torque, z_next[, diagnostics])``, ``y = (q, dq)``.
+
+        At a sample with ``impact = 1`` the blend restarts (from the measurement or the impact map's prediction,
+        ``blend_from``) before the law is evaluated; then the command is shaped.
+
+        Returns
+        -------
+        casadi.Function
+        """
+        if "update" not in self._fns:
+            n = self.model.n
+            t, h, impact = ca.SX.sym("t"), ca.SX.sym("h"), ca.SX.sym("impact")
+            y = ca.SX.sym("y", 2 * n)
+            z = ca.SX.sym("z", self.n_state)
+            q, dq = y[:n], y[n:]
+            b, z_next = self._sample_blend(y, z, impact)
+            tau, diag = self.torque(q, dq, self._offset(q, b))
+            outs = [tau, z_next] + ([diag] if self.diagnostic_names else [])
+            names = ["torque", "z_next"] + (["diagnostics"] if self.diagnostic_names else [])
+            self._fns["update"] = ca.Function(
+                f"{self.function_prefix}_update", [t, h, y, impact, z], outs, ["t", "h", "y", "impact", "z"], names
+            )
+        return self._fns["update"]
+
+    def casadi_continuous(self) -> ca.Function:
+        """Continuous-time form ``(t, y, z) -> (torque, dz/dt = 0)`` (the blend state is constant between impacts).
+
+        Returns
+        -------
+        casadi.Function
+        """
+        if "continuous" not in self._fns:
+            n = self.model.n
+            t = ca.SX.sym("t")
+            y = ca.SX.sym("y", 2 * n)
+            z = ca.SX.sym("z", self.n_state)
+            q, dq = y[:n], y[n:]
+            tau, _ = self.torque(q, dq, self._offset(q, z[: self._n_blend]))
+            self._fns["continuous"] = ca.Function(
+                f"{self.function_prefix}_continuous",
+                [t, y, z],
+                [tau, ca.SX.zeros(self.n_state)],
+                ["t", "y", "z"],
+                ["torque", "dz"],
+            )
+        return self._fns["continuous"]
+
+    def casadi_jump(self) -> ca.Function | None:
+        """With a blend: ``(z, y+) -> z+``, the blend restarted from the post-impact state.
+
+        Returns
+        -------
+        casadi.Function or None
+            None without a blend.
+        """
+        if self.blend is None:
+            return None
+        if "jump" not in self._fns:
+            n = self.model.n
+            z = ca.SX.sym("z", self.n_state)
+            y = ca.SX.sym("y", 2 * n)
+            self._fns["jump"] = ca.Function(f"{self.function_prefix}_jump", [z, y], [self._jump_state(y)])
+        return self._fns["jump"]

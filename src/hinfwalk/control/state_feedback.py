@@ -29,10 +29,9 @@ from ..model.channels import parse_channels
 from ..model.interface import HybridBipedModel
 from ..riccati import PeriodicRiccatiSolution, find_gamma_min, solve_periodic_riccati
 from ..transverse import TransverseLinearization, blended_jump, linearize
-from .base import Controller
 from .config import DEFAULT_EPS, DEFAULT_GAMMA, DEFAULT_GRID, DEFAULT_RHO
-from .contact import CONTACT_DIAGNOSTICS, ContactLimits, shape_torque
-from .reference import FullStateBlend
+from .contact import CONTACT_DIAGNOSTICS, ContactLimits
+from .reference import FullStateController
 from .tables import grid_table, phase_table
 
 __all__ = [
@@ -319,7 +318,7 @@ def gamma_min_state_feedback(
     ), lin
 
 
-class HinfStateFeedback(FullStateBlend, Controller):
+class HinfStateFeedback(FullStateController):
     """Theorem 3: Gamma from (64) (exact input-output linearization) with v = -B2^T P(s(theta)) x_perp.
 
     Parameters
@@ -341,7 +340,7 @@ class HinfStateFeedback(FullStateBlend, Controller):
     """
 
     name = "hinf_state_feedback"
-    measures_velocities = True
+    function_prefix = "hinf_sf"
 
     def __init__(
         self,
@@ -422,62 +421,21 @@ class HinfStateFeedback(FullStateBlend, Controller):
         tau, _ = io_linearization(self.model, self.gait, q, dq, v, w_assumed=w, offset=offset)
         return tau, x_perp, v
 
-    def casadi_update(self) -> ca.Function:
-        """The sample update ``(t, h, y, impact, z) -> (torque, z_next[, diagnostics])``, ``y = (q, dq)``.
+    def command(self, q, dq, offset):
+        """The law's command (:meth:`law`) at the measured state (N m, before shaping).
 
-        The law, then the contact-aware torque or saturation; at a sample with ``impact = 1`` the blend restarts
-        first.
-
-        Returns
-        -------
-        casadi.Function
-        """
-        if "update" not in self._fns:
-            n = self.model.n
-            t, h, impact = ca.SX.sym("t"), ca.SX.sym("h"), ca.SX.sym("impact")
-            y = ca.SX.sym("y", 2 * n)
-            z = ca.SX.sym("z", self.n_state)
-            q, dq = y[:n], y[n:]
-            b, z_next = self._sample_blend(y, z, impact)
-            tau, _, _ = self.law(q, dq, offset=self._offset(q, b))
-            tau, diag = shape_torque(self.model, q, dq, tau, contact=self.contact, torque_limit=self.torque_limit)
-            outs = [tau, z_next] + ([diag] if self.diagnostic_names else [])
-            names = ["torque", "z_next"] + (["diagnostics"] if self.diagnostic_names else [])
-            self._fns["update"] = ca.Function(
-                "hinf_sf_update", [t, h, y, impact, z], outs, ["t", "h", "y", "impact", "z"], names
-            )
-        return self._fns["update"]
-
-    def casadi_continuous(self) -> ca.Function:
-        """Continuous-time form ``(t, y, z) -> (torque, dz/dt = 0)`` (the blend state is constant between impacts).
+        Parameters
+        ----------
+        q, dq : CasADi (n,)
+            The measured state (rad, rad/s).
+        offset : (c, c', c'') or None
+            The impact-aware correction of the reference; None: the plain virtual constraint.
 
         Returns
         -------
-        casadi.Function
+        CasADi (n_u,)
         """
-        if "continuous" not in self._fns:
-            n = self.model.n
-            t = ca.SX.sym("t")
-            y = ca.SX.sym("y", 2 * n)
-            z = ca.SX.sym("z", self.n_state)
-            q, dq = y[:n], y[n:]
-            tau, _, _ = self.law(q, dq, offset=self._offset(q, z[: self._n_blend]))
-            tau, _ = shape_torque(self.model, q, dq, tau, contact=self.contact, torque_limit=self.torque_limit)
-            self._fns["continuous"] = ca.Function(
-                "hinf_sf_continuous", [t, y, z], [tau, ca.SX.zeros(self.n_state)], ["t", "y", "z"], ["torque", "dz"]
-            )
-        return self._fns["continuous"]
-
-    def casadi_jump(self) -> ca.Function | None:
-        """With a blend: ``(z, y+) -> z+``, the blend restarted from the post-impact state."""
-        if self.blend is None:
-            return None
-        if "jump" not in self._fns:
-            n = self.model.n
-            z = ca.SX.sym("z", self.n_state)
-            y = ca.SX.sym("y", 2 * n)
-            self._fns["jump"] = ca.Function("hinf_sf_jump", [z, y], [self._jump_state(y)])
-        return self._fns["jump"]
+        return self.law(q, dq, offset=offset)[0]
 
     def transverse_state(self) -> ca.Function:
         """CasADi function (q, dq) -> (x_perp (2n-1), v (n_u)) of the unblended reference,
