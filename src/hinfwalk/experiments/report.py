@@ -84,11 +84,28 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
     -------
     list of dict
     """
-    rows = []
+    rows = [
+        _claim_gait(summary),
+        _claim_gamma_min(summary),
+        _claim_riccati(summary),
+        _claim_undisturbed(summary),
+        _claim_imu(summary),
+        _claim_slopes(summary),
+        _claim_friction(summary),
+        _claim_sample_time(summary),
+        _claim_persistent(summary),
+        _claim_hinf_vs_pd(summary),
+    ]
+    return [r for r in rows if r is not None]
 
-    def row(where, claim, paper, measured, verdict: dict):
-        rows.append({"where": where, "claim": claim, "paper": paper, "measured": measured, **verdict})
 
+def _row(where, claim, paper, measured, verdict: dict) -> dict:
+    """One row of :func:`claims_table`."""
+    return {"where": where, "claim": claim, "paper": paper, "measured": measured, **verdict}
+
+
+def _claim_gait(summary: dict) -> dict:
+    """The gait's period, step length and speed (§5.4)."""
     g = summary["gait"]
     checks = [
         ("period", g["period"], 0.56, 0.01, "s"),
@@ -97,7 +114,7 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
     ]
     ok = [f"{n} {v:.4g} {u} (paper {p:g})" for n, v, p, tol, u in checks if abs(v - p) < tol]
     bad = [f"{n} {v:.4g} {u} against the paper's {p:g}" for n, v, p, tol, u in checks if abs(v - p) >= tol]
-    row(
+    return _row(
         "§5.4 gait",
         "period, step length, speed",
         "0.56 s, 0.45 m, 0.80 m/s",
@@ -105,8 +122,12 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
         f"(cost {g['cost']:.0f} N²·m·s/m, δ²Ψ = {_fmt(g.get('delta2_psi'))})",
         _verdict(REPRODUCED if not bad else (PARTLY if ok else NOT), ok, bad),
     )
+
+
+def _claim_gamma_min(summary: dict) -> dict:
+    """γ_min of the state feedback and the γ used (§5.4)."""
     gm, gp = summary["gamma_min"], summary["gamma_min_printed"]
-    row(
+    return _row(
         "§5.4 state feedback",
         "γ_min at ε = 0.001, ρ = (1, 200, 10); γ = 10000 used",
         "γ_min ≈ 8000",
@@ -120,6 +141,10 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
             [f"γ_min = {gm:.4g}, not ≈ 8000" if not _same_magnitude(gm, 8000.0) else ""],
         ),
     )
+
+
+def _claim_riccati(summary: dict) -> dict:
+    """The Riccati solution P(t) along the period (Fig. 3)."""
     rs = summary["riccati"]["state_feedback"]
     distinct = rs.get("distinct_eigenvalues_mid_period")
     pos, jumps = rs["min_eigenvalue"] > 0, rs["jump_margin"] >= 0
@@ -134,7 +159,7 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
         f"{distinct} distinct eigenvalues at mid-period (2 % clusters), not 4" if distinct not in (None, 4) else "",
         "distinct eigenvalues not counted" if distinct is None else "",
     ]
-    row(
+    return _row(
         "Fig. 3",
         "P(t) positive definite along the period, jumps at the impacts, 4 distinct eigenvalues of 9",
         "positive definite; 4 distinct",
@@ -144,205 +169,232 @@ def claims_table(summary: dict, runs: dict | None = None) -> list[dict]:
         + f"; closed-loop monodromy spectral radius {rs['spectral_radius']:.4f}",
         _verdict(NOT if not (pos and jumps) else (REPRODUCED if distinct == 4 else PARTLY), matches, differs),
     )
+
+
+def _claim_undisturbed(summary: dict) -> dict | None:
+    """Convergence to the limit cycle from 5 % off the orbit (Figs. 4–6)."""
     r = _run(summary, "undisturbed")
-    if r is not None:
-        dev = r["poincare_deviation"]
-        conv = r["completed"] and len(dev) > 2 and dev[-1] < 0.1 * max(dev[0], 1e-12)
-        first = f"first {dev[0]:.3g}, " if dev else ""
-        row(
-            "Figs. 4–6",
-            "from 5 % off the orbit: converges to the limit cycle in 18 steps, joints periodic after step 1",
-            "converges in 18 steps",
-            f"{_status(r)}; |Δθ̇| on the section: {first}after step 1 max {_fmt(r['max_poincare_deviation'])}"
-            f"{_last(r)}; closed-loop Poincaré map with the observer: spectral radius "
-            f"{_fmt(r.get('spectral_radius'), 4)}",
-            _verdict(
-                REPRODUCED if conv else NOT,
-                [
-                    f"converges: |Δθ̇| falls from {dev[0]:.3g} to {dev[-1]:.3g} rad/s in {r['steps']} steps"
-                    if conv
-                    else ""
-                ],
-                [
-                    "" if conv else (f"does not converge ({_status(r)})"),
-                    "the joints' periodicity after step 1 is shown in Fig. 6, not measured",
-                ],
-            ),
-        )
+    if r is None:
+        return None
+    dev = r["poincare_deviation"]
+    conv = r["completed"] and len(dev) > 2 and dev[-1] < 0.1 * max(dev[0], 1e-12)
+    first = f"first {dev[0]:.3g}, " if dev else ""
+    return _row(
+        "Figs. 4–6",
+        "from 5 % off the orbit: converges to the limit cycle in 18 steps, joints periodic after step 1",
+        "converges in 18 steps",
+        f"{_status(r)}; |Δθ̇| on the section: {first}after step 1 max {_fmt(r['max_poincare_deviation'])}"
+        f"{_last(r)}; closed-loop Poincaré map with the observer: spectral radius "
+        f"{_fmt(r.get('spectral_radius'), 4)}",
+        _verdict(
+            REPRODUCED if conv else NOT,
+            [f"converges: |Δθ̇| falls from {dev[0]:.3g} to {dev[-1]:.3g} rad/s in {r['steps']} steps" if conv else ""],
+            [
+                "" if conv else (f"does not converge ({_status(r)})"),
+                "the joints' periodicity after step 1 is shown in Fig. 6, not measured",
+            ],
+        ),
+    )
+
+
+def _claim_imu(summary: dict) -> dict | None:
+    """Stability with IMU noise on q1, 1 % and 10 % (Figs. 8–10)."""
     r1, r10 = _run(summary, "imu_1pct"), _run(summary, "imu_10pct")
-    if r1 is not None and r10 is not None:
-        stable = r1["completed"] and r10["completed"]
-        m10 = r10["max_poincare_deviation"]
-        same = _same_magnitude(m10, 0.23)
-        matches = [
-            "both walk their 8 steps" if stable else "",
-            f"max |Δθ̇| with 10 % noise {_fmt(m10)} rad/s, the paper's magnitude (0.23)" if same else "",
-        ]
-        differs = [
-            "" if r1["completed"] else f"1 %: {_status(r1)}",
-            "" if r10["completed"] else f"10 %: {_status(r10)}",
-        ]
-        if m10 is None:
-            differs.append("no Poincaré crossing after the first impact with 10 % noise")
-        elif not same:
-            rel = f"{0.23 / m10:.2g}× smaller than" if m10 < 0.23 else f"{m10 / 0.23:.2g}× larger than"
-            differs.append(f"max |Δθ̇| with 10 % noise {_fmt(m10)} rad/s, {rel} the paper's 0.23")
-        row(
-            "Figs. 8–10",
-            "IMU 1 %: stable after 8 steps; 10 %: max deviation 0.23 rad/s on the Poincaré map",
-            "stable; 0.23 rad/s",
-            f"1 %: {_status(r1)}, max |Δθ̇| {_fmt(r1['max_poincare_deviation'])} rad/s; "
-            f"10 %: {_status(r10)}, max |Δθ̇| {_fmt(m10)} rad/s",
-            _verdict(REPRODUCED if stable and same else (PARTLY if stable else NOT), matches, differs),
-        )
+    if r1 is None or r10 is None:
+        return None
+    stable = r1["completed"] and r10["completed"]
+    m10 = r10["max_poincare_deviation"]
+    same = _same_magnitude(m10, 0.23)
+    matches = [
+        "both walk their 8 steps" if stable else "",
+        f"max |Δθ̇| with 10 % noise {_fmt(m10)} rad/s, the paper's magnitude (0.23)" if same else "",
+    ]
+    differs = [
+        "" if r1["completed"] else f"1 %: {_status(r1)}",
+        "" if r10["completed"] else f"10 %: {_status(r10)}",
+    ]
+    if m10 is None:
+        differs.append("no Poincaré crossing after the first impact with 10 % noise")
+    elif not same:
+        rel = f"{0.23 / m10:.2g}× smaller than" if m10 < 0.23 else f"{m10 / 0.23:.2g}× larger than"
+        differs.append(f"max |Δθ̇| with 10 % noise {_fmt(m10)} rad/s, {rel} the paper's 0.23")
+    return _row(
+        "Figs. 8–10",
+        "IMU 1 %: stable after 8 steps; 10 %: max deviation 0.23 rad/s on the Poincaré map",
+        "stable; 0.23 rad/s",
+        f"1 %: {_status(r1)}, max |Δθ̇| {_fmt(r1['max_poincare_deviation'])} rad/s; "
+        f"10 %: {_status(r10)}, max |Δθ̇| {_fmt(m10)} rad/s",
+        _verdict(REPRODUCED if stable and same else (PARTLY if stable else NOT), matches, differs),
+    )
+
+
+def _claim_slopes(summary: dict) -> dict | None:
+    """The virtual slopes: stability and the return to the cycle (Fig. 12)."""
     sl = [(n, _run(summary, n)) for n in ("slope_5", "slope_m2_10", "slope_alternating_5")]
-    if all(x[1] is not None for x in sl):
-        parts = [f"{n}: {_status(x)}{_last(x)}" for n, x in sl]
-        walked = [n for n, x in sl if x["completed"]]
-        # back to the cycle once the slope ends (slope_5, slope_m2_10): the last deviation a tenth of the largest
-        back = [
-            n
-            for n, x in sl[:2]
-            if x["completed"]
-            and x["final_poincare_deviation"] is not None
-            and x["max_poincare_deviation"]
-            and x["final_poincare_deviation"] < 0.1 * x["max_poincare_deviation"]
-        ]
-        ms = summary["scenarios"].get("max_slope", {}).get("hinf_output_feedback", {})
-        extra = (
-            f"; largest single-step slope survived (H∞): up {_fmt(ms.get('up', {}).get('max_deg'))}°, "
-            f"down {_fmt(ms.get('down', {}).get('max_deg'))}°"
-            if ms
-            else ""
-        )
-        fell = [n for n, x in sl if not x["completed"]]
-        not_back = [n for n, _ in sl[:2] if n in walked and n not in back]
-        ok = len(walked) == 3 and len(back) == 2
-        row(
-            "Fig. 12",
-            "virtual slopes: 5° once; −2° then 10°; alternating ±5°: stable, back to the cycle when the slope ends",
-            "all stable",
-            "; ".join(parts) + extra,
-            _verdict(
-                REPRODUCED if ok else (PARTLY if walked else NOT),
-                [
-                    f"{', '.join(walked)} walk 12 steps" if walked else "",
-                    f"{', '.join(back)} back to the cycle (last |Δθ̇| < 1/10 of the largest)" if back else "",
-                ],
-                [
-                    f"{', '.join(fell)} fell" if fell else "",
-                    f"{', '.join(not_back)} not back to the cycle within 12 steps" if not_back else "",
-                ],
-            ),
-        )
+    if not all(x[1] is not None for x in sl):
+        return None
+    parts = [f"{n}: {_status(x)}{_last(x)}" for n, x in sl]
+    walked = [n for n, x in sl if x["completed"]]
+    # back to the cycle once the slope ends (slope_5, slope_m2_10): the last deviation a tenth of the largest
+    back = [
+        n
+        for n, x in sl[:2]
+        if x["completed"]
+        and x["final_poincare_deviation"] is not None
+        and x["max_poincare_deviation"]
+        and x["final_poincare_deviation"] < 0.1 * x["max_poincare_deviation"]
+    ]
+    ms = summary["scenarios"].get("max_slope", {}).get("hinf_output_feedback", {})
+    extra = (
+        f"; largest single-step slope survived (H∞): up {_fmt(ms.get('up', {}).get('max_deg'))}°, "
+        f"down {_fmt(ms.get('down', {}).get('max_deg'))}°"
+        if ms
+        else ""
+    )
+    fell = [n for n, x in sl if not x["completed"]]
+    not_back = [n for n, _ in sl[:2] if n in walked and n not in back]
+    ok = len(walked) == 3 and len(back) == 2
+    return _row(
+        "Fig. 12",
+        "virtual slopes: 5° once; −2° then 10°; alternating ±5°: stable, back to the cycle when the slope ends",
+        "all stable",
+        "; ".join(parts) + extra,
+        _verdict(
+            REPRODUCED if ok else (PARTLY if walked else NOT),
+            [
+                f"{', '.join(walked)} walk 12 steps" if walked else "",
+                f"{', '.join(back)} back to the cycle (last |Δθ̇| < 1/10 of the largest)" if back else "",
+            ],
+            [
+                f"{', '.join(fell)} fell" if fell else "",
+                f"{', '.join(not_back)} not back to the cycle within 12 steps" if not_back else "",
+            ],
+        ),
+    )
+
+
+def _claim_friction(summary: dict) -> dict | None:
+    """Coulomb friction on the actuated joints (Fig. 13)."""
     r = _run(summary, "friction")
-    if r is not None:
-        row(
-            "Fig. 13",
-            "Coulomb friction: stable, new orbit",
-            "stable, new orbit",
-            f"{_status(r)}"
-            + (
-                f"; settles {_fmt(r['final_poincare_deviation'])} rad/s from the nominal fixed point"
+    if r is None:
+        return None
+    return _row(
+        "Fig. 13",
+        "Coulomb friction: stable, new orbit",
+        "stable, new orbit",
+        f"{_status(r)}"
+        + (
+            f"; settles {_fmt(r['final_poincare_deviation'])} rad/s from the nominal fixed point"
+            if r["completed"]
+            else ""
+        ),
+        _verdict(
+            REPRODUCED if r["completed"] else NOT,
+            [
+                f"walks {r['steps']} steps on an orbit {_fmt(r['final_poincare_deviation'])} rad/s from the "
+                "nominal fixed point"
                 if r["completed"]
                 else ""
-            ),
-            _verdict(
-                REPRODUCED if r["completed"] else NOT,
-                [
-                    f"walks {r['steps']} steps on an orbit {_fmt(r['final_poincare_deviation'])} rad/s from the "
-                    "nominal fixed point"
-                    if r["completed"]
-                    else ""
-                ],
-                ["" if r["completed"] else _status(r)],
-            ),
-        )
+            ],
+            ["" if r["completed"] else _status(r)],
+        ),
+    )
+
+
+def _claim_sample_time(summary: dict) -> dict | None:
+    """The controller's sample time, 1 ms and 10 ms (Figs. 14–15)."""
     a, b = _run(summary, "sample_1ms"), _run(summary, "sample_10ms")
-    if a is not None and b is not None:
-        ma, mb = a["max_poincare_deviation"], b["max_poincare_deviation"]
-        ok = a["completed"] and b["completed"] and (mb or 0) > (ma or 0)
-        row(
-            "Figs. 14–15",
-            "sample time 1 ms: no visible deviation; 10 ms: degraded but bounded",
-            "1 ms ≈ nominal; 10 ms bounded",
-            f"1 ms: {_status(a)}, max |Δθ̇| {_fmt(ma)} rad/s; 10 ms: {_status(b)}, max |Δθ̇| {_fmt(mb)} rad/s",
-            _verdict(
-                REPRODUCED if ok else NOT,
-                [f"both walk; 10 ms deviates more ({_fmt(mb)} vs {_fmt(ma)} rad/s)" if ok else ""],
-                [
-                    "" if a["completed"] else f"1 ms: {_status(a)}",
-                    "" if b["completed"] else f"10 ms: {_status(b)}",
-                    "" if ok or not (a["completed"] and b["completed"]) else "10 ms does not deviate more than 1 ms",
-                ],
-            ),
-        )
+    if a is None or b is None:
+        return None
+    ma, mb = a["max_poincare_deviation"], b["max_poincare_deviation"]
+    ok = a["completed"] and b["completed"] and (mb or 0) > (ma or 0)
+    return _row(
+        "Figs. 14–15",
+        "sample time 1 ms: no visible deviation; 10 ms: degraded but bounded",
+        "1 ms ≈ nominal; 10 ms bounded",
+        f"1 ms: {_status(a)}, max |Δθ̇| {_fmt(ma)} rad/s; 10 ms: {_status(b)}, max |Δθ̇| {_fmt(mb)} rad/s",
+        _verdict(
+            REPRODUCED if ok else NOT,
+            [f"both walk; 10 ms deviates more ({_fmt(mb)} vs {_fmt(ma)} rad/s)" if ok else ""],
+            [
+                "" if a["completed"] else f"1 ms: {_status(a)}",
+                "" if b["completed"] else f"10 ms: {_status(b)}",
+                "" if ok or not (a["completed"] and b["completed"]) else "10 ms does not deviate more than 1 ms",
+            ],
+        ),
+    )
+
+
+def _claim_persistent(summary: dict) -> dict | None:
+    """Bounded orbit under the persistent disturbances (Figs. 16–17)."""
+    h = _run(summary, "persistent_hinf")
+    if h is None:
+        return None
+    return _row(
+        "Figs. 16–17",
+        "persistent disturbances: bounded orbit near the nominal, estimation error bounded",
+        "bounded",
+        _status(h),
+        _verdict(
+            REPRODUCED if h["completed"] else NOT,
+            [f"walks {h['steps']} steps, max |Δθ̇| {_fmt(h['max_poincare_deviation'])} rad/s" if h["completed"] else ""],
+            ["" if h["completed"] else _status(h)],
+        ),
+    )
+
+
+def _claim_hinf_vs_pd(summary: dict) -> dict | None:
+    """H∞ against PD under the persistent disturbances, and the 10-step times (Figs. 18–19)."""
     h, p = _run(summary, "persistent_hinf"), _run(summary, "persistent_pd")
-    if h is not None:
-        row(
-            "Figs. 16–17",
-            "persistent disturbances: bounded orbit near the nominal, estimation error bounded",
-            "bounded",
-            _status(h),
-            _verdict(
-                REPRODUCED if h["completed"] else NOT,
-                [
-                    f"walks {h['steps']} steps, max |Δθ̇| {_fmt(h['max_poincare_deviation'])} rad/s"
-                    if h["completed"]
-                    else ""
-                ],
-                ["" if h["completed"] else _status(h)],
-            ),
+    if h is None or p is None:
+        return None
+    hp, pp = _run(summary, "persistent_hinf_partial"), _run(summary, "persistent_pd_partial")
+    txt = f"full disturbances: H∞ {_status(h)}; PD {_status(p)}"
+    verdict, matches, differs = NOT, [], []
+    if h["completed"] and p["completed"]:
+        better = _hinf_better(h, p)
+        verdict = REPRODUCED if better else NOT
+        (matches if better else differs).append(
+            "H∞ closer to the fixed point and lower E after 3 steps"
+            if better
+            else "H∞ not better than PD on both counts"
         )
-    if h is not None and p is not None:
-        hp, pp = _run(summary, "persistent_hinf_partial"), _run(summary, "persistent_pd_partial")
-        txt = f"full disturbances: H∞ {_status(h)}; PD {_status(p)}"
-        verdict, matches, differs = NOT, [], []
-        if h["completed"] and p["completed"]:
-            better = _hinf_better(h, p)
-            verdict = REPRODUCED if better else NOT
-            (matches if better else differs).append(
-                "H∞ closer to the fixed point and lower E after 3 steps"
-                if better
-                else "H∞ not better than PD on both counts"
-            )
+    else:
+        differs.append(
+            "with the full disturbances "
+            + ", ".join(f"{n} fell" for n, x in (("H∞", h), ("PD", p)) if not x["completed"])
+        )
+    if hp is not None and pp is not None:
+        txt += (
+            ". Variant with 5 N at the hip and the 5 % velocity-estimate error only: "
+            f"H∞ {_status(hp)}, max |Δθ̇| {_fmt(hp['max_poincare_deviation'])}, "
+            f"E after 3 steps {_fmt(_cte(hp, 3))} rad·s, 10 steps in {_fmt(hp['time_10_steps'])} s; "
+            f"PD {_status(pp)}, max |Δθ̇| {_fmt(pp['max_poincare_deviation'])}, "
+            f"E after 3 steps {_fmt(_cte(pp, 3))} rad·s, 10 steps in {_fmt(pp['time_10_steps'])} s"
+        )
+        if verdict == NOT and hp["completed"] and pp["completed"] and _hinf_better(hp, pp):
+            verdict = PARTLY + " (on the variant only)"
+            matches.append("on the variant, H∞ is closer to the fixed point and has the lower E after 3 steps")
+    nominal = 10 * summary["gait"]["period"]
+    for n, t, paper in (
+        ("nominal", nominal, 5.6),
+        ("H∞", h.get("time_10_steps"), 4.6),
+        ("PD", p.get("time_10_steps"), 3.69),
+    ):
+        if t is None:
+            differs.append(f"no 10-step time for {n} (paper {paper:g} s)")
+        elif abs(t - paper) <= 0.05 * paper:
+            matches.append(f"10 steps take {t:.3g} s {n} (paper {paper:g} s)")
         else:
-            differs.append(
-                "with the full disturbances "
-                + ", ".join(f"{n} fell" for n, x in (("H∞", h), ("PD", p)) if not x["completed"])
-            )
-        if hp is not None and pp is not None:
-            txt += (
-                ". Variant with 5 N at the hip and the 5 % velocity-estimate error only: "
-                f"H∞ {_status(hp)}, max |Δθ̇| {_fmt(hp['max_poincare_deviation'])}, "
-                f"E after 3 steps {_fmt(_cte(hp, 3))} rad·s, 10 steps in {_fmt(hp['time_10_steps'])} s; "
-                f"PD {_status(pp)}, max |Δθ̇| {_fmt(pp['max_poincare_deviation'])}, "
-                f"E after 3 steps {_fmt(_cte(pp, 3))} rad·s, 10 steps in {_fmt(pp['time_10_steps'])} s"
-            )
-            if verdict == NOT and hp["completed"] and pp["completed"] and _hinf_better(hp, pp):
-                verdict = PARTLY + " (on the variant only)"
-                matches.append("on the variant, H∞ is closer to the fixed point and has the lower E after 3 steps")
-        nominal = 10 * summary["gait"]["period"]
-        for n, t, paper in (
-            ("nominal", nominal, 5.6),
-            ("H∞", h.get("time_10_steps"), 4.6),
-            ("PD", p.get("time_10_steps"), 3.69),
-        ):
-            if t is None:
-                differs.append(f"no 10-step time for {n} (paper {paper:g} s)")
-            elif abs(t - paper) <= 0.05 * paper:
-                matches.append(f"10 steps take {t:.3g} s {n} (paper {paper:g} s)")
-            else:
-                differs.append(f"10 steps take {t:.3g} s {n}, the paper {paper:g} s")
-        row(
-            "Figs. 18–19",
-            "H∞ vs PD: H∞ closer to the fixed point; lower cumulative tracking "
-            "error after 3 steps; 10 steps take 5.6 s nominal, 4.6 s H∞, 3.69 s PD",
-            "H∞ better; 5.6 / 4.6 / 3.69 s",
-            txt + f"; nominal 10 steps: {nominal:.3f} s",
-            _verdict(verdict, matches, differs),
-        )
-    return rows
+            differs.append(f"10 steps take {t:.3g} s {n}, the paper {paper:g} s")
+    return _row(
+        "Figs. 18–19",
+        "H∞ vs PD: H∞ closer to the fixed point; lower cumulative tracking "
+        "error after 3 steps; 10 steps take 5.6 s nominal, 4.6 s H∞, 3.69 s PD",
+        "H∞ better; 5.6 / 4.6 / 3.69 s",
+        txt + f"; nominal 10 steps: {nominal:.3f} s",
+        _verdict(verdict, matches, differs),
+    )
 
 
 def _verdict_cell(r: dict) -> str:
@@ -425,24 +477,44 @@ def _contact_lines(summary: dict) -> list[str]:
 
 
 def _robust_lines(summary: dict) -> list[str]:
-    acc = summary.get("acceptance", {})
+    """The section "Robust walking": the robust design, its acceptance checks and the robustness tables."""
+    return [
+        *_robust_design_lines(summary),
+        *_acceptance_lines(summary),
+        *_max_slope_lines(summary),
+        *_measurement_sine_lines(summary),
+        *_measurement_bias_lines(summary),
+        *_speed_recovery_lines(summary),
+        *_gain_profile_lines(summary),
+        *_contact_torque_lines(summary),
+        *_gamma_of_lines(summary),
+    ]
+
+
+def _robust_design_lines(summary: dict) -> list[str]:
+    """The robust default's design, in one paragraph."""
     rd = summary.get("robust_design", {})
-    lines = []
-    if rd:
-        lines += [
-            'The robust default (`variant = "robust"`, what a scenario runs unless it says `variant = "paper"`): '
-            f"impact-aware reference blended over {rd.get('blend')} of the step, "
-            "the jump of (16) for that "
-            f'reference (`jump = "{rd.get("jump")}"`), '
-            f"contact-aware torque (μ_c = {rd.get('mu_c')}, F_min = "
-            f"{rd.get('f_min')} N, |τ| ≤ {rd.get('torque_limit')} N·m), ρ = {tuple(rd.get('rho', ()))}, "
-            f"γ = {_fmt(rd.get('gamma'))} (γ_min of the pair: state feedback "
-            f"{_fmt(rd.get('gamma_min_state_feedback'))}, output feedback "
-            f"{_fmt(rd.get('gamma_min_output_feedback'))}); conditions C1–C4: "
-            + ", ".join(f"{k} {'holds' if v['ok'] else 'FAILS'}" for k, v in rd.get("conditions", {}).items())
-            + ".",
-            "",
-        ]
+    if not rd:
+        return []
+    return [
+        'The robust default (`variant = "robust"`, what a scenario runs unless it says `variant = "paper"`): '
+        f"impact-aware reference blended over {rd.get('blend')} of the step, "
+        "the jump of (16) for that "
+        f'reference (`jump = "{rd.get("jump")}"`), '
+        f"contact-aware torque (μ_c = {rd.get('mu_c')}, F_min = "
+        f"{rd.get('f_min')} N, |τ| ≤ {rd.get('torque_limit')} N·m), ρ = {tuple(rd.get('rho', ()))}, "
+        f"γ = {_fmt(rd.get('gamma'))} (γ_min of the pair: state feedback "
+        f"{_fmt(rd.get('gamma_min_state_feedback'))}, output feedback "
+        f"{_fmt(rd.get('gamma_min_output_feedback'))}); conditions C1–C4: "
+        + ", ".join(f"{k} {'holds' if v['ok'] else 'FAILS'}" for k, v in rd.get("conditions", {}).items())
+        + ".",
+        "",
+    ]
+
+
+def _acceptance_lines(summary: dict) -> list[str]:
+    """The acceptance checks of the robust default, one table."""
+    acc = summary.get("acceptance", {})
     checks = [
         ("slope_alternating_5", "alternating −5°/+5° slopes, 12 steps, bounded near the cycle"),
         ("max_slope", "largest single-step slope: ≥ 6° down and ≥ 10° up, ahead of PD and HZD down"),
@@ -452,7 +524,7 @@ def _robust_lines(summary: dict) -> list[str]:
             "5 % velocity estimate): 10 steps, closer to nominal than PD",
         ),
     ]
-    lines += ["| check | measured | met |", "|---|---|---|"]
+    lines = ["| check | measured | met |", "|---|---|---|"]
     for key, text in checks:
         a = acc.get(key)
         if a is None:
@@ -478,139 +550,176 @@ def _robust_lines(summary: dict) -> list[str]:
             )
         lines.append(f"| {_cell(text)} | {_cell(m)} | **{'yes' if a['ok'] else 'NO'}** |")
     lines.append("")
+    return lines
+
+
+def _max_slope_lines(summary: dict) -> list[str]:
+    """The largest single-step slope survived, per controller and configuration."""
     ms_r, ms_p = summary["scenarios"].get("max_slope", {}), summary.get("scenarios_paper", {}).get("max_slope", {})
-    if ms_r:
-        lines += [
-            "Largest single-step virtual slope survived (degrees, 8 steps): "
-            "every slope of a 1° scan up to it walks, then bisection to 0.25°; "
-            "the reason of the first failure in parentheses:",
-            "",
-            "| controller | robust up | robust down | paper up | paper down |",
-            "|---|---|---|---|---|",
-        ]
-        for c in ms_r:
-            # cell is called at once, for this controller only
-            def cell(ms, lab):
-                r = ms.get(c, {}).get(lab, {})  # noqa: B023
-                return f"{_fmt(r.get('max_deg'))} ({(r.get('fall_reason') or '').split(' at t =')[0] or 'cap'})"
+    if not ms_r:
+        return []
+    lines = [
+        "Largest single-step virtual slope survived (degrees, 8 steps): "
+        "every slope of a 1° scan up to it walks, then bisection to 0.25°; "
+        "the reason of the first failure in parentheses:",
+        "",
+        "| controller | robust up | robust down | paper up | paper down |",
+        "|---|---|---|---|---|",
+    ]
+    for c in ms_r:
+        # cell is called at once, for this controller only
+        def cell(ms, lab):
+            r = ms.get(c, {}).get(lab, {})  # noqa: B023
+            return f"{_fmt(r.get('max_deg'))} ({(r.get('fall_reason') or '').split(' at t =')[0] or 'cap'})"
 
-            lines.append(
-                f"| {c} | "
-                + " | ".join(
-                    _cell(x) for x in (cell(ms_r, "up"), cell(ms_r, "down"), cell(ms_p, "up"), cell(ms_p, "down"))
-                )
-                + " |"
-            )
-        lines.append("")
+        lines.append(
+            f"| {c} | "
+            + " | ".join(_cell(x) for x in (cell(ms_r, "up"), cell(ms_r, "down"), cell(ms_p, "up"), cell(ms_p, "down")))
+            + " |"
+        )
+    lines.append("")
+    return lines
+
+
+def _measurement_sine_lines(summary: dict) -> list[str]:
+    """The largest measurement-sine amplitude survived, per controller and configuration."""
     sines = summary.get("measurement_sine")
-    if sines:
-        lines += [
-            "Largest amplitude a of the measurement disturbance a·sin(2t) rad (on every joint) survived for 10 steps, "
-            "with the other persistent disturbances of §5.4.6 at their full size (every amplitude of a 0.01 rad scan "
-            "up to it walks; bisection to 0.0025 rad):",
-            "",
-            "| controller | robust | paper | fall just beyond (robust) |",
-            "|---|---|---|---|",
-        ]
+    if not sines:
+        return []
+    lines = [
+        "Largest amplitude a of the measurement disturbance a·sin(2t) rad (on every joint) survived for 10 steps, "
+        "with the other persistent disturbances of §5.4.6 at their full size (every amplitude of a 0.01 rad scan "
+        "up to it walks; bisection to 0.0025 rad):",
+        "",
+        "| controller | robust | paper | fall just beyond (robust) |",
+        "|---|---|---|---|",
+    ]
 
-        def amp(r):
-            if not r:
-                return "n/a"
-            return "falls even without the sine" if r.get("max") is None else _fmt(r.get("max"))
+    def amp(r):
+        if not r:
+            return "n/a"
+        return "falls even without the sine" if r.get("max") is None else _fmt(r.get("max"))
 
-        for c in sines.get("robust", {}):
-            r, p = sines["robust"][c], sines.get("paper", {}).get(c, {})
-            lines.append(f"| {c} | {amp(r)} | {amp(p)} | {_cell((r.get('fall_reason') or '').split(' at t =')[0])} |")
-        lines.append("")
+    for c in sines.get("robust", {}):
+        r, p = sines["robust"][c], sines.get("paper", {}).get(c, {})
+        lines.append(f"| {c} | {amp(r)} | {amp(p)} | {_cell((r.get('fall_reason') or '').split(' at t =')[0])} |")
+    lines.append("")
+    return lines
+
+
+def _measurement_bias_lines(summary: dict) -> list[str]:
+    """The average speed under a constant measurement bias, per controller and bias."""
     bias = summary.get("measurement_bias")
-    if bias:
-        keys = sorted({k for v in bias.values() for k in v}, key=float)
-        lines += [
-            "Why the sine is so hard: with a constant bias w on every measured joint the controllers enforce their "
-            "virtual constraints on the biased angles, i.e. a different gait (the torso leans by 3w more than "
-            f"designed). Average speed of the last 5 of 20 steps (nominal {summary['gait']['speed']:.2f} m/s):",
-            "",
-            "| controller | " + " | ".join(f"w = {k} rad" for k in keys) + " |",
-            "|---|" + "---|" * len(keys),
-        ]
-        for c, row in bias.items():
-            cells = []
-            for k in keys:
-                r = row.get(k)
-                if r is None:
-                    cells.append("n/a")
-                elif r["completed"]:
-                    cells.append(f"{r['speed']:.2f} m/s" if r["speed"] is not None else "walks")
-                else:
-                    cells.append(f"FELL (step {r['steps']})")
-            lines.append(f"| {c} | " + " | ".join(cells) + " |")
-        lines.append("")
-    rec = summary.get("speed_recovery")
-    if rec:
-        lines += [
-            "Speed recovery (steps until the speed of each step stays within 2 % of the "
-            f"nominal {rec['nominal_speed']:.3f} m/s; robust default of each controller):",
-            "",
-            "| controller | after a 10 N·s push at mid-step 1 | after one 5° up-slope step |",
-            "|---|---|---|",
-        ]
-        for c in rec.get("push", {}):
-            # cell is called at once, for this controller only
-            def cell(kind):
-                r = rec.get(kind, {}).get(c)  # noqa: B023
-                if r is None:
-                    return "n/a"
-                if not r["completed"]:
-                    return f"FELL after {r['steps']} steps"
-                return (
-                    f"{r['recovery_steps']} steps" if r["recovery_steps"] is not None else "not within 2 % in 10 steps"
-                )
+    if not bias:
+        return []
+    keys = sorted({k for v in bias.values() for k in v}, key=float)
+    lines = [
+        "Why the sine is so hard: with a constant bias w on every measured joint the controllers enforce their "
+        "virtual constraints on the biased angles, i.e. a different gait (the torso leans by 3w more than "
+        f"designed). Average speed of the last 5 of 20 steps (nominal {summary['gait']['speed']:.2f} m/s):",
+        "",
+        "| controller | " + " | ".join(f"w = {k} rad" for k in keys) + " |",
+        "|---|" + "---|" * len(keys),
+    ]
+    for c, row in bias.items():
+        cells = []
+        for k in keys:
+            r = row.get(k)
+            if r is None:
+                cells.append("n/a")
+            elif r["completed"]:
+                cells.append(f"{r['speed']:.2f} m/s" if r["speed"] is not None else "walks")
+            else:
+                cells.append(f"FELL (step {r['steps']})")
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    lines.append("")
+    return lines
 
-            lines.append(f"| {c} | {cell('push')} | {cell('slope')} |")
-        lines.append("")
+
+def _speed_recovery_lines(summary: dict) -> list[str]:
+    """The steps until the speed recovers after a push or a slope, per controller."""
+    rec = summary.get("speed_recovery")
+    if not rec:
+        return []
+    lines = [
+        "Speed recovery (steps until the speed of each step stays within 2 % of the "
+        f"nominal {rec['nominal_speed']:.3f} m/s; robust default of each controller):",
+        "",
+        "| controller | after a 10 N·s push at mid-step 1 | after one 5° up-slope step |",
+        "|---|---|---|",
+    ]
+    for c in rec.get("push", {}):
+        # cell is called at once, for this controller only
+        def cell(kind):
+            r = rec.get(kind, {}).get(c)  # noqa: B023
+            if r is None:
+                return "n/a"
+            if not r["completed"]:
+                return f"FELL after {r['steps']} steps"
+            return f"{r['recovery_steps']} steps" if r["recovery_steps"] is not None else "not within 2 % in 10 steps"
+
+        lines.append(f"| {c} | {cell('push')} | {cell('slope')} |")
+    lines.append("")
+    return lines
+
+
+def _gain_profile_lines(summary: dict) -> list[str]:
+    """The η gains near the impact relative to mid-step, per design."""
     gp = summary.get("gain_profiles")
-    if gp:
-        lines += [
-            "Gains near the impact: the largest η gain of K = B2ᵀP relative to "
-            "its mid-step value (at s = t/T = 0.9 and 0.98, and its maximum):",
-            "",
-            "| design | jump | s = 0.9 | s = 0.98 | max | I gain mid-step |",
-            "|---|---|---|---|---|---|",
-        ]
-        for k, p in gp.items():
-            lines.append(
-                f"| {k} | {p['jump']} | {p['eta_ratio_0.9']:.2f} | {p['eta_ratio_0.98']:.2f} | "
-                f"{p['eta_max_ratio']:.2f} | {p['I_mid']:.3g} |"
-            )
-        lines.append("")
+    if not gp:
+        return []
+    lines = [
+        "Gains near the impact: the largest η gain of K = B2ᵀP relative to "
+        "its mid-step value (at s = t/T = 0.9 and 0.98, and its maximum):",
+        "",
+        "| design | jump | s = 0.9 | s = 0.98 | max | I gain mid-step |",
+        "|---|---|---|---|---|---|",
+    ]
+    for k, p in gp.items():
+        lines.append(
+            f"| {k} | {p['jump']} | {p['eta_ratio_0.9']:.2f} | {p['eta_ratio_0.98']:.2f} | "
+            f"{p['eta_max_ratio']:.2f} | {p['I_mid']:.3g} |"
+        )
+    lines.append("")
+    return lines
+
+
+def _contact_torque_lines(summary: dict) -> list[str]:
+    """How often and how much the contact-aware torque changed the command, per scenario."""
     acts = [
         (n, r["contact_torque"])
         for n, r in summary["scenarios"].items()
         if n != "max_slope" and r.get("contact_torque")
     ]
-    if acts:
-        lines += [
-            "How often and how much the contact-aware torque changed the command (robust default, unilateral contact):",
-            "",
-            "| scenario | samples changed | share | largest change (N·m) | mean change when acting (N·m) |",
-            "|---|---|---|---|---|",
-        ]
-        for n, a in acts:
-            lines.append(
-                f"| {n} | {a['samples_acted']} of {a['samples']} | {100 * a['fraction_acted']:.2f} % "
-                f"| {a['max_correction']:.3g} | {a['mean_correction_when_acting']:.3g} |"
-            )
-        lines.append("")
-    g = summary.get("gamma_min_output_feedback")
-    if g:
-        lines += [
-            "γ_min of the output-feedback pair (16), (17) with the paper's unit measurement "
-            f"weight σ_y = {g['sigma_y']} rad (paper: {g['paper']:.0f} at ρ3 = 100): "
-            + ", ".join(f"ρ3 = {k}: {_fmt(v, 4)}" for k, v in g["by_rho3"].items())
-            + f"; state feedback: {_fmt(summary['gamma_min'], 4)} (paper ≈ 8000).",
-            "",
-        ]
+    if not acts:
+        return []
+    lines = [
+        "How often and how much the contact-aware torque changed the command (robust default, unilateral contact):",
+        "",
+        "| scenario | samples changed | share | largest change (N·m) | mean change when acting (N·m) |",
+        "|---|---|---|---|---|",
+    ]
+    for n, a in acts:
+        lines.append(
+            f"| {n} | {a['samples_acted']} of {a['samples']} | {100 * a['fraction_acted']:.2f} % "
+            f"| {a['max_correction']:.3g} | {a['mean_correction_when_acting']:.3g} |"
+        )
+    lines.append("")
     return lines
+
+
+def _gamma_of_lines(summary: dict) -> list[str]:
+    """γ_min of the output-feedback pair per ρ3, beside the state feedback's."""
+    g = summary.get("gamma_min_output_feedback")
+    if not g:
+        return []
+    return [
+        "γ_min of the output-feedback pair (16), (17) with the paper's unit measurement "
+        f"weight σ_y = {g['sigma_y']} rad (paper: {g['paper']:.0f} at ρ3 = 100): "
+        + ", ".join(f"ρ3 = {k}: {_fmt(v, 4)}" for k, v in g["by_rho3"].items())
+        + f"; state feedback: {_fmt(summary['gamma_min'], 4)} (paper ≈ 8000).",
+        "",
+    ]
 
 
 def _persistent_note(summary: dict) -> str:
