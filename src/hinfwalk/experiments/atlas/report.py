@@ -290,12 +290,28 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
     figures : dict
         Figure key -> file name relative to the report.
     """
-    spec = info["spec"]
     last = info.get("last_sweep") or {
         "timing": info["timing"],
         "wall_time": info["wall_time"],
         "cluster": info["cluster"],
     }
+    L = [
+        *_atlas_intro_lines(info, last),
+        "## Largest magnitude survived",
+        "",
+        *_atlas_survival_lines(max_rows, figures),
+        *_atlas_grid_lines(max_rows, figures),
+        *_atlas_basin_lines(basin_rows, figures),
+        *_atlas_throughput_lines(last["timing"]),
+        *_atlas_task_time_lines(last),
+        *_atlas_closing_lines(info["spec"]),
+    ]
+    return "\n".join(L)
+
+
+def _atlas_intro_lines(info: dict, last: dict) -> list[str]:
+    """The title, the spec's description, how the search works and what this sweep ran."""
+    spec = info["spec"]
     t = last["timing"]
     L = [f"# Robustness atlas: {spec['name']}", ""]
     if spec.get("title"):
@@ -337,71 +353,98 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
             else ""
         ),
         "",
-        "## Largest magnitude survived",
-        "",
     ]
-    main = [r for r in max_rows if r["grid"] is None]
+    return L
+
+
+def _atlas_family_table(main: list[dict]) -> str:
+    """The largest magnitude survived: one row per family, one column per design."""
     designs = list(dict.fromkeys(r["design"] for r in main))
     fams = list(dict.fromkeys(r["family"] for r in main))
-    if main:
-        cell = {(r["design"], r["family"]): r for r in main}
-        body = []
-        for f in fams:
-            fam = FAMILIES.get(f)
-            row = [f"{f}" + (f" ({fam.unit})" if fam and fam.unit else "")]
-            for d in designs:
-                r = cell.get((d, f))
-                text = "" if r is None else format_magnitude(r)
-                if r is not None and r["unit"]:
-                    text = text.replace(f" {r['unit']}", "")
-                row.append(text)
-            claim = fam.claim if fam else None
-            row.append("-" if claim is None else f"{claim:g} ({fam.claim_source})")
-            body.append(row)
-        L += [_md_table(["family"] + designs + ["paper (H∞ survives)"], body), ""]
-        comparison = comparison_lines(main)
-        if comparison:
-            L += ["## Who survives most", "", *comparison, ""]
-        L += ["Details (first failure, fall reason, probes):", ""]
-        body = [[r[c] for c in r] for r in summary_rows(main)]
-        L += [_md_table(list(summary_rows(main)[0]), body), ""]
-        if "overview" in figures:
-            L += [f"![overview]({figures['overview']})", ""]
-        for f in fams:
-            key = f"family_{f}"
-            if key in figures:
-                L += [
-                    f"### {f}",
-                    "",
-                    f"{FAMILIES[f].label if f in FAMILIES else f}.",
-                    "",
-                    f"![{f}]({figures[key]})",
-                    "",
-                ]
+    cell = {(r["design"], r["family"]): r for r in main}
+    body = []
+    for f in fams:
+        fam = FAMILIES.get(f)
+        row = [f"{f}" + (f" ({fam.unit})" if fam and fam.unit else "")]
+        for d in designs:
+            r = cell.get((d, f))
+            text = "" if r is None else format_magnitude(r)
+            if r is not None and r["unit"]:
+                text = text.replace(f" {r['unit']}", "")
+            row.append(text)
+        claim = fam.claim if fam else None
+        row.append("-" if claim is None else f"{claim:g} ({fam.claim_source})")
+        body.append(row)
+    return _md_table(["family"] + designs + ["paper (H∞ survives)"], body)
+
+
+def _atlas_survival_lines(max_rows: list[dict], figures: dict[str, str]) -> list[str]:
+    """The main designs: the family table, who survives most, the details and the family figures."""
+    main = [r for r in max_rows if r["grid"] is None]
+    fams = list(dict.fromkeys(r["family"] for r in main))
+    if not main:
+        return []
+    L = [_atlas_family_table(main), ""]
+    comparison = comparison_lines(main)
+    if comparison:
+        L += ["## Who survives most", "", *comparison, ""]
+    L += ["Details (first failure, fall reason, probes):", ""]
+    body = [[r[c] for c in r] for r in summary_rows(main)]
+    L += [_md_table(list(summary_rows(main)[0]), body), ""]
+    if "overview" in figures:
+        L += [f"![overview]({figures['overview']})", ""]
+    for f in fams:
+        key = f"family_{f}"
+        if key in figures:
+            L += [
+                f"### {f}",
+                "",
+                f"{FAMILIES[f].label if f in FAMILIES else f}.",
+                "",
+                f"![{f}]({figures[key]})",
+                "",
+            ]
+    return L
+
+
+def _atlas_grid_lines(max_rows: list[dict], figures: dict[str, str]) -> list[str]:
+    """The design sweeps (grid points): their figures and their details."""
     grids = [r for r in max_rows if r["grid"] is not None]
-    if grids:
-        L += ["## Design sweeps", ""]
-        for key, name in figures.items():
-            if key.startswith("grid_"):
-                L += [f"![{key}]({name})", ""]
-        body = [[r[c] for c in r] for r in summary_rows(grids)]
-        L += [_md_table(list(summary_rows(grids)[0]), body), ""]
-    if basin_rows:
-        L += [
-            "## Basins",
-            "",
-            "Steps survived from a grid of initial conditions (the two scenario keys on the axes).",
-            "",
-        ]
-        for key, name in figures.items():
-            if key.startswith("basin_"):
-                L += [f"![{key}]({name})", ""]
-        by = {}
-        for r in basin_rows:
-            by.setdefault((r["basin"], r["design"]), []).append(r)
-        body = [[b, d, f"{sum(1 for r in rs if r['survived'])}/{len(rs)}"] for (b, d), rs in by.items()]
-        L += [_md_table(["basin", "design", "points survived"], body), ""]
-    L += ["## Throughput", ""]
+    if not grids:
+        return []
+    L = ["## Design sweeps", ""]
+    for key, name in figures.items():
+        if key.startswith("grid_"):
+            L += [f"![{key}]({name})", ""]
+    body = [[r[c] for c in r] for r in summary_rows(grids)]
+    L += [_md_table(list(summary_rows(grids)[0]), body), ""]
+    return L
+
+
+def _atlas_basin_lines(basin_rows: list[dict], figures: dict[str, str]) -> list[str]:
+    """The basins: their figures and the points survived per (basin, design)."""
+    if not basin_rows:
+        return []
+    L = [
+        "## Basins",
+        "",
+        "Steps survived from a grid of initial conditions (the two scenario keys on the axes).",
+        "",
+    ]
+    for key, name in figures.items():
+        if key.startswith("basin_"):
+            L += [f"![{key}]({name})", ""]
+    by = {}
+    for r in basin_rows:
+        by.setdefault((r["basin"], r["design"]), []).append(r)
+    body = [[b, d, f"{sum(1 for r in rs if r['survived'])}/{len(rs)}"] for (b, d), rs in by.items()]
+    L += [_md_table(["basin", "design", "points survived"], body), ""]
+    return L
+
+
+def _atlas_throughput_lines(t: dict) -> list[str]:
+    """The sweep's throughput (runs/s, real-time factor, batches, simulator reuse)."""
+    L = ["## Throughput", ""]
     if t["runs"] and t.get("runs_per_second"):
         L += [
             f"{t['runs']} runs in {t['wall_time']:.1f} s of wall time on {t['workers']} "
@@ -431,7 +474,13 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
             "below.",
             "",
         ]
-    L += ["## Time per task", ""]
+    return L
+
+
+def _atlas_task_time_lines(last: dict) -> list[str]:
+    """Where a task's time went (compilation, simulation, synthesis) and the CPU time."""
+    t = last["timing"]
+    L = ["## Time per task", ""]
     if t["runs"]:
         L += [
             f"{t['runs']} runs on {t['workers']} workers: task time mean {t['task_time_mean']:.2f} s (median "
@@ -457,8 +506,13 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
             ]
     else:
         L += ["Nothing was run in this invocation (every case was found in `runs/`).", ""]
+    return L
+
+
+def _atlas_closing_lines(spec: dict) -> list[str]:
+    """The families compiled into C, the engine, and how to read the data."""
     compiled = [f.name for f in FAMILIES.values() if f.compiled]
-    L += [
+    return [
         "Families whose magnitude is compiled into the simulator's C code (a new magnitude compiles new code): "
         + ", ".join(f"`{n}`" for n in compiled)
         + '. With `engine = "auto"` (the default) their runs use CasADi\'s virtual '
@@ -478,4 +532,3 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
         "```",
         "",
     ]
-    return "\n".join(L)
