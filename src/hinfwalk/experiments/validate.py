@@ -510,11 +510,31 @@ def _num(v, fmt="{:.4f}", none="–"):
     return none if v is None else fmt.format(v)
 
 
-def _markdown(s: dict) -> tuple[str, str]:
-    runs = s["runs"]
+def _runs_by_key(s: dict) -> dict:
+    """The runs of ``validation.json`` by (controller, start, scenario, engine)."""
     by = {}
-    for r in runs:
+    for r in s["runs"]:
         by[(r["controller"], r.get("start"), r.get("scenario"), r["engine"])] = r
+    return by
+
+
+def _markdown(s: dict) -> tuple[str, str]:
+    """``validation.md``'s tables (side by side, contact stiffness, soft impacts) and the section for report.md."""
+    by = _runs_by_key(s)
+    table = (
+        "# Validation on MuJoCo\n\n## Rigid simulator against MuJoCo, side by side\n\n"
+        + "\n".join(_comparison_rows(s, by))
+        + "\n\n## Contact stiffness\n\n"
+        + "\n".join(_stiffness_rows(s))
+        + "\n"
+    )
+    soft_table, soft_text = _soft_markdown(s)
+    table += soft_table
+    return table, _section_markdown(s, by, soft_text)
+
+
+def _comparison_rows(s: dict, by: dict) -> list[str]:
+    """The side-by-side table: one row per controller run and scenario, rigid against MuJoCo."""
     rows = [
         "| controller | start / scenario | rigid | MuJoCo | period rigid (s) | period "
         "MuJoCo (s) | Δ period | step rigid (m) | step MuJoCo (m) | Δ step | θ̇ last "
@@ -534,6 +554,11 @@ def _markdown(s: dict) -> tuple[str, str]:
             f"{_num(r['peak_torque'], '{:.0f}')} / {_num(m['peak_torque'], '{:.0f}')} | "
             f"{_num(m['stance_slip_mm'], '{:.2f}')} | {_num(m['airborne_ms'], '{:.1f}')} |"
         )
+    return rows
+
+
+def _stiffness_rows(s: dict) -> list[str]:
+    """The contact-stiffness table: one row per MuJoCo contact time constant."""
     st = [
         "| timeconst (ms) | timestep (ms) | status | Δ period | Δ step | slip (mm) "
         "| penetration (mm) | peak normal force (N) | airborne (ms) | peak τ (N m) |",
@@ -548,48 +573,48 @@ def _markdown(s: dict) -> tuple[str, str]:
             f"{_num(r['peak_normal_force'], '{:.0f}')} | "
             f"{_num(r['airborne_ms'], '{:.1f}')} | {_num(r['peak_torque'], '{:.0f}')} |"
         )
-    c = s["contact"]
-    a = s["acceptance"]
-    rtf = s["real_time_factor"]
-    table = (
-        "# Validation on MuJoCo\n\n## Rigid simulator against MuJoCo, side by side\n\n"
-        + "\n".join(rows)
-        + "\n\n## Contact stiffness\n\n"
-        + "\n".join(st)
-        + "\n"
-    )
-    soft_table, soft_text = _soft_markdown(s)
-    table += soft_table
+    return st
+
+
+def _disagreement_text(s: dict) -> str:
+    """The runs on which one engine falls and the other walks, with the reason (or "none")."""
     dis = s["disagreements"]
-    dis_text = (
+    return (
         "\n".join(f"  - **{d['controller']} / {d.get('start') or d.get('scenario')}**: {d['why']}" for d in dis)
         if dis
         else "  - none: on every run the two engines agree on the outcome."
     )
+
+
+def _both_fall_text(s: dict, by: dict) -> str:
+    """The runs on which both engines fall, with each engine's end (empty if none)."""
     both_fall = [x for x in s["comparisons"] if x["rigid_status"] == "fall" and x["mujoco_status"] == "fall"]
-    if both_fall:
-        items = []
-        for cmp in both_fall:
-            lab = cmp.get("start") or cmp.get("scenario")
-            r = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "rigid")]
-            m = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "mujoco")]
-            items.append(
-                f"  - **{cmp['controller']} / {lab}**: rigid after {r['steps']} "
-                f"steps ({r['fall_reason']}); MuJoCo after {m['steps']} steps "
-                f"({m['fall_reason']}; slip {m['stance_slip_mm']:.1f} mm, airborne {m['airborne_ms']:.0f} ms)."
-                + (
-                    " The rigid simulator stops at the first friction-cone "
-                    "violation (or pulling stance foot); on MuJoCo the stance "
-                    "foot slides or leaves the ground instead (the time airborne), "
-                    "and the walk ends later, when the slip or the "
-                    "posture is lost."
-                    if "slipped" in (r["fall_reason"] or "") or "friction" in (r["fall_reason"] or "")
-                    else ""
-                )
+    if not both_fall:
+        return ""
+    items = []
+    for cmp in both_fall:
+        lab = cmp.get("start") or cmp.get("scenario")
+        r = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "rigid")]
+        m = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "mujoco")]
+        items.append(
+            f"  - **{cmp['controller']} / {lab}**: rigid after {r['steps']} "
+            f"steps ({r['fall_reason']}); MuJoCo after {m['steps']} steps "
+            f"({m['fall_reason']}; slip {m['stance_slip_mm']:.1f} mm, airborne {m['airborne_ms']:.0f} ms)."
+            + (
+                " The rigid simulator stops at the first friction-cone "
+                "violation (or pulling stance foot); on MuJoCo the stance "
+                "foot slides or leaves the ground instead (the time airborne), "
+                "and the walk ends later, when the slip or the "
+                "posture is lost."
+                if "slipped" in (r["fall_reason"] or "") or "friction" in (r["fall_reason"] or "")
+                else ""
             )
-        both_text = "- **Both engines fall** (same outcome, different end):\n" + "\n".join(items)
-    else:
-        both_text = ""
+        )
+    return "- **Both engines fall** (same outcome, different end):\n" + "\n".join(items)
+
+
+def _torque_text(s: dict, by: dict) -> str:
+    """The largest ratio of MuJoCo's peak torque to the rigid simulator's (empty if none)."""
     ratios = []
     for cmp in s["comparisons"]:
         if "start" not in cmp:
@@ -607,7 +632,7 @@ def _markdown(s: dict) -> tuple[str, str]:
                 )
             )
     tq = max(ratios) if ratios else None
-    torque_text = (
+    return (
         f"- **Peak torques**: at most {tq[0]:.2f} times the rigid simulator's "
         f"({tq[1]} from the {tq[2]}: {tq[4]:.0f} N m on MuJoCo against {tq[3]:.0f}); "
         "the velocity-feedback controllers (HZD, state feedback) "
@@ -616,22 +641,24 @@ def _markdown(s: dict) -> tuple[str, str]:
         if tq
         else ""
     )
-    gaps = ", ".join(
-        f"{1e3 * r['timeconst']:g} ms: {_num(r['period_diff_pct'], '{:+.2f} %')} / "
-        f"{_num(r['step_length_diff_pct'], '{:+.2f} %')}"
-        for r in s["stiffness"]
-    )
-    air = [r for r in runs if r["engine"] == "mujoco" and "start" in r]
+
+
+def _airborne_text(s: dict) -> str:
+    """The longest time airborne of a controller run on MuJoCo (empty if none)."""
+    air = [r for r in s["runs"] if r["engine"] == "mujoco" and "start" in r]
     air_max = max((r["airborne_ms"] or 0.0 for r in air), default=0.0)
-    air_text = (
+    return (
         f"- **Time airborne**: at most {air_max:.1f} ms per {s['steps']}-step "
         "run (micro-bounces of a foot at impacts, both feet off "
         "the ground for a MuJoCo step or a few); no flight phase."
         if air
         else ""
     )
-    closes = a["gap_closes_with_stiffer_contact"]
-    gap_note = (
+
+
+def _gap_note(closes: bool | None) -> str:
+    """Whether the gap to the rigid simulator closes with stiffer contact (empty if not measured)."""
+    return (
         (
             "The gap closes with stiffer contact."
             if closes
@@ -640,6 +667,23 @@ def _markdown(s: dict) -> tuple[str, str]:
         if closes is not None
         else ""
     )
+
+
+def _section_markdown(s: dict, by: dict, soft_text: str) -> str:
+    """The section "Independent validation on MuJoCo" of report.md."""
+    c = s["contact"]
+    a = s["acceptance"]
+    rtf = s["real_time_factor"]
+    dis_text = _disagreement_text(s)
+    both_text = _both_fall_text(s, by)
+    torque_text = _torque_text(s, by)
+    gaps = ", ".join(
+        f"{1e3 * r['timeconst']:g} ms: {_num(r['period_diff_pct'], '{:+.2f} %')} / "
+        f"{_num(r['step_length_diff_pct'], '{:+.2f} %')}"
+        for r in s["stiffness"]
+    )
+    air_text = _airborne_text(s)
+    gap_note = _gap_note(a["gap_closes_with_stiffer_contact"])
     section = f"""## Independent validation on MuJoCo (soft contact)
 
 The same controllers (compiled updates, one call per 1 ms sample, torques held), sensors, disturbances and terrain
@@ -669,7 +713,7 @@ A touchdown is the first MuJoCo step at which the swing foot's normal force exce
   simulator on the same walks (the rigid simulator compiles whole chunks of samples to C; MuJoCo steps
   {1e3 * c["timestep"]:g} ms at a time under a Python loop that calls the compiled controller once per sample).
 """
-    return table, section
+    return section
 
 
 def _soft_markdown(s: dict) -> tuple[str, str]:
