@@ -298,6 +298,63 @@ def validate(
         ``stiffness``, ``disagreements``, ``real_time_factor``, ``acceptance``,
         ``contact``, ``section_markdown`` (the text for report.md), ``files``.
     """
+    _check_arguments(steps, deviation, controllers, stiffness, stiffness_controller)
+    contact = contact if contact is not None else ContactSettings()
+    stiff_settings = _stiffness_settings(contact, stiffness)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress if progress is not None else (lambda msg: None)
+    designs = designs if designs is not None else Syntheses(load_gait(gait))
+    wall0 = time.perf_counter()
+
+    suite = _EngineRuns(designs, contact, say)
+    for typ in controllers:
+        for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
+            suite.both({"start": start}, _scenario(f"validate_{typ}_{start}", typ, steps, dev, controller_options), typ)
+    for sc in scenarios:
+        scenario = sc if isinstance(sc, Scenario) else load_scenario(sc)
+        suite.both({"scenario": scenario.name}, scenario, scenario.controller.type)
+    stiff_rows = _stiffness_study(suite, stiff_settings, stiffness_controller, steps, controller_options)
+    soft_settings = _soft_settings(contact, soft_impacts)
+    soft_rows = _soft_impact_study(
+        suite, soft_settings, controllers, soft_variants, steps, deviation, controller_options
+    )
+
+    runs, comparisons = suite.runs, suite.comparisons
+    ctrl_cmp = [c for c in comparisons if "start" in c]
+    summary = {
+        "runs": runs,
+        "comparisons": comparisons,
+        "disagreements": suite.disagreements,
+        "stiffness": stiff_rows,
+        "stiffness_controller": stiffness_controller,
+        "soft_impacts": soft_rows,
+        "real_time_factor": _real_time_factors(runs),
+        "acceptance": _acceptance(ctrl_cmp, stiff_rows, soft_rows, steps),
+        "contact": contact.as_dict(),
+        "controller_options": dict(controller_options or {}),
+        "steps": int(steps),
+        "deviation": float(deviation),
+        "wall_time": time.perf_counter() - wall0,
+    }
+    files = {
+        "json": str(out / "validation.json"),
+        "markdown": str(out / "validation.md"),
+        "figure": str(out / "validation_rigid_vs_mujoco.png"),
+        "stiffness_figure": str(out / "contact_stiffness.png"),
+    }
+    summary["files"] = files
+    _figure_comparison(runs, ctrl_cmp, Path(files["figure"]))
+    _figure_stiffness(stiff_rows, stiffness_controller, Path(files["stiffness_figure"]))
+    md_table, section = _markdown(summary)
+    summary["section_markdown"] = section
+    atomic_write_text(files["markdown"], md_table + "\n" + section)
+    atomic_write_json(files["json"], summary)
+    return summary
+
+
+def _check_arguments(steps, deviation, controllers, stiffness, stiffness_controller) -> None:
+    """Raise a ValueError naming the first argument of :func:`validate` out of its range."""
     if int(steps) != steps or steps < 2:
         raise ValueError(f"steps must be an integer >= 2; got {steps!r}")
     if not (0.0 < float(deviation) <= 0.3):
@@ -307,7 +364,10 @@ def validate(
         raise ValueError(f"controllers must be among {list(CONTROLLERS)}; got {unknown}")
     if stiffness and stiffness_controller not in CONTROLLERS:
         raise ValueError(f"stiffness_controller must be one of {list(CONTROLLERS)}; got {stiffness_controller!r}")
-    contact = contact if contact is not None else ContactSettings()
+
+
+def _stiffness_settings(contact: ContactSettings, stiffness) -> list[ContactSettings]:
+    """The stiffness study's contacts: ``contact`` with each (timeconst, timestep) of ``stiffness``."""
     stiff_settings = []
     for i, item in enumerate(stiffness):
         try:
@@ -315,28 +375,45 @@ def validate(
         except (TypeError, ValueError):
             raise ValueError(f"stiffness[{i}] must be a pair (timeconst, timestep) in s; got {item!r}") from None
         stiff_settings.append(replace(contact, timeconst=tc, timestep=ts))  # validated by ContactSettings
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    say = progress if progress is not None else (lambda msg: None)
-    designs = designs if designs is not None else Syntheses(load_gait(gait))
-    g = designs.gait
-    wall0 = time.perf_counter()
+    return stiff_settings
 
-    runs, comparisons, disagreements = [], [], []
-    results = {}
 
-    def both(label: dict, scenario: Scenario, typ: str):
-        say(f"rigid {scenario.name}")
+def _soft_settings(contact: ContactSettings, soft_impacts) -> list[ContactSettings]:
+    """The soft-impact study's contacts: ``contact`` with each (timeconst, dampratio) of ``soft_impacts``."""
+    soft_settings = []
+    for i, item in enumerate(soft_impacts):
+        try:
+            tc, dr = (float(v) for v in item)
+        except (TypeError, ValueError):
+            raise ValueError(f"soft_impacts[{i}] must be a pair (timeconst s, dampratio); got {item!r}") from None
+        soft_settings.append(replace(contact, timeconst=tc, dampratio=dr))
+    return soft_settings
+
+
+class _EngineRuns:
+    """Scenarios run on both engines: their records, comparisons, disagreements and results."""
+
+    def __init__(self, designs: Syntheses, contact: ContactSettings, say):
+        self.designs = designs
+        self.contact = contact
+        self.say = say
+        self.runs, self.comparisons, self.disagreements = [], [], []
+        self.results = {}  # (controller, label items) -> (rigid result, MuJoCo result)
+
+    def both(self, label: dict, scenario: Scenario, typ: str) -> None:
+        """Run ``scenario`` on the rigid simulator, then on MuJoCo, and record both."""
+        designs, g = self.designs, self.designs.gait
+        self.say(f"rigid {scenario.name}")
         r = _rigid(scenario, designs)
-        say(f"mujoco {scenario.name}")
-        m = run_scenario_mujoco(scenario, designs, contact)
+        self.say(f"mujoco {scenario.name}")
+        m = run_scenario_mujoco(scenario, designs, self.contact)
         rr = run_record(r.result, g, engine="rigid", controller=typ, **label)
         mr = run_record(m.result, g, engine="mujoco", controller=typ, **label)
-        runs.extend([rr, mr])
-        comparisons.append(_compare(rr, mr))
-        results[(typ, tuple(label.items()))] = (r.result, m.result)
-        if not comparisons[-1]["outcome_agrees"]:
-            disagreements.append(
+        self.runs.extend([rr, mr])
+        self.comparisons.append(_compare(rr, mr))
+        self.results[(typ, tuple(label.items()))] = (r.result, m.result)
+        if not self.comparisons[-1]["outcome_agrees"]:
+            self.disagreements.append(
                 {
                     **label,
                     "controller": typ,
@@ -346,109 +423,127 @@ def validate(
                 }
             )
 
-    for typ in controllers:
-        for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
-            both({"start": start}, _scenario(f"validate_{typ}_{start}", typ, steps, dev, controller_options), typ)
-    for sc in scenarios:
-        scenario = sc if isinstance(sc, Scenario) else load_scenario(sc)
-        both({"scenario": scenario.name}, scenario, scenario.controller.type)
 
-    # ---- contact-stiffness study ------------------------------------------------------------
+def _stiffness_study(
+    suite: _EngineRuns, stiff_settings: list, stiffness_controller: str, steps: int, controller_options: dict | None
+) -> list[dict]:
+    """One controller from the orbit on MuJoCo at each contact of the study, against its rigid run."""
     stiff_rows = []
-    if stiff_settings:
-        sc = _scenario(f"validate_{stiffness_controller}_orbit", stiffness_controller, steps, 0.0, controller_options)
-        key = (stiffness_controller, (("start", "orbit"),))
-        ref = results[key][0] if key in results else _rigid(sc, designs).result
-        rref = run_record(ref, g, engine="rigid", controller=stiffness_controller, start="orbit")
-        for cs in stiff_settings:
-            say(f"stiffness timeconst={cs.timeconst:g} s timestep={cs.timestep:g} s")
-            m = run_scenario_mujoco(sc, designs, cs).result
-            mr = run_record(m, g, engine="mujoco", controller=stiffness_controller, start="orbit")
-            d_p = _pct(mr["period"], rref["period"])
-            d_l = _pct(mr["step_length"], rref["step_length"])
-            stiff_rows.append(
-                {
-                    "timeconst": cs.timeconst,
-                    "dampratio": cs.dampratio,
-                    "timestep": cs.timestep,
-                    "status": mr["status"],
-                    "steps": mr["steps"],
-                    "period": mr["period"],
-                    "step_length": mr["step_length"],
-                    "period_diff_pct": _f(d_p),
-                    "step_length_diff_pct": _f(d_l),
-                    "poincare_last_diff": _f(mr["poincare_last"] - rref["poincare_last"])
-                    if mr["poincare_last"] is not None and rref["poincare_last"] is not None
-                    else None,
-                    "stance_slip_mm": mr["stance_slip_mm"],
-                    "max_penetration_mm": mr["max_penetration_mm"],
-                    "peak_normal_force": mr["peak_normal_force"],
-                    "airborne_ms": mr["airborne_ms"],
-                    "peak_torque": mr["peak_torque"],
-                    "real_time_factor": mr["real_time_factor"],
-                    "fall_reason": mr["fall_reason"],
-                }
-            )
+    if not stiff_settings:
+        return stiff_rows
+    designs, g, say = suite.designs, suite.designs.gait, suite.say
+    sc = _scenario(f"validate_{stiffness_controller}_orbit", stiffness_controller, steps, 0.0, controller_options)
+    key = (stiffness_controller, (("start", "orbit"),))
+    ref = suite.results[key][0] if key in suite.results else _rigid(sc, designs).result
+    rref = run_record(ref, g, engine="rigid", controller=stiffness_controller, start="orbit")
+    for cs in stiff_settings:
+        say(f"stiffness timeconst={cs.timeconst:g} s timestep={cs.timestep:g} s")
+        m = run_scenario_mujoco(sc, designs, cs).result
+        mr = run_record(m, g, engine="mujoco", controller=stiffness_controller, start="orbit")
+        stiff_rows.append(_stiffness_row(cs, mr, rref))
+    return stiff_rows
 
-    # ---- soft-impact study -------------------------------------------------------------------------
+
+def _stiffness_row(cs: ContactSettings, mr: dict, rref: dict) -> dict:
+    """A row of the stiffness study: the MuJoCo run ``mr`` at contact ``cs`` against the rigid run ``rref``."""
+    d_p = _pct(mr["period"], rref["period"])
+    d_l = _pct(mr["step_length"], rref["step_length"])
+    return {
+        "timeconst": cs.timeconst,
+        "dampratio": cs.dampratio,
+        "timestep": cs.timestep,
+        "status": mr["status"],
+        "steps": mr["steps"],
+        "period": mr["period"],
+        "step_length": mr["step_length"],
+        "period_diff_pct": _f(d_p),
+        "step_length_diff_pct": _f(d_l),
+        "poincare_last_diff": _f(mr["poincare_last"] - rref["poincare_last"])
+        if mr["poincare_last"] is not None and rref["poincare_last"] is not None
+        else None,
+        "stance_slip_mm": mr["stance_slip_mm"],
+        "max_penetration_mm": mr["max_penetration_mm"],
+        "peak_normal_force": mr["peak_normal_force"],
+        "airborne_ms": mr["airborne_ms"],
+        "peak_torque": mr["peak_torque"],
+        "real_time_factor": mr["real_time_factor"],
+        "fall_reason": mr["fall_reason"],
+    }
+
+
+def _soft_impact_study(
+    suite: _EngineRuns,
+    soft_settings: list,
+    controllers,
+    soft_variants,
+    steps: int,
+    deviation: float,
+    controller_options: dict | None,
+) -> list[dict]:
+    """Every controller, configuration and start on MuJoCo at each soft-impact contact, against its rigid run."""
     soft_rows = []
-    soft_settings = []
-    for i, item in enumerate(soft_impacts):
-        try:
-            tc, dr = (float(v) for v in item)
-        except (TypeError, ValueError):
-            raise ValueError(f"soft_impacts[{i}] must be a pair (timeconst s, dampratio); got {item!r}") from None
-        soft_settings.append(replace(contact, timeconst=tc, dampratio=dr))
-    if soft_settings:
-        for typ in controllers:
-            for variant in soft_variants:
-                for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
-                    sc = _scenario(
-                        f"soft_{typ}_{variant}_{start}",
-                        typ,
-                        steps,
-                        dev,
-                        {**(controller_options or {}), "variant": variant},
-                    )
-                    key = (typ, (("start", start),))
-                    if variant == (controller_options or {}).get("variant", "robust") and key in results:
-                        ref = results[key][0]
-                    else:
-                        say(f"rigid {sc.name}")
-                        ref = _rigid(sc, designs).result
-                    rref = run_record(ref, g, engine="rigid", controller=typ, start=start)
-                    for cs in soft_settings:
-                        say(f"soft impact {sc.name} timeconst={cs.timeconst:g} s dampratio={cs.dampratio:g}")
-                        m = run_scenario_mujoco(sc, designs, cs).result
-                        mr = run_record(m, g, engine="mujoco", controller=typ, start=start)
-                        soft_rows.append(
-                            {
-                                "controller": typ,
-                                "variant": variant,
-                                "start": start,
-                                "timeconst": cs.timeconst,
-                                "dampratio": cs.dampratio,
-                                "status": mr["status"],
-                                "steps": mr["steps"],
-                                "fall_reason": mr["fall_reason"],
-                                "rigid_status": rref["status"],
-                                "rigid_steps": rref["steps"],
-                                "period_diff_pct": _f(_pct(mr["period"], rref["period"])),
-                                "stance_slip_mm": mr["stance_slip_mm"],
-                                "airborne_ms": mr["airborne_ms"],
-                                "peak_torque": mr["peak_torque"],
-                                "rigid_peak_torque": rref["peak_torque"],
-                            }
-                        )
+    if not soft_settings:
+        return soft_rows
+    designs, g, say = suite.designs, suite.designs.gait, suite.say
+    for typ in controllers:
+        for variant in soft_variants:
+            for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
+                sc = _scenario(
+                    f"soft_{typ}_{variant}_{start}",
+                    typ,
+                    steps,
+                    dev,
+                    {**(controller_options or {}), "variant": variant},
+                )
+                key = (typ, (("start", start),))
+                if variant == (controller_options or {}).get("variant", "robust") and key in suite.results:
+                    ref = suite.results[key][0]
+                else:
+                    say(f"rigid {sc.name}")
+                    ref = _rigid(sc, designs).result
+                rref = run_record(ref, g, engine="rigid", controller=typ, start=start)
+                for cs in soft_settings:
+                    say(f"soft impact {sc.name} timeconst={cs.timeconst:g} s dampratio={cs.dampratio:g}")
+                    m = run_scenario_mujoco(sc, designs, cs).result
+                    mr = run_record(m, g, engine="mujoco", controller=typ, start=start)
+                    soft_rows.append(_soft_row(typ, variant, start, cs, mr, rref))
+    return soft_rows
 
-    # ---- real-time factors, acceptance ------------------------------------------------------------
+
+def _soft_row(typ: str, variant: str, start: str, cs: ContactSettings, mr: dict, rref: dict) -> dict:
+    """A row of the soft-impact study: the MuJoCo run ``mr`` at contact ``cs`` against the rigid run ``rref``."""
+    return {
+        "controller": typ,
+        "variant": variant,
+        "start": start,
+        "timeconst": cs.timeconst,
+        "dampratio": cs.dampratio,
+        "status": mr["status"],
+        "steps": mr["steps"],
+        "fall_reason": mr["fall_reason"],
+        "rigid_status": rref["status"],
+        "rigid_steps": rref["steps"],
+        "period_diff_pct": _f(_pct(mr["period"], rref["period"])),
+        "stance_slip_mm": mr["stance_slip_mm"],
+        "airborne_ms": mr["airborne_ms"],
+        "peak_torque": mr["peak_torque"],
+        "rigid_peak_torque": rref["peak_torque"],
+    }
+
+
+def _real_time_factors(runs: list[dict]) -> dict:
+    """Median real-time factor of the controller runs per engine, and their ratio."""
     ctrl_runs = [r for r in runs if "start" in r]
     rtf = {}
     for eng in ("rigid", "mujoco"):
         vals = [r["real_time_factor"] for r in ctrl_runs if r["engine"] == eng and r["real_time_factor"]]
         rtf[eng] = float(np.median(vals)) if vals else None
     rtf["ratio_rigid_over_mujoco"] = rtf["rigid"] / rtf["mujoco"] if rtf["rigid"] and rtf["mujoco"] else None
-    ctrl_cmp = [c for c in comparisons if "start" in c]
+    return rtf
+
+
+def _acceptance(ctrl_cmp: list[dict], stiff_rows: list[dict], soft_rows: list[dict], steps: int) -> dict:
+    """The acceptance figures: who walks on MuJoCo, the largest differences, whether the gap closes."""
     walked = [c for c in ctrl_cmp if c["mujoco_status"] == "completed" and c["mujoco_steps"] == steps]
     worst_p = max((abs(c["period_diff_pct"]) for c in ctrl_cmp if c["period_diff_pct"] is not None), default=None)
     worst_l = max(
@@ -472,35 +567,7 @@ def validate(
         acceptance["soft_impacts_walked"] = (
             f"{len(ok)} of {len(soft_rows)} soft-impact runs walk {steps} of {steps} steps"
         )
-    summary = {
-        "runs": runs,
-        "comparisons": comparisons,
-        "disagreements": disagreements,
-        "stiffness": stiff_rows,
-        "stiffness_controller": stiffness_controller,
-        "soft_impacts": soft_rows,
-        "real_time_factor": rtf,
-        "acceptance": acceptance,
-        "contact": contact.as_dict(),
-        "controller_options": dict(controller_options or {}),
-        "steps": int(steps),
-        "deviation": float(deviation),
-        "wall_time": time.perf_counter() - wall0,
-    }
-    files = {
-        "json": str(out / "validation.json"),
-        "markdown": str(out / "validation.md"),
-        "figure": str(out / "validation_rigid_vs_mujoco.png"),
-        "stiffness_figure": str(out / "contact_stiffness.png"),
-    }
-    summary["files"] = files
-    _figure_comparison(runs, ctrl_cmp, Path(files["figure"]))
-    _figure_stiffness(stiff_rows, stiffness_controller, Path(files["stiffness_figure"]))
-    md_table, section = _markdown(summary)
-    summary["section_markdown"] = section
-    atomic_write_text(files["markdown"], md_table + "\n" + section)
-    atomic_write_json(files["json"], summary)
-    return summary
+    return acceptance
 
 
 # ----------------------------------------------------------------------------------------------
