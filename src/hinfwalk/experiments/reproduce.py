@@ -1424,13 +1424,39 @@ def _figure_jobs(
     """``(key, inputs, draw)`` of every figure: ``draw(path)`` writes ``<key>.png``; ``inputs``
     (JSON) is what its digest covers.
     """
-    from . import figures as F
-    from .robustness import gain_profile as _profile
+    plan = _FigurePlan(gait, synth, runs, runs_dir)
+    _riccati_jobs(plan)
+    _undisturbed_jobs(plan, paper_runs)
+    _imu_jobs(plan)
+    _slope_jobs(plan, paper_runs)
+    _phase_plane_jobs(plan)
+    _persistent_jobs(plan)
+    _hinf_vs_pd_jobs(plan)
+    _speed_recovery_job(plan, recovery)
+    _gain_profile_job(plan)
+    _diagnosis_job(plan, diagnosis)
+    return plan.jobs
 
-    jobs = []
 
-    def job(key, inputs, fn, *args, **kw):
-        jobs.append(
+def _lazy(f):
+    """Mark ``f`` as a lazy argument of :meth:`_FigurePlan.job`: called when the figure is drawn, not before."""
+    f._lazy = True
+    return f
+
+
+class _FigurePlan:
+    """The figure jobs being planned, in order, and what they are drawn from."""
+
+    def __init__(self, gait, synth: _Syntheses, runs: dict, runs_dir: Path):
+        self.gait = gait
+        self.synth = synth
+        self.runs = runs
+        self.runs_dir = runs_dir
+        self.jobs = []
+
+    def job(self, key, inputs, fn, *args, **kw) -> None:
+        """Add the job ``key``: ``draw(path)`` calls ``fn(*args, path=path, **kw)``, lazy arguments evaluated then."""
+        self.jobs.append(
             (
                 key,
                 inputs,
@@ -1440,201 +1466,253 @@ def _figure_jobs(
             )
         )
 
-    def lazy(f):
-        f._lazy = True
-        return f
-
-    def res(name, which=runs):
+    def res(self, name, which=None):
+        """The result of run ``name`` of ``which`` (default: the robust runs), or None."""
+        which = self.runs if which is None else which
         return which[name].result if name in which else None
 
-    def ins(*pairs):
-        return [_run_inputs(which.get(name), runs_dir) for name, which in pairs]
+    def ins(self, *pairs) -> list:
+        """The digest inputs of the runs ``(name, which)``."""
+        return [_run_inputs(which.get(name), self.runs_dir) for name, which in pairs]
 
-    sf = lambda v: synth.get().state_feedback(controller_config("hinf_output_feedback", gait, v))  # noqa: E731
-    paper_ric = lazy(lambda: sf("paper").riccati)
-    robust_ric = lazy(lambda: sf("robust").riccati)
-    job(
+    def state_feedback(self, variant: str):
+        """The H-inf state feedback of the ``variant`` design (from the synthesis stage)."""
+        return self.synth.get().state_feedback(controller_config("hinf_output_feedback", self.gait, variant))
+
+
+def _riccati_jobs(plan: _FigurePlan) -> None:
+    """Fig. 3: the eigenvalues of P(t), paper and robust designs."""
+    from . import figures as F
+
+    paper_ric = _lazy(lambda: plan.state_feedback("paper").riccati)
+    robust_ric = _lazy(lambda: plan.state_feedback("robust").riccati)
+    plan.job(
         "fig03_riccati_eigenvalues",
-        synth.digest,
+        plan.synth.digest,
         F.riccati_eigenvalues,
         paper_ric,
         steps=2,
         title="Fig. 3: eigenvalues of P(t) over two steps (paper design)",
     )
-    job(
+    plan.job(
         "fig03b_riccati_eigenvalues_robust",
-        synth.digest,
+        plan.synth.digest,
         F.riccati_eigenvalues,
         robust_ric,
         steps=2,
         title="Fig. 3, robust design (blended jump): eigenvalues of P(t) over two steps",
     )
-    if res("undisturbed") is not None:
-        job(
-            "fig04_phase_plane_undisturbed",
-            ins(("undisturbed", runs)),
-            F.phase_plane,
-            [("H-inf output feedback", res("undisturbed"))],
-            gait,
-            title="Fig. 4: undisturbed, 5 % off the orbit, 18 steps",
+
+
+def _undisturbed_jobs(plan: _FigurePlan, paper_runs: dict) -> None:
+    """Figs. 4–6: the undisturbed walk from 5 % off the orbit."""
+    from . import figures as F
+
+    if plan.res("undisturbed") is None:
+        return
+    plan.job(
+        "fig04_phase_plane_undisturbed",
+        plan.ins(("undisturbed", plan.runs)),
+        F.phase_plane,
+        [("H-inf output feedback", plan.res("undisturbed"))],
+        plan.gait,
+        title="Fig. 4: undisturbed, 5 % off the orbit, 18 steps",
+    )
+    pair = [("H-inf output feedback", plan.res("undisturbed"))] + (
+        [("paper configuration", plan.res("undisturbed", paper_runs))]
+        if plan.res("undisturbed", paper_runs) is not None
+        else []
+    )
+    plan.job(
+        "fig05_poincare_undisturbed",
+        plan.ins(("undisturbed", plan.runs), ("undisturbed", paper_runs)),
+        F.poincare_map,
+        pair,
+        plan.gait,
+        title="Fig. 5: Poincaré map at theta = pi/2, undisturbed",
+    )
+    plan.job(
+        "fig06_joints_undisturbed",
+        plan.ins(("undisturbed", plan.runs)),
+        F.joint_positions,
+        plan.res("undisturbed"),
+        plan.gait,
+        steps=4,
+        title="Fig. 6: joint positions, first four steps",
+    )
+
+
+def _imu_jobs(plan: _FigurePlan) -> None:
+    """Figs. 8–10: q1 from an IMU with 1 % and 10 % noise."""
+    from . import figures as F
+
+    if plan.res("imu_1pct") is None:
+        return
+    plan.job(
+        "fig08_phase_plane_imu_1pct",
+        plan.ins(("imu_1pct", plan.runs)),
+        F.phase_plane,
+        [("IMU 1 %", plan.res("imu_1pct"))],
+        plan.gait,
+        title="Fig. 8: q1 from an IMU, 1 % noise, 8 steps",
+    )
+    r = plan.res("imu_10pct")
+    if r is not None:
+        plan.job(
+            "fig09_q1_estimate_imu_10pct",
+            plan.ins(("imu_10pct", plan.runs)),
+            F.q1_estimate,
+            r,
+            r.measurement[:, 0],
+            step=1,
+            title="Fig. 9: q1 measured (IMU, 10 %), estimated and true, one step",
         )
-        pair = [("H-inf output feedback", res("undisturbed"))] + (
-            [("paper configuration", res("undisturbed", paper_runs))]
-            if res("undisturbed", paper_runs) is not None
-            else []
-        )
-        job(
-            "fig05_poincare_undisturbed",
-            ins(("undisturbed", runs), ("undisturbed", paper_runs)),
+        plan.job(
+            "fig10_poincare_imu",
+            plan.ins(("imu_1pct", plan.runs), ("imu_10pct", plan.runs)),
             F.poincare_map,
-            pair,
-            gait,
-            title="Fig. 5: Poincaré map at theta = pi/2, undisturbed",
+            [("IMU 1 %", plan.res("imu_1pct")), ("IMU 10 %", r)],
+            plan.gait,
+            title="Fig. 10: Poincaré map with IMU noise",
         )
-        job(
-            "fig06_joints_undisturbed",
-            ins(("undisturbed", runs)),
-            F.joint_positions,
-            res("undisturbed"),
-            gait,
-            steps=4,
-            title="Fig. 6: joint positions, first four steps",
-        )
-    if res("imu_1pct") is not None:
-        job(
-            "fig08_phase_plane_imu_1pct",
-            ins(("imu_1pct", runs)),
-            F.phase_plane,
-            [("IMU 1 %", res("imu_1pct"))],
-            gait,
-            title="Fig. 8: q1 from an IMU, 1 % noise, 8 steps",
-        )
-        r = res("imu_10pct")
-        if r is not None:
-            job(
-                "fig09_q1_estimate_imu_10pct",
-                ins(("imu_10pct", runs)),
-                F.q1_estimate,
-                r,
-                r.measurement[:, 0],
-                step=1,
-                title="Fig. 9: q1 measured (IMU, 10 %), estimated and true, one step",
-            )
-            job(
-                "fig10_poincare_imu",
-                ins(("imu_1pct", runs), ("imu_10pct", runs)),
-                F.poincare_map,
-                [("IMU 1 %", res("imu_1pct")), ("IMU 10 %", r)],
-                gait,
-                title="Fig. 10: Poincaré map with IMU noise",
-            )
+
+
+def _slope_jobs(plan: _FigurePlan, paper_runs: dict) -> None:
+    """Fig. 12: Poincaré maps on the virtual slopes, robust default and paper configuration."""
+    from . import figures as F
+
     labels = (
         ("5 deg once", "slope_5"),
         ("-2 then 10 deg", "slope_m2_10"),
         ("alternating -5/5 deg", "slope_alternating_5"),
     )
-    slope_runs = [(lbl, res(n)) for lbl, n in labels if res(n) is not None]
+    slope_runs = [(lbl, plan.res(n)) for lbl, n in labels if plan.res(n) is not None]
     if slope_runs:
-        job(
+        plan.job(
             "fig12_poincare_slopes",
-            ins(*[(n, runs) for _, n in labels]),
+            plan.ins(*[(n, plan.runs) for _, n in labels]),
             F.poincare_map,
             slope_runs,
-            gait,
+            plan.gait,
             title="Fig. 12: Poincaré maps on virtual slopes, 12 steps (robust default)",
         )
-    slope_paper = [(lbl, res(n, paper_runs)) for lbl, n in labels if res(n, paper_runs) is not None]
+    slope_paper = [(lbl, plan.res(n, paper_runs)) for lbl, n in labels if plan.res(n, paper_runs) is not None]
     if slope_paper:
-        job(
+        plan.job(
             "fig12b_poincare_slopes_paper",
-            ins(*[(n, paper_runs) for _, n in labels]),
+            plan.ins(*[(n, paper_runs) for _, n in labels]),
             F.poincare_map,
             slope_paper,
-            gait,
+            plan.gait,
             title="Fig. 12, paper configuration: Poincaré maps on virtual slopes",
         )
-    if res("friction") is not None:
-        job(
+
+
+def _phase_plane_jobs(plan: _FigurePlan) -> None:
+    """Figs. 13–15: Coulomb friction, sample times 1 ms and 10 ms."""
+    from . import figures as F
+
+    if plan.res("friction") is not None:
+        plan.job(
             "fig13_phase_plane_friction",
-            ins(("friction", runs)),
+            plan.ins(("friction", plan.runs)),
             F.phase_plane,
-            [("Coulomb friction", res("friction"))],
-            gait,
+            [("Coulomb friction", plan.res("friction"))],
+            plan.gait,
             title="Fig. 13: Coulomb friction on the actuated joints",
         )
-    if res("sample_1ms") is not None:
-        job(
+    if plan.res("sample_1ms") is not None:
+        plan.job(
             "fig14_phase_plane_1ms",
-            ins(("sample_1ms", runs)),
+            plan.ins(("sample_1ms", plan.runs)),
             F.phase_plane,
-            [("1 ms", res("sample_1ms"))],
-            gait,
+            [("1 ms", plan.res("sample_1ms"))],
+            plan.gait,
             title="Fig. 14: controller sample time 1 ms",
         )
-    if res("sample_10ms") is not None:
-        job(
+    if plan.res("sample_10ms") is not None:
+        plan.job(
             "fig15_phase_plane_10ms",
-            ins(("sample_10ms", runs)),
+            plan.ins(("sample_10ms", plan.runs)),
             F.phase_plane,
-            [("10 ms", res("sample_10ms"))],
-            gait,
+            [("10 ms", plan.res("sample_10ms"))],
+            plan.gait,
             title="Fig. 15: controller sample time 10 ms",
         )
-    if res("persistent_hinf") is not None:
-        job(
-            "fig16_phase_plane_persistent",
-            ins(("persistent_hinf", runs)),
-            F.phase_plane,
-            [("H-inf, persistent disturbances", res("persistent_hinf"))],
-            gait,
-            title="Fig. 16: persistent disturbances",
-        )
-        job(
-            "fig17_estimation_error_persistent",
-            ins(("persistent_hinf", runs)),
-            F.estimation_error,
-            res("persistent_hinf"),
-            which="velocity",
-            title="Fig. 17: velocity estimation errors, persistent disturbances",
-        )
+
+
+def _persistent_jobs(plan: _FigurePlan) -> None:
+    """Figs. 16–17: the H-inf output feedback under the persistent disturbances."""
+    from . import figures as F
+
+    if plan.res("persistent_hinf") is None:
+        return
+    plan.job(
+        "fig16_phase_plane_persistent",
+        plan.ins(("persistent_hinf", plan.runs)),
+        F.phase_plane,
+        [("H-inf, persistent disturbances", plan.res("persistent_hinf"))],
+        plan.gait,
+        title="Fig. 16: persistent disturbances",
+    )
+    plan.job(
+        "fig17_estimation_error_persistent",
+        plan.ins(("persistent_hinf", plan.runs)),
+        F.estimation_error,
+        plan.res("persistent_hinf"),
+        which="velocity",
+        title="Fig. 17: velocity estimation errors, persistent disturbances",
+    )
+
+
+def _hinf_vs_pd_jobs(plan: _FigurePlan) -> None:
+    """Figs. 18–19 and their variant: H-inf against PD under the persistent disturbances."""
+    from . import figures as F
+
     names = (("H-inf", "persistent_hinf"), ("PD + Luenberger", "persistent_pd"))
-    pair = [(lbl, res(n)) for lbl, n in names if res(n) is not None]
+    pair = [(lbl, plan.res(n)) for lbl, n in names if plan.res(n) is not None]
     if pair:
-        job(
+        plan.job(
             "fig18_poincare_hinf_vs_pd",
-            ins(*[(n, runs) for _, n in names]),
+            plan.ins(*[(n, plan.runs) for _, n in names]),
             F.poincare_map,
             pair,
-            gait,
+            plan.gait,
             title="Fig. 18: Poincaré maps, H-inf vs PD, persistent disturbances",
         )
-        job(
+        plan.job(
             "fig19_cumulative_tracking_error",
-            ins(*[(n, runs) for _, n in names]),
+            plan.ins(*[(n, plan.runs) for _, n in names]),
             F.cumulative_tracking_error,
             pair,
-            gait,
+            plan.gait,
             title="Fig. 19: cumulative tracking error, H-inf vs PD",
         )
     names = (("H-inf", "persistent_hinf_partial"), ("PD + Luenberger", "persistent_pd_partial"))
-    extra = [(lbl, res(n)) for lbl, n in names if res(n) is not None]
+    extra = [(lbl, plan.res(n)) for lbl, n in names if plan.res(n) is not None]
     if len(extra) == 2:
-        job(
+        plan.job(
             "fig18b_poincare_hinf_vs_pd_partial",
-            ins(*[(n, runs) for _, n in names]),
+            plan.ins(*[(n, plan.runs) for _, n in names]),
             F.poincare_map,
             extra,
-            gait,
+            plan.gait,
             title="Fig. 18 variant (5 N at the hip, 5 % velocity-estimate error): H-inf vs PD",
         )
-        job(
+        plan.job(
             "fig19b_cumulative_tracking_error_partial",
-            ins(*[(n, runs) for _, n in names]),
+            plan.ins(*[(n, plan.runs) for _, n in names]),
             F.cumulative_tracking_error,
             extra,
-            gait,
+            plan.gait,
             title="Fig. 19 variant (5 N at the hip, 5 % velocity-estimate error): H-inf vs PD",
         )
+
+
+def _speed_recovery_job(plan: _FigurePlan, recovery: dict) -> None:
+    """The speed recovery after a push and after a slope, per controller."""
+    from . import figures as F
+
     labels = {"hinf_output_feedback": "H-inf output feedback", "pd_luenberger": "PD + Luenberger", "hzd": "HZD"}
     panels, used = [], []
     for kind, ptitle in (("push", "after a 10 N s push at mid-step 1"), ("slope", "after one 5° up-slope step")):
@@ -1644,27 +1722,37 @@ def _figure_jobs(
         if rr:
             panels.append((ptitle, rr))
     if panels:
-        job(
+        plan.job(
             "fig_speed_recovery",
-            ins(*used),
+            plan.ins(*used),
             F.speed_recovery,
             panels,
-            float(gait.speed),
+            float(plan.gait.speed),
             title="Speed recovery (robust default configuration of each controller)",
         )
-    profiles = lazy(
+
+
+def _gain_profile_job(plan: _FigurePlan) -> None:
+    """The gains near the impact, paper and robust designs."""
+    from . import figures as F
+    from .robustness import gain_profile as _profile
+
+    profiles = _lazy(
         lambda: [
-            ("paper design (jump F)", _profile(sf("paper"))),
-            ("robust design (jump Pi F)", _profile(sf("robust"))),
+            ("paper design (jump F)", _profile(plan.state_feedback("paper"))),
+            ("robust design (jump Pi F)", _profile(plan.state_feedback("robust"))),
         ]
     )
-    job("fig_gains_near_impact", synth.digest, F.gain_profiles, profiles)
+    plan.job("fig_gains_near_impact", plan.synth.digest, F.gain_profiles, profiles)
+
+
+def _diagnosis_job(plan: _FigurePlan, diagnosis: dict | None) -> None:
+    """The estimation diagnosis: one figure from all the diagnosis runs."""
     if diagnosis:
         names = sorted(diagnosis)
-        job(
+        plan.job(
             "fig_estimation_diagnosis",
-            ins(*[(n, diagnosis) for n in names]),
+            plan.ins(*[(n, diagnosis) for n in names]),
             figure_estimation,
             {n: diagnosis[n].result for n in names},
         )
-    return jobs
