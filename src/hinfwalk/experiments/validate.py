@@ -298,6 +298,63 @@ def validate(
         ``stiffness``, ``disagreements``, ``real_time_factor``, ``acceptance``,
         ``contact``, ``section_markdown`` (the text for report.md), ``files``.
     """
+    _check_arguments(steps, deviation, controllers, stiffness, stiffness_controller)
+    contact = contact if contact is not None else ContactSettings()
+    stiff_settings = _stiffness_settings(contact, stiffness)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress if progress is not None else (lambda msg: None)
+    designs = designs if designs is not None else Syntheses(load_gait(gait))
+    wall0 = time.perf_counter()
+
+    suite = _EngineRuns(designs, contact, say)
+    for typ in controllers:
+        for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
+            suite.both({"start": start}, _scenario(f"validate_{typ}_{start}", typ, steps, dev, controller_options), typ)
+    for sc in scenarios:
+        scenario = sc if isinstance(sc, Scenario) else load_scenario(sc)
+        suite.both({"scenario": scenario.name}, scenario, scenario.controller.type)
+    stiff_rows = _stiffness_study(suite, stiff_settings, stiffness_controller, steps, controller_options)
+    soft_settings = _soft_settings(contact, soft_impacts)
+    soft_rows = _soft_impact_study(
+        suite, soft_settings, controllers, soft_variants, steps, deviation, controller_options
+    )
+
+    runs, comparisons = suite.runs, suite.comparisons
+    ctrl_cmp = [c for c in comparisons if "start" in c]
+    summary = {
+        "runs": runs,
+        "comparisons": comparisons,
+        "disagreements": suite.disagreements,
+        "stiffness": stiff_rows,
+        "stiffness_controller": stiffness_controller,
+        "soft_impacts": soft_rows,
+        "real_time_factor": _real_time_factors(runs),
+        "acceptance": _acceptance(ctrl_cmp, stiff_rows, soft_rows, steps),
+        "contact": contact.as_dict(),
+        "controller_options": dict(controller_options or {}),
+        "steps": int(steps),
+        "deviation": float(deviation),
+        "wall_time": time.perf_counter() - wall0,
+    }
+    files = {
+        "json": str(out / "validation.json"),
+        "markdown": str(out / "validation.md"),
+        "figure": str(out / "validation_rigid_vs_mujoco.png"),
+        "stiffness_figure": str(out / "contact_stiffness.png"),
+    }
+    summary["files"] = files
+    _figure_comparison(runs, ctrl_cmp, Path(files["figure"]))
+    _figure_stiffness(stiff_rows, stiffness_controller, Path(files["stiffness_figure"]))
+    md_table, section = _markdown(summary)
+    summary["section_markdown"] = section
+    atomic_write_text(files["markdown"], md_table + "\n" + section)
+    atomic_write_json(files["json"], summary)
+    return summary
+
+
+def _check_arguments(steps, deviation, controllers, stiffness, stiffness_controller) -> None:
+    """Raise a ValueError naming the first argument of :func:`validate` out of its range."""
     if int(steps) != steps or steps < 2:
         raise ValueError(f"steps must be an integer >= 2; got {steps!r}")
     if not (0.0 < float(deviation) <= 0.3):
@@ -307,7 +364,10 @@ def validate(
         raise ValueError(f"controllers must be among {list(CONTROLLERS)}; got {unknown}")
     if stiffness and stiffness_controller not in CONTROLLERS:
         raise ValueError(f"stiffness_controller must be one of {list(CONTROLLERS)}; got {stiffness_controller!r}")
-    contact = contact if contact is not None else ContactSettings()
+
+
+def _stiffness_settings(contact: ContactSettings, stiffness) -> list[ContactSettings]:
+    """The stiffness study's contacts: ``contact`` with each (timeconst, timestep) of ``stiffness``."""
     stiff_settings = []
     for i, item in enumerate(stiffness):
         try:
@@ -315,28 +375,45 @@ def validate(
         except (TypeError, ValueError):
             raise ValueError(f"stiffness[{i}] must be a pair (timeconst, timestep) in s; got {item!r}") from None
         stiff_settings.append(replace(contact, timeconst=tc, timestep=ts))  # validated by ContactSettings
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    say = progress if progress is not None else (lambda msg: None)
-    designs = designs if designs is not None else Syntheses(load_gait(gait))
-    g = designs.gait
-    wall0 = time.perf_counter()
+    return stiff_settings
 
-    runs, comparisons, disagreements = [], [], []
-    results = {}
 
-    def both(label: dict, scenario: Scenario, typ: str):
-        say(f"rigid {scenario.name}")
+def _soft_settings(contact: ContactSettings, soft_impacts) -> list[ContactSettings]:
+    """The soft-impact study's contacts: ``contact`` with each (timeconst, dampratio) of ``soft_impacts``."""
+    soft_settings = []
+    for i, item in enumerate(soft_impacts):
+        try:
+            tc, dr = (float(v) for v in item)
+        except (TypeError, ValueError):
+            raise ValueError(f"soft_impacts[{i}] must be a pair (timeconst s, dampratio); got {item!r}") from None
+        soft_settings.append(replace(contact, timeconst=tc, dampratio=dr))
+    return soft_settings
+
+
+class _EngineRuns:
+    """Scenarios run on both engines: their records, comparisons, disagreements and results."""
+
+    def __init__(self, designs: Syntheses, contact: ContactSettings, say):
+        self.designs = designs
+        self.contact = contact
+        self.say = say
+        self.runs, self.comparisons, self.disagreements = [], [], []
+        self.results = {}  # (controller, label items) -> (rigid result, MuJoCo result)
+
+    def both(self, label: dict, scenario: Scenario, typ: str) -> None:
+        """Run ``scenario`` on the rigid simulator, then on MuJoCo, and record both."""
+        designs, g = self.designs, self.designs.gait
+        self.say(f"rigid {scenario.name}")
         r = _rigid(scenario, designs)
-        say(f"mujoco {scenario.name}")
-        m = run_scenario_mujoco(scenario, designs, contact)
+        self.say(f"mujoco {scenario.name}")
+        m = run_scenario_mujoco(scenario, designs, self.contact)
         rr = run_record(r.result, g, engine="rigid", controller=typ, **label)
         mr = run_record(m.result, g, engine="mujoco", controller=typ, **label)
-        runs.extend([rr, mr])
-        comparisons.append(_compare(rr, mr))
-        results[(typ, tuple(label.items()))] = (r.result, m.result)
-        if not comparisons[-1]["outcome_agrees"]:
-            disagreements.append(
+        self.runs.extend([rr, mr])
+        self.comparisons.append(_compare(rr, mr))
+        self.results[(typ, tuple(label.items()))] = (r.result, m.result)
+        if not self.comparisons[-1]["outcome_agrees"]:
+            self.disagreements.append(
                 {
                     **label,
                     "controller": typ,
@@ -346,109 +423,127 @@ def validate(
                 }
             )
 
-    for typ in controllers:
-        for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
-            both({"start": start}, _scenario(f"validate_{typ}_{start}", typ, steps, dev, controller_options), typ)
-    for sc in scenarios:
-        scenario = sc if isinstance(sc, Scenario) else load_scenario(sc)
-        both({"scenario": scenario.name}, scenario, scenario.controller.type)
 
-    # ---- contact-stiffness study ------------------------------------------------------------
+def _stiffness_study(
+    suite: _EngineRuns, stiff_settings: list, stiffness_controller: str, steps: int, controller_options: dict | None
+) -> list[dict]:
+    """One controller from the orbit on MuJoCo at each contact of the study, against its rigid run."""
     stiff_rows = []
-    if stiff_settings:
-        sc = _scenario(f"validate_{stiffness_controller}_orbit", stiffness_controller, steps, 0.0, controller_options)
-        key = (stiffness_controller, (("start", "orbit"),))
-        ref = results[key][0] if key in results else _rigid(sc, designs).result
-        rref = run_record(ref, g, engine="rigid", controller=stiffness_controller, start="orbit")
-        for cs in stiff_settings:
-            say(f"stiffness timeconst={cs.timeconst:g} s timestep={cs.timestep:g} s")
-            m = run_scenario_mujoco(sc, designs, cs).result
-            mr = run_record(m, g, engine="mujoco", controller=stiffness_controller, start="orbit")
-            d_p = _pct(mr["period"], rref["period"])
-            d_l = _pct(mr["step_length"], rref["step_length"])
-            stiff_rows.append(
-                {
-                    "timeconst": cs.timeconst,
-                    "dampratio": cs.dampratio,
-                    "timestep": cs.timestep,
-                    "status": mr["status"],
-                    "steps": mr["steps"],
-                    "period": mr["period"],
-                    "step_length": mr["step_length"],
-                    "period_diff_pct": _f(d_p),
-                    "step_length_diff_pct": _f(d_l),
-                    "poincare_last_diff": _f(mr["poincare_last"] - rref["poincare_last"])
-                    if mr["poincare_last"] is not None and rref["poincare_last"] is not None
-                    else None,
-                    "stance_slip_mm": mr["stance_slip_mm"],
-                    "max_penetration_mm": mr["max_penetration_mm"],
-                    "peak_normal_force": mr["peak_normal_force"],
-                    "airborne_ms": mr["airborne_ms"],
-                    "peak_torque": mr["peak_torque"],
-                    "real_time_factor": mr["real_time_factor"],
-                    "fall_reason": mr["fall_reason"],
-                }
-            )
+    if not stiff_settings:
+        return stiff_rows
+    designs, g, say = suite.designs, suite.designs.gait, suite.say
+    sc = _scenario(f"validate_{stiffness_controller}_orbit", stiffness_controller, steps, 0.0, controller_options)
+    key = (stiffness_controller, (("start", "orbit"),))
+    ref = suite.results[key][0] if key in suite.results else _rigid(sc, designs).result
+    rref = run_record(ref, g, engine="rigid", controller=stiffness_controller, start="orbit")
+    for cs in stiff_settings:
+        say(f"stiffness timeconst={cs.timeconst:g} s timestep={cs.timestep:g} s")
+        m = run_scenario_mujoco(sc, designs, cs).result
+        mr = run_record(m, g, engine="mujoco", controller=stiffness_controller, start="orbit")
+        stiff_rows.append(_stiffness_row(cs, mr, rref))
+    return stiff_rows
 
-    # ---- soft-impact study -------------------------------------------------------------------------
+
+def _stiffness_row(cs: ContactSettings, mr: dict, rref: dict) -> dict:
+    """A row of the stiffness study: the MuJoCo run ``mr`` at contact ``cs`` against the rigid run ``rref``."""
+    d_p = _pct(mr["period"], rref["period"])
+    d_l = _pct(mr["step_length"], rref["step_length"])
+    return {
+        "timeconst": cs.timeconst,
+        "dampratio": cs.dampratio,
+        "timestep": cs.timestep,
+        "status": mr["status"],
+        "steps": mr["steps"],
+        "period": mr["period"],
+        "step_length": mr["step_length"],
+        "period_diff_pct": _f(d_p),
+        "step_length_diff_pct": _f(d_l),
+        "poincare_last_diff": _f(mr["poincare_last"] - rref["poincare_last"])
+        if mr["poincare_last"] is not None and rref["poincare_last"] is not None
+        else None,
+        "stance_slip_mm": mr["stance_slip_mm"],
+        "max_penetration_mm": mr["max_penetration_mm"],
+        "peak_normal_force": mr["peak_normal_force"],
+        "airborne_ms": mr["airborne_ms"],
+        "peak_torque": mr["peak_torque"],
+        "real_time_factor": mr["real_time_factor"],
+        "fall_reason": mr["fall_reason"],
+    }
+
+
+def _soft_impact_study(
+    suite: _EngineRuns,
+    soft_settings: list,
+    controllers,
+    soft_variants,
+    steps: int,
+    deviation: float,
+    controller_options: dict | None,
+) -> list[dict]:
+    """Every controller, configuration and start on MuJoCo at each soft-impact contact, against its rigid run."""
     soft_rows = []
-    soft_settings = []
-    for i, item in enumerate(soft_impacts):
-        try:
-            tc, dr = (float(v) for v in item)
-        except (TypeError, ValueError):
-            raise ValueError(f"soft_impacts[{i}] must be a pair (timeconst s, dampratio); got {item!r}") from None
-        soft_settings.append(replace(contact, timeconst=tc, dampratio=dr))
-    if soft_settings:
-        for typ in controllers:
-            for variant in soft_variants:
-                for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
-                    sc = _scenario(
-                        f"soft_{typ}_{variant}_{start}",
-                        typ,
-                        steps,
-                        dev,
-                        {**(controller_options or {}), "variant": variant},
-                    )
-                    key = (typ, (("start", start),))
-                    if variant == (controller_options or {}).get("variant", "robust") and key in results:
-                        ref = results[key][0]
-                    else:
-                        say(f"rigid {sc.name}")
-                        ref = _rigid(sc, designs).result
-                    rref = run_record(ref, g, engine="rigid", controller=typ, start=start)
-                    for cs in soft_settings:
-                        say(f"soft impact {sc.name} timeconst={cs.timeconst:g} s dampratio={cs.dampratio:g}")
-                        m = run_scenario_mujoco(sc, designs, cs).result
-                        mr = run_record(m, g, engine="mujoco", controller=typ, start=start)
-                        soft_rows.append(
-                            {
-                                "controller": typ,
-                                "variant": variant,
-                                "start": start,
-                                "timeconst": cs.timeconst,
-                                "dampratio": cs.dampratio,
-                                "status": mr["status"],
-                                "steps": mr["steps"],
-                                "fall_reason": mr["fall_reason"],
-                                "rigid_status": rref["status"],
-                                "rigid_steps": rref["steps"],
-                                "period_diff_pct": _f(_pct(mr["period"], rref["period"])),
-                                "stance_slip_mm": mr["stance_slip_mm"],
-                                "airborne_ms": mr["airborne_ms"],
-                                "peak_torque": mr["peak_torque"],
-                                "rigid_peak_torque": rref["peak_torque"],
-                            }
-                        )
+    if not soft_settings:
+        return soft_rows
+    designs, g, say = suite.designs, suite.designs.gait, suite.say
+    for typ in controllers:
+        for variant in soft_variants:
+            for start, dev in (("orbit", 0.0), ("deviated", float(deviation))):
+                sc = _scenario(
+                    f"soft_{typ}_{variant}_{start}",
+                    typ,
+                    steps,
+                    dev,
+                    {**(controller_options or {}), "variant": variant},
+                )
+                key = (typ, (("start", start),))
+                if variant == (controller_options or {}).get("variant", "robust") and key in suite.results:
+                    ref = suite.results[key][0]
+                else:
+                    say(f"rigid {sc.name}")
+                    ref = _rigid(sc, designs).result
+                rref = run_record(ref, g, engine="rigid", controller=typ, start=start)
+                for cs in soft_settings:
+                    say(f"soft impact {sc.name} timeconst={cs.timeconst:g} s dampratio={cs.dampratio:g}")
+                    m = run_scenario_mujoco(sc, designs, cs).result
+                    mr = run_record(m, g, engine="mujoco", controller=typ, start=start)
+                    soft_rows.append(_soft_row(typ, variant, start, cs, mr, rref))
+    return soft_rows
 
-    # ---- real-time factors, acceptance ------------------------------------------------------------
+
+def _soft_row(typ: str, variant: str, start: str, cs: ContactSettings, mr: dict, rref: dict) -> dict:
+    """A row of the soft-impact study: the MuJoCo run ``mr`` at contact ``cs`` against the rigid run ``rref``."""
+    return {
+        "controller": typ,
+        "variant": variant,
+        "start": start,
+        "timeconst": cs.timeconst,
+        "dampratio": cs.dampratio,
+        "status": mr["status"],
+        "steps": mr["steps"],
+        "fall_reason": mr["fall_reason"],
+        "rigid_status": rref["status"],
+        "rigid_steps": rref["steps"],
+        "period_diff_pct": _f(_pct(mr["period"], rref["period"])),
+        "stance_slip_mm": mr["stance_slip_mm"],
+        "airborne_ms": mr["airborne_ms"],
+        "peak_torque": mr["peak_torque"],
+        "rigid_peak_torque": rref["peak_torque"],
+    }
+
+
+def _real_time_factors(runs: list[dict]) -> dict:
+    """Median real-time factor of the controller runs per engine, and their ratio."""
     ctrl_runs = [r for r in runs if "start" in r]
     rtf = {}
     for eng in ("rigid", "mujoco"):
         vals = [r["real_time_factor"] for r in ctrl_runs if r["engine"] == eng and r["real_time_factor"]]
         rtf[eng] = float(np.median(vals)) if vals else None
     rtf["ratio_rigid_over_mujoco"] = rtf["rigid"] / rtf["mujoco"] if rtf["rigid"] and rtf["mujoco"] else None
-    ctrl_cmp = [c for c in comparisons if "start" in c]
+    return rtf
+
+
+def _acceptance(ctrl_cmp: list[dict], stiff_rows: list[dict], soft_rows: list[dict], steps: int) -> dict:
+    """The acceptance figures: who walks on MuJoCo, the largest differences, whether the gap closes."""
     walked = [c for c in ctrl_cmp if c["mujoco_status"] == "completed" and c["mujoco_steps"] == steps]
     worst_p = max((abs(c["period_diff_pct"]) for c in ctrl_cmp if c["period_diff_pct"] is not None), default=None)
     worst_l = max(
@@ -472,35 +567,7 @@ def validate(
         acceptance["soft_impacts_walked"] = (
             f"{len(ok)} of {len(soft_rows)} soft-impact runs walk {steps} of {steps} steps"
         )
-    summary = {
-        "runs": runs,
-        "comparisons": comparisons,
-        "disagreements": disagreements,
-        "stiffness": stiff_rows,
-        "stiffness_controller": stiffness_controller,
-        "soft_impacts": soft_rows,
-        "real_time_factor": rtf,
-        "acceptance": acceptance,
-        "contact": contact.as_dict(),
-        "controller_options": dict(controller_options or {}),
-        "steps": int(steps),
-        "deviation": float(deviation),
-        "wall_time": time.perf_counter() - wall0,
-    }
-    files = {
-        "json": str(out / "validation.json"),
-        "markdown": str(out / "validation.md"),
-        "figure": str(out / "validation_rigid_vs_mujoco.png"),
-        "stiffness_figure": str(out / "contact_stiffness.png"),
-    }
-    summary["files"] = files
-    _figure_comparison(runs, ctrl_cmp, Path(files["figure"]))
-    _figure_stiffness(stiff_rows, stiffness_controller, Path(files["stiffness_figure"]))
-    md_table, section = _markdown(summary)
-    summary["section_markdown"] = section
-    atomic_write_text(files["markdown"], md_table + "\n" + section)
-    atomic_write_json(files["json"], summary)
-    return summary
+    return acceptance
 
 
 # ----------------------------------------------------------------------------------------------
@@ -510,11 +577,31 @@ def _num(v, fmt="{:.4f}", none="–"):
     return none if v is None else fmt.format(v)
 
 
-def _markdown(s: dict) -> tuple[str, str]:
-    runs = s["runs"]
+def _runs_by_key(s: dict) -> dict:
+    """The runs of ``validation.json`` by (controller, start, scenario, engine)."""
     by = {}
-    for r in runs:
+    for r in s["runs"]:
         by[(r["controller"], r.get("start"), r.get("scenario"), r["engine"])] = r
+    return by
+
+
+def _markdown(s: dict) -> tuple[str, str]:
+    """``validation.md``'s tables (side by side, contact stiffness, soft impacts) and the section for report.md."""
+    by = _runs_by_key(s)
+    table = (
+        "# Validation on MuJoCo\n\n## Rigid simulator against MuJoCo, side by side\n\n"
+        + "\n".join(_comparison_rows(s, by))
+        + "\n\n## Contact stiffness\n\n"
+        + "\n".join(_stiffness_rows(s))
+        + "\n"
+    )
+    soft_table, soft_text = _soft_markdown(s)
+    table += soft_table
+    return table, _section_markdown(s, by, soft_text)
+
+
+def _comparison_rows(s: dict, by: dict) -> list[str]:
+    """The side-by-side table: one row per controller run and scenario, rigid against MuJoCo."""
     rows = [
         "| controller | start / scenario | rigid | MuJoCo | period rigid (s) | period "
         "MuJoCo (s) | Δ period | step rigid (m) | step MuJoCo (m) | Δ step | θ̇ last "
@@ -534,6 +621,11 @@ def _markdown(s: dict) -> tuple[str, str]:
             f"{_num(r['peak_torque'], '{:.0f}')} / {_num(m['peak_torque'], '{:.0f}')} | "
             f"{_num(m['stance_slip_mm'], '{:.2f}')} | {_num(m['airborne_ms'], '{:.1f}')} |"
         )
+    return rows
+
+
+def _stiffness_rows(s: dict) -> list[str]:
+    """The contact-stiffness table: one row per MuJoCo contact time constant."""
     st = [
         "| timeconst (ms) | timestep (ms) | status | Δ period | Δ step | slip (mm) "
         "| penetration (mm) | peak normal force (N) | airborne (ms) | peak τ (N m) |",
@@ -548,48 +640,48 @@ def _markdown(s: dict) -> tuple[str, str]:
             f"{_num(r['peak_normal_force'], '{:.0f}')} | "
             f"{_num(r['airborne_ms'], '{:.1f}')} | {_num(r['peak_torque'], '{:.0f}')} |"
         )
-    c = s["contact"]
-    a = s["acceptance"]
-    rtf = s["real_time_factor"]
-    table = (
-        "# Validation on MuJoCo\n\n## Rigid simulator against MuJoCo, side by side\n\n"
-        + "\n".join(rows)
-        + "\n\n## Contact stiffness\n\n"
-        + "\n".join(st)
-        + "\n"
-    )
-    soft_table, soft_text = _soft_markdown(s)
-    table += soft_table
+    return st
+
+
+def _disagreement_text(s: dict) -> str:
+    """The runs on which one engine falls and the other walks, with the reason (or "none")."""
     dis = s["disagreements"]
-    dis_text = (
+    return (
         "\n".join(f"  - **{d['controller']} / {d.get('start') or d.get('scenario')}**: {d['why']}" for d in dis)
         if dis
         else "  - none: on every run the two engines agree on the outcome."
     )
+
+
+def _both_fall_text(s: dict, by: dict) -> str:
+    """The runs on which both engines fall, with each engine's end (empty if none)."""
     both_fall = [x for x in s["comparisons"] if x["rigid_status"] == "fall" and x["mujoco_status"] == "fall"]
-    if both_fall:
-        items = []
-        for cmp in both_fall:
-            lab = cmp.get("start") or cmp.get("scenario")
-            r = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "rigid")]
-            m = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "mujoco")]
-            items.append(
-                f"  - **{cmp['controller']} / {lab}**: rigid after {r['steps']} "
-                f"steps ({r['fall_reason']}); MuJoCo after {m['steps']} steps "
-                f"({m['fall_reason']}; slip {m['stance_slip_mm']:.1f} mm, airborne {m['airborne_ms']:.0f} ms)."
-                + (
-                    " The rigid simulator stops at the first friction-cone "
-                    "violation (or pulling stance foot); on MuJoCo the stance "
-                    "foot slides or leaves the ground instead (the time airborne), "
-                    "and the walk ends later, when the slip or the "
-                    "posture is lost."
-                    if "slipped" in (r["fall_reason"] or "") or "friction" in (r["fall_reason"] or "")
-                    else ""
-                )
+    if not both_fall:
+        return ""
+    items = []
+    for cmp in both_fall:
+        lab = cmp.get("start") or cmp.get("scenario")
+        r = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "rigid")]
+        m = by[(cmp["controller"], cmp.get("start"), cmp.get("scenario"), "mujoco")]
+        items.append(
+            f"  - **{cmp['controller']} / {lab}**: rigid after {r['steps']} "
+            f"steps ({r['fall_reason']}); MuJoCo after {m['steps']} steps "
+            f"({m['fall_reason']}; slip {m['stance_slip_mm']:.1f} mm, airborne {m['airborne_ms']:.0f} ms)."
+            + (
+                " The rigid simulator stops at the first friction-cone "
+                "violation (or pulling stance foot); on MuJoCo the stance "
+                "foot slides or leaves the ground instead (the time airborne), "
+                "and the walk ends later, when the slip or the "
+                "posture is lost."
+                if "slipped" in (r["fall_reason"] or "") or "friction" in (r["fall_reason"] or "")
+                else ""
             )
-        both_text = "- **Both engines fall** (same outcome, different end):\n" + "\n".join(items)
-    else:
-        both_text = ""
+        )
+    return "- **Both engines fall** (same outcome, different end):\n" + "\n".join(items)
+
+
+def _torque_text(s: dict, by: dict) -> str:
+    """The largest ratio of MuJoCo's peak torque to the rigid simulator's (empty if none)."""
     ratios = []
     for cmp in s["comparisons"]:
         if "start" not in cmp:
@@ -607,7 +699,7 @@ def _markdown(s: dict) -> tuple[str, str]:
                 )
             )
     tq = max(ratios) if ratios else None
-    torque_text = (
+    return (
         f"- **Peak torques**: at most {tq[0]:.2f} times the rigid simulator's "
         f"({tq[1]} from the {tq[2]}: {tq[4]:.0f} N m on MuJoCo against {tq[3]:.0f}); "
         "the velocity-feedback controllers (HZD, state feedback) "
@@ -616,22 +708,24 @@ def _markdown(s: dict) -> tuple[str, str]:
         if tq
         else ""
     )
-    gaps = ", ".join(
-        f"{1e3 * r['timeconst']:g} ms: {_num(r['period_diff_pct'], '{:+.2f} %')} / "
-        f"{_num(r['step_length_diff_pct'], '{:+.2f} %')}"
-        for r in s["stiffness"]
-    )
-    air = [r for r in runs if r["engine"] == "mujoco" and "start" in r]
+
+
+def _airborne_text(s: dict) -> str:
+    """The longest time airborne of a controller run on MuJoCo (empty if none)."""
+    air = [r for r in s["runs"] if r["engine"] == "mujoco" and "start" in r]
     air_max = max((r["airborne_ms"] or 0.0 for r in air), default=0.0)
-    air_text = (
+    return (
         f"- **Time airborne**: at most {air_max:.1f} ms per {s['steps']}-step "
         "run (micro-bounces of a foot at impacts, both feet off "
         "the ground for a MuJoCo step or a few); no flight phase."
         if air
         else ""
     )
-    closes = a["gap_closes_with_stiffer_contact"]
-    gap_note = (
+
+
+def _gap_note(closes: bool | None) -> str:
+    """Whether the gap to the rigid simulator closes with stiffer contact (empty if not measured)."""
+    return (
         (
             "The gap closes with stiffer contact."
             if closes
@@ -640,6 +734,23 @@ def _markdown(s: dict) -> tuple[str, str]:
         if closes is not None
         else ""
     )
+
+
+def _section_markdown(s: dict, by: dict, soft_text: str) -> str:
+    """The section "Independent validation on MuJoCo" of report.md."""
+    c = s["contact"]
+    a = s["acceptance"]
+    rtf = s["real_time_factor"]
+    dis_text = _disagreement_text(s)
+    both_text = _both_fall_text(s, by)
+    torque_text = _torque_text(s, by)
+    gaps = ", ".join(
+        f"{1e3 * r['timeconst']:g} ms: {_num(r['period_diff_pct'], '{:+.2f} %')} / "
+        f"{_num(r['step_length_diff_pct'], '{:+.2f} %')}"
+        for r in s["stiffness"]
+    )
+    air_text = _airborne_text(s)
+    gap_note = _gap_note(a["gap_closes_with_stiffer_contact"])
     section = f"""## Independent validation on MuJoCo (soft contact)
 
 The same controllers (compiled updates, one call per 1 ms sample, torques held), sensors, disturbances and terrain
@@ -669,7 +780,7 @@ A touchdown is the first MuJoCo step at which the swing foot's normal force exce
   simulator on the same walks (the rigid simulator compiles whole chunks of samples to C; MuJoCo steps
   {1e3 * c["timestep"]:g} ms at a time under a Python loop that calls the compiled controller once per sample).
 """
-    return table, section
+    return section
 
 
 def _soft_markdown(s: dict) -> tuple[str, str]:
