@@ -164,8 +164,66 @@ def compile_topology(d) -> Topology:
     index = {lk.name: i for i, lk in enumerate(d.links)}
     root = next(lk for lk in d.links if lk.parent is None)
     left, right = list(d.legs.left), list(d.legs.right)
+    leg_of = _check_leg_chains(d, index, root, left, right)
+    _check_identical_legs(d, index, left, right)
+    foot = _leg_foot(d)
 
-    # -- the legs: chains from the torso, identical --------------------------------------
+    order, labels = _model_order(d, root, left, right, leg_of)
+    n = len(order)
+    pos = {name: k for k, name in enumerate(order)}
+    L = len(left)
+    parent, sign, joints, units, T = _reroot(d, order, pos, L, left, foot)
+
+    chains = _Chains(n, foot, units)
+    coms = _link_chains(d, chains, order, labels, parent, joints, L)
+    leg_pts, body_pts = _sorted_points(d, index, root, left, leg_of, L, foot)
+    points, names = _point_chains(chains, leg_pts, body_pts, pos, left, right)
+    chains.key_rows_by_name()
+    rows = chains.rows
+
+    actuated, B, rotor = _inputs(d, joints, n)
+    mirror_link, R, joint_name, mirror_coordinate, Tu = _relabeling(d, order, pos, left, right, joints, T, actuated)
+    coordinate_labels, torque_labels = _coordinate_and_torque_labels(labels, joints, leg_of, L, actuated)
+
+    hip_row = rows["hip"]
+    leg_length = float(abs(hip_row.sum()))
+    row = _phase_row(d, T, hip_row, L, coordinate_labels)
+    fall = _fall_points(d, names)
+
+    return Topology(
+        n=n,
+        n_u=len(actuated),
+        link_names=tuple(order),
+        link_labels=tuple(labels),
+        parent=parent,
+        sign=sign,
+        T=T,
+        masses=np.array([d.link(nm).mass for nm in order], dtype=float),
+        inertias=np.array([d.link(nm).inertia for nm in order], dtype=float),
+        rotor=rotor,
+        units=tuple(units),
+        origins={k: v for k, v in chains.terms.items() if k.startswith("o")},
+        coms=coms,
+        points=points,
+        rows=rows,
+        point_names=tuple(names),
+        B=B,
+        relabel=R,
+        torque_relabel=Tu,
+        phase_row=row,
+        coordinate_joints=tuple(joint_name[1:]),
+        coordinate_labels=coordinate_labels,
+        torque_labels=torque_labels,
+        leg_length=leg_length,
+        fall_points=fall,
+        mirror_link=tuple(mirror_link),
+        mirror_coordinate=tuple(mirror_coordinate),
+    )
+
+
+# -- the legs: chains from the torso, identical ---------------------------------------------------
+def _check_leg_chains(d, index: dict, root, left: list, right: list) -> dict:
+    """Check that the legs are two disjoint chains of equal length from the torso; return name -> (side, depth)."""
     for side, chain in (("left", left), ("right", right)):
         for i, name in enumerate(chain):
             if name not in index:
@@ -190,12 +248,18 @@ def compile_topology(d) -> Topology:
                 f"links[{i}].parent: {lk.name!r} hangs from the leg link {lk.parent!r} but is not in legs (a leg is a "
                 "chain of links)"
             )
+    return leg_of
 
-    def origin_of(lk) -> complex:
-        if lk.joint.origin is not None:
-            return complex(*lk.joint.origin)
-        return complex(d.link(lk.parent).length, 0.0)
 
+def _origin_of(d, lk) -> complex:
+    """The origin of link ``lk``'s joint in its parent's frame (default: at the parent's length along its x)."""
+    if lk.joint.origin is not None:
+        return complex(*lk.joint.origin)
+    return complex(d.link(lk.parent).length, 0.0)
+
+
+def _check_identical_legs(d, index: dict, left: list, right: list) -> None:
+    """Check that each left link and its right counterpart have the same numbers (ValueError naming the field)."""
     for a, b in zip(left, right):
         la, lb = d.link(a), d.link(b)
         ja, jb = la.joint, lb.joint
@@ -204,7 +268,7 @@ def compile_topology(d) -> Topology:
             ("mass", la.mass, lb.mass),
             ("com", tuple(la.com), tuple(lb.com)),
             ("inertia", la.inertia, lb.inertia),
-            ("joint.origin", origin_of(la), origin_of(lb)),
+            ("joint.origin", _origin_of(d, la), _origin_of(d, lb)),
             ("joint.angle", ja.angle, jb.angle),
             ("joint.axis", tuple(ja.axis), tuple(jb.axis)),
             ("joint.actuated", ja.actuated, jb.actuated),
@@ -217,19 +281,24 @@ def compile_topology(d) -> Topology:
                     f"links[{index[b]}].{field}: the legs must be identical: {b}.{field} = {vb!r} but {a}.{field} = "
                     f"{va!r}"
                 )
+
+
+def _leg_foot(d) -> complex:
+    """The foot on the leg's last link, u + i v in its frame (ValueError if it is at the link's joint)."""
     foot = complex(*d.legs.foot)
     if foot == 0:
         raise ValueError(
             "legs.foot: the foot must not be at the joint of the leg's last link (q1 is the angle of the foot -> joint "
             "direction)"
         )
+    return foot
 
-    # -- model order -----------------------------------------------------------------------
+
+# -- model order, the re-rooted tree ---------------------------------------------------------------
+def _model_order(d, root, left: list, right: list, leg_of: dict) -> tuple[list, list]:
+    """The link names in model order (stance leg up, torso, swing leg down, other links) and their labels."""
     body = [lk.name for lk in d.links if lk.name not in leg_of and lk.parent is not None]
     order = list(reversed(left)) + [root.name] + right + body
-    n = len(order)
-    pos = {name: k for k, name in enumerate(order)}
-    mirror_name = {a: b for a, b in zip(left, right)} | {b: a for a, b in zip(left, right)}
     labels = []
     for name in order:
         if name in leg_of:
@@ -237,13 +306,17 @@ def compile_topology(d) -> Topology:
             labels.append(("stance_" if side == "left" else "swing_") + leg_point_role(name, side))
         else:
             labels.append(name)
+    return order, labels
 
+
+def _reroot(d, order: list, pos: dict, L: int, left: list, foot: complex):
+    """The tree re-rooted at the stance foot: parent, sign, the joint's link and unit of each coordinate, T."""
+    n = len(order)
     parent = np.full(n, -1, dtype=int)
     sign = np.zeros(n, dtype=int)
     joints = [None] * n  # the description joint (LinkSpec owning it) of coordinate k
     units = [0j] * n
     units[0] = (_direction(-foot)).conjugate()  # a_0 = q1 = angle of the foot -> joint direction
-    L = len(left)
     for k in range(1, n):
         name = order[k]
         if k < L:  # stance leg, going up: entered through the joint of the link below
@@ -263,41 +336,66 @@ def compile_topology(d) -> Topology:
     for k in range(1, n):
         T[k] = T[parent[k]]
         T[k, k] = float(sign[k])
+    return parent, sign, joints, units, T
 
-    # -- position chains -----------------------------------------------------------------------
-    chains: dict[str, Term] = {}
-    rows: dict[str, np.ndarray] = {}
 
-    def add(key: str, base: str | None, link: int, w: complex):
-        chains[key] = Term(base, link, w)
-        row = rows[base].copy() if base is not None else np.zeros(n, dtype=complex)
+# -- position chains -------------------------------------------------------------------------------
+class _Chains:
+    """Position chains (``terms``) and their coefficient rows (``rows``), in the order they are added."""
+
+    def __init__(self, n: int, foot: complex, units: list):
+        self.n, self.foot, self.units = n, foot, units
+        self.terms: dict[str, Term] = {}
+        self.rows: dict[str, np.ndarray] = {}
+
+    def add(self, key: str, base: str | None, link: int, w: complex) -> None:
+        """Add position(key) = position(base) + w e(a_link) (base None: the stance foot)."""
+        self.terms[key] = Term(base, link, w)
+        row = self.rows[base].copy() if base is not None else np.zeros(self.n, dtype=complex)
         if w != 0:
             row[link] = row[link] + w
-        rows[key] = row
+        self.rows[key] = row
 
-    add("o0", None, 0, -foot * units[0])  # the foot link's joint
+    def point(self, key: str, k: int, r: complex) -> None:
+        """Add the point r (link k's description frame) of link k."""
+        if k == 0:  # on the stance foot's link: from the foot itself
+            self.add(key, None, 0, (r - self.foot) * self.units[0])
+        else:
+            self.add(key, f"o{k}", k, r * self.units[k])
+
+    def key_rows_by_name(self) -> None:
+        """Key the rows of points and CoMs by point name and link label (the ``p:``/``com:`` prefixes dropped)."""
+        rows = self.rows
+        for key in list(rows):
+            if key.startswith("p:"):
+                rows[key[2:]] = rows.pop(key)
+            elif key.startswith("com:"):
+                rows[key[4:]] = rows.pop(key)
+
+
+def _link_chains(d, chains: _Chains, order: list, labels: list, parent, joints: list, L: int) -> dict:
+    """Add the chains of every joint origin (``o<k>``) and centre of mass; return the CoMs by link label."""
+    n, units = chains.n, chains.units
+    chains.add("o0", None, 0, -chains.foot * units[0])  # the foot link's joint
     for k in range(1, n):
         name = order[k]
         if k <= L:  # origin(upper) = origin(lower) - R(b_upper) j_lower
             below = joints[k]
-            add(f"o{k}", f"o{k - 1}", k, -(origin_of(below) * units[k]))
+            chains.add(f"o{k}", f"o{k - 1}", k, -(_origin_of(d, below) * units[k]))
         else:
             lk = d.link(name)
-            add(f"o{k}", f"o{parent[k]}", parent[k], origin_of(lk) * units[parent[k]])
-
-    def point_chain(key: str, k: int, r: complex):
-        if k == 0:  # on the stance foot's link: from the foot itself
-            add(key, None, 0, (r - foot) * units[0])
-        else:
-            add(key, f"o{k}", k, r * units[k])
-
+            chains.add(f"o{k}", f"o{parent[k]}", parent[k], _origin_of(d, lk) * units[parent[k]])
     coms = {}
     for k, name in enumerate(order):
         lk = d.link(name)
-        point_chain(f"com:{labels[k]}", k, complex(*lk.com))
-        coms[labels[k]] = chains[f"com:{labels[k]}"]
+        chains.point(f"com:{labels[k]}", k, complex(*lk.com))
+        coms[labels[k]] = chains.terms[f"com:{labels[k]}"]
+    return coms
 
-    # -- named points ------------------------------------------------------------------------
+
+# -- named points ----------------------------------------------------------------------------------
+def _sorted_points(d, index: dict, root, left: list, leg_of: dict, L: int, foot: complex) -> tuple[list, list]:
+    """Check the named points; return the leg points (depth, i, name, r), feet included, and the body points."""
     names_seen: dict[str, int] = {}
     leg_pts, body_pts = [], []
     for i, pt in enumerate(d.points):
@@ -323,32 +421,36 @@ def compile_topology(d) -> Topology:
     leg_pts.append((L - 1, len(d.points), "foot", foot))
     if "hip" not in names_seen:
         first = d.link(left[0])
-        body_pts.insert(0, ("hip", root.name, origin_of(first)))
+        body_pts.insert(0, ("hip", root.name, _origin_of(d, first)))
     elif d.points[names_seen["hip"]].link in leg_of:
         raise ValueError(f"points[{names_seen['hip']}].link: the hip must be on the torso (where the legs attach)")
+    return leg_pts, body_pts
+
+
+def _point_chains(chains: _Chains, leg_pts: list, body_pts: list, pos: dict, left: list, right: list):
+    """Add the named points' chains (stance leg foot first, body, swing leg); return them by name and the names."""
     points: dict[str, Term] = {}
     names: list[str] = []
     for depth, _, pname, r in reversed(leg_pts):  # stance leg: foot first
         k = pos[left[depth]]
-        point_chain(f"p:stance_{pname}", k, r)
-        points[f"stance_{pname}"] = chains[f"p:stance_{pname}"]
+        chains.point(f"p:stance_{pname}", k, r)
+        points[f"stance_{pname}"] = chains.terms[f"p:stance_{pname}"]
         names.append(f"stance_{pname}")
     for pname, link, r in body_pts:
-        point_chain(f"p:{pname}", pos[link], r)
-        points[pname] = chains[f"p:{pname}"]
+        chains.point(f"p:{pname}", pos[link], r)
+        points[pname] = chains.terms[f"p:{pname}"]
         names.append(pname)
     for depth, _, pname, r in leg_pts:
         k = pos[right[depth]]
-        point_chain(f"p:swing_{pname}", k, r)
-        points[f"swing_{pname}"] = chains[f"p:swing_{pname}"]
+        chains.point(f"p:swing_{pname}", k, r)
+        points[f"swing_{pname}"] = chains.terms[f"p:swing_{pname}"]
         names.append(f"swing_{pname}")
-    for key in list(rows):
-        if key.startswith("p:"):
-            rows[key[2:]] = rows.pop(key)
-        elif key.startswith("com:"):
-            rows[key[4:]] = rows.pop(key)
+    return points, names
 
-    # -- inputs, relabeling ---------------------------------------------------------------------
+
+# -- inputs, relabeling ----------------------------------------------------------------------------
+def _inputs(d, joints: list, n: int):
+    """The actuated coordinates, B (n, n_u) and the reflected rotor inertia of each coordinate."""
     actuated = [k for k in range(1, n) if joints[k].joint.actuated]
     n_u = len(actuated)
     B = np.zeros((n, n_u))
@@ -359,6 +461,13 @@ def compile_topology(d) -> Topology:
         for k in actuated:
             j = joints[k].joint
             rotor[k] = j.rotor_inertia * j.gear_ratio**2
+    return actuated, B, rotor
+
+
+def _relabeling(d, order: list, pos: dict, left: list, right: list, joints: list, T, actuated: list):
+    """The leg swap: mirror links, R = T^-1 P T, joint names, mirror coordinates, the torque relabeling."""
+    n, n_u = len(order), len(actuated)
+    mirror_name = {a: b for a, b in zip(left, right)} | {b: a for a, b in zip(left, right)}
     P = np.zeros((n, n))
     mirror_link = []
     for k, name in enumerate(order):
@@ -383,8 +492,13 @@ def compile_topology(d) -> Topology:
     col = {k: c for c, k in enumerate(actuated)}
     for c, k in enumerate(actuated):
         Tu[c, col[mirror_coordinate[k]]] = 1.0
+    return mirror_link, R, joint_name, mirror_coordinate, Tu
 
-    # -- labels ---------------------------------------------------------------------------------
+
+# -- labels ----------------------------------------------------------------------------------------
+def _coordinate_and_torque_labels(labels: list, joints: list, leg_of: dict, L: int, actuated: list):
+    """``q<k> <joint label>`` of each coordinate and the joint label of each torque."""
+
     def jlabel(k):
         lk = joints[k]
         name = lk.joint.name
@@ -395,12 +509,16 @@ def compile_topology(d) -> Topology:
             return ("stance " if stance else "swing ") + role.replace("_", " ")
         return name.replace("_", " ")
 
+    n = len(labels)
     coordinate_labels = (f"q1 {labels[0].replace('_', ' ')}",) + tuple(f"q{k + 1} {jlabel(k)}" for k in range(1, n))
     torque_labels = tuple(jlabel(k) for k in actuated)
+    return coordinate_labels, torque_labels
 
-    # -- phase row ------------------------------------------------------------------------------
-    hip_row = rows["hip"]
-    leg_length = float(abs(hip_row.sum()))
+
+# -- phase row, falls ------------------------------------------------------------------------------
+def _phase_row(d, T, hip_row, L: int, coordinate_labels: tuple) -> np.ndarray:
+    """The phase row (given, or the stance foot-hip line's, checked linear in q), checked monotone along a gait."""
+    n = T.shape[0]
     if d.phase.kind == "row":
         row = np.array(d.phase.row, dtype=float)
         if row.shape != (n,):
@@ -434,46 +552,18 @@ def compile_topology(d) -> Topology:
             f"must decrease along that motion (row . pivot must be > 0; it is {adv:.3g}); the default phase.kind = "
             "'foot_hip' (the angle of the stance foot-hip line) always is"
         )
+    return row
 
-    # -- falls ----------------------------------------------------------------------------------
+
+def _fall_points(d, names: list) -> tuple:
+    """The points that must stay above the ground (given, or every point but the feet and the hip)."""
     if d.contact.fall_points is None:
         legs_first = [p for p in names if p.startswith("stance_")] + [p for p in names if p.startswith("swing_")]
         body = [p for p in names if not p.startswith(("stance_", "swing_"))]
-        fall = tuple(p for p in legs_first + body if p not in ("stance_foot", "swing_foot", "hip"))
-    else:
-        for i, p in enumerate(d.contact.fall_points):
-            if p not in names:
-                raise ValueError(f"contact.fall_points[{i}]: unknown point {p!r} (points: {names})")
-            if p in ("stance_foot", "swing_foot"):
-                raise ValueError(f"contact.fall_points[{i}]: the feet touch the ground by design")
-        fall = tuple(d.contact.fall_points)
-
-    return Topology(
-        n=n,
-        n_u=n_u,
-        link_names=tuple(order),
-        link_labels=tuple(labels),
-        parent=parent,
-        sign=sign,
-        T=T,
-        masses=np.array([d.link(nm).mass for nm in order], dtype=float),
-        inertias=np.array([d.link(nm).inertia for nm in order], dtype=float),
-        rotor=rotor,
-        units=tuple(units),
-        origins={k: v for k, v in chains.items() if k.startswith("o")},
-        coms=coms,
-        points=points,
-        rows=rows,
-        point_names=tuple(names),
-        B=B,
-        relabel=R,
-        torque_relabel=Tu,
-        phase_row=row,
-        coordinate_joints=tuple(joint_name[1:]),
-        coordinate_labels=coordinate_labels,
-        torque_labels=torque_labels,
-        leg_length=leg_length,
-        fall_points=fall,
-        mirror_link=tuple(mirror_link),
-        mirror_coordinate=tuple(mirror_coordinate),
-    )
+        return tuple(p for p in legs_first + body if p not in ("stance_foot", "swing_foot", "hip"))
+    for i, p in enumerate(d.contact.fall_points):
+        if p not in names:
+            raise ValueError(f"contact.fall_points[{i}]: unknown point {p!r} (points: {names})")
+        if p in ("stance_foot", "swing_foot"):
+            raise ValueError(f"contact.fall_points[{i}]: the feet touch the ground by design")
+    return tuple(d.contact.fall_points)
