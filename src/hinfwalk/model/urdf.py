@@ -270,18 +270,61 @@ def from_urdf(source, **overrides) -> RobotDescription:
     DescriptionError
         If the resulting description is invalid (naming the field).
     """
-    import yourdfpy
-    from lxml import etree
+    data, where = _read_source(source)
+    xml = _parse_xml(data, where)
+    robot = _load_urdf(data, where)
 
+    moving = _check_joints(robot, where)
+    axes, normal = _joint_axes(moving, where)
+    links = {lk.name: lk for lk in robot.links}
+    children, parent_joint, root = _joint_tree(robot, links, where)
+    frames, merged = _fixed_joints(robot, links, children, normal, where)
+
+    # -- the hinfwalk extension ---------------------------------------------------------------------
+    ext = xml.find(f"{{{HINFWALK_NS}}}biped")
+    ext = dict(ext.attrib) if ext is not None else {}
+
+    desc_links = _description_links(xml, robot, links, root, children, parent_joint, merged, axes, normal, where)
+    left, right, foot_frame = _legs(ext, frames, parent_joint, root, where)
+    data = {
+        "name": robot.name,
+        "title": ext.get("title", ""),
+        "source": ext.get("source", f"URDF {where}"),
+        "gravity": float(ext.get("gravity", 9.81)),
+        "rotor_inertia": ext.get("rotor_inertia", "true") == "true",
+        "links": desc_links,
+        "legs": {"left": left, "right": right, "foot": list(foot_frame[1])},
+        "points": _points(frames, left, right, ext),
+    }
+    _add_extension_fields(data, ext, moving)
+    for key, value in overrides.items():
+        data[key] = value
+    if "fall_points" not in data["contact"]:
+        # the default of the TOML, made explicit so that a round trip compares equal
+        probe = validate_description_data({**data, "contact": {**data["contact"], "fall_points": None}}, where)
+        from .topology import compile_topology
+
+        data["contact"] = {**data["contact"], "fall_points": list(compile_topology(probe).fall_points)}
+    return validate_description_data(data, where)
+
+
+# -- the file: bytes, XML, yourdfpy ----------------------------------------------------------------
+def _read_source(source) -> tuple[bytes, str]:
+    """The document's bytes and the name errors give it (the file's name, or ``URDF`` for a text)."""
     if isinstance(source, Path) or (isinstance(source, str) and not source.lstrip().startswith("<")):
         path = Path(source)
         try:
             data = path.read_bytes()
         except IsADirectoryError:
             raise URDFError(f"{path}: is a folder, not a URDF file") from None
-        where = path.name
-    else:
-        data, where = str(source).encode(), "URDF"
+        return data, path.name
+    return str(source).encode(), "URDF"
+
+
+def _parse_xml(data: bytes, where: str):
+    """The XML tree of a ``<robot>`` whose joints name known links (URDFError naming the line otherwise)."""
+    from lxml import etree
+
     # the XML first, as bytes (lxml reads the encoding from the declaration): a syntax error names its line
     try:
         xml = etree.fromstring(data, parser=etree.XMLParser(resolve_entities=False, no_network=True))
@@ -291,6 +334,13 @@ def from_urdf(source, **overrides) -> RobotDescription:
     if xml.tag != "robot":
         raise URDFError(f"{where}: the root element is <{xml.tag}>, not <robot> (not a URDF file)")
     _check_link_references(xml, where)
+    return xml
+
+
+def _load_urdf(data: bytes, where: str):
+    """The yourdfpy robot of the document (its parser's errors as URDFError)."""
+    import yourdfpy
+
     try:
         urdf = yourdfpy.URDF.load(
             io.BytesIO(data), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
@@ -298,9 +348,12 @@ def from_urdf(source, **overrides) -> RobotDescription:
     except Exception as exc:  # the parser's own errors (missing attributes, bad numbers)
         reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
         raise URDFError(f"{where}: not a readable URDF: {' '.join(str(exc).split()) or type(exc).__name__}") from None
-    robot = urdf.robot
+    return urdf.robot
 
-    # -- joints: planar revolute, or fixed ---------------------------------------------------
+
+# -- joints: planar revolute, or fixed -------------------------------------------------------------
+def _check_joints(robot, where: str) -> list:
+    """Check every joint is revolute, continuous or fixed, without mimic or friction; return the moving ones."""
     moving = [j for j in robot.joints if j.type != "fixed"]
     for j in robot.joints:
         if j.type not in ("revolute", "continuous", "fixed"):
@@ -319,6 +372,11 @@ def from_urdf(source, **overrides) -> RobotDescription:
             )
     if not moving:
         raise URDFError(f"{where}: no revolute joint")
+    return moving
+
+
+def _joint_axes(moving: list, where: str) -> tuple[dict, int]:
+    """Each moving joint's (axis index, sign) and the plane's normal (1: y, 2: z), shared by all joints."""
     axes = {}
     for j in moving:
         a = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=float)
@@ -337,9 +395,11 @@ def from_urdf(source, **overrides) -> RobotDescription:
             f"{where}: joints turn about different axes "
             f"({ {'xyz'[k]: v for k, v in names.items()} }): a planar robot has one"
         )
-    normal = normals.pop()
+    return axes, normals.pop()
 
-    links = {lk.name: lk for lk in robot.links}
+
+def _joint_tree(robot, links: dict, where: str) -> tuple[dict, dict, str]:
+    """The child joints of each link, the parent joint of each link, and the one root link."""
     children = {}
     parent_joint = {}
     for j in robot.joints:
@@ -348,19 +408,29 @@ def from_urdf(source, **overrides) -> RobotDescription:
     roots = [name for name in links if name not in parent_joint]
     if len(roots) != 1:
         raise URDFError(f"{where}: exactly one root link is needed; found {roots}")
+    return children, parent_joint, roots[0]
 
-    def inertial(lk, what):
-        ine = lk.inertial
-        if ine is None or (ine.mass or 0.0) == 0.0:
-            return None
-        u, v, _ = _in_plane(ine.origin if ine.origin is not None else _NO_TRANSFORM, normal, f"{what} <inertial>")
-        I = np.asarray(ine.inertia, dtype=float)
-        off = [I[normal, i] for i in range(3) if i != normal]
-        if max(abs(x) for x in off) > 1e-12:
-            raise URDFError(f"{what} <inertia>: products coupling the plane with its normal are not planar ({off})")
-        return float(ine.mass), (u, v), float(I[normal, normal])
 
-    # -- fixed joints: frames (points) or merged masses -------------------------------------------
+def _joint_in_plane(j, normal: int, where: str) -> tuple[float, float, float]:
+    """(u, v, angle) of a joint's origin in the plane."""
+    return _in_plane(j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}")
+
+
+def _inertial(lk, what: str, normal: int):
+    """(mass, (u, v) CoM, inertia about the normal) of a link, None if massless (URDFError if not planar)."""
+    ine = lk.inertial
+    if ine is None or (ine.mass or 0.0) == 0.0:
+        return None
+    u, v, _ = _in_plane(ine.origin if ine.origin is not None else _NO_TRANSFORM, normal, f"{what} <inertial>")
+    I = np.asarray(ine.inertia, dtype=float)
+    off = [I[normal, i] for i in range(3) if i != normal]
+    if max(abs(x) for x in off) > 1e-12:
+        raise URDFError(f"{what} <inertia>: products coupling the plane with its normal are not planar ({off})")
+    return float(ine.mass), (u, v), float(I[normal, normal])
+
+
+def _fixed_joints(robot, links: dict, children: dict, normal: int, where: str) -> tuple[list, dict]:
+    """The fixed joints: frames (name, parent link, (u, v)) and rigid masses to merge, by parent link."""
     frames = []  # (name, parent link, (u, v))
     merged = {}
     for j in robot.joints:
@@ -371,21 +441,20 @@ def from_urdf(source, **overrides) -> RobotDescription:
                 f"{where}: fixed joint {j.name!r}: its child link {j.child!r} has "
                 "children (only frames and rigid masses may be fixed)"
             )
-        u, v, ang = _in_plane(j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}")
-        ine = inertial(links[j.child], f"{where}: link {j.child!r}")
+        u, v, ang = _joint_in_plane(j, normal, where)
+        ine = _inertial(links[j.child], f"{where}: link {j.child!r}", normal)
         if ine is None:
             frames.append((j.child, j.parent, (u, v)))
         else:
             m, (cu, cv), izz = ine
             c, s = math.cos(ang), math.sin(ang)
             merged.setdefault(j.parent, []).append((m, (u + c * cu - s * cv, v + s * cu + c * cv), izz))
+    return frames, merged
 
-    # -- the hinfwalk extension ---------------------------------------------------------------------
-    ext = xml.find(f"{{{HINFWALK_NS}}}biped")
-    ext = dict(ext.attrib) if ext is not None else {}
 
-    # -- links ------------------------------------------------------------------------------------
-    moving_links = [roots[0]] + [j.child for j in robot.joints if j.type != "fixed"]
+# -- links ------------------------------------------------------------------------------------------
+def _actuation(xml) -> tuple[list, set, dict, dict]:
+    """The ``<transmission>`` elements, the joints they actuate, their gear ratios and rotor inertias."""
     transmissions = xml.findall("transmission")
     actuated_names, gear, rotor = set(), {}, {}
     for tr in transmissions:
@@ -402,38 +471,38 @@ def from_urdf(source, **overrides) -> RobotDescription:
                     gear[tj.get("name")] = float(red.text)
                 if r is not None:
                     rotor[tj.get("name")] = float(r.get("value"))
-    efforts = {j.name: j.limit.effort for j in moving if j.limit is not None and j.limit.effort}
+    return transmissions, actuated_names, gear, rotor
+
+
+def _combined_mass(parts: list) -> tuple[float, float, float, float]:
+    """Mass, CoM (u, v) and inertia about the CoM of a link's own inertial and the masses merged into it."""
+    if not parts:
+        return 0.0, 0.0, 0.0, 0.0
+    mass = sum(p[0] for p in parts)
+    cu = sum(p[0] * p[1][0] for p in parts) / mass
+    cv = sum(p[0] * p[1][1] for p in parts) / mass
+    izz = sum(p[2] + p[0] * ((p[1][0] - cu) ** 2 + (p[1][1] - cv) ** 2) for p in parts)
+    if len(parts) == 1:
+        cu, cv, izz = parts[0][1][0], parts[0][1][1], parts[0][2]
+    return mass, cu, cv, izz
+
+
+def _description_links(xml, robot, links, root, children, parent_joint, merged, axes, normal, where) -> list:
+    """The description's links (root first, then the moving joints' children), as plain data."""
+    moving_links = [root] + [j.child for j in robot.joints if j.type != "fixed"]
+    transmissions, actuated_names, gear, rotor = _actuation(xml)
     desc_links = []
     for name in moving_links:
         lk = links[name]
-        ine = inertial(lk, f"{where}: link {name!r}")
+        ine = _inertial(lk, f"{where}: link {name!r}", normal)
         parts = ([ine] if ine is not None else []) + merged.get(name, [])
-        if parts:
-            mass = sum(p[0] for p in parts)
-            cu = sum(p[0] * p[1][0] for p in parts) / mass
-            cv = sum(p[0] * p[1][1] for p in parts) / mass
-            izz = sum(p[2] + p[0] * ((p[1][0] - cu) ** 2 + (p[1][1] - cv) ** 2) for p in parts)
-            if len(parts) == 1:
-                cu, cv, izz = parts[0][1][0], parts[0][1][1], parts[0][2]
-        else:
-            mass, cu, cv, izz = 0.0, 0.0, 0.0, 0.0
-        ends = [
-            abs(
-                complex(
-                    *_in_plane(
-                        j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}"
-                    )[:2]
-                )
-            )
-            for j in children.get(name, [])
-        ]
+        mass, cu, cv, izz = _combined_mass(parts)
+        ends = [abs(complex(*_joint_in_plane(j, normal, where)[:2])) for j in children.get(name, [])]
         length = max([e for e in ends if e > 0] or [2 * abs(complex(cu, cv)) or 0.1])
         entry = {"name": name, "length": length, "mass": mass, "com": [cu, cv], "inertia": izz}
         if name in parent_joint:
             j = parent_joint[name]
-            u, v, ang = _in_plane(
-                j.origin if j.origin is not None else _NO_TRANSFORM, normal, f"{where}: joint {j.name!r}"
-            )
+            u, v, ang = _joint_in_plane(j, normal, where)
             k, sgn = axes[j.name]
             sign = sgn if normal == 2 else -sgn  # about +y is clockwise in the x-z plane seen with z up
             entry["parent"] = j.parent
@@ -448,11 +517,16 @@ def from_urdf(source, **overrides) -> RobotDescription:
                 "gear_ratio": gear.get(j.name, 1.0),
             }
         desc_links.append(entry)
+    return desc_links
 
-    # -- legs, points ------------------------------------------------------------------------------
+
+# -- legs, points, the extension's fields ---------------------------------------------------------
+def _legs(ext: dict, frames: list, parent_joint: dict, root: str, where: str) -> tuple[list, list, tuple]:
+    """The legs (from the extension, or the chains to the foot frames) and the left foot's frame."""
+
     def chain_to(link):
         out = []
-        while link != roots[0]:
+        while link != root:
             out.append(link)
             link = parent_joint[link].parent
         return list(reversed(out))
@@ -471,6 +545,11 @@ def from_urdf(source, **overrides) -> RobotDescription:
     foot_frame = frame_by_name.get("left_foot")
     if foot_frame is None or foot_frame[0] != left[-1]:
         raise URDFError(f"{where}: the frame 'left_foot' must be fixed to the left leg's last link {left[-1]!r}")
+    return left, right, foot_frame
+
+
+def _points(frames: list, left: list, right: list, ext: dict) -> list:
+    """The named points: leg frames ``left_<name>`` as leg points, then the body's frames (``point_order``)."""
     leg_of = {nm: ("left", i) for i, nm in enumerate(left)} | {nm: ("right", i) for i, nm in enumerate(right)}
     leg_points, body_points, seen = [], [], set()
     for nm, par, pos in frames:
@@ -488,16 +567,12 @@ def from_urdf(source, **overrides) -> RobotDescription:
     if ext.get("point_order"):
         order = ext["point_order"].split()
         points.sort(key=lambda p: order.index(p["name"]) if p["name"] in order else len(order))
-    data = {
-        "name": robot.name,
-        "title": ext.get("title", ""),
-        "source": ext.get("source", f"URDF {where}"),
-        "gravity": float(ext.get("gravity", 9.81)),
-        "rotor_inertia": ext.get("rotor_inertia", "true") == "true",
-        "links": desc_links,
-        "legs": {"left": left, "right": right, "foot": list(foot_frame[1])},
-        "points": points,
-    }
+    return points
+
+
+def _add_extension_fields(data: dict, ext: dict, moving: list) -> None:
+    """Add phase, contact, actuators, gait and disturbances from the extension (torque limit: else the efforts)."""
+    efforts = {j.name: j.limit.effort for j in moving if j.limit is not None and j.limit.effort}
     if ext.get("phase_kind") == "row":
         data["phase"] = {"kind": "row", "row": [float(v) for v in ext["phase_row"].split()]}
     contact = {}
@@ -521,15 +596,6 @@ def from_urdf(source, **overrides) -> RobotDescription:
         data["gait"] = {k: int(v) if k == "degree" else float(v) for k, v in gait.items()}  # every target is a number
     if ext.get("joint_friction"):
         data["disturbances"] = {"joint_friction": [float(v) for v in ext["joint_friction"].split()]}
-    for key, value in overrides.items():
-        data[key] = value
-    if "fall_points" not in data["contact"]:
-        # the default of the TOML, made explicit so that a round trip compares equal
-        probe = validate_description_data({**data, "contact": {**data["contact"], "fall_points": None}}, where)
-        from .topology import compile_topology
-
-        data["contact"] = {**data["contact"], "fall_points": list(compile_topology(probe).fall_points)}
-    return validate_description_data(data, where)
 
 
 register_file_format(".urdf", from_urdf)
