@@ -754,6 +754,61 @@ def export_controller(
         raise ExportError(f"gait must be a hinfwalk.gait.Gait, got {type(gait).__name__}")
     model = gait.model
     controller = controller.bind(model)
+    h, limit = _checked_settings(
+        model, sample_time, torque_limit, position_margin, velocity_margin, phase_margin, max_hold_samples
+    )
+    robot = model.description.name
+    name = check_c_name(name if name is not None else default_c_name(robot, controller.name))
+
+    forms = _forms(controller, gait)
+    generated = _generate_code(name, forms)
+    y_nom = _nominal_measurement(gait, controller.measures_velocities)
+    kat = _known_answer_test(forms, y_nom, int(model.n), h)
+    y_min, y_max, phase_min, phase_max = _default_ranges(
+        gait, forms.n_y, position_margin, velocity_margin, phase_margin
+    )
+    state_labels = [str(s) for s in controller.state_labels]
+    if len(state_labels) != forms.n_z:
+        raise ExportError(f"controller {controller.name!r}: {len(state_labels)} state_labels for n_state = {forms.n_z}")
+    design = dict(design) if design is not None else {}
+    plan = _ExportPlan(
+        name=name,
+        model=model,
+        controller=controller,
+        forms=forms,
+        generated=generated,
+        sample_time=h,
+        limit=limit,
+        position_margin=position_margin,
+        velocity_margin=velocity_margin,
+        phase_margin=phase_margin,
+        max_hold_samples=max_hold_samples,
+        y_nominal=y_nom,
+        kat=kat,
+        y_min=y_min,
+        y_max=y_max,
+        phase_min=phase_min,
+        phase_max=phase_max,
+        state_labels=state_labels,
+        diag_labels=[str(s) for s in controller.diagnostic_names],
+        estimate_index=_plant_estimate_index(state_labels, int(model.n)),
+        conventions=_conventions(model, gait, controller.measures_velocities, limit),
+        measurement_labels=_measurement_labels(model, controller.measures_velocities),
+        torque_labels=[f"{lab} (N m)" for lab in model.torque_labels],
+        design=design,
+        controller_type=str(design.get("type", controller.name)),
+        variant=str(design.get("variant", "custom")),
+        hinfwalk_version=_hinfwalk_version(),
+    )
+    manifest = _manifest(plan)
+    folder = _write_files(out, name, _template_values(plan), manifest)
+    return ExportedController(name=name, folder=folder, manifest=json.loads(json.dumps(manifest)))
+
+
+def _checked_settings(
+    model, sample_time, torque_limit, position_margin, velocity_margin, phase_margin, max_hold_samples
+) -> tuple[float, float | None]:
+    """The sample time (s) and the motor limit (N m or None) after checking every setting (ExportError)."""
     h = float(sample_time)
     if not (np.isfinite(h) and 0.0 < h <= 0.1):
         raise ExportError(f"sample_time must be in (0, 0.1] s; got {sample_time!r}")
@@ -774,12 +829,22 @@ def export_controller(
         limit = float(torque_limit)
         if not (np.isfinite(limit) and limit > 0):
             raise ExportError(f"torque_limit must be a positive number (N m), 'robot' or None; got {torque_limit!r}")
-    robot = model.description.name
-    name = check_c_name(name if name is not None else default_c_name(robot, controller.name))
-    P, PU = name, name.upper()
+    return h, limit
 
-    forms = _forms(controller, gait)
-    n, n_y, n_z, n_u, n_d = int(model.n), forms.n_y, forms.n_z, forms.n_u, forms.n_diag
+
+@dataclass(frozen=True)
+class _GeneratedCode:
+    """CasADi's C code of the controller's functions, its gain tables and the work sizes the wrapper allocates."""
+
+    code: str
+    tables: list
+    checksum: int
+    n_table_values: int
+    work: dict
+
+
+def _generate_code(name: str, forms: _Forms) -> _GeneratedCode:
+    """Generate the C code of update (and reset, init) with CasADi; read its tables and work sizes."""
     fns = (
         [forms.update]
         + ([forms.reset] if forms.reset is not None else [])
@@ -793,154 +858,238 @@ def export_controller(
     checksum = table_checksum([v for _, v in tables])
     n_table_values = int(sum(len(v) for _, v in tables))
     sz = {k: max(1, max(int(getattr(f, k)()) for f in fns)) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
+    return _GeneratedCode(code=code, tables=tables, checksum=checksum, n_table_values=n_table_values, work=sz)
 
-    y_nom = _nominal_measurement(gait, controller.measures_velocities)
-    kat = _known_answer_test(forms, y_nom, n, h)
-    y_min, y_max, phase_min, phase_max = _default_ranges(gait, n_y, position_margin, velocity_margin, phase_margin)
-    state_labels = [str(s) for s in controller.state_labels]
-    if len(state_labels) != n_z:
-        raise ExportError(f"controller {controller.name!r}: {len(state_labels)} state_labels for n_state = {n_z}")
-    diag_labels = [str(s) for s in controller.diagnostic_names]
-    estimate_index = _plant_estimate_index(state_labels, n)
-    conv_lines, conv_md = _conventions(model, gait, controller.measures_velocities, limit)
-    meas_labels = _measurement_labels(model, controller.measures_velocities)
-    torque_labels = [f"{lab} (N m)" for lab in model.torque_labels]
-    design = dict(design) if design is not None else {}
-    controller_type = str(design.get("type", controller.name))
-    variant = str(design.get("variant", "custom"))
-    title = model.description.title or robot
-    limit_text = f"{limit:g} N m (the robot's motors)" if limit is not None else "INFINITY (no limit given)"
-    nz_alloc, nd_alloc = max(1, n_z), max(1, n_d)
 
-    values = {
-        "P": P,
-        "PU": PU,
-        "CONTROLLER": controller_type,
-        "VARIANT": variant,
-        "ROBOT": robot,
-        "ROBOT_TITLE": title,
-        "ROBOT_DIGEST": model.description.digest()[:16],
-        "HINFWALK_VERSION": _hinfwalk_version(),
+@dataclass(frozen=True)
+class _ExportPlan:
+    """Everything an export writes, computed and checked: the templates' values and the manifest come from it."""
+
+    name: str
+    model: object
+    controller: Controller
+    forms: _Forms
+    generated: _GeneratedCode
+    sample_time: float
+    limit: float | None
+    position_margin: float
+    velocity_margin: float
+    phase_margin: float
+    max_hold_samples: int
+    y_nominal: np.ndarray
+    kat: dict
+    y_min: np.ndarray
+    y_max: np.ndarray
+    phase_min: float
+    phase_max: float
+    state_labels: list
+    diag_labels: list
+    estimate_index: list | None
+    conventions: tuple
+    measurement_labels: list
+    torque_labels: list
+    design: dict
+    controller_type: str
+    variant: str
+    hinfwalk_version: str
+
+    @property
+    def robot(self) -> str:
+        """The robot's name."""
+        return self.model.description.name
+
+    @property
+    def title(self) -> str:
+        """The robot's title (its name if it has none)."""
+        return self.model.description.title or self.robot
+
+    @property
+    def limit_text(self) -> str:
+        """The default motor limit, in words."""
+        return f"{self.limit:g} N m (the robot's motors)" if self.limit is not None else "INFINITY (no limit given)"
+
+
+def _template_values(p: _ExportPlan) -> dict:
+    """The values of the templates' ``@@KEY@@`` placeholders."""
+    return {
+        **_identity_values(p),
+        **_layout_values(p),
+        **_default_values(p),
+        **_code_values(p),
+        **_known_answer_values(p),
+    }
+
+
+def _identity_values(p: _ExportPlan) -> dict:
+    """Names, versions, the sample time and the conventions (header comment, README)."""
+    conv_lines, conv_md = p.conventions
+    return {
+        "P": p.name,
+        "PU": p.name.upper(),
+        "CONTROLLER": p.controller_type,
+        "VARIANT": p.variant,
+        "ROBOT": p.robot,
+        "ROBOT_TITLE": p.title,
+        "ROBOT_DIGEST": p.model.description.digest()[:16],
+        "HINFWALK_VERSION": p.hinfwalk_version,
         "CASADI_VERSION": ca.__version__,
-        "SAMPLE_TIME": _c_double(h),
-        "SAMPLE_TIME_TEXT": f"{h * 1e3:g} ms",
+        "SAMPLE_TIME": _c_double(p.sample_time),
+        "SAMPLE_TIME_TEXT": f"{p.sample_time * 1e3:g} ms",
         "CONVENTIONS": "\n".join(" * " + ln for ln in conv_lines),
         "CONVENTIONS_MD": conv_md,
-        "N_Q": n,
-        "N_Y": n_y,
-        "N_U": n_u,
-        "N_Z": n_z,
-        "N_DIAG": n_d,
-        "Y_TEXT": "q, dq (rad, rad/s)" if controller.measures_velocities else "q (rad)",
-        "MEASURES_VELOCITIES": int(bool(controller.measures_velocities)),
-        "HAS_PLANT_ESTIMATE": int(estimate_index is not None),
-        "CHECKSUM": f"0x{checksum:016X}",
-        "N_TABLE_VALUES": n_table_values,
+        "CONTROLLER_SUMMARY": str(p.design.get("summary", f"Controller {p.controller.name!r}")).rstrip("."),
+    }
+
+
+def _layout_values(p: _ExportPlan) -> dict:
+    """Sizes, the layouts of the state and the diagnostics, the labels and the work sizes."""
+    PU, forms, sz = p.name.upper(), p.forms, p.generated.work
+    measures_velocities = p.controller.measures_velocities
+    return {
+        "N_Q": int(p.model.n),
+        "N_Y": forms.n_y,
+        "N_U": forms.n_u,
+        "N_Z": forms.n_z,
+        "N_DIAG": forms.n_diag,
+        "Y_TEXT": "q, dq (rad, rad/s)" if measures_velocities else "q (rad)",
+        "MEASURES_VELOCITIES": int(bool(measures_velocities)),
+        "HAS_PLANT_ESTIMATE": int(p.estimate_index is not None),
         "STATE_INDEX": "\n".join(
             f"#define {m} {i} /* {lab} */"
-            for i, (m, lab) in enumerate(zip(_macro_names(state_labels, f"{PU}_Z_"), state_labels))
+            for i, (m, lab) in enumerate(zip(_macro_names(p.state_labels, f"{PU}_Z_"), p.state_labels))
         )
         or "/* (no internal state) */",
-        "STATE_LABELS": _c_strings(state_labels),
+        "STATE_LABELS": _c_strings(p.state_labels),
         "DIAG_INDEX": "\n".join(
             f"#define {m} {i} /* {lab} */"
-            for i, (m, lab) in enumerate(zip(_macro_names(diag_labels, f"{PU}_DIAG_"), diag_labels))
+            for i, (m, lab) in enumerate(zip(_macro_names(p.diag_labels, f"{PU}_DIAG_"), p.diag_labels))
         )
         or "/* (no diagnostics) */",
-        "DIAG_LABELS": _c_strings(diag_labels),
-        "MEASUREMENT_LABELS": _c_strings(meas_labels),
-        "TORQUE_LABELS": _c_strings(torque_labels),
-        "NOMINAL_Y0": _c_array(y_nom, per_line=len(y_nom) + 1),  # one line: a macro
+        "DIAG_LABELS": _c_strings(p.diag_labels),
+        "MEASUREMENT_LABELS": _c_strings(p.measurement_labels),
+        "TORQUE_LABELS": _c_strings(p.torque_labels),
+        "NOMINAL_Y0": _c_array(p.y_nominal, per_line=len(p.y_nominal) + 1),  # one line: a macro
         "INTERNAL_SIZES": "\n".join(
-            [f"#define {PU}_N_Z_ALLOC {nz_alloc}", f"#define {PU}_N_DIAG_ALLOC {nd_alloc}"]
+            [f"#define {PU}_N_Z_ALLOC {max(1, forms.n_z)}", f"#define {PU}_N_DIAG_ALLOC {max(1, forms.n_diag)}"]
             + [f"#define {PU}_{k.upper()} {v}" for k, v in sz.items()]
         ),
-        "TORQUE_LIMIT_TEXT": limit_text,
-        "POSITION_MARGIN": f"{position_margin:g}",
-        "VELOCITY_MARGIN": f"{velocity_margin:g}",
-        "PHASE_MIN": f"{phase_min:.6g}",
-        "PHASE_MAX": f"{phase_max:.6g}",
-        "PHASE_MARGIN_TEXT": f"{phase_margin:g} (theta+ - theta-) on each side",
-        "MAX_HOLD": int(max_hold_samples),
+        "ESTIMATE_INDEX": "{" + ", ".join(str(i) for i in (p.estimate_index or [0])) + "}",
+        "SZ_W": sz["sz_w"],
+        "SZ_IW": sz["sz_iw"],
+        "SZ_ARG": sz["sz_arg"],
+        "SZ_RES": sz["sz_res"],
+    }
+
+
+def _default_values(p: _ExportPlan) -> dict:
+    """The wrapper's default checks: motor limit, accepted measurement and phase, hold samples."""
+    h = p.sample_time
+    velocities = f" and {p.velocity_margin:g} rad/s (velocities)" if p.controller.measures_velocities else ""
+    return {
+        "TORQUE_LIMIT_TEXT": p.limit_text,
+        "POSITION_MARGIN": f"{p.position_margin:g}",
+        "VELOCITY_MARGIN": f"{p.velocity_margin:g}",
+        "PHASE_MIN": f"{p.phase_min:.6g}",
+        "PHASE_MAX": f"{p.phase_max:.6g}",
+        "PHASE_MARGIN_TEXT": f"{p.phase_margin:g} (theta+ - theta-) on each side",
+        "MAX_HOLD": int(p.max_hold_samples),
+        "PHASE_ROW": _c_array(p.model.phase_row),
+        "Y_MIN": _c_array(p.y_min),
+        "Y_MAX": _c_array(p.y_max),
+        "TORQUE_LIMIT": _c_array(np.full(p.forms.n_u, np.inf if p.limit is None else p.limit)),
+        "PHASE_MIN_HEX": _c_double(p.phase_min),
+        "PHASE_MAX_HEX": _c_double(p.phase_max),
+        "DEFAULTS_MD": (
+            f"sample time {h * 1e3:g} ms; motor limit {p.limit_text}; accepted measurement: the orbit's range widened "
+            f"by {p.position_margin:g} rad (positions){velocities}; accepted phase [{p.phase_min:.4f}, "
+            f"{p.phase_max:.4f}] rad (the step widened by {p.phase_margin:g} of its length on each side); torque held "
+            f"for {int(p.max_hold_samples)} rejected samples."
+        ),
+    }
+
+
+def _code_values(p: _ExportPlan) -> dict:
+    """CasADi's code, its tables' checksum, the reset and the initial state."""
+    forms, gen = p.forms, p.generated
+    return {
+        "CHECKSUM": f"0x{gen.checksum:016X}",
+        "N_TABLE_VALUES": gen.n_table_values,
+        "CHECKSUM_CALLS": "\n".join(f"    {p.name}_accumulate({t}, {len(v)}, &h, &index);" for t, v in gen.tables),
+        "CASADI_CODE": gen.code,
         "INIT_TEXT": "z0 = the design's initial state, which does not depend on y0"
         if forms.init is None
         else f"z0 from y0 ({forms.init_kind})",
-        "CASADI_CODE": code,
         "HAS_RESET": int(forms.reset is not None),
         "INIT_FROM_MEASUREMENT": int(forms.init is not None),
-        "PHASE_ROW": _c_array(model.phase_row),
-        "Y_MIN": _c_array(y_min),
-        "Y_MAX": _c_array(y_max),
-        "TORQUE_LIMIT": _c_array(np.full(n_u, np.inf if limit is None else limit)),
         "Z_DEFAULT": _c_array(forms.z_default),
-        "ESTIMATE_INDEX": "{" + ", ".join(str(i) for i in (estimate_index or [0])) + "}",
-        "PHASE_MIN_HEX": _c_double(phase_min),
-        "PHASE_MAX_HEX": _c_double(phase_max),
+    }
+
+
+def _known_answer_values(p: _ExportPlan) -> dict:
+    """The embedded known-answer test: inputs and hinfwalk's outputs."""
+    kat, forms = p.kat, p.forms
+    return {
         "KAT_N": KAT_SAMPLES,
         "KAT_T0": _c_double(kat["t0"]),
         "KAT_Y0": _c_array(kat["y0"]),
         "KAT_Z0": _c_array(kat["z0"]),
         "KAT_T": _c_array(kat["t"]),
         "KAT_IMPACT": "{" + ", ".join(str(int(i)) for i in kat["impact"]) + "}",
-        "KAT_Y": _c_matrix(kat["y"], n_y),
-        "KAT_TAU": _c_matrix(kat["tau"], n_u),
-        "KAT_Z": _c_matrix(kat["z"], n_z),
-        "KAT_DIAG": _c_matrix(kat["diag"], n_d),
-        "CHECKSUM_CALLS": "\n".join(f"    {P}_accumulate({t}, {len(v)}, &h, &index);" for t, v in tables),
-        "CONTROLLER_SUMMARY": str(design.get("summary", f"Controller {controller.name!r}")).rstrip("."),
-        "DEFAULTS_MD": (
-            f"sample time {h * 1e3:g} ms; motor limit {limit_text}; accepted measurement: the orbit's range widened by "
-            f"{position_margin:g} rad "
-            f"(positions){f' and {velocity_margin:g} rad/s (velocities)' if controller.measures_velocities else ''}; "
-            f"accepted phase [{phase_min:.4f}, {phase_max:.4f}] rad (the step widened by {phase_margin:g} of its "
-            f"length on each side); torque held for {int(max_hold_samples)} rejected samples."
-        ),
-        "SZ_W": sz["sz_w"],
-        "SZ_IW": sz["sz_iw"],
-        "SZ_ARG": sz["sz_arg"],
-        "SZ_RES": sz["sz_res"],
+        "KAT_Y": _c_matrix(kat["y"], forms.n_y),
+        "KAT_TAU": _c_matrix(kat["tau"], forms.n_u),
+        "KAT_Z": _c_matrix(kat["z"], forms.n_z),
+        "KAT_DIAG": _c_matrix(kat["diag"], forms.n_diag),
     }
-    manifest = {
+
+
+def _manifest(p: _ExportPlan) -> dict:
+    """The content of ``<name>.json``: sizes, labels, defaults, checksum, design."""
+    forms, gen, limit, name = p.forms, p.generated, p.limit, p.name
+    return {
         "format": "hinfwalk-c-export/1",
         "name": name,
-        "robot": robot,
-        "robot_title": title,
-        "robot_digest": model.description.digest(),
-        "controller": controller_type,
-        "controller_name": controller.name,
-        "variant": variant,
-        "design": design,
-        "hinfwalk_version": values["HINFWALK_VERSION"],
+        "robot": p.robot,
+        "robot_title": p.title,
+        "robot_digest": p.model.description.digest(),
+        "controller": p.controller_type,
+        "controller_name": p.controller.name,
+        "variant": p.variant,
+        "design": p.design,
+        "hinfwalk_version": p.hinfwalk_version,
         "casadi_version": ca.__version__,
-        "n_q": n,
-        "n_y": n_y,
-        "n_u": n_u,
-        "n_z": n_z,
-        "n_diag": n_d,
-        "measures_velocities": bool(controller.measures_velocities),
-        "state_labels": state_labels,
-        "diagnostic_names": diag_labels,
-        "measurement_labels": meas_labels,
-        "torque_labels": torque_labels,
-        "coordinate_labels": list(model.coordinate_labels),
-        "phase_row": [float(v) for v in model.phase_row],
-        "plant_estimate_index": estimate_index,
+        "n_q": int(p.model.n),
+        "n_y": forms.n_y,
+        "n_u": forms.n_u,
+        "n_z": forms.n_z,
+        "n_diag": forms.n_diag,
+        "measures_velocities": bool(p.controller.measures_velocities),
+        "state_labels": p.state_labels,
+        "diagnostic_names": p.diag_labels,
+        "measurement_labels": p.measurement_labels,
+        "torque_labels": p.torque_labels,
+        "coordinate_labels": list(p.model.coordinate_labels),
+        "phase_row": [float(v) for v in p.model.phase_row],
+        "plant_estimate_index": p.estimate_index,
         "has_reset": forms.reset is not None,
         "initial_state": forms.init_kind,
         "defaults": {
-            "sample_time": h,
-            "torque_limit": [None if limit is None else float(limit)] * n_u,
-            "y_min": [float(v) for v in y_min],
-            "y_max": [float(v) for v in y_max],
-            "phase_min": float(phase_min),
-            "phase_max": float(phase_max),
-            "max_hold_samples": int(max_hold_samples),
+            "sample_time": p.sample_time,
+            "torque_limit": [None if limit is None else float(limit)] * forms.n_u,
+            "y_min": [float(v) for v in p.y_min],
+            "y_max": [float(v) for v in p.y_max],
+            "phase_min": float(p.phase_min),
+            "phase_max": float(p.phase_max),
+            "max_hold_samples": int(p.max_hold_samples),
         },
-        "table_checksum": f"0x{checksum:016X}",
-        "table_values": n_table_values,
-        "work": sz,
+        "table_checksum": f"0x{gen.checksum:016X}",
+        "table_values": gen.n_table_values,
+        "work": gen.work,
         "files": [f"{name}.h", f"{name}.c", f"{name}_selftest.c", "Makefile", "README.md", f"{name}.json"],
     }
+
+
+def _write_files(out, name: str, values: dict, manifest: dict) -> Path:
+    """Render the templates into the folder ``out`` (created) and write the manifest, each file atomically."""
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
         raise ExportError(f"out: {folder} is a file; give a folder")
@@ -951,4 +1100,4 @@ def export_controller(
     atomic_write_text(folder / "Makefile", _render(_template("Makefile.in"), values))
     atomic_write_text(folder / "README.md", _render(_template("README.md.in"), values))
     atomic_write_json(folder / f"{name}.json", manifest)
-    return ExportedController(name=name, folder=folder, manifest=json.loads(json.dumps(manifest)))
+    return folder
