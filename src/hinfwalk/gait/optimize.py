@@ -256,17 +256,63 @@ def build_nlp(model: HybridBipedModel, settings: GaitSettings):
     tail = ca.reshape(x[:n_tail], n_u, M - 1)
     thm = x[n_tail]
     alpha, thp, delta = hzd_first_columns(model, tail, thm)
-    af = ca.vec(alpha)
     s_nodes = np.linspace(0, 1, N + 1)
+    cols = _grid_columns(zd, ca.vec(alpha), thp, thm, s_nodes)
+    span = thm - thp
+    ab, a, b, zeta, zeta_m, stability = _zeta_along_step(cols, span, delta, N)
+    tau, grf = _torques_and_forces(cols, a, b, zeta, N)
+    foot = ca.horzcat(*cols["swing_foot"][: N + 1])
+    q = ca.horzcat(*cols["q"][: N + 1])
+    period, cost = _period_and_cost(tau, zeta, span, N, L)
+    impulse, lift_v, foot_v_end = _impact_at_step_end(model, cols, zeta_m, N)
+    inf = np.inf
+    scuffing = getattr(model, "scuffing", "fall")
+    groups = [
+        ("swing foot on the ground at the impact", foot[1, N], 0.0, 0.0),
+        ("step length", foot[0, N], L, L),
+        ("period = step_length / speed", period, L / settings.speed, L / settings.speed),
+        ("theta' away from zero (zeta >= min_zeta)", zeta, settings.min_zeta, inf),
+        ("stance normal force F_y >= min_normal_force", grf[1, :].T, settings.min_normal_force, inf),
+        ("friction cone along the step (F_x <= mu F_y)", (grf[0, :] - mu * grf[1, :]).T, -inf, 0.0),
+        ("friction cone along the step (-F_x <= mu F_y)", (-grf[0, :] - mu * grf[1, :]).T, -inf, 0.0),
+        _clearance_group(model, settings, foot, s_nodes, N, scuffing),
+    ]
+    groups += _joint_limit_groups(model, q)
+    groups += _torso_lean_groups(model, settings, q)
+    groups += [
+        ("torque limits", ca.vec(tau), -settings.max_torque, settings.max_torque),
+        ("virtual inertia alpha_bar away from zero", ab[: N + 1], settings.min_alpha_bar, inf),
+        ("zero-dynamics stability delta^2 Psi", stability, 0.0, settings.max_stability),
+        ("impact impulse F_y > 0", impulse[1], 0.0, inf),
+        ("impact friction cone (F_x <= impact_mu F_y)", impulse[0] - mu_i * impulse[1], -inf, 0.0),
+        ("impact friction cone (-F_x <= impact_mu F_y)", -impulse[0] - mu_i * impulse[1], -inf, 0.0),
+        ("swing foot moving down at the impact", foot_v_end[1], -inf, -settings.min_strike_velocity),
+    ]
+    if scuffing != "ignored":  # (a foot allowed through the ground need not lift off)
+        groups.append(("new swing foot lifts off", lift_v[1], 0.0, inf))
+    groups += _early_strike_groups(model, settings, cols, zeta, s_nodes, N, mu_i, scuffing)
+    aux = {"alpha": alpha, "theta_plus": thp, "stability": stability, "period": period, "zeta_minus": zeta_m}
+    return x, cost, groups, aux
+
+
+def _grid_columns(zd, af, thp, thm, s_nodes: np.ndarray) -> dict:
+    """The zero dynamics' pointwise outputs by name, at the nodes of s and then at the midpoints."""
     s_mid = (s_nodes[:-1] + s_nodes[1:]) / 2
     cols = {name: [] for name in zd.point.name_out()}
     for s in list(s_nodes) + list(s_mid):
         for name, val in zip(zd.point.name_out(), zd.point(af, thp, thm, s)):
             cols[name].append(val)
+    return cols
+
+
+def _zeta_along_step(cols: dict, span, delta, N: int):
+    """alpha_bar, the coefficients a, b of zeta' = a zeta + b, and zeta at the nodes on the periodic orbit.
+
+    Returns (alpha_bar, a, b, zeta (N + 1), zeta-, delta^2 Psi).
+    """
     ab, bb, gb = (ca.vertcat(*cols[k]) for k in ("alpha_bar", "beta_bar", "gamma_bar"))
     a = -2 * bb / ab
     b = -gb / ab
-    span = thm - thp
     h = 1.0 / N
     Psi, K = integrate_linear_zeta(
         span,
@@ -280,6 +326,11 @@ def build_nlp(model: HybridBipedModel, settings: GaitSettings):
     zeta_m = K[-1] / (1 - stability)
     zeta_p = delta**2 * zeta_m
     zeta = ca.vertcat(*[Psi[j] * zeta_p + K[j] for j in range(N + 1)])
+    return ab, a, b, zeta, zeta_m, stability
+
+
+def _torques_and_forces(cols: dict, a, b, zeta, N: int):
+    """The torques (n_u, N + 1) and the stance foot's force (2, N + 1) at the nodes."""
     ddth = a[: N + 1] * zeta + b[: N + 1]
     dth2 = 2 * zeta
     tau = ca.horzcat(
@@ -288,47 +339,53 @@ def build_nlp(model: HybridBipedModel, settings: GaitSettings):
     grf = ca.horzcat(
         *[cols["grf_a"][j] * ddth[j] + cols["grf_b"][j] * dth2[j] + cols["grf_c"][j] for j in range(N + 1)]
     )
-    foot = ca.horzcat(*cols["swing_foot"][: N + 1])
-    q = ca.horzcat(*cols["q"][: N + 1])
+    return tau, grf
+
+
+def _period_and_cost(tau, zeta, span, N: int, L: float):
+    """The step's period and the cost int Gamma^T Gamma dt / step_length (Simpson's rule in s)."""
+    h = 1.0 / N
     w = np.ones(N + 1)
     w[1:-1:2], w[2:-1:2] = 4, 2
     w *= h / 3  # Simpson weights
     dt_ds = -span / ca.sqrt(2 * _smooth_positive(zeta))
     period = ca.dot(ca.DM(w), dt_ds)
     cost = ca.dot(ca.DM(w), ca.sum1(tau**2).T * dt_ds) / L
+    return period, cost
+
+
+def _impact_at_step_end(model: HybridBipedModel, cols: dict, zeta_m, N: int):
+    """At the end of the step: the impact impulse, the new swing foot's velocity, the swing foot's velocity."""
     q_m, dq_m = cols["q"][N], cols["dq_dtheta"][N]
     _, _, imp, lift = model.casadi.impact(q_m, dq_m)
     dth_m = -ca.sqrt(2 * _smooth_positive(zeta_m))
     impulse = imp * dth_m
     lift_v = lift * dth_m
     foot_v_end = cols["swing_foot_velocity"][N] * dth_m
+    return impulse, lift_v, foot_v_end
+
+
+def _clearance_group(model: HybridBipedModel, settings: GaitSettings, foot, s_nodes: np.ndarray, N: int, scuffing):
+    """The swing foot's clearance inside the step (scuffing ``ignored``: above the ground ahead of strike_min_x)."""
     clear = settings.clearance * np.sin(np.pi * s_nodes[1:-1])
-    inf = np.inf
-    scuffing = getattr(model, "scuffing", "fall")
     if scuffing == "ignored":
         # the swing foot may pass under the ground only at x <= strike_min_x (straight legs);
         # ahead of it, it stays above (the simulator's rule): y + 10 max(0, x_min - x) >= 0
         x_min = float(model.strike_min_x)
-        clearance = (
+        return (
             "swing foot above the ground ahead of strike_min_x",
             (foot[1, 1:N] + 10.0 * _smooth_positive(x_min - foot[0, 1:N], 1e-10)).T,
             0.0,
-            inf,
+            np.inf,
         )
-    else:
-        clearance = ("swing-foot clearance", foot[1, 1:N].T - ca.DM(clear), 0.0, inf)
-    groups = [
-        ("swing foot on the ground at the impact", foot[1, N], 0.0, 0.0),
-        ("step length", foot[0, N], L, L),
-        ("period = step_length / speed", period, L / settings.speed, L / settings.speed),
-        ("theta' away from zero (zeta >= min_zeta)", zeta, settings.min_zeta, inf),
-        ("stance normal force F_y >= min_normal_force", grf[1, :].T, settings.min_normal_force, inf),
-        ("friction cone along the step (F_x <= mu F_y)", (grf[0, :] - mu * grf[1, :]).T, -inf, 0.0),
-        ("friction cone along the step (-F_x <= mu F_y)", (-grf[0, :] - mu * grf[1, :]).T, -inf, 0.0),
-        clearance,
-    ]
+    return ("swing-foot clearance", foot[1, 1:N].T - ca.DM(clear), 0.0, np.inf)
+
+
+def _joint_limit_groups(model: HybridBipedModel, q) -> list:
+    """The joint limits of the description along the step (RABBIT: knees q2, q5 >= 0)."""
+    groups = []
     lo_q, hi_q = coordinate_limits(model)
-    for i in range(model.n):  # the joint limits of the description (RABBIT: knees q2, q5 >= 0)
+    for i in range(model.n):
         if np.isfinite(lo_q[i]) or np.isfinite(hi_q[i]):
             groups.append(
                 (
@@ -338,28 +395,28 @@ def build_nlp(model: HybridBipedModel, settings: GaitSettings):
                     float(hi_q[i]),
                 )
             )
-    if settings.torso_lean_max is not None:
-        row = model.angle_map[list(model.link_names).index(model.description.links[0].name)]  # the root link (torso)
-        lean = ca.mtimes(ca.DM(row).T, q) - np.pi / 2
-        groups.append(
-            (
-                f"torso within {settings.torso_lean_max:g} rad of the vertical",
-                lean.T,
-                -settings.torso_lean_max,
-                settings.torso_lean_max,
-            )
+    return groups
+
+
+def _torso_lean_groups(model: HybridBipedModel, settings: GaitSettings, q) -> list:
+    """The torso within ``torso_lean_max`` of the vertical along the step, if that is set."""
+    if settings.torso_lean_max is None:
+        return []
+    row = model.angle_map[list(model.link_names).index(model.description.links[0].name)]  # the root link (torso)
+    lean = ca.mtimes(ca.DM(row).T, q) - np.pi / 2
+    return [
+        (
+            f"torso within {settings.torso_lean_max:g} rad of the vertical",
+            lean.T,
+            -settings.torso_lean_max,
+            settings.torso_lean_max,
         )
-    groups += [
-        ("torque limits", ca.vec(tau), -settings.max_torque, settings.max_torque),
-        ("virtual inertia alpha_bar away from zero", ab[: N + 1], settings.min_alpha_bar, inf),
-        ("zero-dynamics stability delta^2 Psi", stability, 0.0, settings.max_stability),
-        ("impact impulse F_y > 0", impulse[1], 0.0, inf),
-        ("impact friction cone (F_x <= impact_mu F_y)", impulse[0] - mu_i * impulse[1], -inf, 0.0),
-        ("impact friction cone (-F_x <= impact_mu F_y)", -impulse[0] - mu_i * impulse[1], -inf, 0.0),
-        ("swing foot moving down at the impact", foot_v_end[1], -inf, -settings.min_strike_velocity),
     ]
-    if scuffing != "ignored":  # (a foot allowed through the ground need not lift off)
-        groups.append(("new swing foot lifts off", lift_v[1], 0.0, inf))
+
+
+def _early_strike_groups(model, settings: GaitSettings, cols: dict, zeta, s_nodes, N: int, mu_i, scuffing) -> list:
+    """An admissible impact at every node in the last ``strike_window`` of the step (before its end)."""
+    groups = []
     if settings.strike_window > 0:
         for j in range(N + 1):
             if s_nodes[j] < 1.0 - settings.strike_window - 1e-12 or j == N:
@@ -368,18 +425,17 @@ def build_nlp(model: HybridBipedModel, settings: GaitSettings):
             dth_j = -ca.sqrt(2 * _smooth_positive(zeta[j]))
             F_j, L_j = imp_j * dth_j, lift_j * dth_j
             groups += [
-                (f"early strike at s = {s_nodes[j]:.3f}: impulse F_y > 0", F_j[1], 0.0, inf),
+                (f"early strike at s = {s_nodes[j]:.3f}: impulse F_y > 0", F_j[1], 0.0, np.inf),
                 (
                     f"early strike at s = {s_nodes[j]:.3f}: friction cone",
                     ca.vertcat(F_j[0] - mu_i * F_j[1], -F_j[0] - mu_i * F_j[1]),
-                    -inf,
+                    -np.inf,
                     0.0,
                 ),
             ]
             if scuffing != "ignored":
-                groups.append((f"early strike at s = {s_nodes[j]:.3f}: lift-off", L_j[1], 0.0, inf))
-    aux = {"alpha": alpha, "theta_plus": thp, "stability": stability, "period": period, "zeta_minus": zeta_m}
-    return x, cost, groups, aux
+                groups.append((f"early strike at s = {s_nodes[j]:.3f}: lift-off", L_j[1], 0.0, np.inf))
+    return groups
 
 
 def optimize_gait(
