@@ -95,6 +95,28 @@ def _locate(fun, t, y, h, gfun, n):
     return d, yd
 
 
+def _guard_crossing(system, f_step, t, y, y_new, h, n, t_last_event, min_step_time):
+    """``("impact", d, y(t + d))`` if the guard is crossed in its direction within the step (and enabled), else None."""
+    guard = system.guard
+    g0, _ = guard(y[:n])
+    g1, _ = guard(y_new[:n])
+    dirn = system.guard_direction
+    if (dirn > 0 and g0 < 0 <= g1) or (dirn < 0 and g0 > 0 >= g1):
+        d, yd = _locate(f_step, t, y, h, guard, n)
+        if system.enabled(yd[:n]) and t + d - t_last_event > min_step_time:
+            return ("impact", d, yd)
+    return None
+
+
+def _section_crossing(sec, f_step, t, y, y_new, h, n, crossing_after):
+    """The record of a section crossing (negative to positive) within the step, or None."""
+    s0, s1 = sec(y[:n])[0], sec(y_new[:n])[0]
+    if s0 < 0 <= s1 and t + h > crossing_after:
+        d, yd = _locate(f_step, t, y, h, sec, n)
+        return {"t": t + d, "x": yd[:n].copy(), "z": yd[n:].copy()}
+    return None
+
+
 def simulate(
     system: HybridSystem,
     x0,
@@ -223,18 +245,11 @@ def simulate(
         )
         event = None
         if guard is not None and t + h - t_last_event > min_step_time:
-            g0, _ = guard(y[:n])
-            g1, _ = guard(y_new[:n])
-            dirn = system.guard_direction
-            if (dirn > 0 and g0 < 0 <= g1) or (dirn < 0 and g0 > 0 >= g1):
-                d, yd = _locate(f_step, t, y, h, guard, n)
-                if system.enabled(yd[:n]) and t + d - t_last_event > min_step_time:
-                    event = ("impact", d, yd)
+            event = _guard_crossing(system, f_step, t, y, y_new, h, n, t_last_event, min_step_time)
         if sec is not None and event is None:
-            s0, s1 = sec(y[:n])[0], sec(y_new[:n])[0]
-            if s0 < 0 <= s1 and t + h > crossing_after:
-                d, yd = _locate(f_step, t, y, h, sec, n)
-                crs.append({"t": t + d, "x": yd[:n].copy(), "z": yd[n:].copy()})
+            crossing = _section_crossing(sec, f_step, t, y, y_new, h, n, crossing_after)
+            if crossing is not None:
+                crs.append(crossing)
         if event is not None:
             _, d, yd = event
             t = t + d

@@ -355,8 +355,6 @@ class _Layout:
     """
 
     def __init__(self, model):
-        from ..model.topology import exact_unit, leg_point_role
-
         if isinstance(model, BipedParameters):
             model = PlanarBiped(model)
         elif isinstance(model, RobotDescription):
@@ -373,6 +371,16 @@ class _Layout:
         self.root = root.name
         legs = (list(d.legs.left), list(d.legs.right))
         self.legs = legs
+        self._name_bodies(d, legs)
+        self._tree_order(d, legs)
+        self._coordinate_maps(d, topo, legs)
+        self._foot_chains(d, topo, legs, root)
+        self._motors(model, d, topo, legs)
+
+    def _name_bodies(self, d, legs) -> None:
+        """MuJoCo names: leg links and joints by role and leg index (femur0, knee1), others by name."""
+        from ..model.topology import leg_point_role
+
         side_of = {name: (i, side) for i, side in enumerate(("left", "right")) for name in legs[i]}
         # MuJoCo names: leg links and joints by role and leg index (femur0, knee1), other links by name
         self.body_name, self.joint_name = {}, {}
@@ -385,6 +393,11 @@ class _Layout:
                 self.body_name[lk.name] = lk.name
                 if lk.joint is not None:
                     self.joint_name[lk.joint.name] = lk.joint.name
+
+    def _tree_order(self, d, legs) -> None:
+        """The bodies depth first (leg 0, leg 1, the other branches): the qpos order of the hinges."""
+        from ..model.topology import exact_unit
+
         # tree order (depth first: leg 0, leg 1, then the other branches) = qpos order of the hinges
         children = {lk.name: [c.name for c in d.links if c.parent == lk.name] for lk in d.links}
         first = [legs[0][0], legs[1][0]]
@@ -410,6 +423,10 @@ class _Layout:
         self.joint_names = ("rootx", "rootz", "rooty") + tuple(
             self.joint_name[d.link(nm).joint.name] for nm in order[1:]
         )
+
+    def _coordinate_maps(self, d, topo, legs) -> None:
+        """The affine maps between MuJoCo's qpos and the model's coordinates, for each stance leg."""
+        n = topo.n
         # the model's coordinates for each MuJoCo stance leg
         jm = {}
         for a, b in zip(*legs):
@@ -446,6 +463,10 @@ class _Layout:
             self.fast.append(rows)
         self.phase = [topo.phase_row @ A for A in self.A]
         self.phase0 = [float(topo.phase_row @ b) for b in self.b]
+
+    def _foot_chains(self, d, topo, legs, root) -> None:
+        """The root's weights, each leg's chain from the root and the hip's position."""
+        kT = self.kT
         # the torso's origin (MuJoCo's root) relative to the stance foot: sum_j w_j e^{i a_j}
         self.w_root = topo.rows[f"o{kT}"].copy()
         self.T = topo.T
@@ -467,6 +488,10 @@ class _Layout:
                 (p.position for p in d.points if p.name == "hip"), d.link(legs[0][0]).joint.origin or (root.length, 0.0)
             )
         )
+
+    def _motors(self, model, d, topo, legs) -> None:
+        """Motors, armatures and the link geoms whose ground contact is a fall."""
+        order, n = self.order, topo.n
         # motors: one per actuated joint in qpos order; command = sign * tau[torque index of its coordinate]
         self.motors = [d.link(nm).joint.name for nm in order[1:] if d.link(nm).joint.actuated]
         act = [k for k in range(1, n) if topo.B[k].any()]
