@@ -330,6 +330,57 @@ def test_sigint_during_simulate_exits_130_and_writes_nothing(tmp_path):
     assert not out.exists()
 
 
+_SWALLOWED_SIGINT = """
+import os, signal, sys
+from hinfwalk import cli
+from hinfwalk.sim.simulator import Simulator
+
+calls = [0]
+advance = Simulator._advance
+
+
+def swallowing_advance(self, runs, batch):
+    # a Ctrl-C that lands where a C extension swallows it (CasADi's SWIG overload dispatch clears the error)
+    calls[0] += 1
+    if calls[0] == 3:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                pass  # the handler runs here and raises
+        except BaseException:
+            pass
+    return advance(self, runs, batch)
+
+
+Simulator._advance = swallowing_advance
+sys.argv = ["hinfwalk", "simulate", "undisturbed", "--steps", "40", "--out", sys.argv[1]]
+cli.main()
+"""
+
+
+def test_a_swallowed_ctrl_c_still_interrupts_and_writes_nothing(tmp_path):
+    """A Ctrl-C whose KeyboardInterrupt a C extension swallows is recorded: the run stops at its next chunk (130)."""
+    out = tmp_path / "runs"
+    p = subprocess.run([sys.executable, "-c", _SWALLOWED_SIGINT, str(out)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 130, (p.stdout, p.stderr)
+    assert p.stderr.strip().splitlines() == ["interrupted; nothing was written (rerun the command to start again)"]
+    assert not out.exists()
+
+
+def test_a_recorded_interrupt_commits_no_write_and_is_an_interruption(tmp_path, monkeypatch):
+    from hinfwalk import _io
+
+    monkeypatch.setattr(_io, "_INTERRUPT_REQUESTED", False)
+    assert not _io.caused_by_interrupt(TypeError("Wrong number or type of arguments for function 'Function_call'"))
+    _io.atomic_write_text(tmp_path / "before.txt", "x")
+    _io.note_interrupt()
+    assert _io.interrupt_requested()
+    assert _io.caused_by_interrupt(TypeError("Wrong number or type of arguments for function 'Function_call'"))
+    with pytest.raises(KeyboardInterrupt):
+        _io.atomic_write_text(tmp_path / "after.txt", "y")
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["before.txt"]  # no file, no temporary left
+
+
 def test_a_ctrl_c_inside_a_c_extension_is_an_interruption():
     """CPython turns a KeyboardInterrupt raised during a C extension's call into a SystemError caused by it."""
     from hinfwalk.cli import _caused_by_interrupt

@@ -90,6 +90,7 @@ def atomic_output(path: str | os.PathLike, suffix: str = ".tmp"):
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the usual permissions
+        check_interrupt()  # a Ctrl-C swallowed by a C extension: commit nothing
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -155,12 +156,48 @@ def pid_alive(pid: int) -> bool:
         return True
 
 
+#: Set by :func:`note_interrupt` (the command line's SIGINT handler): a Ctrl-C has been asked for.
+_INTERRUPT_REQUESTED = False
+
+
+def note_interrupt() -> None:
+    """Record that a Ctrl-C was asked for (the command line's SIGINT handler calls this before raising).
+
+    CasADi's SWIG wrappers try a call's overloads one after the other and clear the
+    error of each failed attempt: a KeyboardInterrupt raised while one of them
+    converts its arguments is then lost (another overload succeeds) or turns into a
+    "Wrong number or type of arguments" error. The record outlives that:
+    :func:`check_interrupt` (at every simulator chunk and before every atomic write
+    is committed) and :func:`caused_by_interrupt` act on it.
+    """
+    global _INTERRUPT_REQUESTED
+    _INTERRUPT_REQUESTED = True
+
+
+def interrupt_requested() -> bool:
+    """Whether :func:`note_interrupt` was called in this process."""
+    return _INTERRUPT_REQUESTED
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if a Ctrl-C was recorded (:func:`note_interrupt`) and may have been swallowed.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        If one was recorded.
+    """
+    if _INTERRUPT_REQUESTED:
+        raise KeyboardInterrupt
+
+
 def caused_by_interrupt(exc: BaseException) -> bool:
-    """Whether a KeyboardInterrupt is in ``exc``'s chain of causes and contexts.
+    """Whether a KeyboardInterrupt is in ``exc``'s chain of causes and contexts, or one was recorded.
 
     A Ctrl-C that lands inside a C extension's call (CasADi's SWIG functions, its
     unpickling of a design) surfaces as a ``SystemError`` caused by the
-    KeyboardInterrupt: an ``except Exception`` would swallow it.
+    KeyboardInterrupt, or as a ``TypeError`` with no trace of it (SWIG's overload
+    dispatch, :func:`note_interrupt`): an ``except Exception`` would swallow it.
 
     Parameters
     ----------
@@ -170,6 +207,8 @@ def caused_by_interrupt(exc: BaseException) -> bool:
     -------
     bool
     """
+    if _INTERRUPT_REQUESTED:
+        return True
     seen = set()
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, KeyboardInterrupt):

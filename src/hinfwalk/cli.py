@@ -1204,6 +1204,23 @@ def _caused_by_interrupt(exc: BaseException) -> bool:
     return caused_by_interrupt(exc)
 
 
+def _install_sigint_handler() -> None:
+    """Ctrl-C records itself (``hinfwalk._io.note_interrupt``) and raises KeyboardInterrupt, as Python's does.
+
+    The record makes a Ctrl-C that a C extension swallows act at the next simulator chunk or output commit.
+    """
+    import signal
+
+    from ._io import note_interrupt
+
+    def on_sigint(signum, frame):
+        note_interrupt()
+        raise KeyboardInterrupt
+
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not when the user chose to ignore it
+        signal.signal(signal.SIGINT, on_sigint)
+
+
 def _interrupted(argv: list[str]) -> int:
     """The one line of a Ctrl-C (exit 130): whether rerunning resumes or starts again."""
     import sys
@@ -1266,6 +1283,7 @@ def main():  # pragma: no cover - exercised through subprocess tests
 
     if os.environ.get("HINFWALK_DEBUG"):
         return app()
+    _install_sigint_handler()
     argv = sys.argv[1:]
     exit_, abort, noargs, usage, clickexc = _exception_classes()
     try:

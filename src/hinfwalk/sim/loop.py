@@ -54,6 +54,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .._io import check_interrupt
 from .result import SimResult
 
 __all__ = ["Engine", "RunState", "ImpactLog", "SectionLog", "estimate_keyword"]
@@ -158,6 +159,7 @@ class Engine(ABC):
         run = self._start(q0, dq0, steps=steps, t_max=t_max, seed=seed, z0=z0, **run_options)
         while run.status is None:
             self._advance([run], False)
+            check_interrupt()  # a Ctrl-C a C extension swallowed (hinfwalk._io.note_interrupt)
             if progress is not None:
                 progress(run.t, run.step)
         return self._finish(run, time.perf_counter() - run.wall0)
@@ -257,6 +259,7 @@ class Engine(ABC):
                 if not active:
                     break
                 self._advance(active, True)
+                check_interrupt()
                 if progress is not None:
                     progress(sum(r.status is not None for r in runs), B)
         else:
@@ -265,6 +268,7 @@ class Engine(ABC):
                 run = start(i)
                 while run.status is None:
                     self._advance([run], True)
+                    check_interrupt()
                 runs.append(run)
                 if progress is not None:
                     progress(i + 1, B)
