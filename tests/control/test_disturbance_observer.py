@@ -2,7 +2,10 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from hinfwalk.control.config import VARIANT_VALUES, DisturbanceObserverConfig, controller_config
 from hinfwalk.control.disturbance_observer import (
     DetectabilityError,
     DisturbanceModel,
@@ -160,3 +163,58 @@ def test_the_estimate_starts_at_the_measured_positions(gait, design):
         ctrl = HinfOutputFeedback(gait.model, gait, design, initial_positions=mode)
         runs[mode] = Simulator(gait.model, ctrl).run(q0, dq0, steps=2)
     assert runs["measured"].completed and runs["measured"].steps == 2
+
+
+# ---- the rates follow the controller's sample time --------------------------------------------------------------
+
+
+@settings(max_examples=50, deadline=None)
+@given(h1=st.floats(1e-3, 0.1), h2=st.floats(1e-3, 0.1))
+def test_rates_keep_the_increment_per_sample_and_compose(h1, h2):
+    cfg = VARIANT_VALUES["robust"]["disturbance_observer"]
+    assert cfg.sample_time == 1e-3
+    one = cfg.scaled_to_sample_time(h1)
+    for k, r in cfg.channels.items():
+        if k == "impact_map":
+            assert one.channels[k] == r  # a fraction per impact: no time in it
+        elif h1 > 1e-3 * (1 + 1e-12):
+            assert np.isclose(one.channels[k] * np.sqrt(h1), r * np.sqrt(1e-3), rtol=1e-13)
+        else:
+            assert one is cfg  # a faster controller keeps the stated rates
+    two = one.scaled_to_sample_time(h2)
+    direct = cfg.scaled_to_sample_time(max(h1, h2))
+    for k in cfg.channels:
+        assert np.isclose(two.channels[k], direct.channels[k], rtol=1e-13)
+
+
+def test_the_configuration_states_the_rates_of_its_sample_time(gait):
+    at_1ms = controller_config("hinf_output_feedback", gait, sample_time=1e-3).disturbance_observer
+    assert at_1ms == VARIANT_VALUES["robust"]["disturbance_observer"]
+    assert controller_config("hinf_output_feedback", gait).disturbance_observer == at_1ms
+    slow = controller_config("pd_luenberger", gait, sample_time=0.032).disturbance_observer
+    assert slow.sample_time == 0.032
+    assert np.isclose(slow.channels["hip_force_x"], 1000.0 * np.sqrt(1e-3 / 0.032), rtol=1e-15)
+    assert np.isclose(slow.channels["torso_moment"], 50.0 * np.sqrt(1e-3 / 0.032), rtol=1e-15)
+    assert slow.channels["impact_map"] == 0.05
+    # rates given without a sample time hold at every sample time
+    given_rates = {"channels": {"hip_force_x": 300.0}}
+    cfg = controller_config("hinf_output_feedback", gait, sample_time=0.032, disturbance_observer=given_rates)
+    assert cfg.disturbance_observer.channels == {"hip_force_x": 300.0} and cfg.disturbance_observer.sample_time is None
+    with pytest.raises(ValueError, match="sample_time"):
+        DisturbanceObserverConfig(channels={"hip_force_x": 1.0}, sample_time=0.0)
+
+
+@pytest.mark.slow
+def test_the_robust_output_feedback_walks_32_ms_samples(gait):
+    """With the 1 ms rates it slipped from 22 ms samples on (the filter too fast for its samples)."""
+    import hinfwalk as hw
+
+    h = 0.032
+    ctrl = hw.controller(gait, "hinf_output_feedback", **_sample_time_config(gait, h))
+    res = hw.simulate(ctrl, gait.initial_state(), steps=10, sample_time=h)
+    assert res.status == "completed" and res.steps == 10, res.fall_reason
+
+
+def _sample_time_config(gait, h):
+    cfg = controller_config("hinf_output_feedback", gait, sample_time=h)
+    return {"observer_substeps": cfg.observer_substeps, "disturbance_observer": cfg.disturbance_observer}

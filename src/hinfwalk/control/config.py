@@ -35,6 +35,15 @@ only place where it is implemented):
 * **built-in**: the field's default (:data:`DEFAULT_EPS`, ... and, for the
   observer substeps, one per 2 ms of a sample longer than 10 ms).
 
+The controller's sample time also acts on a disturbance observer that states
+the sample time its rates are for (``disturbance_observer.sample_time``; the
+robust variant: 1 ms): at a longer sample h each force or moment rate is
+divided by sqrt(h / sample_time), so that the estimate may change per sample
+as much as it does at that sample time (a continuous-time filter tuned for
+1 ms samples is too fast for 30 ms ones: the robust output feedback walked
+21 ms samples with the 1 ms rates, 32 ms with the scaled ones);
+:func:`resolve_table` writes the scaled rates and h into the configuration.
+
 The variants
 ------------
 * ``paper``: the design of the paper's section 5.4 exactly (gamma = 1e4,
@@ -70,7 +79,7 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_serializer, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_serializer, model_validator
 
 from .disturbance_observer import IMPACT_CHANNEL, DisturbanceModel
 
@@ -154,6 +163,10 @@ class DisturbanceObserverConfig(BaseModel):
         Correlation time (s) of the disturbance, > 0; ``inf`` (the default): a random walk (constant forces).
     at_impact : {"keep", "reset"}
         The estimate across an impact: kept (mapped through the channels' impact map) or reset to 0.
+    sample_time : float or None
+        The controller sample time (s) the rates are stated for: a controller sampled slower (h) divides each
+        force and moment rate by sqrt(h / sample_time) (:func:`scaled_to_sample_time`); None: the rates hold at
+        every sample time.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, ser_json_inf_nan="constants")
@@ -168,6 +181,13 @@ class DisturbanceObserverConfig(BaseModel):
         "keep",
         description="the estimate across an impact: kept (mapped through the channels' impact map) or reset to 0",
     )
+    sample_time: float | None = Field(
+        None,
+        gt=0.0,
+        le=1.0,
+        description="s; the controller sample time the rates are stated for (a slower controller divides the force "
+        "and moment rates by sqrt(h / sample_time)); None: the rates at every sample time",
+    )
 
     @field_validator("channels")
     @classmethod
@@ -176,6 +196,35 @@ class DisturbanceObserverConfig(BaseModel):
             if not (math.isfinite(r) and 0 < r <= 1e7):
                 raise ValueError(f"the rate of channel {name!r} must be in (0, 1e7] (unit/sqrt(s)); got {r!r}")
         return v
+
+    def scaled_to_sample_time(self, h: float) -> DisturbanceObserverConfig:
+        r"""This configuration for a controller sampled every ``h`` seconds.
+
+        With :attr:`sample_time` set and ``h`` longer, every rate but the impact map's (a fraction per impact)
+        is scaled so that the random walk's increment over one sample stays what it is over one
+        :attr:`sample_time`:
+
+        .. math::
+
+            r(h) = r \sqrt{h_0 / h}, \qquad r(h) \sqrt{h} = r \sqrt{h_0}.
+
+        Parameters
+        ----------
+        h : float
+            The controller's sample time (s).
+
+        Returns
+        -------
+        DisturbanceObserverConfig
+            Itself when nothing changes (no :attr:`sample_time`, or ``h`` not longer); else a copy with the
+            scaled rates and ``sample_time = h``.
+        """
+        h0 = self.sample_time
+        if h0 is None or not h > h0 * (1 + 1e-12):
+            return self
+        factor = math.sqrt(h0 / h)
+        channels = {k: (v if k == IMPACT_CHANNEL else v * factor) for k, v in self.channels.items()}
+        return self.model_copy(update={"channels": channels, "sample_time": float(h)})
 
     def model(self) -> DisturbanceModel:
         """The :class:`~hinfwalk.control.disturbance_observer.DisturbanceModel` this describes (the impact-map state
@@ -204,7 +253,8 @@ VARIANT_VALUES: dict[str, dict[str, Any]] = {
         "terminal": "steady", "blend": 0.5, "contact_aware": True, "reference": "surface_floor",
         "blend_from": "prediction", "initial_positions": "measured",
         "disturbance_observer": DisturbanceObserverConfig(
-            channels={"hip_force_x": 1000.0, "hip_force_y": 1000.0, "torso_moment": 50.0, "impact_map": 0.05}
+            channels={"hip_force_x": 1000.0, "hip_force_y": 1000.0, "torso_moment": 50.0, "impact_map": 0.05},
+            sample_time=1e-3,
         ),
     },
 }  # fmt: skip
@@ -842,10 +892,27 @@ def resolve_table(table: dict, robot=None, sample_time: float | None = None) -> 
     robot_layer = {"torque_limit": desc.actuators.torque_limit} if desc is not None and "torque_limit" in fields else {}
     variant_layer = {k: v for k, v in VARIANT_VALUES.get(variant, {}).items() if k in fields}
     out = {**built_in, **robot_layer, **variant_layer, **given, "type": type_name, "variant": variant}
+    _disturbance_rates_for(out, sample_time)
     if desc is not None:
         _size_sigma_y(out, desc)
         _check_channels(out, desc)
     return out
+
+
+def _disturbance_rates_for(out: dict, sample_time) -> None:
+    """The disturbance observer's rates for the controller's sample time (module docstring), in place."""
+    dobs = out.get("disturbance_observer")
+    if dobs is None or dobs is False or not isinstance(sample_time, (int, float)) or not sample_time > 0:
+        return
+    if isinstance(dobs, dict):
+        try:
+            dobs = DisturbanceObserverConfig.model_validate(dobs)
+        except ValidationError:
+            return  # the configuration's validation names the field
+    if isinstance(dobs, DisturbanceObserverConfig):
+        scaled = dobs.scaled_to_sample_time(float(sample_time))
+        if scaled is not dobs:
+            out["disturbance_observer"] = scaled
 
 
 def _size_sigma_y(out: dict, desc) -> None:
