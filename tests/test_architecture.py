@@ -12,7 +12,7 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "hinfwalk"
 
 #: The pipeline, earliest first (ARCHITECTURE.md); modules outside it (_io, cli, orbital, deploy) are not ordered.
-STAGES = ["model", "gait", "transverse", "riccati", "control", "sim", "experiments"]
+STAGES = ["model", "gait", "transverse", "riccati", "control", "sim", "report", "experiments"]
 
 
 def _modules() -> dict[str, Path]:

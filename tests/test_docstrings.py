@@ -190,7 +190,7 @@ def test_the_front_door_is_documented():
 def test_the_meta_test_sees_the_package():
     """The inventory is not empty by mistake: every stage contributes, and nothing it reads is a placeholder."""
     homes = {home.split(".")[1] for _, home in _inventory().values() if home != "hinfwalk"}
-    stages = {"model", "gait", "transverse", "riccati", "control", "sim", "experiments", "deploy", "orbital"}
+    stages = {"model", "gait", "transverse", "riccati", "control", "sim", "report", "experiments", "deploy", "orbital"}
     assert stages <= homes, sorted(stages - homes)
     doc = inspect.cleandoc(
         """Summary.

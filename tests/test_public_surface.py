@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-STAGES = ["model", "gait", "transverse", "riccati", "control", "sim", "experiments", "deploy"]
+STAGES = ["model", "gait", "transverse", "riccati", "control", "sim", "report", "experiments", "deploy"]
 
 
 def _table_rows() -> dict[str, str]:

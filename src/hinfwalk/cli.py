@@ -755,7 +755,7 @@ def animate_cmd(
 ):
     """Animate a saved run as a GIF."""
     from ._io import result_stem
-    from .experiments.animate import animate
+    from .report.animate import animate
     from .sim import SimResult
 
     if not (0 < fps <= 100):

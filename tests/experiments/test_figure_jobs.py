@@ -2,8 +2,8 @@
 
 from types import SimpleNamespace
 
-from hinfwalk.experiments import figures as F
 from hinfwalk.experiments.reproduce import _figure_jobs
+from hinfwalk.report import figures as F
 
 DESIGN_FIGURES = ["fig03_riccati_eigenvalues", "fig03b_riccati_eigenvalues_robust", "fig_gains_near_impact"]
 

@@ -10,8 +10,8 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from hinfwalk.control.hzd import HZDController
-from hinfwalk.experiments import figures as F
-from hinfwalk.experiments.animate import animate, frame_times
+from hinfwalk.report import figures as F
+from hinfwalk.report.animate import animate, frame_times
 from hinfwalk.sim import simulate
 
 
@@ -137,7 +137,7 @@ def test_cumulative_tracking_error_on_orbit_is_zero(gait):
 
 
 def test_tracking_error_matches_metrics(gait, hzd_run):
-    metrics = pytest.importorskip("hinfwalk.experiments.metrics")
+    metrics = pytest.importorskip("hinfwalk.sim.metrics")
     np.testing.assert_allclose(
         F.cumulative_tracking_error_per_step(hzd_run, gait),
         metrics.cumulative_tracking_error_per_step(hzd_run, gait),

@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 
 from hinfwalk.control.hzd import HZDController
-from hinfwalk.experiments import figures as F
-from hinfwalk.experiments import metrics
-from hinfwalk.experiments.report import NOT, PARTLY, REPRODUCED, claims_table, write_report
-from hinfwalk.sim import SlopeSequence, simulate
+from hinfwalk.report import figures as F
+from hinfwalk.report.paper import NOT, PARTLY, REPRODUCED, claims_table, write_report
+from hinfwalk.sim import SlopeSequence, metrics, simulate
 
 
 @pytest.fixture(scope="module")

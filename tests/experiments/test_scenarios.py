@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from hinfwalk.control.synthesis import Syntheses
-from hinfwalk.experiments.report import claims_table, write_report
 from hinfwalk.experiments.runner import ScenarioRun, load_gait, run_scenario
 from hinfwalk.experiments.schema import ScenarioError, list_scenarios, load_scenario, scenario_from_dict
+from hinfwalk.report.paper import claims_table, write_report
 
 EXPECTED = {
     "undisturbed",

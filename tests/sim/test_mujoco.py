@@ -8,12 +8,12 @@ import pytest
 
 from hinfwalk.control import ZeroTorque
 from hinfwalk.control.hzd import HZDController
-from hinfwalk.experiments.metrics import run_metrics
 from hinfwalk.gait import load
 from hinfwalk.model import list_robots, rabbit
 from hinfwalk.model import load as load_robot
 from hinfwalk.model.description import load_description
 from hinfwalk.sim import HipForce, JointFriction, SimResult, Simulator, SlopeSequence
+from hinfwalk.sim.metrics import run_metrics
 from hinfwalk.sim.mujoco import (
     JOINT_NAMES,
     ContactSettings,

@@ -1,11 +1,12 @@
-"""Stage 7 of the pipeline: the paper's numerical experiments (section 5.4) and beyond.
+"""Stage 8 of the pipeline: the paper's numerical experiments (section 5.4) and beyond.
 
 Public surface: scenario files (:class:`Scenario`, :func:`load_scenario`,
 :func:`list_scenarios`, :func:`scenario_from_dict`, :class:`ScenarioError`),
 :func:`run_scenario` and :class:`ScenarioRun`,
 :func:`reproduce`, :func:`validate` (MuJoCo beside the rigid simulator),
-:func:`run_atlas` (robustness sweeps on Dask), the figures
-(:mod:`hinfwalk.experiments.figures`) and :func:`animate`.
+:func:`run_atlas` (robustness sweeps on Dask). Their documents and figures
+(report.md, validation.md, atlas.md, the paper's figures, GIFs) are drawn by
+:mod:`hinfwalk.report` from the results.
 
 Every name is imported on first use, so that ``import hinfwalk.experiments``
 (and the command line, which mounts ``hinfwalk.experiments.atlas.cli``) stays
@@ -23,7 +24,6 @@ __all__ = [
     "reproduce",
     "validate",
     "run_atlas",
-    "animate",
 ]
 
 _LAZY = {
@@ -37,7 +37,6 @@ _LAZY = {
     "reproduce": ".reproduce",
     "validate": ".validate",
     "run_atlas": ".atlas",
-    "animate": ".animate",
 }
 
 

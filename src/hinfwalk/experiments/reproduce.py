@@ -77,7 +77,7 @@ from ..control.state_feedback import gamma_min_state_feedback
 from ..control.synthesis import Syntheses
 from ..sim import SimOptions, Simulator
 from ..sim.poincare import poincare_jacobian
-from .diagnosis import diagnosis_scenarios, estimation_table, figure_estimation
+from .diagnosis import DIAGNOSIS_CASES, diagnosis_scenarios, estimation_table
 from .robustness import (
     contact_torque_activity,
     gain_profile,
@@ -627,9 +627,10 @@ _SYNTHESIS_SOURCES = (
     "experiments/reproduce.py",
 )
 _FIGURE_SOURCES = (
-    "experiments/figures.py",
-    "experiments/animate.py",
-    "experiments/metrics.py",
+    "report/figures.py",
+    "report/animate.py",
+    "report/diagnosis_figures.py",
+    "sim/metrics.py",
     "experiments/robustness.py",
     "gait/plots.py",
     "sim/result.py",
@@ -939,7 +940,7 @@ def reproduce(
     t = time.perf_counter()
     summary = _summary(gait, plan, runs, results, synthesis_summary, specs, figure_files, gifs, timings)
     summary["acceptance"] = acceptance(summary)
-    from .report import write_report
+    from ..report.paper import write_report
 
     timings["summary"] = time.perf_counter() - t
     summary["total_time"] = time.perf_counter() - t0
@@ -1097,7 +1098,7 @@ def _draw_figures(
     timings["figures"] = time.perf_counter() - t
     gifs = {}
     if gif_names:
-        from .animate import animate
+        from ..report.animate import animate
 
         t = time.perf_counter()
         for name in gif_names:
@@ -1401,7 +1402,7 @@ def acceptance(summary: dict) -> dict:
 
 
 def _distinct_count(eigs, rtol: float = 0.02) -> int:
-    from .report import distinct_count
+    from ..report.paper import distinct_count
 
     return distinct_count(eigs, rtol)
 
@@ -1482,7 +1483,7 @@ class _FigurePlan:
 
 def _riccati_jobs(plan: _FigurePlan) -> None:
     """Fig. 3: the eigenvalues of P(t), paper and robust designs."""
-    from . import figures as F
+    from ..report import figures as F
 
     paper_ric = _lazy(lambda: plan.state_feedback("paper").riccati)
     robust_ric = _lazy(lambda: plan.state_feedback("robust").riccati)
@@ -1506,7 +1507,7 @@ def _riccati_jobs(plan: _FigurePlan) -> None:
 
 def _undisturbed_jobs(plan: _FigurePlan, paper_runs: dict) -> None:
     """Figs. 4–6: the undisturbed walk from 5 % off the orbit."""
-    from . import figures as F
+    from ..report import figures as F
 
     if plan.res("undisturbed") is None:
         return
@@ -1544,7 +1545,7 @@ def _undisturbed_jobs(plan: _FigurePlan, paper_runs: dict) -> None:
 
 def _imu_jobs(plan: _FigurePlan) -> None:
     """Figs. 8–10: q1 from an IMU with 1 % and 10 % noise."""
-    from . import figures as F
+    from ..report import figures as F
 
     if plan.res("imu_1pct") is None:
         return
@@ -1579,7 +1580,7 @@ def _imu_jobs(plan: _FigurePlan) -> None:
 
 def _slope_jobs(plan: _FigurePlan, paper_runs: dict) -> None:
     """Fig. 12: Poincaré maps on the virtual slopes, robust default and paper configuration."""
-    from . import figures as F
+    from ..report import figures as F
 
     labels = (
         ("5 deg once", "slope_5"),
@@ -1610,7 +1611,7 @@ def _slope_jobs(plan: _FigurePlan, paper_runs: dict) -> None:
 
 def _phase_plane_jobs(plan: _FigurePlan) -> None:
     """Figs. 13–15: Coulomb friction, sample times 1 ms and 10 ms."""
-    from . import figures as F
+    from ..report import figures as F
 
     if plan.res("friction") is not None:
         plan.job(
@@ -1643,7 +1644,7 @@ def _phase_plane_jobs(plan: _FigurePlan) -> None:
 
 def _persistent_jobs(plan: _FigurePlan) -> None:
     """Figs. 16–17: the H-inf output feedback under the persistent disturbances."""
-    from . import figures as F
+    from ..report import figures as F
 
     if plan.res("persistent_hinf") is None:
         return
@@ -1667,7 +1668,7 @@ def _persistent_jobs(plan: _FigurePlan) -> None:
 
 def _hinf_vs_pd_jobs(plan: _FigurePlan) -> None:
     """Figs. 18–19 and their variant: H-inf against PD under the persistent disturbances."""
-    from . import figures as F
+    from ..report import figures as F
 
     names = (("H-inf", "persistent_hinf"), ("PD + Luenberger", "persistent_pd"))
     pair = [(lbl, plan.res(n)) for lbl, n in names if plan.res(n) is not None]
@@ -1711,7 +1712,7 @@ def _hinf_vs_pd_jobs(plan: _FigurePlan) -> None:
 
 def _speed_recovery_job(plan: _FigurePlan, recovery: dict) -> None:
     """The speed recovery after a push and after a slope, per controller."""
-    from . import figures as F
+    from ..report import figures as F
 
     labels = {"hinf_output_feedback": "H-inf output feedback", "pd_luenberger": "PD + Luenberger", "hzd": "HZD"}
     panels, used = [], []
@@ -1734,7 +1735,7 @@ def _speed_recovery_job(plan: _FigurePlan, recovery: dict) -> None:
 
 def _gain_profile_job(plan: _FigurePlan) -> None:
     """The gains near the impact, paper and robust designs."""
-    from . import figures as F
+    from ..report import figures as F
     from .robustness import gain_profile as _profile
 
     profiles = _lazy(
@@ -1748,6 +1749,8 @@ def _gain_profile_job(plan: _FigurePlan) -> None:
 
 def _diagnosis_job(plan: _FigurePlan, diagnosis: dict | None) -> None:
     """The estimation diagnosis: one figure from all the diagnosis runs."""
+    from ..report.diagnosis_figures import figure_estimation
+
     if diagnosis:
         names = sorted(diagnosis)
         plan.job(
@@ -1755,4 +1758,5 @@ def _diagnosis_job(plan: _FigurePlan, diagnosis: dict | None) -> None:
             plan.ins(*[(n, diagnosis) for n in names]),
             figure_estimation,
             {n: diagnosis[n].result for n in names},
+            cases={case: label for case, (label, _) in DIAGNOSIS_CASES.items()},
         )

@@ -25,8 +25,8 @@ import numpy as np
 
 from ..gait.gait import Gait
 from ..sim import SimOptions, Simulator, SlopeSequence
+from ..sim.metrics import recovery_steps, speed_per_step
 from ..sim.result import SimResult
-from .metrics import recovery_steps, speed_per_step
 from .schema import Scenario, scenario_from_dict
 
 __all__ = [

@@ -30,9 +30,9 @@ from ..sim.disturbances import (
     MeasurementSine,
 )
 from ..sim.engines import simulator
+from ..sim.metrics import run_metrics
 from ..sim.sensors import IMUSensor, JointSensor
 from ..sim.terrain import FlatGround, SlopeSequence
-from .metrics import run_metrics
 from .schema import Scenario
 
 if TYPE_CHECKING:
@@ -196,7 +196,7 @@ class ScenarioRun:
     result : SimResult
         Its run.
     metrics : dict
-        :func:`hinfwalk.experiments.metrics.run_metrics` of the run.
+        :func:`hinfwalk.sim.metrics.run_metrics` of the run.
     controller : Controller or None
         The controller that ran it (None for a run loaded from disk).
     """

@@ -9,7 +9,8 @@ Public surface: :class:`Engine` (the shared loop and the contract every engine k
 :class:`CompositeDisturbance`, :class:`HipForce`, :class:`HipPush`, :class:`JointFriction`,
 :class:`ImpactPerturbation`, :class:`MeasurementSine`, :class:`RandomGeneralizedForce`),
 :class:`IMUSensor`, terrain (:class:`Terrain`, :class:`FlatGround`,
-:class:`SlopeSequence`).
+:class:`SlopeSequence`). The numbers that summarize a run (Poincaré deviations, tracking error, speed per
+step, the estimation record) are in :mod:`hinfwalk.sim.metrics`.
 """
 
 from .disturbances import (

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from ..._io import atomic_write_json, atomic_write_text, pid_alive, reraise_interrupt
 from .execute import AtlasError, Driver, connect, make_reporter, timing_summary
+from .families import FAMILIES
 from .plan import make_plan
 from .spec import AtlasSpec, load_spec, slug
 from .store import BASIN_SCHEMA, MAX_SCHEMA, RunStore, read_table, write_table
@@ -251,9 +252,10 @@ def _finish(plan, out: Path, driver: Driver, wall: float, desc: str, n_workers: 
     info["figures"] = figs
     files["atlas.json"] = str(atomic_write_json(out / "atlas.json", info))
     if figures:
-        from .report import write_markdown
+        from ...report.atlas import atlas_markdown
 
-        files["atlas.md"] = str(atomic_write_text(out / "atlas.md", write_markdown(info, max_rows, basin_rows, figs)))
+        text = atlas_markdown(info, max_rows, basin_rows, figs, families=FAMILIES)
+        files["atlas.md"] = str(atomic_write_text(out / "atlas.md", text))
     return AtlasResult(
         out, max_rows, basin_rows, len(driver.executed), n_rows - len(driver.executed), wall, timing, files
     )
@@ -270,7 +272,7 @@ def _num(v):
 
 
 def _figures(plan, out: Path, max_rows: list[dict], basin_rows: list[dict]) -> dict[str, str]:
-    from . import figures as F
+    from ...report import atlas_figures as F
 
     folder = out / "figures"
     files: dict[str, str] = {}
@@ -368,14 +370,14 @@ def show_atlas(out: str | os.PathLike, as_json: bool = False, *, console=None) -
         }
         console.print_json(json.dumps(payload, default=str))
         return rows
-    from .report import plain_lines, rich_table
+    from ...report.atlas import plain_lines, rich_table
 
     name = info.get("spec", {}).get("name", out.name)
     title = f"robustness atlas {name}: magnitude survived per (design, family)"
     if console.width >= 150:  # robot-independent: a terminal width (columns)
-        console.print(rich_table(rows, title=title, width=console.width))
+        console.print(rich_table(rows, title=title, width=console.width, families=FAMILIES))
     else:  # names never cut, nothing dropped without saying so
-        for line in plain_lines(rows, title, width=console.width):
+        for line in plain_lines(rows, title, width=console.width, families=FAMILIES):
             console.print(line, highlight=False, markup=False, soft_wrap=True)
     last = info.get("last_sweep") or {}
     t = last.get("timing")

@@ -94,10 +94,8 @@ _CODE_VERSION: str | None = None
 _NOT_SIMULATION = (
     "cli.py",
     "experiments/atlas/",
-    "experiments/figures.py",
-    "experiments/report.py",
     "experiments/reproduce.py",
-    "experiments/animate.py",
+    "report/",
 )
 
 
@@ -482,7 +480,7 @@ def evaluate_cases(payload: dict) -> list[dict]:
         for it in items
     ]
     synth = 0.0
-    from ..metrics import run_metrics
+    from ...sim.metrics import run_metrics
     from ..runner import build, run_scenario
     from ..schema import scenario_from_dict
 

@@ -19,6 +19,11 @@ Definitions
   ``max_friction_ratio`` the largest |F_x/F_y| over the samples where F_y is
   at least 5 % of the robot's weight, ``unloaded_samples`` the samples below
   that (:meth:`hinfwalk.sim.SimResult.stance_force_summary`).
+* Estimation record (:func:`estimation_record`, the estimation diagnosis of
+  ``hinfwalk reproduce``): the estimation error x^ - x of an observer-based
+  controller per coordinate, averaged over each step and from a first steady
+  step on, beside the stance friction ratio its contact-aware torque predicted
+  and the one that occurred.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ __all__ = [
     "max_poincare_deviation",
     "final_poincare_deviation",
     "run_metrics",
+    "estimation_record",
 ]
 
 
@@ -257,3 +263,68 @@ def recovery_steps(speeds: np.ndarray, nominal: float, *, tolerance: float = 0.0
         if np.all(rel[k:] <= tolerance):
             return k - after
     return None
+
+
+def _per_step(res: SimResult, values: np.ndarray) -> list[float]:
+    return (
+        [float(np.nanmean(values[res.step == k])) for k in range(int(res.step.max()) + 1) if np.any(res.step == k)]
+        if len(res.t)
+        else []
+    )
+
+
+def estimation_record(res: SimResult, *, first_steady_step: int = 2) -> dict:
+    """The estimation record of one run (module docstring); the estimate is the first 2n controller states (q^, dq^).
+
+    Parameters
+    ----------
+    res : SimResult
+        A run of an observer-based controller.
+    first_steady_step : int
+        Steps from this index on count as steady (the means and biases).
+
+    Returns
+    -------
+    dict
+        ``status``, ``steps``, ``fall_reason``, ``error_per_step`` (coordinate -> mean error per step),
+        ``mean_abs_error_steady``, ``bias_steady``, ``first_steady_step``, ``max_abs_dq1_error`` (rad/s),
+        ``friction_ratio`` (predicted against real, or None) and, with a disturbance estimate,
+        ``disturbance_estimate_steady``.
+    """
+    n = res.q.shape[1]
+    z = res.controller_state
+    err = z[:, : 2 * n] - np.hstack([res.q, res.dq])
+    per_step = {f"{'d' if i >= n else ''}q{i % n + 1}": _per_step(res, err[:, i]) for i in range(2 * n)}
+    steady = res.step >= first_steady_step
+    mean_abs_steady = {
+        k: (float(np.mean(np.abs(err[steady, i]))) if steady.any() else None) for i, k in enumerate(per_step)
+    }
+    bias_steady = {k: (float(np.mean(err[steady, i])) if steady.any() else None) for i, k in enumerate(per_step)}
+    rec = {
+        "status": res.status,
+        "steps": int(res.steps),
+        "fall_reason": res.fall_reason,
+        "error_per_step": per_step,
+        "mean_abs_error_steady": mean_abs_steady,
+        "bias_steady": bias_steady,
+        "first_steady_step": int(first_steady_step),
+        "max_abs_dq1_error": float(np.max(np.abs(err[:, n]))) if len(err) else None,
+    }
+    names = list(res.meta.get("diagnostic_names", []))
+    if "predicted_friction_ratio" in names and len(res.t):
+        pred = res.diagnostics[:, names.index("predicted_friction_ratio")]
+        real = np.abs(res.grf[:, 0]) / np.maximum(res.grf[:, 1], 1e-9)
+        ok = np.isfinite(pred) & np.isfinite(real) & (res.grf[:, 1] > 1.0)
+        rec["friction_ratio"] = {
+            "max_predicted": float(pred[ok].max()) if ok.any() else None,
+            "max_real": float(real[ok].max()) if ok.any() else None,
+            "mean_real_minus_predicted": float(np.mean(real[ok] - pred[ok])) if ok.any() else None,
+            "max_real_minus_predicted": float(np.max(real[ok] - pred[ok])) if ok.any() else None,
+        }
+    else:
+        rec["friction_ratio"] = None
+    labels = list(res.meta.get("controller_state_labels", []))
+    dist = [i for i, lb in enumerate(labels) if "^ (" in lb]
+    if dist and steady.any():
+        rec["disturbance_estimate_steady"] = {labels[i]: float(np.mean(z[steady, i])) for i in dist}
+    return rec

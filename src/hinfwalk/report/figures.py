@@ -51,8 +51,8 @@ from matplotlib.ticker import MaxNLocator
 
 from .._io import atomic_output
 from ..gait.plots import draw_robot
+from ..sim import metrics as _metrics
 from ..sim.result import PHASE_WEIGHTS, SimResult
-from . import metrics as _metrics
 
 __all__ = [
     "RUN_COLORS",
@@ -303,7 +303,7 @@ def poincare_map(runs, gait, path=None, title: str | None = None, section: float
     crossing happened. The nominal fixed point theta'*(section) is the
     horizontal blue line; each run's legend entry gives its largest deviation
     from it after the first impact
-    (:func:`hinfwalk.experiments.metrics.max_poincare_deviation`, the number of
+    (:func:`hinfwalk.sim.metrics.max_poincare_deviation`, the number of
     ``summary.json``; the crossing before the first impact is drawn but not
     counted). A run that fell says so in the legend and its last crossing is
     marked with an X.
@@ -611,7 +611,7 @@ def q1_estimate(
 
 
 # -- Fig. 19: tracking error --------------------------------------------------------------------
-# e(t), E(t) and E at the impacts are defined once, in hinfwalk.experiments.metrics
+# e(t), E(t) and E at the impacts are defined once, in hinfwalk.sim.metrics
 tracking_error = _metrics.tracking_error
 cumulative_error = _metrics.cumulative_tracking_error
 cumulative_tracking_error_per_step = _metrics.cumulative_tracking_error_per_step
@@ -802,7 +802,7 @@ def speed_recovery(panels, nominal_speed: float, path=None, title: str | None = 
     -------
     matplotlib.figure.Figure
     """
-    from .metrics import recovery_steps, speed_per_step
+    from ..sim.metrics import recovery_steps, speed_per_step
 
     fig = _new_figure((6.0 * len(panels), 4.8))
     axes = fig.subplots(1, len(panels), squeeze=False)[0]

@@ -1,12 +1,20 @@
-"""The atlas's summary: the table of ``hinfwalk atlas show`` and ``atlas.md``."""
+"""The atlas's summary: the table of ``hinfwalk atlas show`` and ``atlas.md``.
+
+Everything here reads the atlas's results (the rows of ``max_magnitude.parquet``
+and ``basins.parquet``, the content of ``atlas.json``) and the families they
+were measured for: ``families`` maps each family's name, in the order of the
+report, to its description (an object with ``name``, ``label``, ``unit``,
+``direction``, ``claim``, ``claim_source`` and ``compiled``: in practice
+:data:`hinfwalk.experiments.atlas.families.FAMILIES`).
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
-from .families import FAMILIES
-
-__all__ = ["comparison_lines", "format_magnitude", "summary_rows", "rich_table", "plain_lines", "write_markdown"]
+__all__ = ["comparison_lines", "format_magnitude", "summary_rows", "rich_table", "plain_lines", "atlas_markdown"]
 
 
 def _g(v, digits: int = 4) -> str:
@@ -59,13 +67,15 @@ def _claim(r: dict) -> str:
     return f"{r['paper_claim']:g}: {mark}"
 
 
-def summary_rows(rows: list[dict]) -> list[dict]:
-    """Rows of the summary table (strings), main designs first, then grid points.
+def summary_rows(rows: list[dict], *, families: Mapping[str, Any]) -> list[dict]:
+    """Rows of the summary table (strings), main designs first, then grid points (each by family, in order).
 
     Parameters
     ----------
     rows : list of dict
         Rows of the ``max_magnitude`` table.
+    families : mapping of str to Family
+        The atlas's families by name, in report order (module docstring).
 
     Returns
     -------
@@ -74,7 +84,7 @@ def summary_rows(rows: list[dict]) -> list[dict]:
     out = []
     for r in sorted(
         rows,
-        key=lambda r: (r["grid"] is not None, list(FAMILIES).index(r["family"]) if r["family"] in FAMILIES else 99),
+        key=lambda r: (r["grid"] is not None, list(families).index(r["family"]) if r["family"] in families else 99),
     ):
         dev, t10 = _probes(r)
         out.append(
@@ -97,7 +107,9 @@ def summary_rows(rows: list[dict]) -> list[dict]:
 _COMPACT = ("design", "family", "survived", "fails at", "fall reason", "paper")
 
 
-def rich_table(rows: list[dict], title: str = "robustness atlas", width: int | None = None):
+def rich_table(
+    rows: list[dict], title: str = "robustness atlas", width: int | None = None, *, families: Mapping[str, Any]
+):
     """A Rich table of :func:`summary_rows`; on a console narrower than 150 columns, without the probe columns.
 
     Parameters
@@ -108,6 +120,8 @@ def rich_table(rows: list[dict], title: str = "robustness atlas", width: int | N
         The table's title.
     width : int, optional
         The console's width (columns); None: every column, nothing shortened.
+    families : mapping of str to Family
+        The atlas's families by name, in report order (module docstring).
 
     Returns
     -------
@@ -117,7 +131,7 @@ def rich_table(rows: list[dict], title: str = "robustness atlas", width: int | N
     from rich.text import Text
 
     table = Table(title=title)
-    srows = summary_rows(rows)
+    srows = summary_rows(rows, families=families)
     cols = list(srows[0]) if srows else ["design", "family", "survived"]
     compact = width is not None and width < 150  # robot-independent: a terminal width (columns)
     if compact:
@@ -140,7 +154,7 @@ def rich_table(rows: list[dict], title: str = "robustness atlas", width: int | N
     return table
 
 
-def plain_lines(rows: list[dict], title: str, width: int = 80) -> list[str]:
+def plain_lines(rows: list[dict], title: str, width: int = 80, *, families: Mapping[str, Any]) -> list[str]:
     """The summary for a narrow console: one line per (design, family) under its design, each at most ``width``
     characters.
 
@@ -156,12 +170,14 @@ def plain_lines(rows: list[dict], title: str, width: int = 80) -> list[str]:
         The first line.
     width : int
         Largest line length (characters).
+    families : mapping of str to Family
+        The atlas's families by name, in report order (module docstring).
 
     Returns
     -------
     list of str
     """
-    srows = summary_rows(rows)
+    srows = summary_rows(rows, families=families)
     lines = [title[:width]]
     if not srows:
         return lines + ["(no rows)"]
@@ -210,7 +226,11 @@ def _better(fam, a: float | None, b: float | None) -> bool:
 
 
 def comparison_lines(
-    rows: list[dict], position_only: str = "hinf_robust", state_feedback: str = "hinf_sf_robust"
+    rows: list[dict],
+    position_only: str = "hinf_robust",
+    state_feedback: str = "hinf_sf_robust",
+    *,
+    families: Mapping[str, Any],
 ) -> list[str]:
     """Per family: the design that survives most and by how much over the next; where the position-only design stands.
 
@@ -228,6 +248,8 @@ def comparison_lines(
         The design that measures joint positions only.
     state_feedback : str
         The design that measures velocities too.
+    families : mapping of str to Family
+        The atlas's families by name, in report order (module docstring).
 
     Returns
     -------
@@ -239,7 +261,7 @@ def comparison_lines(
         by.setdefault(r["family"], {})[r["design"]] = r
     body = []
     for f, cells in by.items():
-        fam = FAMILIES.get(f)
+        fam = families.get(f)
         vals = {
             d: (float(r["max_magnitude"]), bool(r.get("capped")))
             for d, r in cells.items()
@@ -278,7 +300,9 @@ def comparison_lines(
     return [_md_table(header, body)]
 
 
-def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], figures: dict[str, str]) -> str:
+def atlas_markdown(
+    info: dict, max_rows: list[dict], basin_rows: list[dict], figures: dict[str, str], *, families: Mapping[str, Any]
+) -> str:
     """The text of ``atlas.md``.
 
     Parameters
@@ -289,6 +313,12 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
         The rows of max_magnitude.parquet and basins.parquet.
     figures : dict
         Figure key -> file name relative to the report.
+    families : mapping of str to Family
+        The atlas's families by name, in report order (module docstring).
+
+    Returns
+    -------
+    str
     """
     last = info.get("last_sweep") or {
         "timing": info["timing"],
@@ -299,12 +329,12 @@ def write_markdown(info: dict, max_rows: list[dict], basin_rows: list[dict], fig
         *_atlas_intro_lines(info, last),
         "## Largest magnitude survived",
         "",
-        *_atlas_survival_lines(max_rows, figures),
-        *_atlas_grid_lines(max_rows, figures),
+        *_atlas_survival_lines(max_rows, figures, families),
+        *_atlas_grid_lines(max_rows, figures, families),
         *_atlas_basin_lines(basin_rows, figures),
         *_atlas_throughput_lines(last["timing"]),
         *_atlas_task_time_lines(last),
-        *_atlas_closing_lines(info["spec"]),
+        *_atlas_closing_lines(info["spec"], families),
     ]
     return "\n".join(L)
 
@@ -357,14 +387,14 @@ def _atlas_intro_lines(info: dict, last: dict) -> list[str]:
     return L
 
 
-def _atlas_family_table(main: list[dict]) -> str:
+def _atlas_family_table(main: list[dict], families: Mapping[str, Any]) -> str:
     """The largest magnitude survived: one row per family, one column per design."""
     designs = list(dict.fromkeys(r["design"] for r in main))
     fams = list(dict.fromkeys(r["family"] for r in main))
     cell = {(r["design"], r["family"]): r for r in main}
     body = []
     for f in fams:
-        fam = FAMILIES.get(f)
+        fam = families.get(f)
         row = [f"{f}" + (f" ({fam.unit})" if fam and fam.unit else "")]
         for d in designs:
             r = cell.get((d, f))
@@ -378,19 +408,19 @@ def _atlas_family_table(main: list[dict]) -> str:
     return _md_table(["family"] + designs + ["paper (H∞ survives)"], body)
 
 
-def _atlas_survival_lines(max_rows: list[dict], figures: dict[str, str]) -> list[str]:
+def _atlas_survival_lines(max_rows: list[dict], figures: dict[str, str], families: Mapping[str, Any]) -> list[str]:
     """The main designs: the family table, who survives most, the details and the family figures."""
     main = [r for r in max_rows if r["grid"] is None]
     fams = list(dict.fromkeys(r["family"] for r in main))
     if not main:
         return []
-    L = [_atlas_family_table(main), ""]
-    comparison = comparison_lines(main)
+    L = [_atlas_family_table(main, families), ""]
+    comparison = comparison_lines(main, families=families)
     if comparison:
         L += ["## Who survives most", "", *comparison, ""]
     L += ["Details (first failure, fall reason, probes):", ""]
-    body = [[r[c] for c in r] for r in summary_rows(main)]
-    L += [_md_table(list(summary_rows(main)[0]), body), ""]
+    body = [[r[c] for c in r] for r in summary_rows(main, families=families)]
+    L += [_md_table(list(summary_rows(main, families=families)[0]), body), ""]
     if "overview" in figures:
         L += [f"![overview]({figures['overview']})", ""]
     for f in fams:
@@ -399,7 +429,7 @@ def _atlas_survival_lines(max_rows: list[dict], figures: dict[str, str]) -> list
             L += [
                 f"### {f}",
                 "",
-                f"{FAMILIES[f].label if f in FAMILIES else f}.",
+                f"{families[f].label if f in families else f}.",
                 "",
                 f"![{f}]({figures[key]})",
                 "",
@@ -407,7 +437,7 @@ def _atlas_survival_lines(max_rows: list[dict], figures: dict[str, str]) -> list
     return L
 
 
-def _atlas_grid_lines(max_rows: list[dict], figures: dict[str, str]) -> list[str]:
+def _atlas_grid_lines(max_rows: list[dict], figures: dict[str, str], families: Mapping[str, Any]) -> list[str]:
     """The design sweeps (grid points): their figures and their details."""
     grids = [r for r in max_rows if r["grid"] is not None]
     if not grids:
@@ -416,8 +446,8 @@ def _atlas_grid_lines(max_rows: list[dict], figures: dict[str, str]) -> list[str
     for key, name in figures.items():
         if key.startswith("grid_"):
             L += [f"![{key}]({name})", ""]
-    body = [[r[c] for c in r] for r in summary_rows(grids)]
-    L += [_md_table(list(summary_rows(grids)[0]), body), ""]
+    body = [[r[c] for c in r] for r in summary_rows(grids, families=families)]
+    L += [_md_table(list(summary_rows(grids, families=families)[0]), body), ""]
     return L
 
 
@@ -509,9 +539,9 @@ def _atlas_task_time_lines(last: dict) -> list[str]:
     return L
 
 
-def _atlas_closing_lines(spec: dict) -> list[str]:
+def _atlas_closing_lines(spec: dict, families: Mapping[str, Any]) -> list[str]:
     """The families compiled into C, the engine, and how to read the data."""
-    compiled = [f.name for f in FAMILIES.values() if f.compiled]
+    compiled = [f.name for f in families.values() if f.compiled]
     return [
         "Families whose magnitude is compiled into the simulator's C code (a new magnitude compiles new code): "
         + ", ".join(f"`{n}`" for n in compiled)

@@ -20,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
-from ..figures import save_figure
+from .figures import save_figure
 
 __all__ = ["family_chart", "overview_chart", "grid_heatmap", "basin_image"]
 
@@ -244,7 +244,7 @@ def basin_image(
     title : str
         The figure's title.
     path : str or Path, optional
-        Where to save the figure (:func:`hinfwalk.experiments.figures.save_figure`); None: not saved.
+        Where to save the figure (:func:`hinfwalk.report.figures.save_figure`); None: not saved.
 
     Returns
     -------
