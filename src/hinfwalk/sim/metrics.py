@@ -265,12 +265,16 @@ def recovery_steps(speeds: np.ndarray, nominal: float, *, tolerance: float = 0.0
     return None
 
 
+def _counted_steps(res: SimResult) -> int:
+    """Step indices an estimation record covers: every step of a run that fell (the last one is where it fell);
+    only the completed steps of a run that completed (the samples logged after its last impact, before the
+    controller learns of it, belong to no step and hold the pre-impact estimate against the post-impact state)."""
+    last = int(res.step.max()) + 1 if len(res.t) else 0
+    return min(last, int(res.steps)) if res.status == "completed" else last
+
+
 def _per_step(res: SimResult, values: np.ndarray) -> list[float]:
-    return (
-        [float(np.nanmean(values[res.step == k])) for k in range(int(res.step.max()) + 1) if np.any(res.step == k)]
-        if len(res.t)
-        else []
-    )
+    return [float(np.nanmean(values[res.step == k])) for k in range(_counted_steps(res)) if np.any(res.step == k)]
 
 
 def estimation_record(res: SimResult, *, first_steady_step: int = 2) -> dict:
@@ -295,7 +299,7 @@ def estimation_record(res: SimResult, *, first_steady_step: int = 2) -> dict:
     z = res.controller_state
     err = z[:, : 2 * n] - np.hstack([res.q, res.dq])
     per_step = {f"{'d' if i >= n else ''}q{i % n + 1}": _per_step(res, err[:, i]) for i in range(2 * n)}
-    steady = res.step >= first_steady_step
+    steady = (res.step >= first_steady_step) & (res.step < _counted_steps(res))
     mean_abs_steady = {
         k: (float(np.mean(np.abs(err[steady, i]))) if steady.any() else None) for i, k in enumerate(per_step)
     }
