@@ -45,6 +45,21 @@ def test_import_is_light_and_leaves_the_matplotlib_backend_alone():
     assert backend == "svg"
 
 
+def test_a_stored_design_walks_without_the_heavy_imports():
+    """With its design stored, a walk imports no plotting, sweep, table or interpolation stack."""
+    code = """
+        import sys
+        import hinfwalk as hw
+        gait = hw.load_gait("three_link")
+        run = hw.simulate(hw.controller(gait, "hinf_output_feedback"), gait.initial_state(), steps=2)
+        heavy = ("matplotlib", "dask", "distributed", "pyarrow", "pandas", "mujoco", "scipy.interpolate",
+                 "scipy.optimize", "scipy.integrate", "scipy.linalg")
+        print(run.status, sorted(m for m in heavy if m in sys.modules))
+        """
+    _run_python(code)  # the first time may synthesize (and fill the design store)
+    assert _run_python(code).splitlines()[-1] == "completed []"
+
+
 def test_controller_names_the_bad_field_and_the_known_types():
     gait = hw.load_gait("three_link")
     with pytest.raises(ValueError, match="controller.type must be one of .*hinf_output_feedback"):
