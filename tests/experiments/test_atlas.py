@@ -1035,3 +1035,22 @@ def test_cli_show(tmp_path):
     assert r.exit_code == 0 and "slope_down" in r.output and "2 deg" in r.output
     r = CliRunner().invoke(app, ["atlas", "show", str(tmp_path), "--json"])
     assert r.exit_code == 0 and json.loads(r.output)["max_magnitude"][0]["first_failure"] == 4.0
+
+
+def test_local_workers_keep_glibcs_memory_trimming():
+    """Dask's nanny would start them with MALLOC_TRIM_THRESHOLD_=65536, under which a synthesis runs ~1.4x slower."""
+    import os
+
+    from distributed import Client
+
+    from hinfwalk.experiments.atlas.execute import _local_cluster
+
+    cluster = _local_cluster(1)
+    try:
+        with Client(cluster) as client:
+            seen = client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_")
+            threads = client.run(os.environ.get, "OMP_NUM_THREADS")
+    finally:
+        cluster.close()
+    assert list(seen.values()) == [None]
+    assert list(threads.values()) == ["1"]  # the rest of Dask's worker environment is kept

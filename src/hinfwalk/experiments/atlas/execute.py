@@ -141,15 +141,21 @@ def _local_cluster(n: int):
     import signal
     import threading
 
+    import dask
     from distributed import LocalCluster
 
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     import warnings
 
+    # Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536 (memory given back eagerly): a synthesis runs
+    # 1.39x slower under it (median of 6 pairs, 1.02-1.71; bench/bench_malloc_trim.py): the workers keep glibc's default
+    spawn_environ = dask.config.get("distributed.nanny.pre-spawn-environ", {})
+    environ = {k: v for k, v in spawn_environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
     try:
         with (
-            warnings.catch_warnings()
+            warnings.catch_warnings(),
+            dask.config.set({"distributed.nanny.pre-spawn-environ": environ}),
         ):  # "Port 8787 is already in use": the scheduler's HTTP server takes another port, as it should
             warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
             return LocalCluster(
