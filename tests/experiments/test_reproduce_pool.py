@@ -266,3 +266,20 @@ def test_the_synthesis_stage_reads_the_one_design_store(tmp_path, monkeypatch):
     ((label, spec, _),) = one
     assert again.output_feedback(spec).P.eigenvalues.tolist() == d.output_feedback(spec).P.eigenvalues.tolist()
     assert stored[0].stat().st_mtime_ns == mtime  # read from the store, not synthesized again
+
+
+def test_a_resume_after_a_change_of_code_recomputes(tmp_path, fake_tasks, monkeypatch):
+    """A task's name carries the digest of the code that computes it: new code never reuses an old result."""
+    tasks = [(f"t{i}", "fake", {"i": i}) for i in range(3)]
+    cache = R._Cache(tmp_path / "cache", False)
+
+    def run():
+        events = []
+        R._run_tasks(tasks, lambda needed: None, tmp_path, cache, 1, R._Progress(lambda *a: events.append(a[3])), "s")
+        return events[0].done  # reused at the start
+
+    assert run() == 0
+    assert run() == 3  # same code: all reused
+    monkeypatch.setattr(R, "_TASK_CODE", "another version of the code")
+    assert run() == 0  # nothing reused
+    assert len(list((tmp_path / "cache" / "fake").glob("*.json"))) == 6

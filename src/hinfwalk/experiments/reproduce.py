@@ -19,7 +19,9 @@ Everything is written under one folder (``out/paper`` by default):
   digest of each figure's inputs (the runs' files, the designs, the plotting
   code), so that an unchanged figure is not drawn again;
 * a second invocation reuses every run, measurement, synthesis and figure
-  whose inputs are unchanged (resume): a complete resumed reproduction only
+  whose inputs are unchanged (resume; a task's inputs include the sources
+  and library versions that compute it, so a resume after a change of code
+  recomputes): a complete resumed reproduction only
   reads the runs and writes summary.json and report.md; ``force=True``
   recomputes every run, measurement and figure (designs come from the
   design store, bit for bit the synthesized ones; ``HINFWALK_DESIGN_CACHE=0``
@@ -464,8 +466,44 @@ def _nominal_controller_state(ctrl, gait, section: float = np.pi / 2) -> np.ndar
     return z
 
 
+# what a run or measurement task's result depends on besides its payload: the code that computes it
+_TASK_SOURCES = (
+    "model",
+    "gait",
+    "transverse",
+    "riccati",
+    "control",
+    "sim",
+    "_casadi.py",
+    "_io.py",
+    "_hermite.py",
+    "_store.py",
+    "experiments/runner.py",
+    "experiments/schema.py",
+    "experiments/scenarios",
+    "experiments/robustness.py",
+    "experiments/diagnosis.py",
+    "experiments/validate.py",
+    "experiments/reproduce.py",
+)
+_TASK_CODE: str | None = None
+
+
+def _task_code() -> str:
+    """Digest of the sources and library versions a task's result depends on (once per process)."""
+    global _TASK_CODE
+    if _TASK_CODE is None:
+        from ..control.design_store import package_source_digest
+
+        sources = package_source_digest(_TASK_SOURCES, suffixes=(".py", ".json", ".toml", ".urdf"))
+        _TASK_CODE = _json_digest([sources, _versions()])
+    return _TASK_CODE
+
+
 def _digest(kind: str, payload: dict) -> str:
-    return hashlib.sha256(json.dumps([kind, payload], sort_keys=True, default=str).encode()).hexdigest()[:16]
+    # the code enters the name: a resume after a change of code recomputes, it never reuses a stale result
+    key = [kind, payload, _task_code()]
+    return hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 class _Cache:
