@@ -78,6 +78,18 @@ def test_arguments_in_the_wrong_order_say_which_comes_first():
         hw.controller("three_link", "hzd")
 
 
+def test_a_controller_for_another_sample_time_scales_its_observer():
+    gait = hw.load_gait("three_link")
+    fast = hw.controller(gait, "hinf_output_feedback")
+    slow = hw.controller(gait, "hinf_output_feedback", sample_time=0.02)
+    rate, rate_1ms = slow.design.disturbance.rates[0], fast.design.disturbance.rates[0]
+    assert rate == pytest.approx(rate_1ms * np.sqrt(1 / 20), rel=1e-14)
+    assert slow.observer_substeps == 10 and fast.observer_substeps == 1
+    # the three-link biped at 20 ms samples: the controller made for them walks, the 1 ms one falls at once
+    assert hw.simulate(slow, gait.initial_state(), steps=2, sample_time=0.02).status == "completed"
+    assert hw.simulate(fast, gait.initial_state(), steps=2, sample_time=0.02).status == "fall"
+
+
 def test_simulate_checks_its_arguments():
     gait = hw.load_gait("three_link")
     ctrl = hw.controller(gait, "hzd")

@@ -227,7 +227,13 @@ def build_controller(
 
 
 def controller(
-    gait, type: str = "hinf_output_feedback", variant: str = "robust", *, designs: Syntheses | None = None, **overrides
+    gait,
+    type: str = "hinf_output_feedback",
+    variant: str = "robust",
+    *,
+    designs: Syntheses | None = None,
+    sample_time: float | None = None,
+    **overrides,
 ) -> Controller:
     """A controller for ``gait`` by name: the front door's :func:`hinfwalk.controller`.
 
@@ -241,6 +247,9 @@ def controller(
         The named configuration (``"paper"``: section 5.4 exactly).
     designs : Syntheses, optional
         A synthesis cache of ``gait`` to share designs between controllers.
+    sample_time : float, optional
+        The sample time (s) the controller will run at (give the simulator the same): it sets the built-in
+        observer substeps and the disturbance observer's rates (:mod:`hinfwalk.control.config`); None: 1 ms.
     **overrides
         Fields of the family's configuration (precedence over the variant's,
         :mod:`hinfwalk.control.config`).
@@ -259,7 +268,7 @@ def controller(
             f"controller(gait, type, variant='robust', ...) takes the gait first (hinfwalk.load_gait({gait!r}) for a "
             f"shipped one), then the controller type; got the str {gait!r}"
         )
-    return build_controller(gait, controller_config(type, gait, variant, **overrides), designs)
+    return build_controller(gait, controller_config(type, gait, variant, sample_time=sample_time, **overrides), designs)
 
 
 # ---- the shipped controllers -----------------------------------------------------------------
