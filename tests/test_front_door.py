@@ -88,6 +88,10 @@ def test_a_controller_for_another_sample_time_scales_its_observer():
     # the three-link biped at 20 ms samples: the controller made for them walks, the 1 ms one falls at once
     assert hw.simulate(slow, gait.initial_state(), steps=2, sample_time=0.02).status == "completed"
     assert hw.simulate(fast, gait.initial_state(), steps=2, sample_time=0.02).status == "fall"
+    # 5 ms: three observer substeps (one per 2 ms; with one, the filter diverged within 15 ms)
+    five = hw.controller(gait, "hinf_output_feedback", sample_time=0.005)
+    assert five.observer_substeps == 3
+    assert hw.simulate(five, gait.initial_state(), steps=2, sample_time=0.005).status == "completed"
 
 
 def test_simulate_checks_its_arguments():

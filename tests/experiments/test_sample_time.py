@@ -29,8 +29,11 @@ def test_a_20_ms_sample_runs_in_the_vm_and_walks_with_observer_substeps():
     assert abs(run.result.torque).max() <= 150.0 + 1e-9  # the robust variant's motor limit
 
 
-def test_up_to_10_ms_the_observer_default_stays_one_step():
-    assert scenario_from_dict({"name": "x", "sample_time": 0.01}).controller.observer_substeps == 1
+def test_the_observer_default_takes_one_substep_per_2_ms():
+    assert scenario_from_dict({"name": "x", "sample_time": 0.001}).controller.observer_substeps == 1
+    assert scenario_from_dict({"name": "x", "sample_time": 0.002}).controller.observer_substeps == 1
+    assert scenario_from_dict({"name": "x", "sample_time": 0.005}).controller.observer_substeps == 3
+    assert scenario_from_dict({"name": "x", "sample_time": 0.01}).controller.observer_substeps == 5
     assert (
         scenario_from_dict(
             {"name": "x", "sample_time": 0.02, "controller": {"observer_substeps": 3}}

@@ -33,7 +33,7 @@ only place where it is implemented):
   ``actuators.torque_limit``); the robot also sizes ``sigma_y`` (one value per
   coordinate) and names the disturbance channels a configuration may use;
 * **built-in**: the field's default (:data:`DEFAULT_EPS`, ... and, for the
-  observer substeps, one per 2 ms of a sample longer than 10 ms).
+  observer substeps, one per 2 ms of the sample).
 
 The controller's sample time also acts on a disturbance observer that states
 the sample time its rates are for (``disturbance_observer.sample_time``; the
@@ -692,8 +692,8 @@ class OutputFeedbackConfig(_RiccatiConfig):
         1,
         ge=1,
         le=100,
-        description="observer integration steps per sample; default 1 up to 10 ms, "
-        "one per 2 ms beyond (an explicit step over a longer sample diverges)",
+        description="observer integration steps per sample; default one per 2 ms of the sample, at least 1 "
+        "(an explicit step over a longer sample can diverge)",
     )
     initial_positions: Literal["nominal", "measured"] = Field(
         "nominal",
@@ -833,8 +833,11 @@ def _description(robot):
 
 
 def observer_substeps_for(sample_time: float | None) -> int:
-    """The built-in observer substeps: 1 up to 10 ms, one per 2 ms beyond (an explicit step over a longer sample
-    diverges).
+    """The built-in observer substeps: one per 2 ms of the sample, at least 1.
+
+    An explicit RK4 step longer than a few ms can diverge with a fast observer: the three-link biped's robust
+    output feedback diverged within 15 ms at 5 and 10 ms samples with one substep (the rule was one substep up
+    to 10 ms, tuned on RABBIT) and walks with one per 2 ms.
 
     Parameters
     ----------
@@ -845,7 +848,7 @@ def observer_substeps_for(sample_time: float | None) -> int:
     -------
     int
     """
-    if sample_time is None or not isinstance(sample_time, (int, float)) or not sample_time > 0.01 + 1e-12:
+    if sample_time is None or not isinstance(sample_time, (int, float)) or not sample_time > 0:
         return 1
     return max(1, math.ceil(sample_time / 0.002 - 1e-9))
 

@@ -267,7 +267,7 @@ class Scenario(_Strict):
     def _sample_time(cls, v):
         # the designs are continuous-time: they walk with 1 ms (the paper) to about 40 ms samples (at 100 ms every
         # controller falls within a step); samples of more than 10 plant substeps run in CasADi's VM (their C
-        # code would take minutes to compile), and the observer then takes one substep per 2 ms
+        # code would take minutes to compile); the observer takes one substep per 2 ms (control/config.py)
         if not (math.isfinite(v) and 1e-4 <= v <= 0.1):
             raise ValueError(
                 "sample_time must be in [1e-4, 0.1] s: the controllers are continuous-time designs (1 ms in the paper; "

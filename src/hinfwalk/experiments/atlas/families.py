@@ -228,8 +228,8 @@ def _sample_time(ms: float) -> dict:
     # 1 ms (10 substeps); 2 ms gives the same run to 1e-3 rad/s on the Poincare section (5 vs 10
     # substeps at 10 ms: max deviation 0.03638 vs 0.03615 rad/s) and halves the compile time, which
     # grows faster than linearly with the substeps (the observer's RK4 is unrolled in the C code).
-    # The schema's default is the same beyond 10 ms (one substep per 2 ms) and one substep up to 10 ms:
-    # the key is set only where it differs, so that 1 ms is the design's baseline run.
+    # The schema's default is the same (one substep per 2 ms); the key is still set between 2 and 10 ms, where
+    # the default was one substep until 2026-12, so that the cases keep their digests.
     out: dict = {"sample_time": _clean(ms / 1000.0)}
     if 2.0 < ms <= 10.0 + 1e-9:
         out["controller"] = {"observer_substeps": max(1, math.ceil(ms / 2.0 - 1e-9))}
