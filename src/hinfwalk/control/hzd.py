@@ -112,19 +112,3 @@ class HZDController(FullStateController):
         o = outputs(self.gait, q, dq, offset)
         v = -ca.DM(self.kp) * o["eta"] - ca.DM(self.kd) * o["deta"]
         return io_linearization(self.model, self.gait, q, dq, v, offset=offset)
-
-    def command(self, q, dq, offset):
-        """The PD law's command (:meth:`law`) at the measured state (N m, before shaping).
-
-        Parameters
-        ----------
-        q, dq : CasADi (n,)
-            The measured state (rad, rad/s).
-        offset : (c, c', c'') or None
-            The impact-aware correction of the reference; None: the plain virtual constraint.
-
-        Returns
-        -------
-        CasADi (n_u,)
-        """
-        return self.law(q, dq, offset)[0]

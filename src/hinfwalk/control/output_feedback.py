@@ -462,6 +462,30 @@ def error_input(err: ErrorLinearization, model: HybridBipedModel, sigma_c: float
     return out
 
 
+#: Parameters and returns of an observer law's call (:data:`~hinfwalk.control.observer.Law`).
+_LAW_CALL_DOC = """
+        Parameters
+        ----------
+        xh : CasADi (2n,) or (2n + k,)
+            The estimate (q^, dq^[, d^]) (rad, rad/s).
+        gains : dict
+            The schedule's gains at the estimate.
+        offset : (c, c', c'') or None
+            The impact-aware correction of the reference.
+        x_star : CasADi (2n,)
+            The nominal state the error xi = x^ - x* is measured from.
+        w_hat : CasADi (n,), optional
+            The estimated generalized disturbance force (N m) the linearization compensates.
+
+        Returns
+        -------
+        tau_cmd : CasADi (n_u,)
+            The command (N m), before shaping.
+        worst : CasADi (n,)
+            The observer's worst-case term (zero for a law without one).
+        """
+
+
 @dataclass(frozen=True, eq=False)
 class HinfLaw:
     r"""Theorem 4's law at the estimate: :math:`\Gamma = \Gamma^{*s}(\hat x) + u`, :math:`u = -g_2^T P_\varepsilon \xi`.
@@ -492,28 +516,6 @@ class HinfLaw:
     gamma: float
 
     def __call__(self, xh, gains, offset, x_star, w_hat=None):
-        """(torque command (n_u,), worst-case disturbance (n,)) at the estimate ``xh`` (:data:`~.observer.Law`).
-
-        Parameters
-        ----------
-        xh : CasADi (2n,) or (2n + k,)
-            The estimate (q^, dq^[, d^]) (rad, rad/s).
-        gains : dict
-            The schedule's gains at the estimate.
-        offset : (c, c', c'') or None
-            The impact-aware correction of the reference.
-        x_star : CasADi (2n,)
-            The nominal state the error xi = x^ - x* is measured from.
-        w_hat : CasADi (n,), optional
-            The estimated generalized disturbance force (N m) the linearization compensates.
-
-        Returns
-        -------
-        tau_cmd : CasADi (n_u,)
-            The command (N m), before shaping.
-        worst : CasADi (n,)
-            The observer's worst-case term.
-        """
         m = self.model
         n = m.n
         q, dq = xh[:n], xh[n:]
@@ -525,6 +527,8 @@ class HinfLaw:
         u = -ca.vertcat(*[Dinv_Pxi2[int(i)] for i in m.actuated])
         worst = spd_solve(D, Dinv_Pxi2) / self.gamma**2
         return tau_s + u, worst
+
+    __call__.__doc__ = "(torque command (n_u,), worst-case disturbance (n,)) at the estimate ``xh``.\n" + _LAW_CALL_DOC
 
 
 @dataclass(frozen=True, eq=False)
@@ -544,32 +548,12 @@ class PDLaw:
     transverse: Callable
 
     def __call__(self, xh, gains, offset, x_star, w_hat=None):
-        """(torque command (n_u,), zero worst-case term (n,)) at the estimate ``xh`` (:data:`~.observer.Law`).
-
-        Parameters
-        ----------
-        xh : CasADi (2n,) or (2n + k,)
-            The estimate (q^, dq^[, d^]) (rad, rad/s).
-        gains : dict
-            The schedule's gains at the estimate.
-        offset : (c, c', c'') or None
-            The impact-aware correction of the reference.
-        x_star : CasADi (2n,)
-            The nominal state the error xi = x^ - x* is measured from.
-        w_hat : CasADi (n,), optional
-            The estimated generalized disturbance force (N m) the linearization compensates.
-
-        Returns
-        -------
-        tau_cmd : CasADi (n_u,)
-            The command (N m), before shaping.
-        worst : CasADi (n,)
-            The observer's worst-case term.
-        """
         n = self.model.n
         q, dq = xh[:n], xh[n:]
         tau_s, _, _ = self.transverse(q, dq, gain=gains["K_perp"], offset=offset, w=w_hat)
         return tau_s - gains["K"] @ (xh - x_star), ca.DM.zeros(n)
+
+    __call__.__doc__ = "(torque command (n_u,), zero worst-case term (n,)) at the estimate ``xh``.\n" + _LAW_CALL_DOC
 
 
 class HinfOutputFeedback(ObserverBasedController):

@@ -152,7 +152,7 @@ class FullStateBlend:
 class FullStateController(FullStateBlend, Controller, abstract=True):
     """A controller of the measured state (q, dq) with the impact-aware reference: the template of HZD and Theorem 3.
 
-    A subclass gives :meth:`command` (its law's torque before shaping) and
+    A subclass gives ``law(q, dq, offset=None)`` (its torque command before shaping first) and
     :attr:`function_prefix`; this class makes the sample update, the
     continuous form and the impact jump from it: the blend restarts at an
     impact (:meth:`FullStateBlend._sample_blend`), the command is evaluated
@@ -167,6 +167,9 @@ class FullStateController(FullStateBlend, Controller, abstract=True):
     def command(self, q, dq, offset):
         """The law's torque command (N m, before shaping) at the state (q, dq) with the reference offset.
 
+        The first output of the subclass's ``law(q, dq, offset=...)`` (HZD: the PD law through the
+        input-output linearization; Theorem 3: Gamma*^s).
+
         Parameters
         ----------
         q, dq : CasADi (n,)
@@ -178,7 +181,7 @@ class FullStateController(FullStateBlend, Controller, abstract=True):
         -------
         CasADi (n_u,)
         """
-        raise NotImplementedError(f"{type(self).__name__} must define command(q, dq, offset)")
+        return self.law(q, dq, offset=offset)[0]
 
     def torque(self, q, dq, offset):
         """:meth:`command` shaped by :meth:`Controller.shape`.

@@ -421,22 +421,6 @@ class HinfStateFeedback(FullStateController):
         tau, _ = io_linearization(self.model, self.gait, q, dq, v, w_assumed=w, offset=offset)
         return tau, x_perp, v
 
-    def command(self, q, dq, offset):
-        """The law's command (:meth:`law`) at the measured state (N m, before shaping).
-
-        Parameters
-        ----------
-        q, dq : CasADi (n,)
-            The measured state (rad, rad/s).
-        offset : (c, c', c'') or None
-            The impact-aware correction of the reference; None: the plain virtual constraint.
-
-        Returns
-        -------
-        CasADi (n_u,)
-        """
-        return self.law(q, dq, offset=offset)[0]
-
     def transverse_state(self) -> ca.Function:
         """CasADi function (q, dq) -> (x_perp (2n-1), v (n_u)) of the unblended reference,
         for logging and L2-gain checks.
