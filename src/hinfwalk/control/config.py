@@ -56,8 +56,10 @@ The variants
   disturbance-estimating observer (a hip force, x and y, random walks of
   1000 N/sqrt(s), a torso moment, 50 N m/sqrt(s), and the impact map's
   restitution error, 5 % per impact), the nominal state on the zero-dynamics
-  surface with the orbit's speed as a floor and the estimate's positions
-  from the first measurement; for the full-state ones the reference restarted
+  surface with the orbit's speed as a floor, the estimate's positions
+  from the first measurement and, for the H-inf output feedback, a speed loop
+  that yields to an estimated forward hip force or impact-map error
+  (:class:`SpeedYieldConfig`); for the full-state ones the reference restarted
   from the impact map's prediction). The measurements behind these numbers
   are in ARCHITECTURE.md.
 
@@ -89,6 +91,7 @@ __all__ = [
     "StateFeedbackConfig",
     "OutputFeedbackConfig",
     "DisturbanceObserverConfig",
+    "SpeedYieldConfig",
     "VARIANT_VALUES",
     "VARIANT_NAMES",
     "controller_config",
@@ -240,6 +243,60 @@ class DisturbanceObserverConfig(BaseModel):
         )
 
 
+#: The disturbance-observer channels the speed loop may yield to (:class:`SpeedYieldConfig`).
+SPEED_YIELD_CHANNELS = ("hip_force_x", IMPACT_CHANNEL)
+
+
+class SpeedYieldConfig(BaseModel):
+    r"""``[controller.speed_yield]``: the H-infinity output feedback's speed loop yields to an estimated persistent
+    disturbance that feeds the walk energy (:class:`~hinfwalk.control.output_feedback.SpeedYield`).
+
+    With the estimate :math:`\hat d` of the disturbance observer, the speed column :math:`k_I(t)` of the
+    transverse gain becomes
+
+    .. math::
+
+        k_I^{\mathrm{eff}} = \alpha\, k_I(t) + (1 - \alpha)\, \bar k_I, \qquad
+        \alpha = \Big(1 + \big(\max(\hat f_x, 0) / f_0\big)^2 + (\hat\kappa / \kappa_0)^2\Big)^{-1},
+
+    :math:`\bar k_I` the gain's mean over the period (the PD + Luenberger's constant speed gain),
+    :math:`\hat f_x` the forward hip force, :math:`\hat\kappa` the impact-map error; a channel left out does not
+    enter. On the orbit (:math:`\hat d = 0`) the law is the design's. PD + Luenberger: no effect (its gain is the
+    mean already).
+
+    Attributes
+    ----------
+    hip_force_x : float or None
+        f_0 (N), in (0, 1e5]: the forward hip force at which the speed loop is half yielded; None: not used.
+    impact_map : float or None
+        kappa_0 (a fraction of the post-impact velocity), in (0, 10]; None: not used.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    hip_force_x: float | None = Field(
+        None, gt=0.0, le=1e5, description="N; the forward hip force at which the speed loop is half yielded"
+    )
+    impact_map: float | None = Field(
+        None, gt=0.0, le=10.0, description="the impact-map error (fraction) at which the speed loop is half yielded"
+    )
+
+    @model_validator(mode="after")
+    def _some(self):
+        if self.hip_force_x is None and self.impact_map is None:
+            raise ValueError("speed_yield needs hip_force_x (N) or impact_map (a fraction), or false for none")
+        return self
+
+    def scales(self) -> dict[str, float]:
+        """Channel -> scale of the channels that enter.
+
+        Returns
+        -------
+        dict of str to float
+        """
+        return {k: float(v) for k, v in (("hip_force_x", self.hip_force_x), (IMPACT_CHANNEL, self.impact_map)) if v}
+
+
 #: What each named configuration sets (the "variant" layer of the precedence rule). The robust torque limit
 #: is absent on purpose: the robot's motor limit (the "robot" layer) shows through.
 VARIANT_VALUES: dict[str, dict[str, Any]] = {
@@ -247,6 +304,7 @@ VARIANT_VALUES: dict[str, dict[str, Any]] = {
         "gamma": DEFAULT_GAMMA, "rho": DEFAULT_RHO, "rho3": DEFAULT_RHO3, "sigma_c": 1.0, "jump": "impact",
         "terminal": "eps", "blend": None, "contact_aware": False, "torque_limit": None, "reference": "phase",
         "blend_from": "measurement", "initial_positions": "nominal", "disturbance_observer": None,
+        "speed_yield": None,
     },
     "robust": {
         "gamma": DEFAULT_GAMMA, "rho": (10.0, 200.0, 3.0), "rho3": DEFAULT_RHO3, "sigma_c": 1.0, "jump": "blended",
@@ -256,11 +314,12 @@ VARIANT_VALUES: dict[str, dict[str, Any]] = {
             channels={"hip_force_x": 1000.0, "hip_force_y": 1000.0, "torso_moment": 50.0, "impact_map": 0.05},
             sample_time=1e-3,
         ),
+        "speed_yield": SpeedYieldConfig(hip_force_x=10.0, impact_map=0.1),
     },
 }  # fmt: skip
 
 #: Fields a table may switch off with ``false`` (None in the configuration).
-_OFF_FIELDS = ("blend", "torque_limit", "disturbance_observer")
+_OFF_FIELDS = ("blend", "torque_limit", "disturbance_observer", "speed_yield")
 
 
 class ControllerConfig(BaseModel):
@@ -668,6 +727,9 @@ class OutputFeedbackConfig(_RiccatiConfig):
         Where the estimate's positions start.
     disturbance_observer : DisturbanceObserverConfig or None
         Estimate a persistent disturbance on named channels; None: the paper's filter (17).
+    speed_yield : SpeedYieldConfig or None
+        The speed loop yields to an estimated forward hip force or impact-map error (needs those channels in
+        ``disturbance_observer``); None: the design's gain at every estimate.
     """
 
     TYPES: ClassVar[tuple] = ("hinf_output_feedback", "pd_luenberger")
@@ -703,6 +765,11 @@ class OutputFeedbackConfig(_RiccatiConfig):
     disturbance_observer: DisturbanceObserverConfig | None = Field(
         None, description="estimate a persistent disturbance on named channels; false: the paper's filter (17)"
     )
+    speed_yield: SpeedYieldConfig | None = Field(
+        None,
+        description="the speed loop yields to an estimated forward hip force or impact-map error, "
+        "e.g. {hip_force_x = 10.0, impact_map = 0.1}; false: none",
+    )
 
     @field_validator("sigma_y", mode="before")
     @classmethod
@@ -716,10 +783,23 @@ class OutputFeedbackConfig(_RiccatiConfig):
             raise ValueError(f"sigma_y must be in (0, 10] rad; got {v}")
         return v
 
-    @field_validator("disturbance_observer", mode="before")
+    @field_validator("disturbance_observer", "speed_yield", mode="before")
     @classmethod
     def _off(cls, v):
         return None if v is False else v
+
+    @model_validator(mode="after")
+    def _yield_channels(self):
+        if self.speed_yield is None:
+            return self
+        estimated = () if self.disturbance_observer is None else tuple(self.disturbance_observer.channels)
+        missing = [c for c in self.speed_yield.scales() if c not in estimated]
+        if missing:
+            raise ValueError(
+                f"speed_yield.{missing[0]}: the disturbance observer does not estimate {missing[0]!r} "
+                f"(disturbance_observer.channels: {', '.join(estimated) or 'none'}); add it there or drop it here"
+            )
+        return self
 
     @field_validator("rho3", "sigma_c")
     @classmethod
@@ -896,6 +976,8 @@ def resolve_table(table: dict, robot=None, sample_time: float | None = None) -> 
     variant_layer = {k: v for k, v in VARIANT_VALUES.get(variant, {}).items() if k in fields}
     out = {**built_in, **robot_layer, **variant_layer, **given, "type": type_name, "variant": variant}
     _disturbance_rates_for(out, sample_time)
+    if "speed_yield" not in given:
+        _variant_yield_for(out)
     if desc is not None:
         _size_sigma_y(out, desc)
         _check_channels(out, desc)
@@ -916,6 +998,20 @@ def _disturbance_rates_for(out: dict, sample_time) -> None:
         scaled = dobs.scaled_to_sample_time(float(sample_time))
         if scaled is not dobs:
             out["disturbance_observer"] = scaled
+
+
+def _variant_yield_for(out: dict) -> None:
+    """The variant's speed yield on the channels the resolved disturbance observer estimates, in place: switching
+    the observer off (or a channel of it) switches the yield to it off too, instead of failing validation."""
+    sy, dobs = out.get("speed_yield"), out.get("disturbance_observer")
+    if not isinstance(sy, SpeedYieldConfig):
+        return
+    if isinstance(dobs, dict):
+        estimated = tuple((dobs.get("channels") or {}))
+    else:
+        estimated = tuple(dobs.channels) if isinstance(dobs, DisturbanceObserverConfig) else ()
+    keep = {k: v for k, v in sy.scales().items() if k in estimated}
+    out["speed_yield"] = SpeedYieldConfig(**keep) if keep else None
 
 
 def _size_sigma_y(out: dict, desc) -> None:

@@ -457,12 +457,16 @@ class ObserverBasedController(Controller):
         q, dq = self._tc.state_exprs(th, zeta, x_perp)
         return ca.vertcat(q, dq)
 
+    def _gains(self, xh, tau_since, dh):
+        """The schedule's gains at the estimate (a subclass may schedule them on the disturbance estimate ``dh``)."""
+        return self.schedule.lookup(self.model, xh, tau_since)
+
     def _torque(self, xh, tau_since, b=None, dh=None):
         """Shaped torque, observer gain L, worst-case term and diagnostics at the estimate."""
         n = self.model.n
         q, dq = xh[:n], xh[n:]
         offset = self.blend.offset(phase_of(self.model, q), b) if self.blend is not None else None
-        gains = self.schedule.lookup(self.model, xh, tau_since)
+        gains = self._gains(xh, tau_since, dh)
         x_star = self._x_star(xh, tau_since, offset)
         w_hat, w_e = self._disturbance_forces(q, dh)
         tau_cmd, worst = self.law(xh, gains, offset, x_star, w_hat)

@@ -50,7 +50,7 @@ from ..transverse.error_system import (
     zero_dynamics_projection,
 )
 from .config import DEFAULT_EPS, DEFAULT_GAMMA, DEFAULT_GRID, DEFAULT_RHO, DEFAULT_RHO3, DEFAULT_SIGMA_Y
-from .disturbance_observer import DisturbanceModel, augmented_filter_system, check_detectability
+from .disturbance_observer import IMPACT_CHANNEL, DisturbanceModel, augmented_filter_system, check_detectability
 from .observer import ConstantSchedule, ObserverBasedController, TableSchedule
 from .state_feedback import (
     HinfStateFeedback,
@@ -67,6 +67,8 @@ __all__ = [
     "HinfOutputFeedback",
     "PDLuenberger",
     "HinfLaw",
+    "SpeedYield",
+    "make_speed_yield",
     "PDLaw",
     "pd_luenberger_gains",
     "DesignConditionError",
@@ -556,6 +558,119 @@ class PDLaw:
     __call__.__doc__ = "(torque command (n_u,), zero worst-case term (n,)) at the estimate ``xh``.\n" + _LAW_CALL_DOC
 
 
+@dataclass(frozen=True, eq=False)
+class SpeedYield:
+    r"""The speed loop of :math:`\Gamma^{*s}` yields to an estimated persistent disturbance that feeds the walk
+    energy (configured by :class:`~hinfwalk.control.config.SpeedYieldConfig`).
+
+    .. math::
+
+        k_I^{\mathrm{eff}} = \alpha\, k_I(t) + (1 - \alpha)\, \bar k_I, \qquad
+        \alpha = \Big(1 + \sum_j \big(\hat d_j^{+} / s_j\big)^2\Big)^{-1},
+
+    with :math:`k_I` the speed column of the transverse gain, :math:`\bar k_I` its mean over the period,
+    :math:`\hat d_j` the estimated forward hip force (:math:`\hat d^{+} = \max(\hat d, 0)`: a backward force
+    keeps the whole loop) or impact-map error and :math:`s_j` its scale.
+
+    Why: under a persistent forward hip force or a more elastic impact the robot walks on a faster orbit. The
+    time-varying speed gain, designed for small deviations from the nominal orbit, holds the speed by bending
+    the joints off the virtual constraints over the step, and that tilts the touchdown impulse out of the
+    friction cone (at 48 N: 6.5 rad/s of velocity off the constraints at touchdown against 2.2 for PD +
+    Luenberger; ARCHITECTURE.md has the measurements). Its mean keeps the loop's average action; on the orbit,
+    and on slopes (where the estimate stays near zero), the law is the design's.
+
+    Attributes
+    ----------
+    indices : tuple of int
+        Entries of the disturbance estimate that enter.
+    scales : tuple of float
+        Their scales (N for a force, a fraction for the impact map).
+    forward_only : tuple of bool
+        Per entry: only positive values enter (a force's forward part).
+    mean_gain : (n_u,) array
+        :math:`\bar k_I`, the mean of the speed column of the transverse gain over the period.
+    """
+
+    indices: tuple
+    scales: tuple
+    forward_only: tuple
+    mean_gain: np.ndarray
+
+    def factor(self, d_hat):
+        """alpha at the disturbance estimate.
+
+        Parameters
+        ----------
+        d_hat : CasADi (k,)
+            The disturbance estimate.
+
+        Returns
+        -------
+        CasADi scalar in (0, 1]
+        """
+        total = 0
+        for i, s, fwd in zip(self.indices, self.scales, self.forward_only):
+            d = ca.fmax(d_hat[i], 0) if fwd else d_hat[i]
+            total = total + (d / s) ** 2
+        return 1.0 / (1.0 + total)
+
+    def gain(self, gain, d_hat):
+        """The transverse gain with the yielded speed column.
+
+        Parameters
+        ----------
+        gain : CasADi (n_u, 2 n_u + 1)
+            The schedule's transverse gain (speed column first).
+        d_hat : CasADi (k,)
+            The disturbance estimate.
+
+        Returns
+        -------
+        CasADi (n_u, 2 n_u + 1)
+        """
+        a = self.factor(d_hat)
+        return ca.horzcat(a * gain[:, 0] + (1 - a) * ca.DM(self.mean_gain), gain[:, 1:])
+
+
+def make_speed_yield(scales: dict, disturbance, model, sf) -> SpeedYield:
+    """The :class:`SpeedYield` of channel scales ``scales`` for an observer with ``disturbance``.
+
+    Parameters
+    ----------
+    scales : dict of str to float
+        Channel (``hip_force_x`` or ``impact_map``) -> scale.
+    disturbance : DisturbanceModel
+        The observer's disturbance model (it must estimate every channel of ``scales``).
+    model : HybridBipedModel
+        The robot (the order of the estimated force channels).
+    sf : StateFeedbackDesign
+        The transverse design (its gain table, speed column first).
+
+    Returns
+    -------
+    SpeedYield
+
+    Raises
+    ------
+    ValueError
+        If a channel of ``scales`` is not estimated.
+    """
+    channels = disturbance.channel_set(model)
+    names = list(channels.names) if channels is not None else []
+    if disturbance.estimates_impact:
+        names.append(IMPACT_CHANNEL)
+    idx, sc, fwd = [], [], []
+    for name, s in scales.items():
+        if name not in names:
+            raise ValueError(f"speed_yield.{name}: the disturbance observer does not estimate it (it has {names})")
+        idx.append(names.index(name))
+        sc.append(float(s))
+        fwd.append(name != IMPACT_CHANNEL)
+    t = sf.gain_t
+    mean = np.trapezoid(sf.gain[:, :, 0], t, axis=0) / (t[-1] - t[0])
+    return SpeedYield(tuple(idx), tuple(sc), tuple(fwd), mean)
+
+
 class HinfOutputFeedback(ObserverBasedController):
     """Theorem 4: the H-infinity observer (21), u = -g2^T P xi (22), Gamma = Gamma*^s(x^) + u (75).
 
@@ -579,11 +694,14 @@ class HinfOutputFeedback(ObserverBasedController):
         RK4 substeps per sample for the observer (default 1).
     torque_limit, blend, contact
         Saturation, impact-aware reference, contact-aware torque.
+    speed_yield : dict, optional
+        Channel -> scale of :class:`SpeedYield` (needs a disturbance model estimating those channels); None:
+        the design's gain at every estimate.
     """
 
     name = "hinf_output_feedback"
 
-    def __init__(self, model, gait, design: OutputFeedbackDesign, *, reference: str = "phase", **kw):
+    def __init__(self, model, gait, design: OutputFeedbackDesign, *, reference: str = "phase", speed_yield=None, **kw):
         t, P, L, K = design.tables()
         sf = design.state_feedback
         n = model.n
@@ -603,9 +721,19 @@ class HinfOutputFeedback(ObserverBasedController):
         self.design = design
         self.transverse = HinfStateFeedback(model, gait, sf)
         law = HinfLaw(model, self.transverse.law, float(design.gamma))
+        if speed_yield and design.disturbance is None:
+            raise ValueError("speed_yield: needs a disturbance-estimating observer (the design has none)")
+        self.speed_yield = make_speed_yield(speed_yield, design.disturbance, model, sf) if speed_yield else None
         super().__init__(
             model, gait, schedule, law, reference=reference, name=self.name, disturbance=design.disturbance, **kw
         )
+
+    def _gains(self, xh, tau_since, dh):
+        """The schedule's gains, the speed column yielded to the disturbance estimate (:class:`SpeedYield`)."""
+        gains = super()._gains(xh, tau_since, dh)
+        if self.speed_yield is None or dh is None:
+            return gains
+        return {**gains, "K_sf": self.speed_yield.gain(gains["K_sf"], dh)}
 
 
 def pd_luenberger_gains(design: OutputFeedbackDesign) -> dict:

@@ -305,8 +305,9 @@ def _build_state_feedback(gait, config: StateFeedbackConfig, designs, initial_es
 def _build_output_feedback(gait, config: OutputFeedbackConfig, designs, initial_estimate=None):
     from .output_feedback import HinfOutputFeedback
 
+    sy = config.speed_yield.scales() if config.speed_yield is not None else None
     return HinfOutputFeedback(
-        gait.model, gait, designs.output_feedback(config), **_observer_kw(config, initial_estimate)
+        gait.model, gait, designs.output_feedback(config), speed_yield=sy, **_observer_kw(config, initial_estimate)
     )
 
 
