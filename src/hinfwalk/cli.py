@@ -1049,8 +1049,16 @@ def _export_selftest(exported) -> None:
 def reproduce_cmd(
     out: Path = typer.Option(Path("out/paper"), help="Output folder."),
     force: bool = typer.Option(False, help="Recompute runs even if saved ones match."),
-    workers: int = typer.Option(2, help="Processes for the scenarios (>= 1)."),
+    workers: int = typer.Option(
+        None, help="Processes of the local pool or Dask cluster (>= 1; default 2 for the pool, 1: no pool)."
+    ),
     animations: bool = typer.Option(True, help="Write the GIF animations."),
+    scheduler: str = typer.Option(
+        None,
+        "--scheduler",
+        help="Run the tasks on Dask: a scheduler's address (default: $DASK_SCHEDULER_ADDRESS), or 'local' for an "
+        "embedded cluster; neither: a local process pool.",
+    ),
 ):
     """Synthesis, every scenario of section 5.4, figures, animations, summary.json and report.md."""
     import time
@@ -1058,11 +1066,21 @@ def reproduce_cmd(
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from .experiments.reproduce import reproduce
+    from .experiments.tasks import ExecutorError
 
-    if workers < 1:
+    if workers is not None and workers < 1:
         _fail(f"--workers must be >= 1; got {workers}")
     _check_folder(out)
     t0 = time.perf_counter()
+
+    def run(report):
+        try:
+            return reproduce(
+                out, force=force, workers=workers, animations=animations, progress=report, scheduler=scheduler
+            )
+        except ExecutorError as exc:  # an unreachable scheduler, workers on other code: found before any work
+            _fail(str(exc))
+
     if _tty():
         with Progress(
             TextColumn("[bold]{task.description}"),
@@ -1080,7 +1098,7 @@ def reproduce_cmd(
                 if event.event == "end":
                     prog.stop_task(tasks[stage])  # its timer stops at the stage's end
 
-            summary = reproduce(out, force=force, workers=workers, animations=animations, progress=report)
+            summary = run(report)
     else:  # a log, not a terminal: a plain line when a stage starts and ends, and per unit (scenario, task, figure)
 
         def report(stage, done, total, event):
@@ -1092,7 +1110,7 @@ def reproduce_cmd(
             else:
                 print(f"{stamp}: done in {event.elapsed:.0f} s" + (" (reused)" if event.cached else ""), flush=True)
 
-        summary = reproduce(out, force=force, workers=workers, animations=animations, progress=report)
+        summary = run(report)
     sc = summary["scenarios"]
     table = Table(title="scenarios (robust configuration, unilateral contact; report.md has the others)")
     table.add_column("scenario", no_wrap=True)

@@ -1043,7 +1043,7 @@ def test_local_workers_keep_glibcs_memory_trimming():
 
     from distributed import Client
 
-    from hinfwalk.experiments.atlas.execute import _local_cluster
+    from hinfwalk.experiments.tasks import _local_cluster
 
     cluster = _local_cluster(1)
     try:

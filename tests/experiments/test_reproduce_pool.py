@@ -1,5 +1,6 @@
-"""`reproduce`'s process pool and progress: workers die with the parent (even by SIGKILL), Ctrl-C stops the pool,
-every stage reaches its total, failed tasks do not sink the others, resumed tasks are not recomputed."""
+"""`reproduce` on the task runner's process pool, and its progress: workers die with the parent (even by SIGKILL),
+Ctrl-C stops the pool, every stage reaches its total, failed tasks do not sink the others, resumed tasks are not
+recomputed, a change of code recomputes them."""
 
 from __future__ import annotations
 
@@ -38,12 +39,12 @@ def _wait_gone(pids, timeout: float) -> list[int]:
 _POOL_SCRIPT = textwrap.dedent(
     """
     import sys, time
-    from hinfwalk.experiments.reproduce import make_pool
-    pool = make_pool(2)
-    futs = [pool.submit(time.sleep, 120) for _ in range(2)]
-    while len(pool._processes) < 2:
-        time.sleep(0.01)
-    print(" ".join(str(p) for p in pool._processes), flush=True)
+    import os
+    from hinfwalk.experiments.tasks import LocalPool
+    pool = LocalPool(2)
+    pids = pool.run_on_workers(os.getpid)
+    handles = [pool.submit(time.sleep, 120) for _ in range(2)]
+    print(" ".join(str(p) for p in pids.values()), flush=True)
     time.sleep(120)
     """
 )
@@ -90,7 +91,7 @@ _RUN_TASKS_SCRIPT = textwrap.dedent(
     try:
         R._run_tasks(
             [(f"t{i}", "slow", {"i": i}) for i in range(4)],
-            lambda needed: None, out, R._Cache(out / "cache", False), 2, R._Progress(None), "stage",
+            lambda needed: None, out, R.ResultCache(out / "cache", "code"), 2, R._Progress(None), "stage",
         )
     except KeyboardInterrupt:
         print("interrupted", flush=True)
@@ -120,7 +121,9 @@ def test_ctrl_c_stops_the_pool_at_once(tmp_path):
 
 
 def test_die_with_parent_arms_the_death_signal():
-    assert R._die_with_parent(os.getppid()) == ("prctl" if sys.platform.startswith("linux") else "watchdog")
+    from hinfwalk.experiments.tasks import die_with_parent
+
+    assert die_with_parent(os.getppid()) == ("prctl" if sys.platform.startswith("linux") else "watchdog")
 
 
 # -- progress protocol and task bookkeeping (tasks replaced by cheap ones; the pool forks, so they reach the workers) --
@@ -139,7 +142,7 @@ def fake_tasks(monkeypatch):
 def test_progress_events_reach_the_total_and_resume(tmp_path, fake_tasks, workers):
     events = []
     tasks = [(f"t{i}", "fake", {"i": i}) for i in range(5)]
-    cache = R._Cache(tmp_path / "cache", False)
+    cache = R.ResultCache(tmp_path / "cache", R._task_code())
     calls = []
     results, loaded = R._run_tasks(
         tasks,
@@ -183,7 +186,7 @@ def test_a_three_argument_callback_still_works(tmp_path, fake_tasks):
         [("a", "fake", {"i": 2})],
         lambda needed: None,
         tmp_path,
-        R._Cache(tmp_path / "c", False),
+        R.ResultCache(tmp_path / "c", R._task_code()),
         1,
         R._Progress(lambda stage, done, total: seen.append((stage, done, total))),
         "s",
@@ -193,7 +196,7 @@ def test_a_three_argument_callback_still_works(tmp_path, fake_tasks):
 
 def test_a_failed_task_does_not_sink_the_others(tmp_path, fake_tasks):
     tasks = [(f"t{i}", "fake", {"i": i, "fail": i == 1}) for i in range(4)]
-    cache = R._Cache(tmp_path / "cache", False)
+    cache = R.ResultCache(tmp_path / "cache", R._task_code())
     events = []
     with pytest.raises(RuntimeError, match="1 of 4 tasks .* failed .*t1: ValueError: task 1 fails"):
         R._run_tasks(
@@ -271,7 +274,7 @@ def test_the_synthesis_stage_reads_the_one_design_store(tmp_path, monkeypatch):
 def test_a_resume_after_a_change_of_code_recomputes(tmp_path, fake_tasks, monkeypatch):
     """A task's name carries the digest of the code that computes it: new code never reuses an old result."""
     tasks = [(f"t{i}", "fake", {"i": i}) for i in range(3)]
-    cache = R._Cache(tmp_path / "cache", False)
+    cache = R.ResultCache(tmp_path / "cache", R._task_code())
 
     def run():
         events = []
@@ -280,6 +283,7 @@ def test_a_resume_after_a_change_of_code_recomputes(tmp_path, fake_tasks, monkey
 
     assert run() == 0
     assert run() == 3  # same code: all reused
-    monkeypatch.setattr(R, "_TASK_CODE", "another version of the code")
+    cache = R.ResultCache(tmp_path / "cache", "another version of the code")
     assert run() == 0  # nothing reused
     assert len(list((tmp_path / "cache" / "fake").glob("*.json"))) == 6
+    assert run() == 3  # the new code's results are reused in turn

@@ -10,7 +10,9 @@ Everything is written under one folder (``out/paper`` by default):
   realistic unilateral contact and with the pinned stance foot of most
   simulation papers (``-pinned``); plus the speed-recovery runs;
 * ``cache/<kind>/<key>.json``: certificates, largest slopes and sine
-  amplitudes, gamma searches, keyed by a digest of their settings;
+  amplitudes, gamma searches, keyed by a digest of their settings and of the
+  code (:class:`~hinfwalk.experiments.tasks.ResultCache`,
+  :func:`~hinfwalk.experiments.tasks.code_digest`);
   ``cache/synthesis/``: the synthesis summary, keyed by a digest of the gait,
   the designs' settings, the library versions and the source of the stages
   that compute them (the designs themselves are in the one synthesis cache,
@@ -33,12 +35,17 @@ Everything is written under one folder (``out/paper`` by default):
 * ``summary.json`` (machine-readable) and ``report.md`` (the paper's claims
   beside what hinfwalk measured, for both configurations, figures inline).
 
-Runs and measurements are tasks of a process pool (stdlib, ``workers``
-processes); the syntheses are computed once in the parent and handed to each
-worker once. A worker exits when the parent dies, even by SIGKILL
-(``prctl(PR_SET_PDEATHSIG)`` on Linux, a thread watching the parent's pid
-elsewhere), and ignores SIGINT: on Ctrl-C the parent stops the pool and
-re-raises ``KeyboardInterrupt`` (whatever finished is saved; rerun to resume).
+Runs and measurements are tasks of the task runner (:mod:`hinfwalk.experiments.tasks`):
+by default the stdlib process pool (``workers`` processes; ``workers=1`` runs
+them in this process), or Dask with ``scheduler=`` (an address, or ``"local"``
+for an embedded cluster); they start in the order of the plan. On the pool the
+syntheses are computed once in the parent and handed to each worker once (as
+it is forked); a Dask worker takes them from its own design store. A worker
+exits when the parent dies, even by SIGKILL, and ignores SIGINT: on Ctrl-C the
+parent stops the workers and re-raises ``KeyboardInterrupt`` (whatever
+finished is saved; rerun to resume). On a cluster of several machines ``out``
+must be a folder every worker sees at the same path (the runs are written by
+the workers).
 
 Progress
 --------
@@ -55,17 +62,14 @@ scenario run or measurement, a figure), one ``"end"`` event per stage, with
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import inspect
 import json
 import math
 import os
-import signal
 import sys
-import threading
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,6 +95,16 @@ from .robustness import (
 )
 from .runner import ScenarioRun, load_gait, run_scenario, scenario_gait
 from .schema import Scenario, list_scenarios, scenario_from_dict
+from .tasks import (
+    Executor,
+    ExecutorError,
+    InlineExecutor,
+    LocalPool,
+    ResultCache,
+    check_workers,
+    code_digest,
+    open_executor,
+)
 
 __all__ = ["reproduce", "max_slope", "variant_scenario", "ProgressEvent", "STAGES", "SUMMARY_NAMES", "CONTROLLER_TYPES"]
 
@@ -248,71 +262,23 @@ def variant_scenario(sc: Scenario, variant: str = "robust", contact: str = "unil
     return scenario_from_dict(d, d["name"])
 
 
-# -- the pool's workers ------------------------------------------------------------------------------
+# -- the workers ---------------------------------------------------------------------------------------
 _WORKER_DESIGNS: Syntheses | None = None
 _OTHER_DESIGNS: dict[str, Syntheses] = {}  # designs of the scenarios of other robots, per gait (one set per process)
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def _die_with_parent(parent_pid: int | None, poll: float = 1.0) -> str:
-    """Make this process exit when ``parent_pid`` dies, even by SIGKILL; returns how (``"prctl"`` or ``"watchdog"``).
-
-    On Linux the kernel sends SIGKILL to the process when its parent exits
-    (``prctl(PR_SET_PDEATHSIG)``); elsewhere a daemon thread checks every
-    ``poll`` seconds whether the parent is still the parent and calls
-    ``os._exit`` otherwise. A parent that died before this call is caught
-    too (the process is then already re-parented).
-    """
-    how = "watchdog"
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0:
-                how = "prctl"
-        except (OSError, AttributeError):
-            pass
-    if parent_pid is not None and os.getppid() != parent_pid:
-        os._exit(1)  # the parent died before the death signal was armed
-    if how == "watchdog" and parent_pid is not None:
-
-        def watch():
-            while True:
-                time.sleep(poll)
-                if os.getppid() != parent_pid:
-                    os._exit(1)
-
-        threading.Thread(target=watch, name="hinfwalk-parent-watchdog", daemon=True).start()
-    return how
-
-
-def _init_worker(designs: Syntheses | None, parent_pid: int | None = None) -> None:
-    """Pool initializer: die with the parent, leave SIGINT to the parent (it stops the pool), keep the designs."""
+def _init_worker(designs: Syntheses | None) -> None:
+    """A pool worker's initializer: keep the parent's designs (inherited as the worker is forked)."""
     global _WORKER_DESIGNS
-    _die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _WORKER_DESIGNS = designs
 
 
-def make_pool(n_workers: int, designs: Syntheses | None = None) -> ProcessPoolExecutor:
-    """The process pool of :func:`reproduce`: ``n_workers`` processes that die with this one and hold ``designs``."""
-    return ProcessPoolExecutor(max_workers=n_workers, initializer=_init_worker, initargs=(designs, os.getpid()))
-
-
-def stop_pool(pool: ProcessPoolExecutor, timeout: float = 5.0) -> None:
-    """Cancel what has not started, terminate the workers (SIGTERM,
-    then SIGKILL after ``timeout`` s) and shut the pool down.
-    """
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        if p.is_alive():
-            p.terminate()
-    deadline = time.monotonic() + timeout
-    for p in procs:
-        p.join(max(0.0, deadline - time.monotonic()))
-        if p.is_alive():
-            p.kill()
-            p.join(1.0)
+def _worker_designs() -> Syntheses:
+    """The designs of a worker: the parent's (process pool), else this process's own from the design store (Dask)."""
+    global _WORKER_DESIGNS
+    if _WORKER_DESIGNS is None:
+        _WORKER_DESIGNS = Syntheses(load_gait(GAIT))
+    return _WORKER_DESIGNS
 
 
 def _designs_for(sc: Scenario, designs: Syntheses) -> Syntheses:
@@ -336,7 +302,7 @@ def _controller(designs: Syntheses, ctype: str, variant: str, **overrides):
 
 def _task(kind: str, payload: dict, folder: str, designs: Syntheses | None = None):
     """One unit of work; returns a JSON-able result (scenario runs are also saved under ``folder``)."""
-    designs = designs if designs is not None else _WORKER_DESIGNS
+    designs = designs if designs is not None else _worker_designs()
     gait = designs.gait
     if kind == "scenario":
         sc = Scenario.model_validate(payload)
@@ -466,67 +432,14 @@ def _nominal_controller_state(ctrl, gait, section: float = np.pi / 2) -> np.ndar
     return z
 
 
-# what a run or measurement task's result depends on besides its payload: the code that computes it
-_TASK_SOURCES = (
-    "model",
-    "gait",
-    "transverse",
-    "riccati",
-    "control",
-    "sim",
-    "_casadi.py",
-    "_io.py",
-    "_hermite.py",
-    "_store.py",
-    "experiments/runner.py",
-    "experiments/schema.py",
-    "experiments/scenarios",
-    "experiments/robustness.py",
-    "experiments/diagnosis.py",
-    "experiments/validate.py",
-    "experiments/reproduce.py",
-)
-_TASK_CODE: str | None = None
+#: The module that defines reproduce's tasks (:func:`_task`): with the simulation stack, what a task's result
+#: depends on besides its payload (:func:`hinfwalk.experiments.tasks.code_digest`).
+TASK_MODULES = ("experiments/reproduce.py",)
 
 
 def _task_code() -> str:
     """Digest of the sources and library versions a task's result depends on (once per process)."""
-    global _TASK_CODE
-    if _TASK_CODE is None:
-        from ..control.design_store import package_source_digest
-
-        sources = package_source_digest(_TASK_SOURCES, suffixes=(".py", ".json", ".toml", ".urdf"))
-        _TASK_CODE = _json_digest([sources, _versions()])
-    return _TASK_CODE
-
-
-def _digest(kind: str, payload: dict) -> str:
-    # the code enters the name: a resume after a change of code recomputes, it never reuses a stale result
-    key = [kind, payload, _task_code()]
-    return hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-class _Cache:
-    """Cached task results, ``cache/<kind>/<digest>.json`` (written atomically)."""
-
-    def __init__(self, folder: Path, force: bool):
-        self.folder = folder
-        self.force = force
-
-    def path(self, kind, payload) -> Path:
-        return self.folder / kind / f"{_digest(kind, payload)}.json"
-
-    def get(self, kind, payload):
-        if self.force:
-            return None
-        p = self.path(kind, payload)
-        try:
-            return json.loads(p.read_text())["result"]
-        except (OSError, ValueError, KeyError):
-            return None
-
-    def put(self, kind, payload, result):
-        atomic_write_json(self.path(kind, payload), {"kind": kind, "payload": payload, "result": result})
+    return code_digest(*TASK_MODULES)
 
 
 def _task_detail(kind: str, result) -> str:
@@ -561,18 +474,23 @@ def _run_tasks(
     tasks: list[tuple[str, str, dict]],
     get_designs,
     folder: Path,
-    cache: _Cache,
+    cache: ResultCache,
     n_workers: int,
     progress: _Progress,
     stage: str,
+    executor: Executor | None = None,
 ) -> tuple[dict, dict]:
     """Run ``(key, kind, payload)`` tasks, reusing the saved runs and cached results.
 
     ``get_designs(needed)`` is called once, before the stage starts, with
     ``needed`` true if a task is left to compute: it then returns the designs
-    (otherwise it may return None). A task that raises does not stop the others (their results
+    (otherwise it may return None). The tasks start in their order (on Dask too: decreasing
+    priorities). A task that raises does not stop the others (their results
     are kept); the first failure is raised at the end. KeyboardInterrupt (or
-    any other BaseException) in the parent stops the pool at once.
+    any other BaseException) in the parent stops the workers at once.
+
+    The tasks run on ``executor`` if given (left open), else on ``n_workers``
+    processes of the stdlib pool (1: in this process).
 
     Returns
     -------
@@ -600,47 +518,28 @@ def _run_tasks(
     designs = get_designs(bool(todo))  # before this stage starts: the synthesis stage comes first
     progress.start(stage, total, done, detail=f"{done} of {total} reused, {len(todo)} to compute")
     failures = []
-
-    def finish(key, kind, payload, result, seconds):
-        nonlocal done
-        results[key] = result
-        if kind != "scenario":
-            cache.put(kind, payload, result)
-        done += 1
-        progress.item(stage, done, total, key, kind, f"{_task_detail(kind, result)} ({seconds:.1f} s)".lstrip())
-
     if todo:
-        if n_workers > 1:
-            pool = make_pool(min(n_workers, len(todo)), designs)
-            try:
-                futs = {
-                    pool.submit(_timed_task, kind, payload, str(folder)): (key, kind, payload)
-                    for key, kind, payload in todo
-                }
-                for f in as_completed(futs):
-                    key, kind, payload = futs[f]
-                    try:
-                        result, seconds = f.result()
-                    except Exception as exc:  # the others go on; raised at the end
-                        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
-                        failures.append((key, exc))
-                        progress.item(stage, done, total, key, kind, f"FAILED: {type(exc).__name__}: {exc}")
-                        continue
-                    finish(key, kind, payload, result, seconds)
-            except BaseException:
-                stop_pool(pool)
-                raise
-            pool.shutdown(wait=True)
-        else:
-            for key, kind, payload in todo:
-                try:
-                    result, seconds = _timed_task(kind, payload, str(folder), designs)
-                except Exception as exc:
+        own = executor is None
+        with _local_executor(n_workers, designs, len(todo)) if own else nullcontext(executor) as executor:
+            inline = (designs,) if isinstance(executor, InlineExecutor) else ()  # a worker has its own
+            for i, (key, kind, payload) in enumerate(todo):
+                executor.submit(_timed_task, kind, payload, str(folder), *inline, key=key, priority=len(todo) - i)
+            what = {key: (kind, payload) for key, kind, payload in todo}
+            for h in executor.as_completed():
+                key = h.key
+                kind, payload = what[key]
+                exc = h.error()
+                if exc is not None:  # the others go on; raised at the end
                     reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
                     failures.append((key, exc))
                     progress.item(stage, done, total, key, kind, f"FAILED: {type(exc).__name__}: {exc}")
                     continue
-                finish(key, kind, payload, result, seconds)
+                result, seconds = h.result()
+                results[key] = result
+                if kind != "scenario":
+                    cache.put(kind, payload, result)
+                done += 1
+                progress.item(stage, done, total, key, kind, f"{_task_detail(kind, result)} ({seconds:.1f} s)".lstrip())
     if failures:
         names = "; ".join(f"{k}: {type(e).__name__}: {e}" for k, e in failures)
         raise RuntimeError(
@@ -648,6 +547,28 @@ def _run_tasks(
         ) from failures[0][1]
     progress.end(stage, total, detail=f"{len(todo)} computed, {total - len(todo)} reused", cached=not todo)
     return results, loaded
+
+
+def _local_executor(n_workers: int, designs: Syntheses | None, n_tasks: int) -> Executor:
+    """This process (1 worker) or the process pool, the designs handed to each worker as it starts (forked)."""
+    if n_workers == 1:
+        return InlineExecutor()
+    return LocalPool(min(n_workers, n_tasks), initializer=_init_worker, initargs=(designs,))
+
+
+def _dask_executor(scheduler: str | None, workers: int | None) -> Executor | None:
+    """The Dask executor of ``scheduler`` (or ``$DASK_SCHEDULER_ADDRESS``), its workers checked to run this code;
+    None for the process pool. Its workers read the designs from their own design store.
+    """
+    if scheduler is None and not os.environ.get("DASK_SCHEDULER_ADDRESS"):
+        return None
+    executor = open_executor(scheduler, workers)
+    try:
+        check_workers(executor, TASK_MODULES)
+    except BaseException:
+        executor.close()
+        raise
+    return executor
 
 
 # -- what the syntheses and figures depend on --------------------------------------------------------------
@@ -898,6 +819,7 @@ def reproduce(
     animations: bool = True,
     validation: bool = True,
     progress=None,
+    scheduler: str | None = None,
 ) -> dict:
     """Run the whole reproduction (see the module docstring); returns the summary dictionary.
 
@@ -908,7 +830,8 @@ def reproduce(
     force : bool
         Recompute runs, measurements, syntheses and figures even if saved ones with the same inputs exist.
     workers : int, optional
-        Processes (default: the CPU count, at most 2).
+        Processes of the local pool or Dask cluster (default: the CPU count, at most 2, for the pool;
+        1 runs the tasks in this process).
     animations : bool
         Write the GIFs.
     validation : bool
@@ -917,14 +840,39 @@ def reproduce(
     progress : callable, optional
         ``progress(stage, done, total)`` or ``progress(stage, done, total, event)``
         with a :class:`ProgressEvent` (the module docstring gives the protocol).
+    scheduler : str, optional
+        Run the tasks on Dask: a scheduler's address (default ``$DASK_SCHEDULER_ADDRESS``), or ``"local"``
+        for an embedded ``LocalCluster``; neither: the stdlib process pool
+        (:func:`hinfwalk.experiments.tasks.open_executor`).
+
+    Returns
+    -------
+    dict
+        The summary (also written as ``summary.json``).
+
+    Raises
+    ------
+    hinfwalk.experiments.tasks.ExecutorError
+        ``workers`` is invalid, or the scheduler cannot be reached, has no workers or runs other code
+        (before any work).
     """
     t0 = time.perf_counter()
-    out = Path(out)
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise ExecutorError(f"workers: must be an integer >= 1; got {workers!r}")
+    remote = _dask_executor(scheduler, workers)  # before any work: an unreachable scheduler is an error now
+    try:
+        n_workers = workers if workers is not None else max(1, min(2, os.cpu_count() or 1))
+        return _reproduce(Path(out), force, n_workers, remote, animations, validation, _Progress(progress), t0)
+    finally:
+        if remote is not None:
+            remote.close()
+
+
+def _reproduce(out: Path, force, n_workers, executor, animations, validation, prog, t0) -> dict:
+    """The body of :func:`reproduce` (``executor``: Dask's, or None for the local pool)."""
     runs_dir = out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
-    cache = _Cache(out / "cache", force)
-    prog = _Progress(progress)
-    n_workers = workers if workers is not None else max(1, min(2, os.cpu_count() or 1))
+    cache = ResultCache(out / "cache", _task_code(), force=force)
     timings = {}
 
     # ---- synthesis (parent; only if something needs it) --------------------------------------------
@@ -962,6 +910,7 @@ def reproduce(
         n_workers,
         prog,
         "runs and measurements",
+        executor,
     )
     timings["runs_and_measurements"] = (
         time.perf_counter() - t - (synth.seconds - s0)

@@ -35,7 +35,7 @@ class _DefaultRun(TyperGroup):
 atlas_app = typer.Typer(
     cls=_DefaultRun,
     help="Robustness atlas: the largest disturbance each design survives (scan, "
-    "then bisection, on Dask), basins, Parquet, figures.",
+    "then bisection; on a local process pool or Dask), basins, Parquet, figures.",
     no_args_is_help=True,
     add_completion=False,
 )
@@ -59,10 +59,11 @@ def atlas_run(
     scheduler: str = typer.Option(
         None,
         "--scheduler",
-        help="Address of a Dask scheduler (default: $DASK_SCHEDULER_ADDRESS, else a local cluster).",
+        help="Address of a Dask scheduler (default: $DASK_SCHEDULER_ADDRESS), or 'local' for an embedded Dask "
+        "cluster; neither: a local process pool.",
     ),
     workers: int = typer.Option(
-        None, "--workers", help="Worker processes of the local cluster (default: one per core)."
+        None, "--workers", help="Worker processes of the local pool or cluster (default: one per core)."
     ),
     progress: str = typer.Option("auto", "--progress", help="auto, bar, lines or none."),
     timeout: float = typer.Option(10.0, "--timeout", help="Seconds to reach the scheduler."),

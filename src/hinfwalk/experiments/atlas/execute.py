@@ -1,4 +1,5 @@
-"""Running a plan on Dask: an embedded LocalCluster by default, or an existing scheduler.
+"""Running a plan on an executor (:mod:`hinfwalk.experiments.tasks`): the stdlib process pool by default, Dask on
+request.
 
 The driver (this process) holds the search state machines
 (:class:`~hinfwalk.experiments.atlas.plan.Search`). What a search asks for at
@@ -9,14 +10,18 @@ which shares one simulator among them and advances those that differ only
 in run-time magnitudes or initial conditions in one ``run_batch`` call); a
 bisection step is a task of one case. When a task's results arrive they are
 written to one Parquet partition at once (its rows), then the searches that
-wait for them ask for their next magnitudes.
+wait for them ask for their next magnitudes. The driver talks to the
+executor contract only (submit with a priority and a preferred worker,
+completed handles): it does not know whether a process pool or a Dask
+cluster runs the tasks.
 
-Clusters
---------
-* Default: ``distributed.LocalCluster`` with one single-threaded worker
-  process per core (``workers`` to choose), no dashboard, random ports. Its
-  worker processes watch a pipe to this process and exit at once when it
-  goes away (distributed's ``AsyncProcess``), also on ``kill -9``.
+Executors (:func:`hinfwalk.experiments.tasks.open_executor`)
+-------------------------------------------------------------
+* Default: the stdlib process pool (:class:`~hinfwalk.experiments.tasks.LocalPool`),
+  one worker process per core (``workers`` to choose); its workers exit when
+  this process dies, also on ``kill -9``.
+* ``scheduler="local"``: an embedded ``distributed.LocalCluster`` (single-threaded
+  worker processes, glibc's memory trimming kept).
 * ``scheduler="tcp://host:8786"`` (or ``$DASK_SCHEDULER_ADDRESS``): an existing
   cluster. Start it with::
 
@@ -33,14 +38,14 @@ Clusters
 Design baselines go first: a design's other cases wait until its undisturbed
 run is done, so that two workers do not synthesize and compile the same
 design at the same moment. Then a design's tasks prefer the worker that ran
-its last case (``workers=[that worker], allow_other_workers=True``: Dask's
-work stealing still moves them to an idle worker), which holds its
+its last case (the executor's worker hint: on Dask ``workers=[that worker],
+allow_other_workers=True``, work stealing still moves them to an idle worker;
+the process pool gives each task to the next free worker), which holds its
 synthesis, its controller and its simulators.
 """
 
 from __future__ import annotations
 
-import logging
 import os
 import sys
 import time
@@ -49,142 +54,16 @@ from collections import defaultdict, deque
 from collections.abc import Callable
 
 from ..._io import reraise_interrupt
+from ..tasks import Executor, Handle
 from .plan import Case, Plan, Search
 from .store import RunStore, jsonable_value
-from .worker import code_version, evaluate_cases, worker_info
+from .worker import evaluate_cases
 
-__all__ = ["AtlasError", "connect", "Driver", "make_reporter"]
+__all__ = ["AtlasError", "Driver", "make_reporter"]
 
 
 class AtlasError(RuntimeError):
     """The sweep cannot run (scheduler unreachable, no workers, output folder busy, ...)."""
-
-
-# ---- clusters ---------------------------------------------------------------------------------------
-
-
-def connect(
-    scheduler: str | None = None, workers: int | None = None, *, timeout: float = 10.0, worker_timeout: float = 30.0
-):
-    """A Dask client (and the LocalCluster it owns, or None), checked to be able to run the atlas.
-
-    Parameters
-    ----------
-    scheduler : str, optional
-        Address of an existing scheduler; default ``$DASK_SCHEDULER_ADDRESS``,
-        else an embedded LocalCluster.
-    workers : int, optional
-        Worker processes of the embedded cluster (default: the CPU count).
-    timeout : float
-        Seconds to reach the scheduler.
-    worker_timeout : float
-        Seconds to wait for a first worker on an existing scheduler.
-
-    Returns
-    -------
-    (distributed.Client, distributed.LocalCluster or None, str)
-        The client, the owned cluster and a description of it.
-    """
-    from distributed import Client
-
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    if address:
-        if workers is not None:
-            raise AtlasError(
-                "workers: applies to the embedded cluster only; an existing scheduler has the workers it has"
-            )
-        if "://" not in address and ":" not in address:
-            raise AtlasError(f"scheduler: {address!r} is not an address (expected tcp://HOST:PORT)")
-        try:
-            client = Client(address, timeout=f"{timeout}s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise AtlasError(
-                f"scheduler: cannot reach {address} within {timeout:g} s ({type(exc).__name__}: {exc}); start one with "
-                "`dask scheduler`"
-            ) from None
-        try:
-            client.wait_for_workers(1, timeout=worker_timeout)
-        except (TimeoutError, OSError):
-            client.close()
-            raise AtlasError(
-                f"scheduler: {address} has no workers after {worker_timeout:g} s; "
-                f"start one with `dask worker {address}`"
-            ) from None
-        cluster, desc = None, f"scheduler {address}"
-    else:
-        n = int(workers) if workers is not None else max(1, os.cpu_count() or 1)
-        if n < 1:
-            raise AtlasError(f"workers: must be >= 1; got {workers}")
-        cluster = _local_cluster(n)
-        client = Client(cluster, set_as_default=False)
-        desc = f"local cluster, {n} worker process{'es' if n > 1 else ''}"
-    try:
-        _check_workers(client)
-    except BaseException:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-        raise
-    return client, cluster, desc
-
-
-def _local_cluster(n: int):
-    """A LocalCluster of ``n`` single-threaded worker processes that leave Ctrl-C to this process.
-
-    A Ctrl-C in a terminal reaches the whole process group: the workers would
-    print their KeyboardInterrupt tracebacks (and an interrupted compiler
-    would look like a failed one) while this process stops the sweep and
-    closes the cluster. The workers are started with SIGINT ignored, a
-    disposition that their interpreters keep; this process's handler is
-    restored at once.
-    """
-    import signal
-    import threading
-
-    import dask
-    from distributed import LocalCluster
-
-    main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-    import warnings
-
-    # Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536 (memory given back eagerly): a synthesis runs
-    # 1.39x slower under it (median of 6 pairs, 1.02-1.71; bench/bench_malloc_trim.py): the workers keep glibc's default
-    spawn_environ = dask.config.get("distributed.nanny.pre-spawn-environ", {})
-    environ = {k: v for k, v in spawn_environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
-    try:
-        with (
-            warnings.catch_warnings(),
-            dask.config.set({"distributed.nanny.pre-spawn-environ": environ}),
-        ):  # "Port 8787 is already in use": the scheduler's HTTP server takes another port, as it should
-            warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
-            return LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                scheduler_port=0,
-                silence_logs=logging.ERROR,
-            )
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, previous)
-
-
-def _check_workers(client) -> dict:
-    mine = code_version()
-    try:
-        infos = client.run(worker_info)
-    except Exception as exc:
-        reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
-        raise AtlasError(
-            f"scheduler: its workers cannot run hinfwalk ({type(exc).__name__}: "
-            f"{exc}); install hinfwalk where the workers run"
-        ) from None
-    bad = {w: i["code_version"] for w, i in infos.items() if i["code_version"] != mine}
-    if bad:
-        raise AtlasError(f"scheduler: workers run other hinfwalk code than this process ({mine}): {bad}")
-    return infos
 
 
 # ---- progress -----------------------------------------------------------------------------------------
@@ -351,19 +230,22 @@ def describe_search(s: Search) -> str:
 
 
 class Driver:
-    """Runs a plan's cases on a Dask client, feeding the searches and writing each result at once.
+    """Runs a plan's cases on an executor, feeding the searches and writing each result at once.
 
     Parameters
     ----------
     plan : Plan
+        The sweep's plan.
     store : RunStore
         Loaded (resume) before the driver starts.
-    client : distributed.Client
+    executor : hinfwalk.experiments.tasks.Executor
+        Where the tasks run (the executor contract only).
     reporter : _Reporter
+        Progress.
     """
 
-    def __init__(self, plan: Plan, store: RunStore, client, reporter: _Reporter):
-        self.plan, self.store, self.client, self.rep = plan, store, client, reporter
+    def __init__(self, plan: Plan, store: RunStore, executor: Executor, reporter: _Reporter):
+        self.plan, self.store, self.executor, self.rep = plan, store, executor, reporter
         self.load_at_start = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
         self.results: dict[str, dict] = {d: _outcome_of_row(r) for d, r in store.by_digest.items()}
         self.waiting: dict[str, list] = {}
@@ -373,18 +255,15 @@ class Driver:
         self.ready_designs: set[str] = set()
         self.ready: deque = deque()
         self.alias_rows: list[dict] = []
-        self.futures: dict[str, list[str]] = {}  # task key -> digests of its cases
+        self.tasks: dict[str, list[str]] = {}  # task key -> digests of its cases
         self.batch_size = int(plan.spec.batch_size)
-        self.home: dict[str, str] = {}  # design -> the Dask worker that ran its last case
+        self.home: dict[str, str] = {}  # design -> the worker that ran its last case
         self.executed: list[dict] = []
         self.n_rows = 0
         self.basin_rows: dict[tuple[str, str], list[dict]] = defaultdict(list)
         self.basin_expected: dict[tuple[str, str], int] = defaultdict(int)
         for c in plan.basins:
             self.basin_expected[(c.family, c.design)] += 1
-        from distributed import as_completed
-
-        self.ac = as_completed([], with_results=False, loop=client.loop)
 
     # -- requests ------------------------------------------------------------------------------
     def want(self, case: Case, cb: Callable[[Case, dict], None]) -> None:
@@ -442,11 +321,10 @@ class Driver:
         priority = {"baseline": 3, "search": 1, "probe": 1, "basin": 0}[kind]
         payload = {"engine": engine, "cases": [{"digest": c.digest, "scenario": c.scenario} for c in cases]}
         key = f"atlas-{cases[0].digest}-{len(cases)}-{uuid.uuid4().hex[:8]}"
-        home = self.home.get(cases[0].design)
-        where = {"workers": [home], "allow_other_workers": True} if home else {}
-        fut = self.client.submit(evaluate_cases, payload, key=key, pure=False, priority=priority, retries=1, **where)
-        self.futures[fut.key] = [c.digest for c in cases]
-        self.ac.add(fut)
+        handle = self.executor.submit(
+            evaluate_cases, payload, key=key, priority=priority, retries=1, worker=self.home.get(cases[0].design)
+        )
+        self.tasks[handle.key] = [c.digest for c in cases]
 
     def _baseline_done(self, case: Case, outcome: dict) -> None:
         self.ready_designs.add(case.design)
@@ -536,10 +414,10 @@ class Driver:
             self.alias_rows = []
         self.rep.update(self.n_rows, self.n_rows + self._remaining_upper())
 
-    def _complete(self, fut) -> None:
-        digests = self.futures.pop(fut.key)
+    def _complete(self, handle: Handle) -> None:
+        digests = self.tasks.pop(handle.key)
         try:
-            outcomes = fut.result()
+            outcomes = handle.result()
             if len(outcomes) != len(digests):
                 raise RuntimeError(f"{len(outcomes)} outcomes for {len(digests)} cases")
         except Exception as exc:  # the task itself failed (a worker died twice, ...)
@@ -548,13 +426,11 @@ class Driver:
             outcomes = [
                 {"digest": d, "survived": False, "status": "error", "steps": 0, "fall_reason": reason} for d in digests
             ]
-        finally:
-            fut.release()
         rows, ready = [], []
         for d, outcome in zip(digests, outcomes):
             waiters = self.waiting.pop(d)
-            if outcome.get("dask_worker"):
-                self.home[waiters[0][0].design] = outcome["dask_worker"]
+            if handle.worker:
+                self.home[waiters[0][0].design] = handle.worker
             rows += [self._row(c, outcome, reused=i > 0) for i, (c, _) in enumerate(waiters)]
             self.results[d] = outcome
             self.executed.append(outcome)
@@ -581,9 +457,8 @@ class Driver:
         for group in basins.values():
             self.want_many(group)
         self._drain()
-        while self.waiting:
-            fut = next(self.ac)
-            self._complete(fut)
+        for handle in self.executor.as_completed():  # tasks submitted on the way are included
+            self._complete(handle)
             self._drain()
         for groups in list(self.deferred.values()):  # only if a baseline never finished (cannot happen)
             for group in groups:

@@ -9,12 +9,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..._io import atomic_write_json, atomic_write_text, pid_alive, reraise_interrupt
-from .execute import AtlasError, Driver, connect, make_reporter, timing_summary
+from ..tasks import ExecutorError, check_workers, open_executor
+from .execute import AtlasError, Driver, make_reporter, timing_summary
 from .families import FAMILIES
 from .plan import make_plan
 from .spec import AtlasSpec, load_spec, slug
 from .store import BASIN_SCHEMA, MAX_SCHEMA, RunStore, read_table, write_table
-from .worker import code_version
+from .worker import TASK_MODULES, code_version, warm_up
 
 __all__ = ["run_atlas", "show_atlas", "AtlasResult"]
 
@@ -109,7 +110,8 @@ def run_atlas(
     figures: bool = True,
     connect_timeout: float = 10.0,
 ) -> AtlasResult:
-    """Run a robustness atlas on Dask and write its Parquet files, figures and ``atlas.md``.
+    """Run a robustness atlas (on the local process pool, or on Dask) and write its Parquet files, figures and
+    ``atlas.md``.
 
     Parameters
     ----------
@@ -118,10 +120,11 @@ def run_atlas(
     out : path
         Output folder. Rerunning into the same folder resumes: finished cases are not run again.
     scheduler : str, optional
-        Address of an existing Dask scheduler (default ``$DASK_SCHEDULER_ADDRESS``; if
-        neither, an embedded ``LocalCluster``).
+        Address of an existing Dask scheduler (default ``$DASK_SCHEDULER_ADDRESS``), or ``"local"`` for
+        an embedded Dask ``LocalCluster``; if neither, the stdlib process pool
+        (:func:`hinfwalk.experiments.tasks.open_executor`).
     workers : int, optional
-        Worker processes of the embedded cluster (default: the CPU count).
+        Worker processes of the local pool or cluster (default: the CPU count).
     progress : {"auto", "bar", "lines", "none"} or callable
         A bar over cases on a terminal, a plain line per finished (design, family)
         otherwise; a callable receives event dictionaries.
@@ -143,23 +146,29 @@ def run_atlas(
     """
     spec = spec if isinstance(spec, AtlasSpec) else load_spec(spec)
     plan = make_plan(spec, code_version())  # every scenario validated before any work
-    if workers is not None and (int(workers) != workers or workers < 1):
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
         raise AtlasError(f"workers: must be an integer >= 1; got {workers!r}")
     out = Path(out)
     _check_out(out)  # before the cluster starts: a file, a dangling link or a read-only folder is found now
     reporter = make_reporter(progress)
     t0 = time.perf_counter()
-    client, cluster, desc = connect(scheduler, workers, timeout=connect_timeout)
     try:
+        executor = open_executor(scheduler, workers, timeout=connect_timeout)
+    except ExecutorError as exc:
+        raise AtlasError(str(exc)) from None
+    with executor:  # on any exception (Ctrl-C included) the workers stop at once
+        try:
+            check_workers(executor, TASK_MODULES)  # every worker runs this code (a Dask cluster may not)
+        except ExecutorError as exc:
+            raise AtlasError(str(exc)) from None
+        desc = executor.description
         out.mkdir(parents=True, exist_ok=True)
         with _Lock(out):
             store = RunStore(out)
             store.load()
-            n_workers = len(client.scheduler_info().get("workers", {})) or 1
-            from .worker import warm_up
-
-            client.run(warm_up, spec.gait)  # imports and the gait on every worker at once, before the first task
-            driver = Driver(plan, store, client, reporter)
+            n_workers = executor.n_workers
+            executor.run_on_workers(warm_up, spec.gait)  # imports and the gait on every worker, before the first task
+            driver = Driver(plan, store, executor, reporter)
             try:
                 earlier = len(store.by_digest)
                 driver.run(
@@ -170,10 +179,6 @@ def run_atlas(
                 reporter.close()
             wall = time.perf_counter() - t0
             store.compact()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
     return _finish(plan, out, driver, wall, desc, n_workers, figures)
 
 

@@ -6,7 +6,7 @@ Example (the shipped ``smoke`` spec is a complete, small one)::
     steps = 10                       # a run survives if it completes this many steps
     probe_fractions = [0.25, 0.5, 0.75]
     scan_points = 8                  # coarse scan (one batch) before the bisection
-    batch_size = 32                  # at most this many cases per Dask task
+    batch_size = 32                  # at most this many cases per task
 
     [base]                           # scenario keys shared by every case (optional)
     sample_time = 0.001
@@ -236,7 +236,7 @@ class AtlasSpec(_Strict):
     scan_points : int
         Magnitudes of a search's coarse scan, in [1, 64] (1: bisection only).
     batch_size : int
-        At most this many cases per Dask task, in [1, 256].
+        At most this many cases per task, in [1, 256].
     engine : {"auto", "compiled", "vm"}
         Simulator code (:meth:`hinfwalk.experiments.atlas.plan.Plan.engine`).
     base : dict
@@ -279,7 +279,7 @@ class AtlasSpec(_Strict):
         32,
         ge=1,
         le=256,
-        description="at most this many cases per Dask task (a task shares one simulator among its cases)",
+        description="at most this many cases per task (a task shares one simulator among its cases)",
     )
     engine: Literal["auto", "compiled", "vm"] = Field(
         "auto",

@@ -74,7 +74,7 @@ RUN_SCHEMA = pa.schema(
         ("cpu_time", pa.float64()),  # CPU s of the task (worker process + the compiler it ran)
         ("compiled", pa.bool_()),  # the task compiled new simulator code (a cache miss)
         ("batch", pa.int32()),  # runs advanced together with this one (one run_batch call); 1: a run of its own
-        ("task_runs", pa.int32()),  # cases of its Dask task (task, CPU, compile and synthesis times are shared equally)
+        ("task_runs", pa.int32()),  # cases of its task (task, CPU, compile and synthesis times are shared equally)
         ("simulator_reused", pa.bool_()),  # its simulator existed before (no symbolic build, no code generation)
         ("worker", pa.string()),
         ("engine", pa.string()),  # "c" (compiled simulator code) or "vm" (CasADi virtual machine; same numbers)

@@ -1,4 +1,5 @@
-"""What a Dask worker runs: one case (a validated scenario dictionary) -> one outcome dictionary.
+"""What a worker runs (a process of the local pool, or a Dask worker): cases (validated scenario dictionaries) ->
+outcome dictionaries.
 
 Per-worker reuse
 ----------------
@@ -60,7 +61,6 @@ cases of its task, ``simulator_reused`` whether its simulator existed before.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import os
 import socket
@@ -69,14 +69,13 @@ import time
 import traceback
 import weakref
 from collections import OrderedDict
-from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
 from ..._io import reraise_interrupt
+from ..tasks import code_digest
 
-__all__ = ["evaluate_case", "evaluate_cases", "code_version", "worker_info", "warm_up", "MAX_SIMULATORS"]
+__all__ = ["evaluate_case", "evaluate_cases", "code_version", "warm_up", "MAX_SIMULATORS", "TASK_MODULES"]
 
 #: Simulators kept per worker process (least recently used dropped first).
 MAX_SIMULATORS = 6
@@ -88,49 +87,26 @@ _INITIAL_Z: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _FAILED: dict[str, str] = {}
 _TIMER = threading.local()
 _WRAP_LOCK = threading.Lock()
-_CODE_VERSION: str | None = None
 
-#: Parts of hinfwalk that do not change what a run computes (not in the code version).
-_NOT_SIMULATION = (
-    "cli.py",
-    "experiments/atlas/",
-    "experiments/reproduce.py",
-    "report/",
-)
+#: The module that defines the atlas's tasks: with the simulation stack, what a case's outcome depends on
+#: (:func:`hinfwalk.experiments.tasks.code_digest`; the rest of ``experiments/atlas/`` builds the case's scenario,
+#: which is in its digest itself).
+TASK_MODULES = ("experiments/atlas/worker.py",)
 
 
 def code_version() -> str:
-    """Hash (16 hex) of hinfwalk's sources that determine a run: model, gait (and its data), control, sim, schema,
-    runner, metrics.
+    """The code digest of a case's outcome: :func:`hinfwalk.experiments.tasks.code_digest` of :data:`TASK_MODULES`.
+
+    Returns
+    -------
+    str
+        16 hex digits (the sources of the simulation stack and of this module, and the library versions).
     """
-    global _CODE_VERSION
-    if _CODE_VERSION is None:
-        root = Path(str(resources.files("hinfwalk")))
-        h = hashlib.sha256()
-        files = sorted(p for p in root.rglob("*") if p.suffix in (".py", ".json") and p.is_file())
-        for p in files:
-            rel = p.relative_to(root).as_posix()
-            if "__pycache__" in rel or any(rel == x or rel.startswith(x) for x in _NOT_SIMULATION):
-                continue
-            h.update(rel.encode() + b"\0" + p.read_bytes() + b"\0")
-        _CODE_VERSION = h.hexdigest()[:16]
-    return _CODE_VERSION
-
-
-def worker_info() -> dict:
-    """Identity of this process (``client.run`` checks that every worker runs the same code)."""
-    import hinfwalk
-
-    return {
-        "host": socket.gethostname(),
-        "pid": os.getpid(),
-        "version": hinfwalk.__version__,
-        "code_version": code_version(),
-    }
+    return code_digest(*TASK_MODULES)
 
 
 def warm_up(gait: str) -> float:
-    """Import the simulation stack and load the gait on this worker (``client.run`` at the start of a sweep);
+    """Import the simulation stack and load the gait on this worker (run on every worker at the start of a sweep);
     seconds.
 
     Parameters
@@ -465,12 +441,10 @@ def evaluate_cases(payload: dict) -> list[dict]:
     items = payload["cases"]
     n = len(items)
     worker = f"{socket.gethostname()}:{os.getpid()}"
-    address = _dask_address()
     outs = [
         {
             "digest": it.get("digest"),
             "worker": worker,
-            "dask_worker": address,
             "code_version": code_version(),
             "engine": engine,
             "batch": 1,
@@ -543,16 +517,6 @@ def evaluate_cases(payload: dict) -> list[dict]:
     for o in outs:
         o.update(share)
     return outs
-
-
-def _dask_address() -> str | None:
-    """This Dask worker's address (the driver sends a design's next cases to it first), or None outside a worker."""
-    try:
-        from distributed import get_worker
-
-        return get_worker().address
-    except (ImportError, ValueError):
-        return None
 
 
 def _run_one(sim, sc, parts, steps, t_max):
