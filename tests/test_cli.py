@@ -192,6 +192,11 @@ BAD = {
     "fps 0": (["animate", "{d}/garbage.npz", "--fps", "0"], "--fps"),
     "negative duration": (["demo", "--duration", "-1"], "--duration"),
     "workers 0": (["reproduce", "--workers", "0", "--out", "{d}/r"], "--workers"),
+    "reproduce on no scheduler": (["reproduce", "--scheduler", "nowhere", "--out", "{d}/r"], "scheduler: 'nowhere'"),
+    "reproduce workers on a scheduler": (
+        ["reproduce", "--scheduler", "tcp://127.0.0.1:9", "--workers", "2", "--out", "{d}/r"],
+        "workers: applies to the local pool or cluster only",
+    ),
     "gait optimize bad speed": (["gait", "optimize", "--speed", "-1", "--out", "{d}/g.json"], "speed"),
     "gait optimize degree 2": (["gait", "optimize", "--degree", "2", "--out", "{d}/g.json"], "degree"),
     "control gains of an LQR": (["control", "gains", "--controller", "lqr"], "--controller must be"),

@@ -400,3 +400,80 @@ def test_result_cache_is_keyed_by_kind_payload_and_code(tmp_path):
     path.write_text('{"result": ')  # a damaged file (a write is atomic: only a foreign hand makes one)
     assert c.get("slope", {"a": 1}) is None
     assert not list(tmp_path.rglob("*.tmp"))
+
+
+# ---- the clients: the atlas's driver and reproduce's tasks on any executor --------------------------------
+
+_TINY_SPEC = {
+    "name": "tiny",
+    "steps": 2,
+    "probe_fractions": [0.5],
+    "designs": [{"name": "hzd", "controller": {"type": "hzd"}}],
+    "families": {"impact_map": {"hi": 40.0, "resolution": 20.0}},
+}
+
+
+def _drive(plan, out: Path, executor) -> list[dict]:
+    """Run ``plan`` into ``out`` on ``executor`` (resuming what ``out`` holds); the outcomes executed."""
+    from hinfwalk.experiments.atlas.execute import Driver, make_reporter
+    from hinfwalk.experiments.atlas.store import RunStore
+
+    store = RunStore(out)
+    store.load()
+    with executor:
+        driver = Driver(plan, store, executor, make_reporter("none"))
+        driver.run("test")
+    return driver.executed
+
+
+def test_atlas_driver_resumes_on_the_code_digest(tmp_path):
+    """Rerun: everything reused; a plan of other code: nothing reused (the driver knows only the contract)."""
+    from hinfwalk.experiments.atlas.plan import make_plan
+    from hinfwalk.experiments.atlas.spec import spec_from_dict
+    from hinfwalk.experiments.atlas.worker import code_version
+
+    spec = spec_from_dict(_TINY_SPEC)
+    plan = make_plan(spec, code_version())
+    first = _drive(plan, tmp_path, T.InlineExecutor())
+    assert first and all(o["status"] in ("completed", "fall") for o in first)
+    assert _drive(make_plan(spec, code_version()), tmp_path, T.InlineExecutor()) == []  # all reused
+    other = make_plan(spec, "another version of the code")
+    again = _drive(other, tmp_path, T.InlineExecutor())
+    assert len(again) == len(first)  # nothing reused
+    key = lambda o: (o["status"], o["steps"], o["end_time"], o["max_torque"])  # noqa: E731
+    assert sorted(map(key, again)) == sorted(map(key, first))  # the same runs, the same numbers
+
+
+def test_reproduce_tasks_give_the_same_results_on_dask(tmp_path):
+    """A scenario task of the reproduction: in this process, and on an embedded Dask cluster (the worker takes
+    the designs from its design store, not from this process), the same metrics and the same saved run.
+    """
+    import numpy as np
+
+    import hinfwalk.experiments.reproduce as R
+    from hinfwalk.experiments.schema import list_scenarios
+
+    sc = next(s for s in list_scenarios() if s.name == "undisturbed").model_dump()
+    sc["steps"] = 2
+    tasks = [("undisturbed", "scenario", sc)]
+    synth = R._Syntheses(R.load_gait(R.GAIT), tmp_path / "synthesis", False, R._Progress(None))
+    results = {}
+    for how in ("inline", "dask"):
+        folder = tmp_path / how
+        folder.mkdir()
+        cache = R.ResultCache(tmp_path / f"cache-{how}", R._task_code())
+        get = (lambda needed: synth.get()) if how == "inline" else (lambda needed: None)  # Dask: its own designs
+        executor = None if how == "inline" else R._dask_executor(T.LOCAL_SCHEDULER, 1)
+        try:
+            results[how], _ = R._run_tasks(tasks, get, folder, cache, 1, R._Progress(None), "s", executor)
+        finally:
+            if executor is not None:
+                executor.close()
+    for r in results.values():
+        assert r["undisturbed"].pop("wall_time") > 0  # the one measured time
+    assert json.dumps(results["inline"], sort_keys=True) == json.dumps(results["dask"], sort_keys=True)
+    a, b = (np.load(tmp_path / how / "undisturbed.npz") for how in ("inline", "dask"))
+    assert sorted(a.files) == sorted(b.files)
+    for k in a.files:
+        if k not in ("meta", "wall_time"):  # bit for bit (NaN padding included)
+            assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape and a[k].tobytes() == b[k].tobytes(), k
