@@ -102,22 +102,23 @@ def test_calls_submitted_while_iterating_are_yielded(executor):
     assert seen == [("first", 3), ("second", 12)]
 
 
-def test_priority_then_submission_order(executor):
-    """One worker busy: the waiting calls start highest priority first, FIFO among equals."""
-    blockers = executor.n_workers if isinstance(executor, T.LocalPool) else 1
-    for k in range(blockers):
-        executor.submit(_block, 0.5, f"blocker{k}", priority=100)  # every worker busy while the others queue
-    for label, prio in [("a", 0), ("b", 2), ("c", 1), ("d", 2), ("e", 0)]:
-        executor.submit(_stamp, label, priority=prio)
-    starts = {}
-    for h in executor.as_completed():
-        t, label = h.result()
-        starts[label] = t
-    queued = sorted("abcde", key=lambda lab: starts[lab])
-    if blockers == 1:
-        assert queued == ["b", "d", "c", "a", "e"]
-    else:  # two workers start two calls at a time: the order holds pair by pair
-        assert set(queued[:2]) == {"b", "d"} and set(queued[2:4]) <= {"c", "a"} and queued[-1] in ("a", "e")
+@pytest.mark.parametrize("make", [T.InlineExecutor, lambda: T.LocalPool(1)], ids=["inline", "pool"])
+def test_priority_then_submission_order(make):
+    """The worker busy: the waiting calls start highest priority first, FIFO among equals (one worker: the order of
+    the starts is the order of the calls)."""
+    with make() as executor:
+        executor.submit(_block, 0.3, "blocker", priority=-100)  # started at once: the others queue behind it
+        for label, prio in [("a", 0), ("b", 2), ("c", 1), ("d", 2), ("e", 0)]:
+            executor.submit(_stamp, label, priority=prio)
+        starts = {}
+        for h in executor.as_completed():
+            t, label = h.result()
+            starts[label] = t
+    order = sorted(starts, key=starts.get)
+    if isinstance(executor, T.LocalPool):
+        assert order == ["blocker", "b", "d", "c", "a", "e"]
+    else:  # nothing starts before as_completed: the blocker waits its turn too
+        assert order == ["b", "d", "c", "a", "e", "blocker"]
 
 
 def test_retries_run_a_failed_call_again(executor, tmp_path):
@@ -157,6 +158,12 @@ def test_pool_goes_on_after_a_worker_dies(tmp_path):
         later = pool.submit(operator.add, 2, 2)
         list(pool.as_completed())
         assert later.result() == 4 and len(pool.run_on_workers(os.getpid)) == 2
+        lost = pool.submit(_dies, 0)
+        time.sleep(1.0)  # the stdlib pool notices the death and breaks before the next call is submitted
+        after = pool.submit(operator.add, 1, 1)
+        got = {h.key for h in pool.as_completed()}
+        assert got == {lost.key, after.key} and after.result() == 2
+        assert type(lost.error()).__name__ == "BrokenProcessPool"
 
 
 def test_pool_initializer_runs_in_every_worker():

@@ -525,6 +525,7 @@ class LocalPool(Executor):
         self._queue: list = []  # (-priority, sequence, handle): waiting for a free worker
         self._seq = itertools.count()
         self._running: dict = {}  # pool future -> handle
+        self._failed: list[Handle] = []  # finished with an error outside as_completed, to be yielded
         self._pool: ProcessPoolExecutor | None = None
         self._barrier = None
         self._start_pool()
@@ -577,9 +578,15 @@ class LocalPool(Executor):
     def _dispatch(self) -> None:
         """Hand the highest-priority waiting calls to the pool while a worker is free."""
         while self._queue and len(self._running) < self._n:
-            _, _, h = heapq.heappop(self._queue)
+            _, seq, h = heapq.heappop(self._queue)
+            try:
+                fut = self._pool.submit(_call, h.fn, h.args)
+            except BrokenProcessPool as exc:  # a worker died since the last look: a new pool, then this call
+                heapq.heappush(self._queue, (-h.priority, seq, h))
+                self._failed += self._restart(exc)
+                continue
             h.attempts += 1
-            self._running[self._pool.submit(_call, h.fn, h.args)] = h
+            self._running[fut] = h
 
     def _again_or_fail(self, h: Handle, exc: BaseException) -> Handle | None:
         """Queue ``h`` again if its retries allow (None), else finish it with ``exc`` (returns it)."""
@@ -604,10 +611,11 @@ class LocalPool(Executor):
         -------
         iterator of Handle
         """
-        while self._running or self._queue:
+        while self._running or self._queue or self._failed:
             self._dispatch()
-            done, _ = wait(list(self._running), return_when=FIRST_COMPLETED)
-            finished, broken = [], None
+            finished, self._failed = self._failed, []  # failed by a pool that broke while nothing was read
+            done, _ = wait(list(self._running), return_when=FIRST_COMPLETED) if self._running else (set(), set())
+            broken = None
             for fut in done:
                 h = self._running.pop(fut)
                 try:
