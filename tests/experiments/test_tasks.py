@@ -149,12 +149,13 @@ def test_pool_holds_no_more_calls_than_workers():
 
 
 def test_pool_goes_on_after_a_worker_dies(tmp_path):
-    with T.LocalPool(2) as pool:
+    """A dead worker breaks the stdlib pool: a new one; the calls of the broken pool run again, up to lost_allowed."""
+    with T.LocalPool(2, lost_allowed=2) as pool:
         lost = pool.submit(_dies, 0)
-        retried = pool.submit(_dies_once, str(tmp_path / "m"), retries=1)
+        retried = pool.submit(_dies_once, str(tmp_path / "m"))
         list(pool.as_completed())
-        assert type(lost.error()).__name__ == "BrokenProcessPool"
-        assert isinstance(retried.result(), int) and retried.attempts == 2  # run again on the new pool
+        assert type(lost.error()).__name__ == "BrokenProcessPool" and lost.lost == 3 and lost.attempts == 3
+        assert isinstance(retried.result(), int) and retried.attempts >= 2  # run again on a new pool
         later = pool.submit(operator.add, 2, 2)
         list(pool.as_completed())
         assert later.result() == 4 and len(pool.run_on_workers(os.getpid)) == 2

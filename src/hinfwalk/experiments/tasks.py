@@ -13,7 +13,10 @@ implementation (:class:`InlineExecutor`, :class:`LocalPool`,
   among equal priorities the one submitted first (FIFO). ``worker`` is a
   hint: the worker that should run it if it is free (another may run it);
   an executor that cannot place calls ignores it. ``retries``: how many
-  times a call that raised, or whose worker was lost, is run again.
+  times a call that raised is run again. A call whose worker was lost (the
+  process died) is run again on another worker, up to a few times (Dask:
+  ``distributed.scheduler.allowed-failures``; :class:`LocalPool`:
+  ``lost_allowed``), whatever its ``retries``.
 * ``as_completed()`` yields each submitted handle once, when its call has
   finished (returned, raised or was cancelled), in the order they finish.
   Calls submitted while it is being iterated are yielded by the same
@@ -124,7 +127,7 @@ class Handle:
     priority : int
         Higher starts first.
     retries : int
-        Times the call is run again after it raised or lost its worker.
+        Times the call is run again after it raised.
 
     Attributes
     ----------
@@ -132,6 +135,10 @@ class Handle:
         The worker that ran the call (None before it finished, or if it never ran).
     attempts : int
         Times the call was started.
+    failures : int
+        Times it raised.
+    lost : int
+        Times its worker was lost while it ran (or was about to).
     """
 
     def __init__(self, key: str, fn: Callable, args: tuple, priority: int = 0, retries: int = 0):
@@ -142,6 +149,8 @@ class Handle:
         self.retries = int(retries)
         self.worker: str | None = None
         self.attempts = 0
+        self.failures = 0
+        self.lost = 0
         self._done = False
         self._value: Any = None
         self._error: BaseException | None = None
@@ -259,7 +268,7 @@ class Executor:
         key : str, optional
             The call's name (default: the function's name and a counter).
         retries : int
-            Times the call is run again after it raised or lost its worker.
+            Times the call is run again after it raised (a lost worker's call is run again regardless).
 
         Returns
         -------
@@ -368,7 +377,8 @@ class InlineExecutor(Executor):
                     h._finish(value=h.fn(*h.args), worker=me)
                 except Exception as exc:
                     reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
-                    if h.attempts <= h.retries:
+                    h.failures += 1
+                    if h.failures <= h.retries:
                         continue
                     h._finish(error=exc, worker=me)
                 break
@@ -491,8 +501,9 @@ class LocalPool(Executor):
     Priorities are kept here, in this process: a call goes to the pool only when a worker is free
     (never more calls in the pool than workers), so the highest priority waiting starts next and equal
     priorities start in submission order. The worker hint is ignored (any free worker). A worker that
-    dies breaks the stdlib pool: a new pool is started, the calls that were running are run again if
-    their ``retries`` allow (else they fail with ``BrokenProcessPool``), the waiting ones go on.
+    dies breaks the stdlib pool (every call in it fails, which one killed it is not known): a new pool
+    is started and the calls that were in the broken one run again, each up to ``lost_allowed`` times
+    (then it fails with ``BrokenProcessPool``); the waiting ones go on.
 
     Parameters
     ----------
@@ -505,6 +516,8 @@ class LocalPool(Executor):
         Arguments of ``initializer``.
     barrier_timeout : float
         Seconds :meth:`run_on_workers` waits for every worker to be free (s).
+    lost_allowed : int
+        Times a call may be in a pool that broke and still run again (as Dask's ``allowed-failures``).
     """
 
     def __init__(
@@ -514,6 +527,7 @@ class LocalPool(Executor):
         initializer: Callable | None = None,
         initargs: tuple = (),
         barrier_timeout: float = 600.0,
+        lost_allowed: int = 2,
     ):
         super().__init__()
         n = int(workers) if workers is not None else max(1, os.cpu_count() or 1)
@@ -522,6 +536,7 @@ class LocalPool(Executor):
         self._n = n
         self._init = (initializer, tuple(initargs))
         self._barrier_timeout = float(barrier_timeout)
+        self._lost_allowed = int(lost_allowed)
         self._queue: list = []  # (-priority, sequence, handle): waiting for a free worker
         self._seq = itertools.count()
         self._running: dict = {}  # pool future -> handle
@@ -564,7 +579,7 @@ class LocalPool(Executor):
         key : str, optional
             The call's name.
         retries : int
-            Times the call is run again after it raised or lost its worker.
+            Times the call is run again after it raised (a call of a broken pool: see the class).
 
         Returns
         -------
@@ -588,9 +603,15 @@ class LocalPool(Executor):
             h.attempts += 1
             self._running[fut] = h
 
-    def _again_or_fail(self, h: Handle, exc: BaseException) -> Handle | None:
-        """Queue ``h`` again if its retries allow (None), else finish it with ``exc`` (returns it)."""
-        if h.attempts <= h.retries:
+    def _again_or_fail(self, h: Handle, exc: BaseException, lost: bool = False) -> Handle | None:
+        """Queue ``h`` again if its retries (``lost``: its allowance of broken pools) allow (None), else finish it
+        with ``exc`` (returns it).
+        """
+        if lost:
+            h.lost += 1
+        else:
+            h.failures += 1
+        if (h.lost <= self._lost_allowed) if lost else (h.failures <= h.retries):
             heapq.heappush(self._queue, (-h.priority, next(self._seq), h))
             return None
         h._finish(error=exc)
@@ -602,7 +623,7 @@ class LocalPool(Executor):
         self._running.clear()
         stop_pool(self._pool)
         self._start_pool()
-        return [h for h in (self._again_or_fail(h, exc) for h in lost) if h is not None]
+        return [h for h in (self._again_or_fail(h, exc, lost=True) for h in lost) if h is not None]
 
     def as_completed(self) -> Iterator[Handle]:
         """See :meth:`Executor.as_completed`; the free workers get their next calls before a result is yielded.
@@ -622,7 +643,7 @@ class LocalPool(Executor):
                     worker, value = fut.result()
                 except BrokenProcessPool as exc:
                     broken = exc
-                    if (h := self._again_or_fail(h, exc)) is not None:
+                    if (h := self._again_or_fail(h, exc, lost=True)) is not None:
                         finished.append(h)
                 except Exception as exc:
                     reraise_interrupt(exc)  # a Ctrl-C inside a C call is not a failure
@@ -847,7 +868,7 @@ class DaskExecutor(Executor):
         key : str, optional
             The call's name (default: the function's name and a counter); its Dask key adds this executor's id.
         retries : int
-            Dask's retries.
+            Dask's retries (a lost worker's call is rescheduled regardless, up to ``allowed-failures``).
 
         Returns
         -------
