@@ -40,12 +40,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ._io import pid_alive, reraise_interrupt
+from ._io import atomic_write_bytes, pid_alive, reraise_interrupt
 
 __all__ = [
     "FastFunction",
     "compile_function",
     "compile_functions",
+    "load_compiled",
     "cache_dir",
     "clean_stale_temporaries",
     "default_flags",
@@ -126,7 +127,9 @@ def compile_function(fn: ca.Function, *, flags: tuple[str, ...] | None = None, v
     return compile_functions([fn], flags=flags, verbose=verbose)[0]
 
 
-def compile_functions(fns: list, *, flags: tuple[str, ...] | None = None, verbose: bool = False) -> list:
+def compile_functions(
+    fns: list, *, flags: tuple[str, ...] | None = None, verbose: bool = False, alias: str | None = None
+) -> list:
     """Compile several CasADi functions into one shared library (one compiler call); see :func:`compile_function`.
 
     The functions must have distinct names. Returns them in the same order,
@@ -136,6 +139,10 @@ def compile_functions(fns: list, *, flags: tuple[str, ...] | None = None, verbos
     (a lock file next to the library) instead of compiling it a second time;
     temporary folders that killed compiles left behind are removed first
     (:func:`clean_stale_temporaries`).
+
+    ``alias``: a key of the caller that determines ``fns`` (a digest of what they are built from,
+    :func:`hinfwalk._fingerprint.state_digest`); the library is then also recorded under it, so that
+    :func:`load_compiled` finds it without the functions being built.
     """
     fns = list(fns)
     names = [f.name() for f in fns]
@@ -175,7 +182,67 @@ def compile_functions(fns: list, *, flags: tuple[str, ...] | None = None, verbos
     _log_compile(
         name, digest, len(source) if source is not None else None, t_gen, time.perf_counter() - t_cc, hit, flags
     )
+    if alias is not None:
+        _record_alias(alias, flags, cc, lib, names)
     return [ca.external(n, str(lib)) for n in names]
+
+
+def _alias_path(alias: str, flags: tuple[str, ...], cc: str) -> Path:
+    digest = hashlib.sha256("|".join((alias, *flags, cc, ca.__version__)).encode()).hexdigest()[:32]
+    return cache_dir() / "aliases" / f"{digest}.json"
+
+
+def _record_alias(alias: str, flags: tuple[str, ...], cc: str, lib: Path, names: list) -> None:
+    """Write ``alias -> (library, function names)`` atomically (a read-only cache records nothing)."""
+    path = _alias_path(alias, flags, cc)
+    record = json.dumps({"library": lib.name, "functions": list(names)}).encode()
+    with contextlib.suppress(OSError):
+        if not path.exists() or path.read_bytes() != record:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(path, record)
+
+
+def load_compiled(alias: str, *, flags: tuple[str, ...] | None = None) -> list | None:
+    """The compiled functions an earlier :func:`compile_functions` call recorded under ``alias``, or None.
+
+    None when nothing was recorded under this alias with these flags, this compiler and this CasADi
+    version, when the library is gone, or when no compiler is to be used (``HINFWALK_COMPILE=never``):
+    the caller then builds the functions and calls :func:`compile_functions`. The library is the very
+    file that :func:`compile_functions` would load for the functions the alias stands for, so the
+    numbers are the same bit for bit.
+
+    Parameters
+    ----------
+    alias : str
+        The caller's key (see :func:`compile_functions`).
+    flags : tuple of str, optional
+        The C compiler's flags (default :func:`default_flags`).
+
+    Returns
+    -------
+    list of casadi.Function or None
+        In the order they were compiled.
+    """
+    cc = _compiler()
+    if cc is None:
+        return None
+    flags = tuple(flags) if flags is not None else default_flags()
+    t = time.perf_counter()
+    try:
+        record = json.loads(_alias_path(alias, flags, cc).read_text())
+        lib_name, names = record["library"], record["functions"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    lib = cache_dir() / str(lib_name)
+    if Path(str(lib_name)).name != lib_name or not lib.is_file():
+        return None
+    try:
+        fns = [ca.external(str(n), str(lib)) for n in names]
+    except RuntimeError:  # a library that does not load (or lacks a function): build and compile instead
+        return None
+    base = lib.stem.rsplit("_", 1)
+    _log_compile(base[0], base[-1], None, time.perf_counter() - t, 0.0, True, flags, alias=True)
+    return fns
 
 
 def _generate(fns: list, name: str) -> str:
@@ -344,7 +411,7 @@ def clean_stale_temporaries(folder: str | os.PathLike | None = None, max_age: fl
     return removed
 
 
-def _log_compile(name, digest, c_bytes, t_gen, t_cc, hit, flags, vm: bool = False) -> None:
+def _log_compile(name, digest, c_bytes, t_gen, t_cc, hit, flags, vm: bool = False, alias: bool = False) -> None:
     """Append one JSON line per :func:`compile_functions` call to ``$HINFWALK_COMPILE_LOG`` (if set).
 
     Fields: ``name``, ``digest``, ``c_bytes`` (size of the generated C; None
@@ -353,7 +420,8 @@ def _log_compile(name, digest, c_bytes, t_gen, t_cc, hit, flags, vm: bool = Fals
     waiting for another process's compile; ~0 on a cache hit), ``cached``,
     ``flags``, ``pid``, ``time``, ``context`` (``$HINFWALK_COMPILE_CONTEXT``:
     what the process was doing, e.g. the task of ``hinfwalk reproduce``),
-    ``vm`` (not cached and not compiled: ``HINFWALK_COMPILE=cached``).
+    ``vm`` (not cached and not compiled: ``HINFWALK_COMPILE=cached``), ``alias`` (found by
+    :func:`load_compiled`: the functions were not built).
     """
     log = os.environ.get("HINFWALK_COMPILE_LOG")
     if not log:
@@ -370,6 +438,7 @@ def _log_compile(name, digest, c_bytes, t_gen, t_cc, hit, flags, vm: bool = Fals
         "time": time.time(),
         "context": os.environ.get("HINFWALK_COMPILE_CONTEXT"),
         "vm": vm,
+        "alias": alias,
     }
     with contextlib.suppress(OSError), open(log, "a") as fh:
         fh.write(json.dumps(rec) + "\n")
@@ -417,6 +486,10 @@ class FastFunction:
     @property
     def name(self) -> str:
         return self.fn.name()
+
+    def __fingerprint__(self) -> ca.Function:
+        """What stands for this object in :func:`hinfwalk._fingerprint.state_digest`: its function (not its buffers)."""
+        return self.fn
 
     def __call__(self, *args):
         if len(args) != len(self._in):

@@ -19,6 +19,7 @@ __all__ = [
     "result_stem",
     "atomic_output",
     "atomic_write_bytes",
+    "atomic_save_npz_quick",
     "atomic_write_text",
     "atomic_write_json",
     "atomic_save_npz",
@@ -138,6 +139,57 @@ def atomic_write_json(path, obj, *, indent: int = 2) -> Path:
 def atomic_save_npz(path, **arrays) -> Path:
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+#: :func:`atomic_save_npz_quick` deflates an array whose sampled bytes deflate below this fraction of their size.
+QUICK_DEFLATE_RATIO = 0.5
+_QUICK_SAMPLE = 1 << 12  # bytes of each of three samples (start, middle, end)
+
+
+def atomic_save_npz_quick(path, arrays: dict) -> Path:
+    """Write ``arrays`` as a ``.npz`` (what :func:`numpy.load` reads), deflating only what deflates well.
+
+    ``numpy.savez_compressed`` deflates every array at zlib's level 6: 0.2-0.3 s for the 4.2 MB of an
+    18-step run (``hinfwalk simulate undisturbed``), of which the float trajectories (q, dq, torques,
+    measurements) shrink by only 4-5 % and the controller's state by 43 %, while step counters and
+    stance-foot positions shrink by 99 %. Here each array is one ZIP entry as in ``numpy.savez``,
+    deflated at level 1 if three samples of its ``.npy`` bytes deflate below :data:`QUICK_DEFLATE_RATIO`
+    of their size (it at least halves), stored otherwise: for that run 4.0 MB instead of 2.9 MB,
+    written in 0.03 s instead of 0.2-0.3 s. The arrays read back are identical (bytes, dtype, shape).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.npz`` file (written atomically).
+    arrays : dict of str to array_like
+        Entry name (without ``.npy``) -> array; no object arrays.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    import zipfile
+    import zlib
+
+    from numpy.lib import format as npy_format
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", allowZip64=True) as archive:
+        for name, value in arrays.items():
+            one = io.BytesIO()
+            npy_format.write_array(one, np.asanyarray(value), allow_pickle=False)
+            data = one.getvalue()
+            n, k = len(data), _QUICK_SAMPLE
+            sample = data if n <= 3 * k else data[:k] + data[(n - k) // 2 : (n + k) // 2] + data[-k:]
+            deflate = len(zlib.compress(sample, 1)) < QUICK_DEFLATE_RATIO * len(sample)
+            archive.writestr(
+                f"{name}.npy",
+                data,
+                compress_type=zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED,
+                compresslevel=1 if deflate else None,
+            )
     return atomic_write_bytes(path, buf.getvalue())
 
 

@@ -57,6 +57,9 @@ class HZDController(FullStateController):
     name = "hzd"
     function_prefix = "hzd"
 
+    #: The CasADi functions built from the state (a cache): not fingerprinted (the simulator's chunk key).
+    __fingerprint_derived__ = ("_fns",)
+
     def __init__(
         self,
         model: HybridBipedModel,

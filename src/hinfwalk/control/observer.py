@@ -147,10 +147,14 @@ class TableSchedule(GainSchedule):
         If ``kind`` is neither ``"phase"`` nor ``"time"``.
     """
 
+    #: The interpolant, built from ``_source``: not fingerprinted (the simulator's chunk key).
+    __fingerprint_derived__ = ("table",)
+
     def __init__(self, gait: Gait, t: np.ndarray, tables: dict, kind: str = "phase", name: str = "gains"):
         if kind not in ("phase", "time"):
             raise ValueError(f"reference must be 'phase' or 'time'; got {kind!r}")
         self.kind = kind
+        self._source = (gait, t, tables, name)  # what the table is built from (references, no copies)
         self.period = float(gait.orbit().period)
         self.layout = []
         cols = []
@@ -274,6 +278,10 @@ class ObserverBasedController(Controller):
     """
 
     measures_velocities = False
+
+    #: Built from the gait's orbit (or caches of functions of the state): not fingerprinted (the simulator's
+    #: chunk key).
+    __fingerprint_derived__ = ("_zeta", "_fns")
 
     def __init__(
         self,

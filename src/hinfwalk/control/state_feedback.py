@@ -341,6 +341,8 @@ class HinfStateFeedback(FullStateController):
 
     name = "hinf_state_feedback"
     function_prefix = "hinf_sf"
+    #: Built from the gait's orbit and the design (or caches of functions of the state): not fingerprinted.
+    __fingerprint_derived__ = ("_gain_of_theta", "_zeta_star", "_fns")
 
     def __init__(
         self,

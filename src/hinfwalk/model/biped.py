@@ -214,6 +214,10 @@ class PlanarBiped(HybridBipedModel):
     compiled C code in the simulator's hot loop.
     """
 
+    #: Built in the constructor from the description, parameters, topology and ``trig`` (or caches of those):
+    #: not part of :func:`hinfwalk._fingerprint.state_digest` (the simulator's compiled-chunk key).
+    __fingerprint_derived__ = ("sym", "casadi", "_fast", "_mapped")
+
     def __init__(self, source: RobotDescription | BipedParameters | str | None = None, *, trig: str = "products"):
         if source is None:
             source = rabbit_parameters()

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import atomic_save_npz, atomic_write_json, result_stem
+from .._io import atomic_save_npz_quick, atomic_write_json, result_stem
 
 __all__ = ["SimResult", "Diagnostics", "PHASE_WEIGHTS", "LOAD_FRACTION"]
 
@@ -609,7 +609,7 @@ class SimResult:
         """
         stem = result_stem(path)
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
-        npz = atomic_save_npz(stem.with_suffix(".npz"), **arrays)
+        npz = atomic_save_npz_quick(stem.with_suffix(".npz"), arrays)  # what deflates well is deflated
         js = atomic_write_json(
             stem.with_suffix(".json"),
             {

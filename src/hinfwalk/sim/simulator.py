@@ -59,7 +59,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from .._casadi import FastFunction, compile_functions
+from .._casadi import FastFunction, compile_functions, load_compiled
 from .._validation import as_vector, check_positive
 from ..control.base import Controller
 from ..model.interface import HybridBipedModel
@@ -76,6 +76,9 @@ __all__ = ["SimOptions", "Simulator", "simulate", "integrate_swing", "offset_exp
 
 #: Longest sample (in plant substeps) compiled to C; longer ones run in CasADi's VM.
 COMPILE_MAX_SUBSTEPS = 10
+
+#: Version of :meth:`Simulator._chunk_key`'s scheme (a change of what it covers starts new keys).
+_CHUNK_KEY_VERSION = "simulator-chunk-1"
 
 
 @dataclass(frozen=True)
@@ -526,8 +529,32 @@ class Simulator(Engine):
         )
         return grf, quantities
 
+    def _chunk_key(self) -> str | None:
+        """A digest of everything the compiled chunk and event functions are generated from, or None.
+
+        The simulator's whole state before :meth:`_build` (model, bound controller with its design
+        tables, sensor, disturbance, options, sample time, mode, the sizes derived from them; not the
+        terrain, whose slopes are inputs of the chunk), its class, hinfwalk's sources and the versions
+        of CasADi, NumPy and Python (:func:`hinfwalk._fingerprint.state_digest`): equal keys build equal
+        CasADi graphs, so a warm process loads the library the graph's serialization names without
+        building the graph. None (build the graph) for a part the digest does not know, e.g. a
+        controller or sensor class defined outside hinfwalk.
+        """
+        import sys
+
+        from .._fingerprint import state_digest
+        from .._store import source_digest
+
+        state = {k: v for k, v in vars(self).items() if k != "terrain"}
+        versions = (ca.__version__, np.__version__, sys.version)
+        return state_digest(_CHUNK_KEY_VERSION, source_digest(["."]), versions, type(self), state)
+
     def _build(self):
         opts, lay, n = self.options, self.layout, self.n
+        # a sample of more than COMPILE_MAX_SUBSTEPS substeps runs in CasADi's VM (see below)
+        may_compile = bool(opts.compile) and self.n_sub <= COMPILE_MAX_SUBSTEPS
+        key = self._chunk_key() if may_compile and not self.continuous else None
+        stored = load_compiled(key) if key is not None else None
         t = ca.SX.sym("t")
         x = ca.SX.sym("x", 2 * n)
         tau = ca.SX.sym("tau", self.n_u)
@@ -537,6 +564,16 @@ class Simulator(Engine):
         dist, sensor = self._symbolic_parts(p)
         f = self._rhs(dist, sensor)
 
+        if stored is not None:  # built before from the same state: the compiled chunk and events, no graph
+            self._build_python_side(dist, sensor, t, x, p)
+            self._build_sample_reset()
+            chunk, *events = stored
+            self._set_event_functions(events)
+            self.compiled = True
+            self._chunk_fn = chunk
+            self._chunk = FastFunction(chunk)
+            self._n_out = lay.n_out
+            return
         grf, quant = self._aux_expr(dist, t, x, tau, alpha)
         aux = ca.Function("aux", [t, x, tau, alpha, p], [grf, quant])
         # time derivatives of the swing-foot clearance and of theta, for event location
@@ -552,31 +589,11 @@ class Simulator(Engine):
         # the event functions (impact and section location, refined samples) are compiled with the chunk
         events = [aux, rates, swing_foot, self._plant_function(self.n_sub)]
         self._set_event_functions(events)
-        self._offset = FastFunction(ca.Function("offset", [t, p], [offset_expr_at(dist, t, n)]))
-        sens_in = (
-            t,
-            x,
-            ca.SX.sym("torque_prev", self.n_u),
-            ca.SX.sym("s", self.n_s),
-            ca.SX.sym("noise", self.n_noise),
-            ca.SX.sym("impact"),
-            ca.SX.sym("offset", 2 * n),
-        )
-        y_s, s_next_s = sensor.expressions(self.model, *sens_in)
-        self._sensor = FastFunction(ca.Function("sensor", [*sens_in, p], [ca.densify(y_s), ca.densify(s_next_s)]))
-        if self.continuous:
-            X = ca.SX.sym("X", self.n_X)
-            self._torque = FastFunction(ca.Function("torque_cl", [t, X, p], [self._torque_expr(sensor, dist, t, X)]))
-            jump = self.controller.casadi_jump()
-            self._jump = FastFunction(jump) if jump is not None else None
-            self._jump_takes_y = jump is not None and jump.n_in() == 2
-            self._ctrl_fn = None
-        else:
-            self._ctrl_fn = self.controller.casadi_update()
-        reset = None if self.continuous else self.controller.casadi_sample_reset()
-        self._sample_reset = FastFunction(reset) if reset is not None else None
-        if self._ctrl_fn is not None:
-            n_y = self._ctrl_fn.size1_in(2)
+        self._build_python_side(dist, sensor, t, x, p)
+        ctrl_fn = None if self.continuous else self.controller.casadi_update()
+        self._build_sample_reset()
+        if ctrl_fn is not None:
+            n_y = ctrl_fn.size1_in(2)
             if n_y != self.sensor.n_y:
                 raise ValueError(
                     f"controller {self.controller.name!r} takes y of length {n_y}, sensor gives {self.sensor.n_y}"
@@ -584,7 +601,7 @@ class Simulator(Engine):
 
         self._chunk = None
         self._chunk_fn = None
-        if self._ctrl_fn is None and not self.continuous:
+        if ctrl_fn is None and not self.continuous:
             return
         acc = ca.SX.sym("acc", self.n_acc)
         noise = ca.SX.sym("noise", self.n_noise)
@@ -602,7 +619,7 @@ class Simulator(Engine):
             diag = ca.SX.zeros(0)
         else:
             y, s_next = sensor.expressions(self.model, ts, xs, taup, s, noise, flag, offset)
-            ctrl_out = self._ctrl_fn(ts, hh, y, flag, z)
+            ctrl_out = ctrl_fn(ts, hh, y, flag, z)
             tau_k, z_next = ctrl_out[0], ctrl_out[1]
             diag = ctrl_out[2] if self.n_diag else ca.SX.zeros(0)
             x_next, err = self._integrate(f, ts, xs, tau_k, hh, p)
@@ -627,13 +644,40 @@ class Simulator(Engine):
         # a sample's substeps are inlined in the generated C (CasADi's SX graphs have no loops): past
         # COMPILE_MAX_SUBSTEPS the C file grows to tens of MB and takes minutes to compile, for no gain
         # at such long samples (as many substeps per simulated second as at 1 ms): CasADi's VM runs them
-        self.compiled = bool(opts.compile) and self.n_sub <= COMPILE_MAX_SUBSTEPS
+        self.compiled = may_compile
         if self.compiled:
-            chunk, *events = compile_functions([chunk, *events])
+            chunk, *events = compile_functions([chunk, *events], alias=key)
             self._set_event_functions(events)
         self._chunk_fn = chunk
         self._chunk = FastFunction(chunk)
         self._n_out = lay.n_out
+
+    def _build_python_side(self, dist, sensor, t, x, p) -> None:
+        """What Python evaluates besides the chunk: the measurement offset, the sensor, the controller's
+        (in continuous mode) closed-loop torque and the controller's jump."""
+        n = self.n
+        self._offset = FastFunction(ca.Function("offset", [t, p], [offset_expr_at(dist, t, n)]))
+        sens_in = (
+            t,
+            x,
+            ca.SX.sym("torque_prev", self.n_u),
+            ca.SX.sym("s", self.n_s),
+            ca.SX.sym("noise", self.n_noise),
+            ca.SX.sym("impact"),
+            ca.SX.sym("offset", 2 * n),
+        )
+        y_s, s_next_s = sensor.expressions(self.model, *sens_in)
+        self._sensor = FastFunction(ca.Function("sensor", [*sens_in, p], [ca.densify(y_s), ca.densify(s_next_s)]))
+        if self.continuous:
+            X = ca.SX.sym("X", self.n_X)
+            self._torque = FastFunction(ca.Function("torque_cl", [t, X, p], [self._torque_expr(sensor, dist, t, X)]))
+            jump = self.controller.casadi_jump()
+            self._jump = FastFunction(jump) if jump is not None else None
+            self._jump_takes_y = jump is not None and jump.n_in() == 2
+
+    def _build_sample_reset(self) -> None:
+        reset = None if self.continuous else self.controller.casadi_sample_reset()
+        self._sample_reset = FastFunction(reset) if reset is not None else None
 
     def _attention_expr(self, x_start, grf, err, quant_end):
         """1 if a sample may need Python, else 0: a superset of the tests of :meth:`_accept`.
