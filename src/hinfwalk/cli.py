@@ -8,7 +8,6 @@ import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.table import Table
 
 app = typer.Typer(
     help="hinfwalk: robust orbital stabilization of underactuated walking robots (Montano et al. 2016, RABBIT).",
@@ -151,6 +150,8 @@ def model_info(
             }
         )
         return
+    from rich.table import Table
+
     table = Table(title=f"{d.name}: {d.title}" if d.title else d.name)
     for col in ("link", "joint", "m (kg)", "l (m)", "I (kg m^2)", "CoM (m)"):
         table.add_column(col, no_wrap=True)
@@ -439,6 +440,8 @@ the defaults regenerate the shipped gait."""
 
 def _print_gait(gait):
     m = gait.meta.get("margins") or gait.margins()
+    from rich.table import Table
+
     table = Table(title="gait")
     table.add_column("quantity")
     table.add_column("value", justify="right")
@@ -831,6 +834,8 @@ def control_list():
     """The registered controller types (the names of a scenario's \\[controller] type)."""
     from .control.registry import CONTROLLERS
 
+    from rich.table import Table
+
     table = Table(title="controllers")
     table.add_column("type", no_wrap=True)
     table.add_column("measures", no_wrap=True)
@@ -1094,6 +1099,8 @@ def reproduce_cmd(
 
         summary = reproduce(out, force=force, workers=workers, animations=animations, progress=report)
     sc = summary["scenarios"]
+    from rich.table import Table
+
     table = Table(title="scenarios (robust configuration, unilateral contact; report.md has the others)")
     table.add_column("scenario", no_wrap=True)
     table.add_column("result", no_wrap=True)
@@ -1259,17 +1266,17 @@ def _exception_classes():
         [tclick.exceptions.UsageError],
         [tclick.exceptions.ClickException],
     )
-    try:
-        import click
+    import sys
 
+    # a Typer that raises click's own classes has imported click; if nothing has, nothing raises them (import: 10 ms)
+    click = sys.modules.get("click")
+    if click is not None:
         exit_.append(click.exceptions.Exit)
         abort.append(click.exceptions.Abort)
         usage.append(click.exceptions.UsageError)
         clickexc.append(click.exceptions.ClickException)
         if hasattr(click.exceptions, "NoArgsIsHelpError"):
             noargs.append(click.exceptions.NoArgsIsHelpError)
-    except ImportError:  # pragma: no cover - click is a dependency of dask
-        pass
     return tuple(exit_), tuple(abort), tuple(noargs), tuple(usage), tuple(clickexc)
 
 

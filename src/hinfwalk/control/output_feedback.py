@@ -42,7 +42,7 @@ from .._casadi import spd_solve
 from ..gait.gait import Gait
 from ..model.channels import parse_channels
 from ..model.interface import HybridBipedModel
-from ..riccati import PeriodicRiccatiSolution, solve_periodic_filter_riccati, solve_periodic_riccati
+from ..riccati import PeriodicRiccatiSolution
 from ..transverse.error_system import (
     ErrorLinearization,
     blended_error_jump,
@@ -367,6 +367,7 @@ def design_output_feedback(
     jump_P = err.jump if jump == "impact" else blended_error_jump(err, gait)
 
     B1 = (err.t, error_input(err, model, sigma_c, channels))
+    from ..riccati import solve_periodic_filter_riccati, solve_periodic_riccati  # on first use (see state_feedback)
 
     def solve(W=None):
         return solve_periodic_riccati(
@@ -767,7 +768,7 @@ def gamma_min_output_feedback(
     ValueError
         If ``jump`` is neither ``"impact"`` nor ``"blended"``.
     """
-    from ..riccati import RiccatiError
+    from ..riccati import RiccatiError, solve_periodic_filter_riccati, solve_periodic_riccati
 
     jump = check_jump(jump)
     sig = _sigma_y(sigma_y, model.n)

@@ -27,7 +27,7 @@ from ..gait.gait import Gait
 from ..gait.outputs import io_linearization, outputs, phase_of
 from ..model.channels import parse_channels
 from ..model.interface import HybridBipedModel
-from ..riccati import PeriodicRiccatiSolution, find_gamma_min, solve_periodic_riccati
+from ..riccati import PeriodicRiccatiSolution
 from ..transverse import TransverseLinearization, blended_jump, linearize
 from .config import DEFAULT_EPS, DEFAULT_GAMMA, DEFAULT_GRID, DEFAULT_RHO
 from .contact import CONTACT_DIAGNOSTICS, ContactLimits
@@ -205,6 +205,8 @@ def design_state_feedback(
     F = lin.F if jump == "impact" else blended_jump(lin.F)
     B1 = transverse_input(lin, model, gait, channels)
 
+    from ..riccati import solve_periodic_riccati  # the solvers load on first use (a stored design needs none)
+
     def solve(W=None):
         kw = dict(riccati_options)
         if W is not None:
@@ -302,6 +304,8 @@ def gamma_min_state_feedback(
     ValueError
         If ``jump`` is neither ``"impact"`` nor ``"blended"``.
     """
+    from ..riccati import find_gamma_min
+
     jump = check_jump(jump)
     lin = linearize(model, gait, rho, n, form=form)
     F = lin.F if jump == "impact" else blended_jump(lin.F)

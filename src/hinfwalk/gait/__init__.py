@@ -7,12 +7,17 @@ the impact-aware reference :class:`ImpactBlend`, and the Bézier helpers :func:`
 :func:`bezier_dss`.
 """
 
+from .._lazy import lazy_names
 from .bezier import bezier, bezier_ds, bezier_dss
 from .blend import ImpactBlend
 from .gait import Gait, load, shipped_gaits
-from .optimize import GaitOptimizationError, GaitSettings, finalize_gait, optimize_gait
 from .orbit import NominalOrbit, compute_orbit
 from .outputs import io_linearization, outputs
+
+# the optimizer (IPOPT set-up, 27 kB of source) on first use: running a shipped gait does not need it
+__getattr__, __dir__ = lazy_names(
+    __name__, dict.fromkeys(("GaitOptimizationError", "GaitSettings", "finalize_gait", "optimize_gait"), ".optimize")
+)
 
 __all__ = [
     "Gait",

@@ -33,9 +33,19 @@ stabilizing (spectral radius of ``M`` below 1); otherwise
 :class:`RiccatiError` says why and where.
 """
 
-from .hinf import GammaSearch, find_gamma_min, solve_periodic_filter_riccati, solve_periodic_riccati
-from .periodic import solve_periodic_dre
+from .._lazy import lazy_names
 from .solution import PeriodicRiccatiSolution, RiccatiError
+
+# the solvers on first use: a stored design (a PeriodicRiccatiSolution) is used without them
+__getattr__, __dir__ = lazy_names(
+    __name__,
+    {
+        **dict.fromkeys(
+            ("GammaSearch", "find_gamma_min", "solve_periodic_filter_riccati", "solve_periodic_riccati"), ".hinf"
+        ),
+        "solve_periodic_dre": ".periodic",
+    },
+)
 
 __all__ = [
     "GammaSearch",

@@ -13,6 +13,7 @@ Public surface: :class:`Engine` (the shared loop and the contract every engine k
 step, the estimation record) are in :mod:`hinfwalk.sim.metrics`.
 """
 
+from .._lazy import lazy_names
 from .disturbances import (
     ChannelSignal,
     CompositeDisturbance,
@@ -27,11 +28,15 @@ from .disturbances import (
     RandomGeneralizedForce,
 )
 from .loop import Engine
-from .poincare import PoincareJacobian, poincare_jacobian, poincare_map
 from .result import SimResult
 from .sensors import STANDARD_GRAVITY, IMUSensor, JointSensor, Sensor
 from .simulator import SimOptions, Simulator, integrate_swing, simulate
 from .terrain import FlatGround, SlopeSequence, Terrain
+
+# Poincaré-map certificates on first use (a run does not need them)
+__getattr__, __dir__ = lazy_names(
+    __name__, dict.fromkeys(("PoincareJacobian", "poincare_jacobian", "poincare_map"), ".poincare")
+)
 
 __all__ = [
     "Engine",
