@@ -832,9 +832,9 @@ def plot_cmd(
 @control_app.command("list")
 def control_list():
     """The registered controller types (the names of a scenario's \\[controller] type)."""
-    from .control.registry import CONTROLLERS
-
     from rich.table import Table
+
+    from .control.registry import CONTROLLERS
 
     table = Table(title="controllers")
     table.add_column("type", no_wrap=True)

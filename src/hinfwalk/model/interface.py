@@ -130,7 +130,7 @@ class HybridBipedModel(ABC):
     @property
     def unactuated(self) -> int:
         """Index of the unactuated coordinate."""
-        rest = np.setdiff1d(np.arange(self.n), self.actuated)
+        rest = np.flatnonzero(~np.any(self.B != 0, axis=1))  # not np.setdiff1d: it imports numpy.ma (10 ms)
         return int(rest[0])
 
     @property
