@@ -162,3 +162,59 @@ def test_derived_declarations_name_existing_attributes(cls_path):
         obj = cls(gait, np.linspace(0.0, gait.orbit().period, 5), {"K": np.ones((5, 1, 1))})
     state = set(vars(obj)) | {s for k in type(obj).__mro__ for s in k.__dict__.get("__slots__", ())}
     assert set(cls.__fingerprint_derived__) <= state
+
+
+#: The constructor arguments of each class that declares attributes derived, and where each is kept (so that the
+#: fingerprint sees what the derived attributes are built from). A new argument fails this test: keep it in an
+#: attribute the walk sees (not in a derived one), then add it here.
+DERIVED_FROM = {
+    "hinfwalk.model.biped.PlanarBiped": {"source": "description", "trig": "trig"},
+    "hinfwalk.control.observer.TableSchedule": {
+        "gait": "_source",
+        "t": "_source",
+        "tables": "_source",
+        "kind": "kind",
+        "name": "_source",
+    },
+    "hinfwalk.control.state_feedback.HinfStateFeedback": {
+        "model": "model",
+        "gait": "gait",
+        "design": "design",
+        "torque_limit": "torque_limit",
+        "blend": "blend",
+        "contact": "contact",
+        "blend_from": "blend_from",
+    },
+    "hinfwalk.control.hzd.HZDController": {
+        "model": "model",
+        "gait": "gait",
+        "kp": "kp",
+        "kd": "kd",
+        "torque_limit": "torque_limit",
+        "blend": "blend",
+        "contact": "contact",
+        "blend_from": "blend_from",
+    },
+}
+
+
+@pytest.mark.parametrize("cls_path", sorted(DERIVED_FROM))
+def test_what_derived_attributes_are_built_from_is_kept(cls_path):
+    import importlib
+    import inspect
+
+    module, name = cls_path.rsplit(".", 1)
+    cls = getattr(importlib.import_module(module), name)
+    params = [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+    assert set(params) == set(DERIVED_FROM[cls_path]), f"{cls_path}: constructor arguments changed: {params}"
+    assert cls.__dict__.get("__fingerprint_derived__"), cls_path
+
+
+def test_observer_controllers_keep_what_their_derived_attributes_are_built_from():
+    """ObserverBasedController derives ``_zeta`` from the gait (kept) and caches functions in ``_fns``."""
+    import inspect
+
+    from hinfwalk.control.observer import ObserverBasedController
+
+    assert set(ObserverBasedController.__fingerprint_derived__) == {"_zeta", "_fns"}
+    assert "gait" in inspect.signature(ObserverBasedController.__init__).parameters
