@@ -218,3 +218,16 @@ def test_observer_controllers_keep_what_their_derived_attributes_are_built_from(
 
     assert set(ObserverBasedController.__fingerprint_derived__) == {"_zeta", "_fns"}
     assert "gait" in inspect.signature(ObserverBasedController.__init__).parameters
+
+
+def test_cached_properties_do_not_make_the_history_part_of_the_digest():
+    from hinfwalk.gait import load
+
+    orbit = load("rabbit").orbit()
+    a, b = copy.copy(orbit), copy.copy(orbit)  # copies hold the grid, not the splines
+    b.zeta_at(1.6)  # builds and caches a spline in b
+    assert "_zeta_spline" in vars(b) and "_zeta_spline" not in vars(a)
+    assert state_digest(a) == state_digest(b)
+    c = copy.copy(orbit)
+    object.__setattr__(c, "zeta", np.nextafter(c.zeta, np.inf))  # a frozen dataclass
+    assert state_digest(a) != state_digest(c)

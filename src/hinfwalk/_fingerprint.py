@@ -17,8 +17,10 @@ An object may say what stands for it by a method ``__fingerprint__()`` returning
 walk (e.g. :class:`hinfwalk._casadi.FastFunction` returns its CasADi function, not its C buffers), and
 a class may name, in a class attribute ``__fingerprint_derived__``, attributes that its constructor
 computes from its other attributes (caches of CasADi functions and interpolants built from arrays
-it keeps: serializing those would cost more than the rest of the walk); they are not walked. Such an
-attribute must stay a function of the others: replacing it from outside defeats the digest.
+it keeps: serializing those would cost more than the rest of the walk); they are not walked, nor are the
+values of ``functools.cached_property`` attributes (computed from the instance; present or not after its
+history, e.g. a stored design has not rebuilt the splines a synthesized one has used). Such an attribute
+must stay a function of the others: replacing it from outside defeats the digest.
 """
 
 from __future__ import annotations
@@ -165,7 +167,11 @@ class _Walk:
         if own is not None:
             self.feed(own(obj))
             return
-        derived = {name for klass in cls.__mro__ for name in klass.__dict__.get("__fingerprint_derived__", ())}
+        derived = set()
+        for klass in cls.__mro__:
+            derived.update(klass.__dict__.get("__fingerprint_derived__", ()))
+            # a cached_property's value is computed from the instance: present or not after its history
+            derived.update(k for k, v in klass.__dict__.items() if isinstance(v, functools.cached_property))
         state = dict(getattr(obj, "__dict__", {}))
         for klass in cls.__mro__:
             slots = klass.__dict__.get("__slots__", ())

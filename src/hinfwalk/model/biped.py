@@ -177,6 +177,31 @@ def _build_casadi(sym: SymbolicBiped, topo: Topology) -> CasadiBiped:
     )
 
 
+#: Version of what :func:`_stored_functions` keeps (a change starts new names).
+MODEL_STORE_FORMAT = 1
+# the parts of the package the model's functions depend on
+_MODEL_SOURCES = ("model", "_casadi.py", "_io.py", "_store.py")
+
+
+def _stored_functions(model: "PlanarBiped", desc: RobotDescription, topo: Topology, trig: str) -> CasadiBiped:
+    """The model's CasADi functions from the store (``<cache>/models``), or derived and stored.
+
+    Named by a digest of the whole description, ``trig``, the model stage's sources and the library versions
+    (the rules of :mod:`hinfwalk._store`). A stored function serializes to the same bytes as the derived one, so
+    the graphs built from it (the simulator's chunk) are the same and find the same compiled library.
+    """
+    from .._store import digest, library_versions, load_or_compute, source_digest, store_dir, store_enabled
+
+    def compute() -> CasadiBiped:
+        model._sym = derive(desc, trig=trig)
+        return _build_casadi(model._sym, topo)
+
+    if not store_enabled():
+        return compute()
+    name = digest([MODEL_STORE_FORMAT, desc.to_dict(), trig, library_versions(), source_digest(_MODEL_SOURCES)])
+    return load_or_compute(store_dir("models") / f"model-{name}.pkl", compute)
+
+
 class PlanarBiped(HybridBipedModel):
     """Planar biped with a torso, two identical legs and point feet, from a robot description.
 
@@ -206,17 +231,20 @@ class PlanarBiped(HybridBipedModel):
         See :class:`~hinfwalk.model.interface.HybridBipedModel`.
     casadi : CasadiBiped
         The same expressions as CasADi functions.
+    sym : SymbolicBiped
+        The symbolic derivation (derived on first use).
 
     Notes
     -----
-    The symbolic derivation runs once per instance (well under a second); the
-    CasADi functions are then evaluated by the CasADi virtual machine, or by
-    compiled C code in the simulator's hot loop.
+    The symbolic derivation and its CasADi functions (0.13 s for RABBIT) are kept
+    between processes (:func:`_stored_functions`: ``<compile cache>/models``, the
+    rules of :mod:`hinfwalk._store`); the functions are then evaluated by the
+    CasADi virtual machine, or by compiled C code in the simulator's hot loop.
     """
 
     #: Built in the constructor from the description, parameters, topology and ``trig`` (or caches of those):
     #: not part of :func:`hinfwalk._fingerprint.state_digest` (the simulator's compiled-chunk key).
-    __fingerprint_derived__ = ("sym", "casadi", "_fast", "_mapped")
+    __fingerprint_derived__ = ("_sym", "casadi", "_fast", "_mapped")
 
     def __init__(self, source: RobotDescription | BipedParameters | str | None = None, *, trig: str = "products"):
         if source is None:
@@ -241,13 +269,20 @@ class PlanarBiped(HybridBipedModel):
         self.coordinate_labels = topo.coordinate_labels
         self.torque_labels = topo.torque_labels
         self.trig = trig
-        self.sym = derive(desc, trig=trig)
-        self.casadi = _build_casadi(self.sym, topo)
+        self._sym: SymbolicBiped | None = None
+        self.casadi = _stored_functions(self, desc, topo, trig)
         self._fast: dict[str, FastFunction] = {}
         self._mapped: dict[tuple[str, int], ca.Function] = {}
 
     def __repr__(self) -> str:
         return f"PlanarBiped({self.name!r}, n={self.n}, n_u={self.n_u}, digest={self.digest[:12]})"
+
+    @property
+    def sym(self) -> SymbolicBiped:
+        """The symbolic derivation (:func:`hinfwalk.model.symbolic.derive`), derived on first use."""
+        if self._sym is None:
+            self._sym = derive(self.description, trig=self.trig)
+        return self._sym
 
     # -- constants -----------------------------------------------------------------
     @property
