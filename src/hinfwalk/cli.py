@@ -8,7 +8,6 @@ import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.table import Table
 
 app = typer.Typer(
     help="hinfwalk: robust orbital stabilization of underactuated walking robots (Montano et al. 2016, RABBIT).",
@@ -151,6 +150,8 @@ def model_info(
             }
         )
         return
+    from rich.table import Table
+
     table = Table(title=f"{d.name}: {d.title}" if d.title else d.name)
     for col in ("link", "joint", "m (kg)", "l (m)", "I (kg m^2)", "CoM (m)"):
         table.add_column(col, no_wrap=True)
@@ -439,6 +440,8 @@ the defaults regenerate the shipped gait."""
 
 def _print_gait(gait):
     m = gait.meta.get("margins") or gait.margins()
+    from rich.table import Table
+
     table = Table(title="gait")
     table.add_column("quantity")
     table.add_column("value", justify="right")
@@ -829,6 +832,8 @@ def plot_cmd(
 @control_app.command("list")
 def control_list():
     """The registered controller types (the names of a scenario's \\[controller] type)."""
+    from rich.table import Table
+
     from .control.registry import CONTROLLERS
 
     table = Table(title="controllers")
@@ -1112,6 +1117,8 @@ def reproduce_cmd(
 
         summary = run(report)
     sc = summary["scenarios"]
+    from rich.table import Table
+
     table = Table(title="scenarios (robust configuration, unilateral contact; report.md has the others)")
     table.add_column("scenario", no_wrap=True)
     table.add_column("result", no_wrap=True)
@@ -1277,17 +1284,17 @@ def _exception_classes():
         [tclick.exceptions.UsageError],
         [tclick.exceptions.ClickException],
     )
-    try:
-        import click
+    import sys
 
+    # a Typer that raises click's own classes has imported click; if nothing has, nothing raises them (import: 10 ms)
+    click = sys.modules.get("click")
+    if click is not None:
         exit_.append(click.exceptions.Exit)
         abort.append(click.exceptions.Abort)
         usage.append(click.exceptions.UsageError)
         clickexc.append(click.exceptions.ClickException)
         if hasattr(click.exceptions, "NoArgsIsHelpError"):
             noargs.append(click.exceptions.NoArgsIsHelpError)
-    except ImportError:  # pragma: no cover - click is a dependency of dask
-        pass
     return tuple(exit_), tuple(abort), tuple(noargs), tuple(usage), tuple(clickexc)
 
 
