@@ -10,8 +10,10 @@ chunk's CasADi graph, whose serialization keys the compiled library.
 The digest is conservative: an object whose class is not defined in hinfwalk (a user's controller or
 sensor plugin), a function of another package, or anything else the walk does not know (an open file,
 a C handle) makes it ``None``, and the caller builds the graph as without a key. Code is covered
-through the package's source digest, which the caller adds; what the walk cannot see is module-level
-state changed at run time (monkeypatching), which no caller of this module does.
+through the package's source digest, which the caller adds. Code replaced at run time is not in the
+source files: a function or method of hinfwalk's modules and classes whose code was not loaded from
+an installed file (a researcher's monkeypatch from a script or a notebook, :func:`patched_code`) makes
+the digest ``None`` as well.
 
 An object may say what stands for it by a method ``__fingerprint__()`` returning another object to
 walk (e.g. :class:`hinfwalk._casadi.FastFunction` returns its CasADi function, not its C buffers), and
@@ -64,6 +66,8 @@ def state_digest(*objects) -> str | None:
         attribute values bit for bit, same CasADi serializations); None if the graph holds an instance or a
         function not defined in hinfwalk, or an object of an unknown kind.
     """
+    if patched_code():
+        return None
     walk = _Walk()
     try:
         for obj in objects:
@@ -71,6 +75,72 @@ def state_digest(*objects) -> str | None:
     except (_Unknown, RecursionError):
         return None
     return walk.hash.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def _installed_roots() -> tuple[str, ...]:
+    import sys
+
+    here = str(pathlib.Path(__file__).resolve().parent)
+    prefixes = {sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix}
+    return (here, *sorted(str(pathlib.Path(p).resolve()) for p in prefixes))
+
+
+@functools.lru_cache(maxsize=None)
+def _installed_file(filename: str, roots: tuple[str, ...]) -> bool:
+    if filename.startswith("<frozen "):
+        return True  # the interpreter's frozen standard library (abc, os, ...)
+    if not filename or filename.startswith("<"):
+        return False  # exec'd, a notebook cell, the REPL
+    try:
+        return str(pathlib.Path(filename).resolve()).startswith(roots)
+    except OSError:
+        return False
+
+
+def _foreign(fn, roots: tuple[str, ...]) -> bool:
+    code = getattr(fn, "__code__", None)
+    return code is not None and not _installed_file(code.co_filename, roots)
+
+
+# methods that dataclasses and namedtuple generate with exec (their code's file is "<string>")
+_GENERATED = frozenset(
+    ("__init__", "__repr__", "__eq__", "__hash__", "__setattr__", "__delattr__", "__lt__", "__le__", "__gt__",
+     "__ge__", "__new__", "__getstate__", "__setstate__", "__replace__", "__match_args__")
+)  # fmt: skip
+
+
+def patched_code() -> str | None:
+    """The first function of hinfwalk's loaded modules, or method of their classes, whose code does not come from
+    an installed file (hinfwalk's package or the interpreter's prefixes), or None.
+
+    A monkeypatch (``module.function = f`` or ``Class.method = f`` with ``f`` defined in a script or a notebook)
+    changes the generated code without changing a source file: a key of compiled code must then not be trusted.
+
+    Returns
+    -------
+    str or None
+        ``"module.name"`` of the first such function.
+    """
+    import sys
+
+    roots = _installed_roots()
+    for name, mod in list(sys.modules.items()):
+        if not _ours(name) or mod is None:
+            continue
+        for attr, value in list(vars(mod).items()):
+            if isinstance(value, types.FunctionType) and _foreign(value, roots):
+                return f"{name}.{attr}"
+            if isinstance(value, type) and getattr(value, "__module__", None) == name:
+                generated = _GENERATED if hasattr(value, "__dataclass_fields__") or hasattr(value, "_fields") else ()
+                for meth, member in list(vars(value).items()):
+                    fn = getattr(member, "__func__", member)  # staticmethod, classmethod
+                    fn = getattr(fn, "fget", fn)  # property
+                    if meth in generated and getattr(getattr(fn, "__code__", None), "co_filename", "") == "<string>":
+                        continue  # written by dataclasses / namedtuple (exec'd, as they all are)
+                    if isinstance(fn, types.FunctionType) and _foreign(fn, roots):
+                        return f"{name}.{attr}.{meth}"
+    return None
 
 
 class _Walk:

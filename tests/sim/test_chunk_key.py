@@ -8,6 +8,7 @@ chunk (the terrain's slopes) must not, and the library it finds must give the ve
 from __future__ import annotations
 
 import copy
+import functools
 import json
 
 import casadi as ca
@@ -21,6 +22,16 @@ from hinfwalk.model import load as load_model
 from hinfwalk.sim import FlatGround, HipForce, IMUSensor, JointSensor, SimOptions, SlopeSequence
 from hinfwalk.sim import simulator as simulator_module
 from hinfwalk.sim.simulator import Simulator
+
+
+class _Returns:
+    """A callable returning a constant (an object, not a function of this file: see ``key_of``)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def __call__(self, *args):
+        return self.value
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +48,13 @@ def hzd(gait):
 def key_of(monkeypatch):
     """``key_of(model, controller, **settings)``: the key a Simulator computes before building, without building."""
     keys = []
-    monkeypatch.setattr(Simulator, "_build", lambda self: keys.append(self._chunk_key()))
+
+    def record(self, keys):
+        keys.append(self._chunk_key())
+
+    # a partialmethod, not a function of this file: a method a script replaced with its own function makes the
+    # key None (test_a_monkeypatched_method_or_function_gives_no_key), and here the key itself is under test
+    monkeypatch.setattr(Simulator, "_build", functools.partialmethod(record, keys))
 
     def key(model, controller, **settings):
         Simulator(model, controller, **settings)
@@ -69,7 +86,7 @@ def test_every_input_of_the_generated_code_changes_the_key(gait, hzd, key_of, mo
         "section": key_of(m, hzd, options=SimOptions(section=1.6)),
     }
     with monkeypatch.context() as mp:
-        mp.setattr("hinfwalk._store.source_digest", lambda parts: "another version of the sources")
+        mp.setattr("hinfwalk._store.source_digest", _Returns("another version of the sources"))
         variants["package sources"] = key_of(m, hzd)
     with monkeypatch.context() as mp:
         mp.setattr(ca, "__version__", "0.0.0")
@@ -122,14 +139,15 @@ def test_the_warm_path_loads_the_cold_paths_library_and_gives_the_same_run(gait,
     q0, dq0 = gait.deviated_initial_state(0.05)
     dist = HipForce((5.0, 0.0))
     with monkeypatch.context() as mp:
-        mp.setattr(simulator_module, "load_compiled", lambda key: None)  # the cold path: the graph is built
+        mp.setattr(simulator_module, "load_compiled", _Returns(None))  # the cold path: the graph is built
         cold = Simulator(gait.model, HZDController(gait.model, gait), disturbance=dist)
     with monkeypatch.context() as mp:
 
         def no_graph(self):
             raise AssertionError("the warm path built the controller's graph")
 
-        mp.setattr(HZDController, "casadi_update", no_graph)
+        # (a partialmethod: a function of this file in its place would make the key None, the cold path)
+        mp.setattr(HZDController, "casadi_update", functools.partialmethod(no_graph))
         warm = Simulator(gait.model, HZDController(gait.model, gait), disturbance=dist)
     records = [json.loads(line) for line in log.read_text().splitlines()]
     assert [r["alias"] for r in records] == [False, True]
@@ -169,3 +187,21 @@ def test_an_imu_sensors_settings_are_part_of_the_key(gait, key_of):
     imu = key_of(m, ctrl, sensor=IMUSensor(precision=0.01))
     assert None not in (joint, imu) and joint != imu
     assert imu != key_of(m, ctrl, sensor=IMUSensor(precision=0.02))
+
+
+def test_a_monkeypatched_method_or_function_gives_no_key(gait, key_of, monkeypatch):
+    # code replaced at run time is not in the source digest: a key would load the library of the original code
+    ctrl = ConstantTorque(np.zeros(4))
+    assert key_of(gait.model, ctrl) is not None
+    original = ConstantTorque.casadi_update
+
+    def mine(self, *args, **kwargs):  # a researcher's replacement, defined in a script
+        return original(self, *args, **kwargs)
+
+    with monkeypatch.context() as mp:
+        mp.setattr(ConstantTorque, "casadi_update", mine)
+        assert key_of(gait.model, ctrl) is None
+    with monkeypatch.context() as mp:
+        mp.setattr(_casadi, "spd_solve", lambda *a: None)  # a module-level function
+        assert key_of(gait.model, ctrl) is None
+    assert key_of(gait.model, ctrl) is not None  # restored
