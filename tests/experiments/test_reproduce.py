@@ -56,9 +56,9 @@ def test_reproduce_writes_summary_report_figures(tmp_path):
     assert acc["slope_alternating_5"]["ok"], acc["slope_alternating_5"]
     assert acc["max_slope"]["ok"], acc["max_slope"]
     p = acc["persistent_hinf"]
-    # since both observer-based robust designs estimate the disturbance (issue 16), the H-inf output feedback and PD +
-    # Luenberger survive the same largest sine (0.0425 rad at the 0.0025 resolution; both walk 0.043125, both fall at
-    # 0.0435): "at least as much", the state feedback (which measures velocities) the largest
+    # both observer-based robust designs estimate the disturbance (issue 16): the H-inf output feedback survives at
+    # least PD + Luenberger's largest sine (measured: 0.045 and 0.0425 rad at the 0.0025 resolution; 0.0425 each
+    # before its speed loop yielded to the estimate), the state feedback (which measures velocities) the largest
     assert p["ok"] or (p["hinf_survives_at_least_pd"] and p["an_hinf_design_survives_the_largest"]), p
     # the gamma searches with the paper's unit measurement weight
     g = data["gamma_min_output_feedback"]["by_rho3"]

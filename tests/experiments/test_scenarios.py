@@ -137,7 +137,7 @@ def test_sample_time_degrades_but_stays_bounded(designs):
     strict=True,
     reason="not reproduced: from joint positions disturbed by 0.05 sin(2t) rad (with 5 N, "
     "+5 % impact map, 5 % velocity estimate) no observer-based controller walks 10 steps; largest amplitudes survived "
-    "(report.md, robust designs): H-inf output feedback 0.0425, PD + Luenberger 0.0425, HZD 0.045, H-inf state "
+    "(report.md, robust designs): H-inf output feedback 0.045, PD + Luenberger 0.0425, HZD 0.045, H-inf state "
     "feedback (velocities measured) 0.05125 rad. Taken apart (persistent_parts): the same run walks 10 steps with the "
     "sine on q1 only, on the joints only, or without the sine, and falls (5 steps) without the hip force or without "
     "the impact error: a slow sine on every measured position is indistinguishable from motion of the joints (y = q + "
