@@ -478,7 +478,7 @@ def _atlas_throughput_lines(t: dict) -> list[str]:
     if t["runs"] and t.get("runs_per_second"):
         L += [
             f"{t['runs']} runs in {t['wall_time']:.1f} s of wall time on {t['workers']} "
-            f"worker{'s' if t['workers'] != 1 else ''} (cluster start included): **{t['runs_per_second']:.2f} "
+            f"worker{'s' if t['workers'] != 1 else ''} (executor start included): **{t['runs_per_second']:.2f} "
             f"runs/s** ({t['runs_per_second_per_worker']:.2f} per worker), aggregate real-time factor "
             f"**{t['real_time_factor']:.1f}** ({t['simulated_time']:.0f} simulated s).",
         ]
@@ -491,7 +491,7 @@ def _atlas_throughput_lines(t: dict) -> list[str]:
         if t.get("tasks") is not None:
             mb = f", {t['mean_batch']:.1f} runs per batch on average" if t.get("mean_batch") else ""
             L += [
-                f"{t['tasks']} Dask tasks; {t['batched_runs']} runs advanced in batches "
+                f"{t['tasks']} tasks; {t['batched_runs']} runs advanced in batches "
                 "(one `run_batch` call for the cases of a scan, its probes or a basin "
                 f"that differ only in run-time magnitudes or initial conditions{mb}); "
                 f"{100 * (t['simulator_reuse_fraction'] or 0):.0f} % of the runs "

@@ -7,9 +7,9 @@ of the disturbance (:data:`~hinfwalk.experiments.atlas.families.FAMILIES`) up
 to which the design still completes N steps (a coarse scan, then bisection
 below its first failure: :class:`~hinfwalk.experiments.atlas.plan.Search`),
 runs basins of initial conditions, and writes Parquet rows as results arrive
-(resumable), figures and ``atlas.md``. The cases run as Dask tasks, on an
-embedded LocalCluster or an existing scheduler
-(:mod:`~hinfwalk.experiments.atlas.execute`); the cases of a task share one
+(resumable), figures and ``atlas.md``. The cases run as tasks of the task
+runner (:mod:`hinfwalk.experiments.tasks`: a local process pool by default, or
+Dask; :mod:`~hinfwalk.experiments.atlas.execute` drives them); the cases of a task share one
 simulator and, where only run-time magnitudes or initial conditions differ,
 one ``run_batch`` call (:mod:`~hinfwalk.experiments.atlas.worker`).
 

@@ -499,7 +499,7 @@ def timing_summary(outcomes: list[dict], wall: float, n_workers: int) -> dict:
     batching.
 
     ``runs_per_second`` and ``real_time_factor`` (simulated seconds per wall
-    second) are the sweep's, cluster start included; ``cpu_bound_*`` are
+    second) are the sweep's, executor start included; ``cpu_bound_*`` are
     what the tasks' CPU time gives on ``n_workers`` idle cores (the machine's
     other load excluded).
     """
