@@ -633,6 +633,12 @@ class SpeedYield:
         return ca.horzcat(a * gain[:, 0] + (1 - a) * ca.DM(self.mean_gain), gain[:, 1:])
 
 
+def _period_mean(values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Time average of a table over its grid (trapezoidal rule): the constant gains of PD + Luenberger and the speed
+    yield's mean speed gain."""
+    return np.trapezoid(values, t, axis=0) / (t[-1] - t[0])
+
+
 def make_speed_yield(scales: dict, disturbance, model, sf) -> SpeedYield:
     """The :class:`SpeedYield` of channel scales ``scales`` for an observer with ``disturbance``.
 
@@ -667,9 +673,7 @@ def make_speed_yield(scales: dict, disturbance, model, sf) -> SpeedYield:
         idx.append(names.index(name))
         sc.append(float(s))
         fwd.append(name != IMPACT_CHANNEL)
-    t = sf.gain_t
-    mean = np.trapezoid(sf.gain[:, :, 0], t, axis=0) / (t[-1] - t[0])
-    return SpeedYield(tuple(idx), tuple(sc), tuple(fwd), mean)
+    return SpeedYield(tuple(idx), tuple(sc), tuple(fwd), _period_mean(sf.gain, sf.gain_t)[:, 0])
 
 
 class HinfOutputFeedback(ObserverBasedController):
@@ -765,8 +769,12 @@ def pd_luenberger_gains(design: OutputFeedbackDesign) -> dict:
     t, P, L, K = design.tables()
     sf = design.state_feedback
     T = t[-1] - t[0]
-    avg = lambda X, tt: np.trapezoid(X, tt, axis=0) / (tt[-1] - tt[0])  # noqa: E731
-    return {"L": avg(L, t), "K": avg(K, t), "K_perp": -avg(sf.gain, sf.gain_t), "period": T}
+    return {
+        "L": _period_mean(L, t),
+        "K": _period_mean(K, t),
+        "K_perp": -_period_mean(sf.gain, sf.gain_t),
+        "period": T,
+    }
 
 
 class PDLuenberger(ObserverBasedController):
