@@ -39,7 +39,7 @@ def test_readme_commands_are_real_commands():
 
     cli = get_command(app)
     text = README.read_text()
-    for line in re.findall(r"^hinfwalk ([a-z]+(?: [a-z]+)?)", text, flags=re.M):
+    for line in re.findall(r"^hinfwalk ([a-z][a-z-]*(?: [a-z]+)?)", text, flags=re.M):
         words = line.split()
         cmd = cli.commands.get(words[0])
         assert cmd is not None, f"README names `hinfwalk {words[0]}`, which does not exist"

@@ -1179,6 +1179,38 @@ on MuJoCo beside the rigid simulator."""
     console.print(", ".join(f"{k}: {v}" for k, v in acc.items() if not isinstance(v, (dict, list))), soft_wrap=True)
 
 
+@app.command("push-limit")
+def push_limit_cmd(
+    out: Path = typer.Option(Path("out/push_limit"), help="Folder for push_limit.json, push_limit.md and the figure."),
+    workers: int = typer.Option(2, help="Processes of the local pool (>= 1; 1: no pool)."),
+    resolution: float = typer.Option(0.25, help="Bisection resolution (N s), in (0, 10]."),
+    steps: int = typer.Option(10, help="Steps a run must walk to survive, in [1, 100]."),
+    force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+):
+    """How late a position-only controller may learn of a mid-step shove: the largest forward push of HZD, \
+the H-inf state and output feedback, and of the output feedback told the push from its k-th sample on."""
+    if workers < 1:
+        _fail(f"--workers must be >= 1; got {workers}")
+    if not (0 < resolution <= 10):
+        _fail(f"--resolution must be in (0, 10] N s; got {resolution:g}")
+    if not 1 <= steps <= 100:
+        _fail(f"--steps must be in [1, 100]; got {steps}")
+    _check_folder(out)
+    from .experiments.push_limit import push_limit
+    from .experiments.tasks import InlineExecutor, LocalPool
+
+    files = [out / n for n in ("push_limit.json", "push_limit.md", "push_limit.png")]
+    _refuse_existing(files, force)  # before any work
+    with _Claim(files, force):
+        with LocalPool(workers) if workers > 1 else InlineExecutor() as ex:
+            res = push_limit(
+                steps=steps, resolution=resolution, executor=ex, progress=lambda line: console.print(escape(line))
+            )
+        res.write(out)
+    console.print(res.to_markdown(), soft_wrap=True)
+    console.print(f"wrote {out}/push_limit.json, push_limit.md and push_limit.png")
+
+
 @app.command("demo")
 def demo(
     out: Path = typer.Option(Path("out/demo"), help="Folder for the result files."),

@@ -33,6 +33,7 @@ a constant schedule and another law.
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
@@ -279,6 +280,10 @@ class ObserverBasedController(Controller):
 
     measures_velocities = False
 
+    #: A disturbance the controller is told about (:meth:`with_known_force`); None: none (a class default, so
+    #: that a controller without one keeps the instance state, and the chunk key, it had before the option).
+    known_force = None
+
     #: Built from the gait's orbit (or caches of functions of the state): not fingerprinted (the simulator's
     #: chunk key).
     __fingerprint_derived__ = ("_zeta", "_fns")
@@ -351,6 +356,50 @@ class ObserverBasedController(Controller):
             initial_estimate = np.concatenate([q0, dq0])
         self.initial_estimate = np.asarray(initial_estimate, dtype=float).reshape(2 * n)
         self._fns = {}
+
+    def with_known_force(self, disturbance, after: float = 0.0) -> ObserverBasedController:
+        r"""A copy of this controller that is told the external force ``disturbance`` from time ``after`` on.
+
+        What a force sensor with a latency would give (or an oracle, to measure what knowing a disturbance is
+        worth): from the first sample at or after ``after`` the disturbance's generalized force at the
+        estimate, :math:`w_k = G_e(\hat q)^T f(t)` held over the sample like the torque, is added to the
+        disturbance estimate's force in the observer's model, in the law and in the contact-aware torque's
+        ground-force prediction. The disturbance estimate (if any) then estimates what is left.
+
+        Parameters
+        ----------
+        disturbance : object with ``generalized_force(model, t, q, dq)``
+            The force, e.g. :class:`hinfwalk.sim.HipPush` or :class:`hinfwalk.sim.HipForce`: its extended
+            generalized force (n + 2,) at time t (CasADi-symbolic t, q, dq), zero where it does not act.
+        after : float
+            Time (s, >= 0) from which the controller knows the force: samples before it see none.
+
+        Returns
+        -------
+        ObserverBasedController
+            A new controller (this one is unchanged); its compiled functions are built afresh.
+        """
+        if not callable(getattr(disturbance, "generalized_force", None)):
+            raise ValueError(
+                "known force: disturbance must have generalized_force(model, t, q, dq) (e.g. HipPush, HipForce); "
+                f"got {type(disturbance).__name__}"
+            )
+        after = float(after)
+        if not (np.isfinite(after) and after >= 0.0):
+            raise ValueError(f"known force: after must be a finite time >= 0 (s); got {after!r}")
+        out = copy.copy(self)
+        out.known_force = (disturbance, after)
+        out._fns = {}
+        return out
+
+    def _known_generalized_force(self, t, xh):
+        """The known force's extended generalized force (n + 2,) at the sample time t and the estimate, or None."""
+        if self.known_force is None:
+            return None
+        disturbance, after = self.known_force
+        n = self.model.n
+        w_e = ca.vec(disturbance.generalized_force(self.model, t, xh[:n], xh[n : 2 * n]))
+        return w_e * ca.if_else(t >= after, 1.0, 0.0)
 
     # -- the state ---------------------------------------------------------------------
     @property
@@ -469,33 +518,41 @@ class ObserverBasedController(Controller):
         """The schedule's gains at the estimate (a subclass may schedule them on the disturbance estimate ``dh``)."""
         return self.schedule.lookup(self.model, xh, tau_since)
 
-    def _torque(self, xh, tau_since, b=None, dh=None):
-        """Shaped torque, observer gain L, worst-case term and diagnostics at the estimate."""
+    def _torque(self, xh, tau_since, b=None, dh=None, known=None):
+        """Shaped torque, observer gain L, worst-case term and diagnostics at the estimate (``known``: the known
+        force's extended generalized force, added to the estimate's)."""
         n = self.model.n
         q, dq = xh[:n], xh[n:]
         offset = self.blend.offset(phase_of(self.model, q), b) if self.blend is not None else None
         gains = self._gains(xh, tau_since, dh)
         x_star = self._x_star(xh, tau_since, offset)
         w_hat, w_e = self._disturbance_forces(q, dh)
+        if known is not None:
+            w_hat = known[:n] if w_hat is None else w_hat + known[:n]
+            w_e = known if w_e is None else w_e + known
         tau_cmd, worst = self.law(xh, gains, offset, x_star, w_hat)
         tau, diag = self.shape(q, dq, tau_cmd, w_e=w_e)
         return tau, gains["L"], worst, diag
 
-    def _observer_rhs(self, xh, y, tau_applied, L, worst):
+    def _observer_rhs(self, xh, y, tau_applied, L, worst, known=None):
         """dx^/dt (and dd^/dt): the model driven by the applied torque (and d^), the output injection, the worst-case
         term.
 
         ``xh`` is (q^, dq^) or, with a disturbance model, (q^, dq^, d^). The
         gains (L) and the worst-case disturbance estimate are held over a
-        sample like the torque and the measurement.
+        sample like the torque and the measurement (and ``known``, the known
+        force's extended generalized force, if any).
         """
         n = self.model.n
         q, dq = xh[:n], xh[n : 2 * n]
         if not self._nd:
-            ddq = self.model.casadi.forward_dynamics(q, dq, tau_applied, ca.DM.zeros(n))
+            w = ca.DM.zeros(n) if known is None else known[:n]
+            ddq = self.model.casadi.forward_dynamics(q, dq, tau_applied, w)
             return ca.vertcat(dq, ddq + worst) + L @ (y - q)
         dh = xh[2 * n :]
         w_hat, _ = self._disturbance_forces(q, dh)
+        if known is not None:
+            w_hat = known[:n] if w_hat is None else w_hat + known[:n]
         ddq = self.model.casadi.forward_dynamics(q, dq, tau_applied, ca.DM.zeros(n) if w_hat is None else w_hat)
         tc = self.disturbance.time_constant
         nf = self._nf
@@ -504,12 +561,12 @@ class ObserverBasedController(Controller):
         )  # kappa: no flow
         return ca.vertcat(dq, ddq + worst, dd) + L @ (y - q)
 
-    def _rk4(self, x, y, tau, L, worst, dt):
-        """One RK4 step of the observer with y, the torque and the gains held."""
-        k1 = self._observer_rhs(x, y, tau, L, worst)
-        k2 = self._observer_rhs(x + dt / 2 * k1, y, tau, L, worst)
-        k3 = self._observer_rhs(x + dt / 2 * k2, y, tau, L, worst)
-        k4 = self._observer_rhs(x + dt * k3, y, tau, L, worst)
+    def _rk4(self, x, y, tau, L, worst, dt, known=None):
+        """One RK4 step of the observer with y, the torque, the gains (and the known force) held."""
+        k1 = self._observer_rhs(x, y, tau, L, worst, known)
+        k2 = self._observer_rhs(x + dt / 2 * k1, y, tau, L, worst, known)
+        k3 = self._observer_rhs(x + dt / 2 * k2, y, tau, L, worst, known)
+        k4 = self._observer_rhs(x + dt * k3, y, tau, L, worst, known)
         return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
     # -- CasADi forms ----------------------------------------------------------------------
@@ -543,11 +600,16 @@ class ObserverBasedController(Controller):
             xh = ca.if_else(first, ca.vertcat(q_first, xh[n:]), xh)
             if b is not None:
                 b = ca.if_else(first, self._blend_state(xh), b)
-        tau, L, worst, diag = self._torque(xh, tau_since, b, dh)
+        known = self._known_generalized_force(t, xh)
+        tau, L, worst, diag = self._torque(xh, tau_since, b, dh, known)
         xa = xh if dh is None else ca.vertcat(xh, dh)  # the integrated estimate
         k = self.observer_substeps
         if k == 1:
-            x = self._rk4(xa, y, tau, L, worst, h)
+            x = self._rk4(xa, y, tau, L, worst, h, known)
+        elif known is not None:
+            x = xa  # (an informed observer: substeps unrolled, for an experiment rather than for speed)
+            for _ in range(k):
+                x = self._rk4(x, y, tau, L, worst, h / k, known)
         else:
             # RK4 substeps as a loop in the generated code (not unrolled: compile time)
             nx = self._nx + self._nd
@@ -594,10 +656,11 @@ class ObserverBasedController(Controller):
         y = ca.SX.sym("y", self.model.n)
         z = ca.SX.sym("z", self.n_state)
         xh, dh, tau_since, b = self._split(z)
-        tau, L, worst, _ = self._torque(xh, tau_since, b, dh)
+        known = self._known_generalized_force(t, xh)
+        tau, L, worst, _ = self._torque(xh, tau_since, b, dh, known)
         xa = xh if dh is None else ca.vertcat(xh, dh)
         dz = ca.vertcat(
-            self._observer_rhs(xa, y, tau, L, worst), 1, ca.DM.zeros(self.n_state - self._nx - self._nd - 1)
+            self._observer_rhs(xa, y, tau, L, worst, known), 1, ca.DM.zeros(self.n_state - self._nx - self._nd - 1)
         )
         fn = ca.Function(f"{self.name}_continuous", [t, y, z], [tau, dz], ["t", "y", "z"], ["torque", "dz"])
         self._fns["continuous"] = fn
