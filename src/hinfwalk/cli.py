@@ -1188,7 +1188,10 @@ def push_limit_cmd(
     force: bool = typer.Option(False, "--force", help=FORCE_HELP),
 ):
     """How late a position-only controller may learn of a mid-step shove: the largest forward push of HZD, \
-the H-inf state and output feedback, and of the output feedback told the push from its k-th sample on."""
+the H-inf state and output feedback, and of the output feedback told the push from its k-th sample on.
+
+Each finished row is kept in OUT/rows: an interrupted study, rerun into the same folder, resumes (--force
+recomputes every row)."""
     if workers < 1:
         _fail(f"--workers must be >= 1; got {workers}")
     if not (0 < resolution <= 10):
@@ -1196,7 +1199,7 @@ the H-inf state and output feedback, and of the output feedback told the push fr
     if not 1 <= steps <= 100:
         _fail(f"--steps must be in [1, 100]; got {steps}")
     _check_folder(out)
-    from .experiments.push_limit import push_limit
+    from .experiments.push_limit import push_limit, result_cache
     from .experiments.tasks import InlineExecutor, LocalPool
 
     files = [out / n for n in ("push_limit.json", "push_limit.md", "push_limit.png")]
@@ -1204,7 +1207,11 @@ the H-inf state and output feedback, and of the output feedback told the push fr
     with _Claim(files, force):
         with LocalPool(workers) if workers > 1 else InlineExecutor() as ex:
             res = push_limit(
-                steps=steps, resolution=resolution, executor=ex, progress=lambda line: console.print(escape(line))
+                steps=steps,
+                resolution=resolution,
+                executor=ex,
+                progress=lambda line: console.print(escape(line)),
+                cache=result_cache(out, force=force),
             )
         res.write(out)
     console.print(res.to_markdown(), soft_wrap=True)
@@ -1251,7 +1258,7 @@ so it topples) and a passive collapse."""
 
 
 #: What an interrupted command has left: the commands that resume say so; the others wrote nothing.
-_RESUMING = ("reproduce", "atlas")
+_RESUMING = ("reproduce", "atlas", "push-limit")
 
 
 def _caused_by_interrupt(exc: BaseException) -> bool:

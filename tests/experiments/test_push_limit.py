@@ -98,3 +98,27 @@ def test_a_coarse_study_orders_the_designs(tmp_path):
     assert by[("hinf_output_feedback", None)] <= by[("hinf_output_feedback", 5)] + 1.0
     assert res.signature[0].max_position_change < 0.01 * res.signature[0].sigma_y
     assert res.signature[1].max_position_change > 10 * res.signature[0].max_position_change
+
+
+def test_rows_are_kept_and_a_rerun_resumes(tmp_path, monkeypatch):
+    """Each finished row is written to the cache; a rerun reads it back instead of computing it."""
+    import hinfwalk.experiments.push_limit as pl
+
+    calls = []
+
+    def fake_row(gait, ct, label, k, onset, duration, h, steps, lo, hi, res):
+        calls.append((ct, k))
+        value = {"hzd": 31.0, "hinf_state_feedback": 27.5, "hinf_output_feedback": 23.0}[ct] if k is None else 32 - k
+        return PushLimitRow(label, ct, k, None if k is None else k * h, value, True, False, "stance foot slipped")
+
+    monkeypatch.setattr(pl, "_row_task", fake_row)
+    monkeypatch.setattr(pl, "_signature", lambda *a: [PositionSignature(1, 2.5e-4, 5e-6, 1e-3)])
+    first = push_limit(samples=(1, 3), cache=pl.result_cache(tmp_path))
+    assert len(calls) == 5 and len(list((tmp_path / "rows").rglob("*.json"))) == 5
+    lines = []
+    again = push_limit(samples=(1, 3), cache=pl.result_cache(tmp_path), progress=lines.append)
+    assert len(calls) == 5 and again == first and all(line.endswith("reused") for line in lines)
+    push_limit(samples=(1, 3), resolution=0.5, cache=pl.result_cache(tmp_path))  # other arguments: computed
+    assert len(calls) == 10
+    push_limit(samples=(1, 3), cache=pl.result_cache(tmp_path, force=True))  # force: computed again
+    assert len(calls) == 15

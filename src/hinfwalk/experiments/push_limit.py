@@ -39,7 +39,7 @@ import numpy as np
 
 from .._io import atomic_write_json, atomic_write_text
 
-__all__ = ["PushLimitResult", "PushLimitRow", "PositionSignature", "push_limit", "REFERENCE_DESIGNS"]
+__all__ = ["PushLimitResult", "PushLimitRow", "PositionSignature", "push_limit", "result_cache", "REFERENCE_DESIGNS"]
 
 #: The designs of part 1: (row label, controller type), each in its robust configuration.
 REFERENCE_DESIGNS = (
@@ -293,6 +293,26 @@ class PushLimitResult:
 
 
 _OF = "hinf_output_feedback"
+_ROW_KIND = "push_limit_row"
+
+
+def result_cache(folder, *, force: bool = False):
+    """The row cache of a study written to ``folder`` (``<folder>/rows``), keyed by this code's digest.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The study's output folder.
+    force : bool
+        Read nothing back (every row is computed again).
+
+    Returns
+    -------
+    hinfwalk.experiments.tasks.ResultCache
+    """
+    from .tasks import ResultCache, code_digest
+
+    return ResultCache(Path(folder) / "rows", code_digest("experiments/push_limit.py"), force=force)
 
 
 def _sample_after(onset: float, h: float, k: int) -> float:
@@ -390,6 +410,7 @@ def push_limit(
     resolution: float = 0.25,
     executor=None,
     progress: Callable[[str], None] | None = None,
+    cache=None,
 ) -> PushLimitResult:
     r"""Run the push-limit study (module docstring).
 
@@ -414,6 +435,9 @@ def push_limit(
         Runs the rows (one bisection each) in parallel; default: one after the other in this process.
     progress : callable(str), optional
         Called with a line as each row finishes.
+    cache : hinfwalk.experiments.tasks.ResultCache, optional
+        Each finished row is written there and read back by a rerun of the same code with the same
+        arguments (an interrupted study resumes; :func:`result_cache` gives the one of an output folder).
 
     Returns
     -------
@@ -456,14 +480,23 @@ def push_limit(
     jobs += [(_OF, "H-inf output feedback told the push", k) for k in samples]
     ex = executor if executor is not None else InlineExecutor()
     handles = {}
+    rows: list = [None] * len(jobs)
+    payloads = [[gait, ct, label, k, *args] for ct, label, k in jobs]
     for i, (ct, label, k) in enumerate(jobs):
+        cached = cache.get(_ROW_KIND, payloads[i]) if cache is not None else None
+        if cached is not None:
+            rows[i] = PushLimitRow(**cached)
+            if progress is not None:
+                progress(f"{rows[i].label}" + ("" if k is None else f" (sample {k})") + ": reused")
+            continue
         # the informed rows compile at every evaluation: start them first
         h = ex.submit(_row_task, gait, ct, label, k, *args, priority=0 if k is None else 1, key=f"push_limit_{i}")
         handles[h.key] = i
-    rows: list = [None] * len(jobs)
     for h in ex.as_completed():
         row = h.result()
         rows[handles[h.key]] = row
+        if cache is not None:
+            cache.put(_ROW_KIND, payloads[handles[h.key]], asdict(row))
         if progress is not None:
             progress(
                 f"{row.label}"
