@@ -33,8 +33,10 @@ def grid_table(grid: np.ndarray, values: np.ndarray, name: str) -> ca.Function:
     r, c = (vals.shape[1:] + (1, 1))[:2]
     # per grid point, the matrix in column-major order (CasADi's), grid points outermost
     flat = vals.reshape(len(grid), r, c).transpose(0, 2, 1).ravel()
-    uniform = bool(np.allclose(np.diff(grid), grid[1] - grid[0], rtol=1e-9, atol=0))
-    interp = ca.interpolant(name, "linear", [grid], flat, {"lookup_mode": ["linear"]} if uniform else {})
+    uniform = len(grid) > 1 and bool(np.allclose(np.diff(grid), grid[1] - grid[0], rtol=1e-9, atol=0))
+    # CasADi's lookup modes: "exact" is the closed-form index of an equidistant grid (O(1)); "linear" is a
+    # search loop and "binary" (its default above 100 points) a bisection, both O(N) or O(log N) per lookup
+    interp = ca.interpolant(name, "linear", [grid], flat, {"lookup_mode": ["exact"]} if uniform else {})
     x = ca.SX.sym("x")
     xc = ca.fmin(ca.fmax(x, float(grid[0])), float(grid[-1]))
     return ca.Function(name, [x], [ca.reshape(interp(xc), r, c)])
