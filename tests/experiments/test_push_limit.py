@@ -80,6 +80,7 @@ def test_result_round_trip_table_and_figure(tmp_path):
         ({"resolution": 0.0}, "resolution must be > 0"),
         ({"duration": 0.0}, "need duration > 0"),
         ({"steps": 0}, "steps must be an integer >= 1"),
+        ({"longer": (0.005,)}, "longer push lengths must be in"),
     ],
 )
 def test_bad_input_names_the_field(kw, match):
@@ -91,13 +92,14 @@ def test_bad_input_names_the_field(kw, match):
 def test_a_coarse_study_orders_the_designs(tmp_path):
     """End to end at a coarse resolution: told the push at the first sample, the position-only design does at
     least as well as HZD; told it later, no better; the positions have hardly moved at the first sample."""
-    res = push_limit(samples=(1, 5), resolution=1.0, steps=4)
+    res = push_limit(samples=(1, 5), longer=(0.1,), resolution=1.0, steps=4)
     by = {(r.controller, r.knows_from_sample): r.max_push for r in res.rows}
     assert by[("hinf_output_feedback", 1)] >= by[("hzd", None)] - 1.0
     assert by[("hinf_output_feedback", 5)] <= by[("hinf_output_feedback", 1)]
     assert by[("hinf_output_feedback", None)] <= by[("hinf_output_feedback", 5)] + 1.0
     assert res.signature[0].max_position_change < 0.01 * res.signature[0].sigma_y
     assert res.signature[1].max_position_change > 10 * res.signature[0].max_position_change
+    assert len([r for r in res.rows if r.duration == 0.1]) == 3
 
 
 def test_rows_are_kept_and_a_rerun_resumes(tmp_path, monkeypatch):
@@ -106,19 +108,25 @@ def test_rows_are_kept_and_a_rerun_resumes(tmp_path, monkeypatch):
 
     calls = []
 
-    def fake_row(gait, ct, label, k, onset, duration, h, steps, lo, hi, res):
-        calls.append((ct, k))
+    def fake_row(gait, ct, label, k, onset, duration, h, steps, lo, hi, res, longer=None):
+        calls.append((ct, k, longer))
         value = {"hzd": 31.0, "hinf_state_feedback": 27.5, "hinf_output_feedback": 23.0}[ct] if k is None else 32 - k
-        return PushLimitRow(label, ct, k, None if k is None else k * h, value, True, False, "stance foot slipped")
+        knows = None if k is None else k * h
+        return PushLimitRow(label, ct, k, knows, value + 100 * duration, True, False, "slipped", longer)
 
     monkeypatch.setattr(pl, "_row_task", fake_row)
     monkeypatch.setattr(pl, "_signature", lambda *a: [PositionSignature(1, 2.5e-4, 5e-6, 1e-3)])
-    first = push_limit(samples=(1, 3), cache=pl.result_cache(tmp_path))
-    assert len(calls) == 5 and len(list((tmp_path / "rows").rglob("*.json"))) == 5
+    first = push_limit(samples=(1, 3), longer=(0.1,), cache=pl.result_cache(tmp_path))
+    assert len(calls) == 8 and len(list((tmp_path / "rows").rglob("*.json"))) == 8
+    # the longer push is centred on the same instant as the study's
+    assert sorted(c[2] for c in calls if c[2]) == [0.1, 0.1, 0.1]
+    assert [r.duration for r in first.rows].count(0.1) == 3
+    assert first.best_velocity_feedback() == pytest.approx(31.0 + 1.0)  # the 10 ms rows only
     lines = []
-    again = push_limit(samples=(1, 3), cache=pl.result_cache(tmp_path), progress=lines.append)
-    assert len(calls) == 5 and again == first and all(line.endswith("reused") for line in lines)
-    push_limit(samples=(1, 3), resolution=0.5, cache=pl.result_cache(tmp_path))  # other arguments: computed
-    assert len(calls) == 10
-    push_limit(samples=(1, 3), cache=pl.result_cache(tmp_path, force=True))  # force: computed again
-    assert len(calls) == 15
+    again = push_limit(samples=(1, 3), longer=(0.1,), cache=pl.result_cache(tmp_path), progress=lines.append)
+    assert len(calls) == 8 and again == first and all(line.endswith("reused") for line in lines)
+    push_limit(samples=(1, 3), longer=(), resolution=0.5, cache=pl.result_cache(tmp_path))  # other arguments
+    assert len(calls) == 13
+    push_limit(samples=(1, 3), longer=(), cache=pl.result_cache(tmp_path, force=True))  # force: computed again
+    assert len(calls) == 18
+    assert "Longer pushes" in first.to_markdown() and "| 100 | 41.00 | slipped |" in first.to_markdown()

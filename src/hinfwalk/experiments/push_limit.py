@@ -22,6 +22,9 @@ feedback survives less than HZD. This study measures why, in three parts:
    without the push), beside the design's measurement scale sigma_y: a
    position moves by about a t^2 / 2 after the force a t has started, so a
    shove is invisible in the positions for its first milliseconds.
+4. **Longer pushes.** The same designs as they are against the same impulse
+   spread over a longer time (30 and 100 ms by default), which the positions
+   do show in time.
 
 Measured on RABBIT (1 ms samples, the push starting 0.25 ms before a sample):
 see :func:`push_limit` and ARCHITECTURE.md.
@@ -72,6 +75,8 @@ class PushLimitRow:
         Whether the bracket's upper end was survived (``max_push`` is then a lower bound).
     fall_above : str or None
         How the design falls at the smallest failing impulse found.
+    duration : float or None
+        The push's length (s) if it is not the study's (a longer push, part 4), else None.
     """
 
     label: str
@@ -82,6 +87,7 @@ class PushLimitRow:
     survives_lo: bool
     capped: bool
     fall_above: str | None
+    duration: float | None = None
 
 
 @dataclass(frozen=True)
@@ -191,7 +197,9 @@ class PushLimitResult:
         -------
         float
         """
-        return max(r.max_push for r in self.rows if r.knows_from_sample is None and r.controller != _OF)
+        return max(
+            r.max_push for r in self.rows if r.knows_from_sample is None and r.controller != _OF and r.duration is None
+        )
 
     def to_markdown(self) -> str:
         """Two tables: the largest push per design (and per sample the informed output feedback knows from),
@@ -210,7 +218,7 @@ class PushLimitResult:
             "| design | told the push from | largest push (N s) | vs best velocity feedback | falls above by |",
             "|---|---|---:|---:|---|",
         ]
-        for r in self.rows:
+        for r in (x for x in self.rows if x.duration is None):
             told = (
                 "-"
                 if r.knows_from_sample is None
@@ -230,6 +238,18 @@ class PushLimitResult:
                 f"| {s.sample} | {1e3 * s.time_after_onset:.2f} | {s.max_position_change:.2e} | "
                 f"{s.max_position_change / s.sigma_y:.3f} |"
             )
+        longer = [r for r in self.rows if r.duration is not None]
+        if longer:
+            lines += [
+                "",
+                "Longer pushes (centred on the same instant), the designs as they are:",
+                "",
+                "| design | push length (ms) | largest push (N s) | falls above by |",
+                "|---|---:|---:|---|",
+            ]
+            for r in longer:
+                val = f"{r.max_push:.2f}" + (" (capped)" if r.capped else "") + ("" if r.survives_lo else " (or less)")
+                lines.append(f"| {r.label} | {1e3 * r.duration:g} | {val} | {r.fall_above or '-'} |")
         return "\n".join(lines) + "\n"
 
     def write(self, folder) -> dict:
@@ -274,7 +294,7 @@ class PushLimitResult:
             color="C3",
             label="H-inf output feedback told the push",
         )
-        for i, r in enumerate(x for x in self.rows if x.knows_from_sample is None):
+        for i, r in enumerate(x for x in self.rows if x.knows_from_sample is None and x.duration is None):
             ax.axhline(r.max_push, color=f"C{i}", ls="--", lw=1, label=f"{r.label}: {r.max_push:.2f}")
         ax.set_xlabel("told the push from (ms after its onset)")
         ax.set_ylabel("largest push survived (N s)")
@@ -340,7 +360,9 @@ def _largest(survives: Callable[[float], tuple], lo: float, hi: float, resolutio
     return a, True, False, fall
 
 
-def _row_task(gait_name: str, controller: str, label: str, k, onset, duration, h, steps, lo, hi, resolution):
+def _row_task(
+    gait_name: str, controller: str, label: str, k, onset, duration, h, steps, lo, hi, resolution, longer=None
+):
     """One row (a bisection), on a worker: picklable arguments only."""
     from ..control.registry import controller as build
     from ..gait.gait import load as load_gait
@@ -360,7 +382,16 @@ def _row_task(gait_name: str, controller: str, label: str, k, onset, duration, h
 
     value, s_lo, capped, fall = _largest(survives, lo, hi, resolution)
     knows_after = None if k is None else _sample_after(onset, h, k) - onset
-    return PushLimitRow(label, controller, k, knows_after, float(value), s_lo, capped, fall)
+    return PushLimitRow(label, controller, k, knows_after, float(value), s_lo, capped, fall, longer)
+
+
+def _describe(row: PushLimitRow) -> str:
+    """A row's name for the progress lines."""
+    return (
+        row.label
+        + ("" if row.knows_from_sample is None else f" (sample {row.knows_from_sample})")
+        + ("" if row.duration is None else f" ({1e3 * row.duration:g} ms push)")
+    )
 
 
 def _short(reason: str | None) -> str | None:
@@ -402,6 +433,7 @@ def push_limit(
     gait: str = "rabbit",
     *,
     samples: Sequence[int] = (1, 2, 3, 5, 7),
+    longer: Sequence[float] = (0.03, 0.1),
     onset: float = 0.84375,
     duration: float = 0.01,
     sample_time: float = 1e-3,
@@ -421,6 +453,9 @@ def push_limit(
     samples : sequence of int
         The samples (1 = the first at or after the onset) from which the informed output feedback is told
         the push; each >= 1.
+    longer : sequence of float
+        Longer push lengths (s, > ``duration``) for part 4: the same designs as they are, the push centred on the
+        same instant (what the designs do against a shove the positions can see in time).
     onset, duration : float
         The push's start and length (s); the atlas's: 0.84375 s (mid-step 2 of RABBIT's gait) and 0.01 s.
     sample_time : float
@@ -475,22 +510,31 @@ def push_limit(
         raise ValueError(f"push limit: steps must be an integer >= 1; got {steps!r}")
     from .tasks import InlineExecutor
 
+    longer = tuple(float(d) for d in longer)
+    if any(not (duration < d <= 1.0) for d in longer):
+        raise ValueError(f"push limit: longer push lengths must be in (duration, 1] s; got {longer}")
     args = (onset, duration, sample_time, int(steps), lo, hi, float(resolution))
-    jobs = [(ct, label, None) for label, ct in REFERENCE_DESIGNS]
-    jobs += [(_OF, "H-inf output feedback told the push", k) for k in samples]
+    jobs = [(ct, label, None, args) for label, ct in REFERENCE_DESIGNS]
+    jobs += [(_OF, "H-inf output feedback told the push", k, args) for k in samples]
+    middle = onset + 0.5 * duration
+    for d in longer:
+        jobs += [
+            (ct, label, None, (middle - 0.5 * d, d, sample_time, int(steps), lo, hi, float(resolution), d))
+            for label, ct in REFERENCE_DESIGNS
+        ]
     ex = executor if executor is not None else InlineExecutor()
     handles = {}
     rows: list = [None] * len(jobs)
-    payloads = [[gait, ct, label, k, *args] for ct, label, k in jobs]
-    for i, (ct, label, k) in enumerate(jobs):
+    payloads = [[gait, ct, label, k, *a] for ct, label, k, a in jobs]
+    for i, (ct, label, k, a) in enumerate(jobs):
         cached = cache.get(_ROW_KIND, payloads[i]) if cache is not None else None
         if cached is not None:
             rows[i] = PushLimitRow(**cached)
             if progress is not None:
-                progress(f"{rows[i].label}" + ("" if k is None else f" (sample {k})") + ": reused")
+                progress(f"{_describe(rows[i])}: reused")
             continue
         # the informed rows compile at every evaluation: start them first
-        h = ex.submit(_row_task, gait, ct, label, k, *args, priority=0 if k is None else 1, key=f"push_limit_{i}")
+        h = ex.submit(_row_task, gait, ct, label, k, *a, priority=0 if k is None else 1, key=f"push_limit_{i}")
         handles[h.key] = i
     for h in ex.as_completed():
         row = h.result()
@@ -498,14 +542,10 @@ def push_limit(
         if cache is not None:
             cache.put(_ROW_KIND, payloads[handles[h.key]], asdict(row))
         if progress is not None:
-            progress(
-                f"{row.label}"
-                + ("" if row.knows_from_sample is None else f" (sample {row.knows_from_sample})")
-                + f": {row.max_push:.2f} N s"
-            )
+            progress(f"{_describe(row)}: {row.max_push:.2f} N s")
     if executor is None:
         ex.close()
-    best = max(r.max_push for r in rows if r.knows_from_sample is None and r.controller != _OF)
+    best = max(r.max_push for r in rows if r.knows_from_sample is None and r.controller != _OF and r.duration is None)
     signature = _signature(gait, best, onset, duration, sample_time, samples)
     return PushLimitResult(
         rows=tuple(rows),
