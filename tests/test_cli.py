@@ -1,5 +1,6 @@
 """The command line as a user runs it: subprocesses of the installed entry point."""
 
+import os
 import shutil
 import subprocess
 import sys
@@ -10,8 +11,8 @@ import pytest
 HINFWALK = shutil.which("hinfwalk", path=str(Path(sys.executable).parent))
 
 
-def run(*args, cwd=None):
-    return subprocess.run([HINFWALK, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+def run(*args, cwd=None, env=None):
+    return subprocess.run([HINFWALK, *args], capture_output=True, text=True, cwd=cwd, env=env, timeout=300)
 
 
 def test_robots_list_one_name_per_line():
@@ -514,7 +515,8 @@ def test_a_push_after_the_last_step_is_a_stated_warning(tmp_path):
     sc.write_text(
         'name = "late_push"\nrobot = "three_link"\nsteps = 2\n[disturbances]\npush = [5.0, 0.0]\npush_time = 100.0\n'
     )
-    r = run("simulate", str(sc), "--out", str(tmp_path / "runs"))
+    # CasADi's VM (the same numbers as the compiled chunk) spares this one run 3-5 s of C
+    r = run("simulate", str(sc), "--out", str(tmp_path / "runs"), env={**os.environ, "HINFWALK_COMPILE": "never"})
     assert r.returncode == 0, r.stderr
     assert (
         "warning: disturbances.push_time = 100 s is after the run's expected end" in r.stderr

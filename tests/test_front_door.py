@@ -91,7 +91,10 @@ def test_a_controller_for_another_sample_time_scales_its_observer():
     # 5 ms: three observer substeps (one per 2 ms; with one, the filter diverged within 15 ms)
     five = hw.controller(gait, "hinf_output_feedback", sample_time=0.005)
     assert five.observer_substeps == 3
-    assert hw.simulate(five, gait.initial_state(), steps=2, sample_time=0.005).status == "completed"
+    # in CasADi's VM (the same numbers as the compiled chunk; the 20 ms runs above take it anyway: more than
+    # ten substeps per sample), without 6-8 s of C for this one run
+    vm = hw.SimOptions(compile=False)
+    assert hw.simulate(five, gait.initial_state(), steps=2, sample_time=0.005, options=vm).status == "completed"
 
 
 def test_simulate_checks_its_arguments():

@@ -15,7 +15,12 @@ from hinfwalk.control.disturbance_observer import (
 from hinfwalk.control.output_feedback import HinfOutputFeedback, design_output_feedback
 from hinfwalk.control.state_feedback import design_state_feedback
 from hinfwalk.gait import load
-from hinfwalk.sim import HipForce, ImpactPerturbation, Simulator
+from hinfwalk.sim import HipForce, ImpactPerturbation, SimOptions, Simulator
+
+# runs that are not about the compiled code: CasADi's VM gives the same numbers as the compiled chunks
+# (tests/sim/test_simulator.py) and, for a configuration simulated once, costs less than compiling its chunk
+# (cold: 2-5 s of C each)
+VM = SimOptions(compile=False)
 
 HIP = DisturbanceModel(("hip_force_x", "hip_force_y"), (1000.0, 1000.0))
 
@@ -96,7 +101,7 @@ def test_bad_disturbance_models_are_refused():
 
 def _run(gait, design, disturbance, steps=6, **kw):
     ctrl = HinfOutputFeedback(gait.model, gait, design, **kw)
-    sim = Simulator(gait.model, ctrl, disturbance=disturbance)
+    sim = Simulator(gait.model, ctrl, disturbance=disturbance, options=VM)
     q0, dq0 = gait.initial_state()
     return ctrl, sim.run(q0, dq0, steps=steps)
 
@@ -161,7 +166,7 @@ def test_the_estimate_starts_at_the_measured_positions(gait, design):
     runs = {}
     for mode in ("measured", "nominal"):
         ctrl = HinfOutputFeedback(gait.model, gait, design, initial_positions=mode)
-        runs[mode] = Simulator(gait.model, ctrl).run(q0, dq0, steps=2)
+        runs[mode] = Simulator(gait.model, ctrl, options=VM).run(q0, dq0, steps=2)
     assert runs["measured"].completed and runs["measured"].steps == 2
 
 

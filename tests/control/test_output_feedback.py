@@ -14,6 +14,11 @@ from hinfwalk.gait import load
 from hinfwalk.sim import JointSensor, SimOptions, Simulator, simulate
 from hinfwalk.sim.poincare import poincare_jacobian
 
+# runs that are not about the compiled code: CasADi's VM gives the same numbers (tests/sim/test_simulator.py) and,
+# for a simulator built once, costs less than compiling its chunk (cold: 5-40 s of C per chunk)
+VM = SimOptions(compile=False)
+VM_CONTINUOUS = SimOptions(max_substep=2.5e-4, compile=False)
+
 
 @pytest.fixture(scope="module")
 def gait():
@@ -61,7 +66,7 @@ def test_converges_from_5_percent_with_the_observer_on_the_nominal_state(gait, d
     """Section 5.4.1: plant 5 % off the orbit, observer started on the nominal start-of-step state."""
     c = HinfOutputFeedback(gait.model, gait, design)
     q0, dq0 = gait.deviated_initial_state(0.05)
-    opts = SimOptions(max_substep=2.5e-4) if mode == "continuous" else None
+    opts = VM_CONTINUOUS if mode == "continuous" else None
     res = simulate(gait.model, c, q0, dq0, steps=10, mode=mode, options=opts)
     assert res.status == "completed", res.fall_reason
     _, xc, _ = res.poincare()
@@ -81,7 +86,7 @@ def test_converges_from_5_percent_with_the_observer_on_the_nominal_state(gait, d
 
 def test_poincare_certificate_with_the_observer(gait, design):
     c = HinfOutputFeedback(gait.model, gait, design)
-    sim = Simulator(gait.model, c, mode="continuous", options=SimOptions(max_substep=2.5e-4))
+    sim = Simulator(gait.model, c, mode="continuous", options=VM_CONTINUOUS)
     q, dq = gait.state_on_section()
     z_star = np.concatenate([q, dq, [float(gait.orbit().time_at(np.pi / 2))]])
     pj = poincare_jacobian(sim, gait, z_star=z_star)
@@ -95,7 +100,7 @@ def test_pd_luenberger_walks_undisturbed(gait, design):
     assert gains["L"].shape == (10, 5) and gains["K"].shape == (4, 10) and gains["K_perp"].shape == (4, 9)
     c = PDLuenberger(gait.model, gait, design, gains=gains)
     q0, dq0 = gait.initial_state()
-    res = simulate(gait.model, c, q0, dq0, steps=8)
+    res = simulate(gait.model, c, q0, dq0, steps=8, options=VM)
     assert res.status == "completed", res.fall_reason
     _, xc, _ = res.poincare()
     _, dq_star = gait.state_on_section()
@@ -107,5 +112,5 @@ def test_reference_indexing_options(gait, design):
         HinfOutputFeedback(gait.model, gait, design, reference="other")
     c = HinfOutputFeedback(gait.model, gait, design, reference="time")
     q0, dq0 = gait.initial_state()
-    res = simulate(gait.model, c, q0, dq0, steps=4)
+    res = simulate(gait.model, c, q0, dq0, steps=4, options=VM)
     assert res.status == "completed", res.fall_reason

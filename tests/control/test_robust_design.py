@@ -11,7 +11,7 @@ from hinfwalk.control.state_feedback import design_state_feedback
 from hinfwalk.experiments.robustness import gain_profile
 from hinfwalk.gait import load
 from hinfwalk.gait.blend import ImpactBlend
-from hinfwalk.sim import Simulator
+from hinfwalk.sim import SimOptions, Simulator
 from hinfwalk.transverse import (
     TransverseCoordinates,
     blended_error_jump,
@@ -86,7 +86,8 @@ def test_gamma_min_with_the_estimator_grows_with_the_output_weight(gait):
 def test_continuous_mode_restarts_the_blend_at_the_impact(gait):
     """In the idealized loop the blend state is reset from the post-impact state (jump (z, y+) -> z+)."""
     ctrl = HZDController(gait.model, gait, blend=0.5)
-    sim = Simulator(gait.model, ctrl, mode="continuous")
+    # CasADi's VM: the same numbers as the compiled closed loop, without 8-14 s of C for one 2-step run
+    sim = Simulator(gait.model, ctrl, mode="continuous", options=SimOptions(compile=False))
     q0, dq0 = gait.deviated_initial_state(0.05)
     res = sim.run(q0, dq0, steps=2)
     assert res.completed and res.steps == 2

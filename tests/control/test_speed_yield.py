@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 import hinfwalk as hw
 from hinfwalk.control.config import VARIANT_VALUES, SpeedYieldConfig, controller_config
 from hinfwalk.control.output_feedback import SpeedYield
-from hinfwalk.sim import HipForce
+from hinfwalk.sim import HipForce, SimOptions
 
 MEAN = np.array([-0.3, -0.7, 1.4, 0.6])
 YIELD = SpeedYield(indices=(0, 3), scales=(10.0, 0.1), forward_only=(True, False), mean_gain=MEAN)
@@ -18,6 +18,12 @@ YIELD = SpeedYield(indices=(0, 3), scales=(10.0, 0.1), forward_only=(True, False
 def _gain(d):
     K = ca.DM(np.arange(36.0).reshape(4, 9) - 10.0)
     return np.array(YIELD.gain(K, ca.DM(d))), np.array(K)
+
+
+# runs that are not about the compiled code: CasADi's VM gives the same numbers as the compiled chunks
+# (tests/sim/test_simulator.py) and, for a configuration simulated once, costs less than compiling its chunk
+# (cold: 4-10 s of C each)
+VM = SimOptions(compile=False)
 
 
 @pytest.fixture(scope="module")
@@ -90,15 +96,17 @@ def test_yield_walks_a_hip_force_the_design_gain_falls_on(gait):
     yielded = hw.controller(gait, "hinf_output_feedback")
     plain = hw.controller(gait, "hinf_output_feedback", speed_yield=False)
     assert yielded.speed_yield is not None and plain.speed_yield is None
-    r_plain = hw.simulate(plain, gait.initial_state(), steps=10, disturbance=force)
-    r_yield = hw.simulate(yielded, gait.initial_state(), steps=10, disturbance=force)
+    r_plain = hw.simulate(plain, gait.initial_state(), steps=10, disturbance=force, options=VM)
+    r_yield = hw.simulate(yielded, gait.initial_state(), steps=10, disturbance=force, options=VM)
     assert r_plain.status == "fall" and "friction cone" in (r_plain.fall_reason or "")
     assert r_yield.status == "completed" and r_yield.steps == 10
 
 
 def test_undisturbed_walk_barely_moves(gait):
     # on the orbit the estimate stays near zero: the yield changes the undisturbed walk by round-off-sized amounts
-    a = hw.simulate(hw.controller(gait, "hinf_output_feedback"), gait.initial_state(), steps=4)
-    b = hw.simulate(hw.controller(gait, "hinf_output_feedback", speed_yield=False), gait.initial_state(), steps=4)
+    a = hw.simulate(hw.controller(gait, "hinf_output_feedback"), gait.initial_state(), steps=4, options=VM)
+    b = hw.simulate(
+        hw.controller(gait, "hinf_output_feedback", speed_yield=False), gait.initial_state(), steps=4, options=VM
+    )
     assert a.completed and b.completed
     assert np.abs(a.dq - b.dq).max() < 1e-3

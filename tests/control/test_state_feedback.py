@@ -8,10 +8,15 @@ from hinfwalk.control.hzd import HZDController
 from hinfwalk.control.state_feedback import HinfStateFeedback, design_state_feedback
 from hinfwalk.gait import load
 from hinfwalk.gait.outputs import outputs
-from hinfwalk.sim import Simulator, simulate
+from hinfwalk.sim import SimOptions, Simulator, simulate
 from hinfwalk.sim.disturbances import RandomGeneralizedForce
 from hinfwalk.sim.poincare import poincare_jacobian
 from hinfwalk.transverse import TransverseCoordinates
+
+# runs that are not about the compiled code: CasADi's VM gives the same numbers as the compiled chunks
+# (tests/sim/test_simulator.py) and, for a configuration simulated once, costs less than compiling its chunk
+# (cold: 3-12 s of C each)
+VM = SimOptions(compile=False)
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +61,7 @@ def test_design_is_a_valid_periodic_solution(design):
 def test_converges_from_5_percent_off_the_orbit(gait, controller):
     m = gait.model
     q0, dq0 = gait.deviated_initial_state(0.05)
-    res = simulate(m, controller, q0, dq0, steps=18, sample_time=1e-3)
+    res = simulate(m, controller, q0, dq0, steps=18, sample_time=1e-3, options=VM)
     assert res.status == "completed", res.fall_reason
     _, xc, _ = res.poincare()
     _, dq_star = gait.state_on_section()
@@ -67,7 +72,7 @@ def test_converges_from_5_percent_off_the_orbit(gait, controller):
 
 
 def test_poincare_certificate(gait, controller, design):
-    sim = Simulator(gait.model, controller, mode="continuous")
+    sim = Simulator(gait.model, controller, mode="continuous", options=VM)
     pj = poincare_jacobian(sim, gait, step=1e-6)
     assert pj.spectral_radius < 1
     # the linear analysis (closed-loop monodromy with the jump) predicts the same leading eigenvalue
@@ -80,7 +85,7 @@ def test_empirical_l2_gain_below_gamma(gait, controller, design):
     m = gait.model
     q0, dq0 = gait.initial_state()
     dist = RandomGeneralizedForce(amplitude=0.5, duration=1.0, seed=3)
-    res = simulate(m, controller, q0, dq0, steps=6, mode="continuous", disturbance=dist, sample_time=5e-4)
+    res = simulate(m, controller, q0, dq0, steps=6, mode="continuous", disturbance=dist, sample_time=5e-4, options=VM)
     assert res.status == "completed"
     trans = controller.transverse_state()
     xs = np.array([np.array(trans(q, dq)[0]).ravel() for q, dq in zip(res.q, res.dq)])
@@ -100,7 +105,7 @@ def test_empirical_l2_gain_below_gamma(gait, controller, design):
 
 def test_hzd_and_hinf_certificates_compare(gait, controller):
     hzd = poincare_jacobian(Simulator(gait.model, HZDController(gait.model, gait), mode="continuous"), gait)
-    hinf = poincare_jacobian(Simulator(gait.model, controller, mode="continuous"), gait)
+    hinf = poincare_jacobian(Simulator(gait.model, controller, mode="continuous", options=VM), gait)
     # HZD cannot act on the zero dynamics: its leading eigenvalue is delta^2 Psi of the gait
     assert hzd.spectral_radius == pytest.approx(gait.orbit().stability, rel=1e-3)
     assert hinf.spectral_radius <= hzd.spectral_radius + 1e-6

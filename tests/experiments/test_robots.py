@@ -6,7 +6,7 @@ import pytest
 from hinfwalk.control.config import controller_config
 from hinfwalk.control.registry import build_controller
 from hinfwalk.control.synthesis import Syntheses
-from hinfwalk.experiments.runner import run_scenario, scenario_gait
+from hinfwalk.experiments.runner import run_scenario, scenario_gait, scenario_options
 from hinfwalk.experiments.schema import load_scenario
 from hinfwalk.sim import SimOptions, Simulator
 from hinfwalk.sim.poincare import poincare_jacobian
@@ -18,7 +18,8 @@ ROBOTS = ["three_link", "five_link_2003"]
 def test_undisturbed_scenario_converges_under_output_feedback(robot):
     sc = load_scenario(f"{robot}_undisturbed")
     assert sc.robot == robot and sc.gait == robot and sc.controller.type == "hinf_output_feedback"
-    run = run_scenario(sc)
+    # CasADi's VM: the same numbers as the compiled chunk, without 2-5 s of C for this one run
+    run = run_scenario(sc, options=scenario_options(sc, compile=False))
     m = run.metrics
     assert m["status"] == "completed" and m["steps"] == sc.steps
     # converging to the orbit: the deviation of theta' at the Poincaré section shrinks (0.097 -> 0.0056 rad/s

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hinfwalk.control.synthesis import Syntheses
-from hinfwalk.experiments.runner import ScenarioRun, load_gait, run_scenario
+from hinfwalk.experiments.runner import ScenarioRun, load_gait, run_scenario, scenario_options
 from hinfwalk.experiments.schema import ScenarioError, list_scenarios, load_scenario, scenario_from_dict
 from hinfwalk.report.paper import claims_table, write_report
 
@@ -75,6 +75,13 @@ def test_scenario_file_errors(tmp_path):
     assert load_scenario(p).controller.type == "hzd"
 
 
+def run_in_vm(scenario, designs):
+    """``run_scenario`` in CasADi's VM: the same numbers as the compiled chunks (tests/sim/test_simulator.py), and
+    cheaper for a configuration run once than compiling its chunk (5-35 s of C on a cold cache), as the
+    reproduction runs its scenarios (``TASK_COMPILE``)."""
+    return run_scenario(scenario, designs, options=scenario_options(scenario, compile=False))
+
+
 def _dev(run):
     return np.array(run.metrics["poincare_deviation"])
 
@@ -88,7 +95,7 @@ def test_undisturbed_converges(designs):
 
 @pytest.mark.parametrize("name", ["imu_1pct", "imu_10pct"])
 def test_imu_walks_within_the_papers_deviation(designs, name):
-    run = run_scenario(reduced(name, 4), designs)
+    run = run_in_vm(reduced(name, 4), designs)
     assert run.metrics["completed"], run.metrics["fall_reason"]
     assert run.metrics["max_poincare_deviation"] < 0.23
 
@@ -119,15 +126,15 @@ def test_alternating_slopes_paper_configuration(designs):
 
 
 def test_friction_stable_on_a_new_orbit(designs):
-    run = run_scenario(reduced("friction", 6), designs)
+    run = run_in_vm(reduced("friction", 6), designs)
     assert run.metrics["completed"], run.metrics["fall_reason"]
     dev = _dev(run)
     assert dev[-1] > 1e-3 and abs(dev[-1] - dev[-2]) < 0.2 * dev[-1]  # a new orbit, settled
 
 
 def test_sample_time_degrades_but_stays_bounded(designs):
-    fast = run_scenario(reduced("sample_1ms", 4), designs)
-    slow = run_scenario(reduced("sample_10ms", 4), designs)
+    fast = run_in_vm(reduced("sample_1ms", 4), designs)
+    slow = run_in_vm(reduced("sample_10ms", 4), designs)
     assert fast.metrics["completed"] and slow.metrics["completed"]
     assert fast.metrics["max_poincare_deviation"] < 0.01
     assert fast.metrics["max_poincare_deviation"] < slow.metrics["max_poincare_deviation"] < 0.2
@@ -144,7 +151,7 @@ def test_sample_time_degrades_but_stays_bounded(designs):
     "w_y), the estimate follows it and the swing foot strikes the ground behind the stance foot",
 )
 def test_persistent_disturbances_bounded(designs):
-    run = run_scenario(reduced("persistent_hinf", 4), designs)
+    run = run_in_vm(reduced("persistent_hinf", 4), designs)
     assert run.metrics["completed"]
 
 
@@ -156,8 +163,8 @@ def test_hinf_beats_pd_on_the_partial_persistent_disturbances(designs, variant):
     0.046 rad s). In the robust one both observers estimate the disturbance and track about 4x better
     (0.0088 and 0.0077 rad s after three steps): there PD + Luenberger's is the lower one.
     """
-    h = run_scenario(reduced("persistent_hinf_partial", 4, **{"controller.variant": variant}), designs)
-    p = run_scenario(reduced("persistent_pd_partial", 4, **{"controller.variant": variant}), designs)
+    h = run_in_vm(reduced("persistent_hinf_partial", 4, **{"controller.variant": variant}), designs)
+    p = run_in_vm(reduced("persistent_pd_partial", 4, **{"controller.variant": variant}), designs)
     assert h.metrics["completed"] and p.metrics["completed"]
     assert h.metrics["max_poincare_deviation"] < p.metrics["max_poincare_deviation"]
     if variant == "paper":
@@ -172,12 +179,12 @@ def test_hinf_beats_pd_on_the_partial_persistent_disturbances(designs, variant):
 
 def test_seeded_noise_is_deterministic(designs):
     sc = reduced("imu_1pct", 1)
-    a = run_scenario(sc, designs).result
-    b = run_scenario(sc, designs).result
+    a = run_in_vm(sc, designs).result
+    b = run_in_vm(sc, designs).result
     assert np.array_equal(a.q, b.q) and np.array_equal(a.measurement, b.measurement, equal_nan=True)
     d = sc.model_dump()
     d["seed"] = 99
-    c = run_scenario(scenario_from_dict(d), designs).result
+    c = run_in_vm(scenario_from_dict(d), designs).result
     assert not np.array_equal(a.measurement[:, 0], c.measurement[:, 0], equal_nan=True)
 
 

@@ -6,7 +6,7 @@ import pytest
 from hinfwalk.control.config import VARIANT_VALUES, controller_config
 from hinfwalk.control.registry import build_controller
 from hinfwalk.control.synthesis import Syntheses
-from hinfwalk.experiments.runner import load_gait, run_scenario
+from hinfwalk.experiments.runner import load_gait, run_scenario, scenario_options
 from hinfwalk.experiments.schema import ScenarioError, scenario_from_dict
 
 
@@ -94,7 +94,7 @@ def test_paper_variant_builds_the_plain_controllers(designs):
         assert robust.n_state == plain.n_state + 9 + extra
 
 
-def _slope_run(designs, variant, contact, steps=3):
+def _slope_run(designs, variant, contact, steps=3, compile=True):
     sc = scenario_from_dict(
         {
             "name": "x",
@@ -104,7 +104,7 @@ def _slope_run(designs, variant, contact, steps=3):
             "terrain": {"slopes_deg": [-5.0, 5.0], "repeat": True},
         }
     )
-    return run_scenario(sc, designs).result
+    return run_scenario(sc, designs, options=scenario_options(sc, compile=compile)).result
 
 
 def test_robust_variant_walks_where_the_paper_variant_falls(designs):
@@ -132,7 +132,8 @@ def test_contact_aware_torque_acts_and_is_logged(designs):
 
 
 def test_pinned_contact_counts_violations_instead_of_falling(designs):
-    pinned = _slope_run(designs, "paper", "pinned")
+    # CasADi's VM: the same numbers as the compiled chunk, without 7 s of C for this one run
+    pinned = _slope_run(designs, "paper", "pinned", compile=False)
     assert pinned.completed and pinned.steps == 3
     v = pinned.meta["contact_violations"]
     assert pinned.meta["contact"] == "pinned" and v["stance_pull"] > 0

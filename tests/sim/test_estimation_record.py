@@ -30,7 +30,10 @@ def test_a_completed_run_has_one_entry_per_step_and_no_post_impact_sample(gait):
 
 def test_a_run_that_falls_keeps_its_last_step(gait):
     ctrl = hw.controller(gait, "hinf_output_feedback")
-    res = hw.simulate(ctrl, gait.initial_state(), steps=6, disturbance=HipForce((400.0, 0.0)))
+    # CasADi's VM: the same numbers as the compiled chunk, without 3-5 s of C for this one run
+    res = hw.simulate(
+        ctrl, gait.initial_state(), steps=6, disturbance=HipForce((400.0, 0.0)), options=hw.SimOptions(compile=False)
+    )
     assert res.status == "fall"
     rec = estimation_record(res)
     assert len(rec["error_per_step"]["dq1"]) == int(res.step.max()) + 1
