@@ -68,6 +68,12 @@ def state_digest(*objects) -> str | None:
     """
     if patched_code():
         return None
+    return _walked_digest(objects)
+
+
+def _walked_digest(objects) -> str | None:
+    """:func:`state_digest` of ``objects`` without the check for patched code (done once, by the outermost call:
+    the items of a set are walked on their own, and scanning every loaded module per item cost ~10 ms each)."""
     walk = _Walk()
     try:
         for obj in objects:
@@ -179,7 +185,8 @@ class _Walk:
                 self.feed(k)
                 self.feed(v)
         elif t in (set, frozenset):
-            self.put(t.__name__, b"".join(sorted(bytes.fromhex(state_digest(item) or _unknown(item)) for item in obj)))
+            items = (bytes.fromhex(_walked_digest((item,)) or _unknown(item)) for item in obj)
+            self.put(t.__name__, b"".join(sorted(items)))
         elif isinstance(obj, _CASADI):
             serializer = ca.StringSerializer()
             serializer.pack(obj)
