@@ -40,6 +40,9 @@ def test_validate_writes_its_files(tmp_path, designs):
         stiffness=((1e-3, 2e-4), (4e-4, 2e-4)),
         stiffness_controller="hzd",
         designs=designs,
+        # the two ends of the default soft-impact grid (SOFT_IMPACTS: 6 contacts, 24 MuJoCo runs here, 2/3 of the
+        # test's time): the study's runs, rows, acceptance and table are the same code for any number of contacts
+        soft_impacts=((4e-4, 1.0), (2e-3, 3.0)),
     )
     for name in ("validation.json", "validation.md", "validation_rigid_vs_mujoco.png", "contact_stiffness.png"):
         assert (tmp_path / name).stat().st_size > 0
@@ -53,6 +56,12 @@ def test_validate_writes_its_files(tmp_path, designs):
     assert [r["timeconst"] for r in data["stiffness"]] == [1e-3, 4e-4]
     assert data["acceptance"]["all_walk"], data["acceptance"]
     assert data["real_time_factor"]["mujoco"] > 0
+    # the soft-impact study: hzd x (paper, robust) x (orbit, deviated) x 2 contacts, each against its rigid run
+    soft = data["soft_impacts"]
+    assert len(soft) == 8 and {(r["timeconst"], r["dampratio"]) for r in soft} == {(4e-4, 1.0), (2e-3, 3.0)}
+    assert {r["variant"] for r in soft} == {"paper", "robust"} and {r["start"] for r in soft} == {"orbit", "deviated"}
+    assert all(r["rigid_status"] == "completed" for r in soft)
+    assert "soft_impacts_walked" in data["acceptance"]
     md = (tmp_path / "validation.md").read_text()
     assert "| hzd | orbit |" in md and "## Independent validation on MuJoCo" in md
     assert s["section_markdown"] in md
