@@ -31,7 +31,9 @@ def test_without_impact_margin_the_optimum_matches_the_reference_feasibility_fig
 
 def test_infeasible_request_names_status_and_constraints():
     with pytest.raises(GaitOptimizationError) as info:
-        optimize_gait(speed=5.0, max_iter=60)
+        # 15 iterations end as 60 do (Maximum_Iterations_Exceeded, the same five violated groups, period among
+        # them; measured), in half the time
+        optimize_gait(speed=5.0, max_iter=15)
     err = info.value
     assert err.status
     assert "period" in str(err) and err.violations
