@@ -30,7 +30,10 @@ def designs():
     return Syntheses(load("rabbit"))
 
 
-def test_validate_writes_its_files(tmp_path, designs):
+def test_validate_writes_its_files(tmp_path, designs, monkeypatch):
+    # CasADi's VM for what is not compiled yet (the same numbers; the reproduction's validation compiles, for its
+    # real-time factors): on a cold cache the slope scenario's chunk and the MuJoCo controllers are ~15 s of C
+    monkeypatch.setenv("HINFWALK_COMPILE", "cached")
     slope = load_scenario("slope_5").model_copy(update={"steps": 2})
     s = validate(
         tmp_path,
