@@ -4,7 +4,11 @@ import numpy as np
 import pytest
 
 import hinfwalk as hw
-from hinfwalk.sim import HipForce, HipPush
+from hinfwalk.sim import HipForce, HipPush, SimOptions
+
+# runs that are not about the compiled code: CasADi's VM gives the same numbers as the compiled chunks
+# (tests/sim/test_simulator.py) and, for a controller simulated once, costs less than compiling its chunk
+VM = SimOptions(compile=False)
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +64,7 @@ def test_knowing_a_constant_force_removes_the_estimation_bias(gait):
     force = HipForce((5.0, 0.0))
     bias = {}
     for name, c in (("plain", ctrl), ("informed", ctrl.with_known_force(force))):
-        r = hw.simulate(c, gait.initial_state(), steps=3, disturbance=force)
+        r = hw.simulate(c, gait.initial_state(), steps=3, disturbance=force, options=VM)
         assert r.status == "completed"
         err = c.estimate_error(r.q, r.dq, r.controller_state)[:, 5]
         late = r.step >= 1
