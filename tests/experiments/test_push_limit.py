@@ -93,7 +93,7 @@ def test_a_coarse_study_orders_the_designs(tmp_path):
     """End to end at a coarse resolution: told the push at the first sample, the position-only design does at
     least as well as HZD; told it later, no better; the positions have hardly moved at the first sample."""
     res = push_limit(samples=(1, 5), longer=(0.1,), resolution=1.0, steps=4)
-    by = {(r.controller, r.knows_from_sample): r.max_push for r in res.rows}
+    by = {(r.controller, r.knows_from_sample): r.max_push for r in res.rows if r.duration is None}
     assert by[("hinf_output_feedback", 1)] >= by[("hzd", None)] - 1.0
     assert by[("hinf_output_feedback", 5)] <= by[("hinf_output_feedback", 1)]
     assert by[("hinf_output_feedback", None)] <= by[("hinf_output_feedback", 5)] + 1.0
