@@ -342,22 +342,15 @@ def _sample_after(onset: float, h: float, k: int) -> float:
 
 
 def _largest(survives: Callable[[float], tuple], lo: float, hi: float, resolution: float):
-    """Bisection for the largest impulse in [lo, hi] survived: (value, survives_lo, capped, fall_above)."""
-    ok, _ = survives(lo)
-    if not ok:
+    """The largest impulse in [lo, hi] survived, by the atlas's bisection
+    (:func:`~hinfwalk.experiments.robustness.largest_survived` on [0, hi - lo]):
+    (value, survives_lo, capped, fall_above)."""
+    from .robustness import largest_survived
+
+    r = largest_survived(lambda m: survives(lo + m), high=hi - lo, resolution=resolution)
+    if r["max"] is None:
         return lo, False, False, None
-    ok, why = survives(hi)
-    if ok:
-        return hi, True, True, None
-    a, b, fall = lo, hi, why
-    while b - a > resolution:
-        c = 0.5 * (a + b)
-        ok, why = survives(c)
-        if ok:
-            a = c
-        else:
-            b, fall = c, why
-    return a, True, False, fall
+    return lo + r["max"], True, r["capped"], r["fall_reason"]
 
 
 def _row_task(
