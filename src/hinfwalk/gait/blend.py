@@ -44,6 +44,8 @@ The blend state b (2 n_u + 1 entries: eta0 (n_u), d eta/d theta at theta_0
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import numpy as np
 
@@ -207,10 +209,16 @@ class ImpactBlend:
         m = self.gait.model
         theta = float(q @ np.asarray(m.phase_row, dtype=float))
         phi, dphi = self.gait.phi(theta), self.gait.dphi(theta)
+        return np.asarray(self._state_function(q, dq, phi, dphi), dtype=float).ravel()
+
+    @functools.cached_property
+    def _state_function(self) -> ca.Function:
+        """:meth:`state_from` as a CasADi function of (q, dq, phi, dphi), built once (3 ms: once per run
+        before, a tenth of a batched run's Python)."""
+        m = self.gait.model
         qs, dqs = ca.SX.sym("q", m.n), ca.SX.sym("dq", m.n)
         ps, dps = ca.SX.sym("phi", m.n_u), ca.SX.sym("dphi", m.n_u)
-        fn = ca.Function("blend_state", [qs, dqs, ps, dps], [self.state_from(qs, dqs, ps, dps)])
-        return np.asarray(fn(q, dq, phi, dphi), dtype=float).ravel()
+        return ca.Function("blend_state", [qs, dqs, ps, dps], [self.state_from(qs, dqs, ps, dps)])
 
     def __repr__(self) -> str:
         return f"ImpactBlend(fraction={self.fraction})"
