@@ -1301,10 +1301,14 @@ class _Log:
     def add_block(self, acc, out, step, foot):
         """Rows from packed states ``acc`` (n_acc, k) and the samples' outputs ``out`` (n_out, k)
         (see :class:`_Layout`).
+
+        Kept as given, not copied: every caller passes (views of) arrays made for this chunk that
+        nothing writes to afterwards; :meth:`arrays` concatenates them once at the end (copying each
+        block here cost 5 % of a batched run).
         """
         if acc.shape[1] == 0:
             return
-        self.blocks.append((acc.copy(), out.copy(), int(step), (float(foot[0]), float(foot[1]))))
+        self.blocks.append((acc, out, int(step), (float(foot[0]), float(foot[1]))))
         self.t.append(float(acc[0, -1]))
 
     def add(self, t, x, z, tau, grf, step, foot, y=None, d=None):
