@@ -5,11 +5,14 @@ For each controller (robust and paper variants), one 10-step walk from 5 % off t
 * ``run``: CPU time of ``Simulator.run`` (best of ``--repeat``), as a real-time factor (simulated s / CPU s);
 * ``floor``: the same run's compiled chunk calls replayed with their recorded inputs (best of ``--repeat``):
   what the run would cost with no Python between the compiled calls;
-* ``ratio`` = run RTF / floor RTF (1 = no Python overhead).
+* ``ratio`` = run RTF / floor RTF (1 = no Python overhead). Runs and replays alternate, and each side keeps
+  its best: on a shared machine the noise only ever slows a measurement down (bursts of +50 % were seen), so
+  the best of several is the estimate of the cost, and alternating spreads a slow spell over both sides.
 
 Then ``run_batch`` of ``--batch`` runs (the robust H-inf output feedback, seeds and starts varied) against its
-floor (the mapped chunk calls replayed). Everything is measured in this one process (``time.process_time``),
-so the ratios hold on a loaded machine; the absolute RTFs are printed too.
+floor (the mapped chunk calls replayed), and the MuJoCo engine (HZD, the robust H-inf output feedback) against
+its own ``mj_step`` calls replayed from the states recorded before them. Everything is measured in this one
+process (``time.process_time``), so the ratios hold on a loaded machine; the absolute RTFs are printed too.
 
 Run: ``python bench/bench_floor.py`` (about a minute once the designs are in the design store).
 """
@@ -44,8 +47,11 @@ class _Recorder:
         return time.process_time() - t
 
 
-def _best(f, repeat: int) -> float:
-    return min(f() for _ in range(repeat))
+def _paired(run, floor, repeat: int) -> tuple[float, float, float]:
+    """(best run time, best floor time, their ratio floor / run) over ``repeat`` alternations (CPU s)."""
+    pairs = [(run(), floor()) for _ in range(repeat)]
+    best_run, best_floor = min(p[0] for p in pairs), min(p[1] for p in pairs)
+    return best_run, best_floor, best_floor / best_run
 
 
 def single(gait, ctype: str, variant: str, steps: int, repeat: int) -> dict:
@@ -59,7 +65,6 @@ def single(gait, ctype: str, variant: str, steps: int, repeat: int) -> dict:
         sim.run(q0, dq0, steps=steps)
         return time.process_time() - t
 
-    cpu = _best(run_once, repeat)
     res = sim.run(q0, dq0, steps=steps)
     rec = _Recorder(sim._chunk)
     sim._chunk = rec
@@ -67,12 +72,13 @@ def single(gait, ctype: str, variant: str, steps: int, repeat: int) -> dict:
         sim.run(q0, dq0, steps=steps)
     finally:
         sim._chunk = rec.fn
-    floor = _best(rec.replay, repeat)
+    cpu, floor, ratio = _paired(run_once, rec.replay, repeat)
     simulated = float(res.end_time)
     return {
         "controller": f"{ctype} ({variant})",
         "rtf": simulated / cpu,
         "floor": simulated / floor,
+        "ratio": ratio,
         "chunks": len(rec.calls),
     }
 
@@ -92,7 +98,6 @@ def batch(gait, size: int, steps: int, repeat: int) -> dict:
         sim.run_batch(Q, DQ, steps=steps, seeds=seeds)
         return time.process_time() - t
 
-    cpu = _best(run_once, repeat)
     results = sim.run_batch(Q, DQ, steps=steps, seeds=seeds)
     recorders = {}
     original = sim._batch_chunk
@@ -111,14 +116,67 @@ def batch(gait, size: int, steps: int, repeat: int) -> dict:
     def replay_all():
         return sum(r.replay() for r in recorders.values())
 
-    floor = _best(replay_all, repeat)
+    cpu, floor, ratio = _paired(run_once, replay_all, repeat)
     simulated = float(sum(r.end_time for r in results))
-    return {"controller": f"run_batch of {size}", "rtf": simulated / cpu, "floor": simulated / floor, "chunks": 0}
+    return {
+        "controller": f"run_batch of {size}",
+        "rtf": simulated / cpu,
+        "floor": simulated / floor,
+        "ratio": ratio,
+        "chunks": 0,
+    }
+
+
+class _StepRecorder:
+    """Stands for the ``mujoco`` module inside the engine: each ``mj_step`` call records the whole integration
+    state before it (``mj_getState``, ``mjSTATE_INTEGRATION``: time, qpos, qvel, act, warm start, controls,
+    applied forces, mocap poses) and its step count, then steps."""
+
+    def __init__(self, module, model):
+        self._module, self._model = module, model
+        self._spec = module.mjtState.mjSTATE_INTEGRATION
+        self._size = module.mj_stateSize(model, self._spec)
+        self.calls = []
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
+
+    def mj_step(self, m, d, nstep=1):
+        state = np.empty(self._size)
+        self._module.mj_getState(m, d, state, self._spec)
+        self.calls.append((state, int(nstep)))
+        self._module.mj_step(m, d, nstep)
+
+    def replay(self) -> float:
+        """CPU time (s) of the recorded ``mj_step`` calls, each from its recorded state (setting the state is
+        not timed; the timer's own cost is subtracted)."""
+        mj, m, spec = self._module, self._model, self._spec
+        d = mj.MjData(m)
+        clock = time.process_time_ns
+        t0 = clock()
+        for _ in range(1000):
+            clock()
+        timer = (clock() - t0) / 1000  # ns per clock() call
+        total = 0
+        for state, nstep in self.calls:
+            mj.mj_setState(m, d, state, spec)
+            t = clock()
+            mj.mj_step(m, d, nstep)
+            total += clock() - t
+        return max(total - timer * len(self.calls), 0.0) * 1e-9
 
 
 def mujoco_ratio(gait, ctype: str, steps: int, repeat: int) -> dict:
-    """The MuJoCo engine against raw ``mj_step`` on the same MJCF and time step, replaying the run's torques."""
+    """The MuJoCo engine against raw ``mj_step`` in the same states: the run's own MuJoCo calls replayed.
+
+    The floor replays every ``mj_step`` call of the run from the state recorded before it (what the run would
+    cost with no Python between the calls), as the rigid simulator's floor replays its compiled chunks. (An
+    open-loop replay of the run's torques from its first state is no floor: it falls after about 1.5 s and a
+    robot lying on the ground costs 2.4x less per step than a walking one.)
+    """
     import mujoco
+
+    import hinfwalk.sim.mujoco as engine
 
     ctrl = hw.controller(gait, ctype)
     sim = hw.simulator(ctrl, engine="mujoco")
@@ -130,37 +188,21 @@ def mujoco_ratio(gait, ctype: str, steps: int, repeat: int) -> dict:
         sim.run(q0, dq0, steps=steps)
         return time.process_time() - t
 
-    cpu = _best(run_once, repeat)
     res = sim.run(q0, dq0, steps=steps)
-    # raw MuJoCo: the same number of MuJoCo steps from the same start, the run's motor commands held per
-    # sample, one mj_step call per sample (nstep = steps per sample): physics and contact only
-    stance = np.zeros(len(res.t), dtype=int)
-    stance[1:] = np.cumsum(np.diff(res.step) != 0) % 2
-    commands = [sim._ctrl_vector(tau, int(s)) for tau, s in zip(res.torque, stance)]
-    m, n_sub = sim.mj, sim.n_sub
-
-    def raw_once():
-        d = mujoco.MjData(m)
-        sim._start(q0, dq0, steps=steps, t_max=None, seed=0, z0=None)  # the engine's initial MuJoCo state
-        d.qpos[:], d.qvel[:], d.mocap_pos[:], d.mocap_quat[:] = (
-            sim.data.qpos,
-            sim.data.qvel,
-            sim.data.mocap_pos,
-            sim.data.mocap_quat,
-        )
-        t = time.process_time()
-        for u in commands:
-            d.ctrl[:] = u
-            mujoco.mj_step(m, d, n_sub)
-        return time.process_time() - t
-
-    raw = _best(raw_once, repeat)
+    rec = _StepRecorder(mujoco, sim.mj)
+    engine.mujoco = rec
+    try:
+        sim.run(q0, dq0, steps=steps)
+    finally:
+        engine.mujoco = mujoco
+    cpu, raw, ratio = _paired(run_once, rec.replay, repeat)
     simulated = float(res.end_time)
     return {
-        "controller": f"MuJoCo {ctype} vs raw mj_step",
+        "controller": f"MuJoCo {ctype} vs its mj_step calls",
         "rtf": simulated / cpu,
         "floor": simulated / raw,
-        "chunks": 0,
+        "ratio": ratio,
+        "chunks": len(rec.calls),
     }
 
 
@@ -172,11 +214,11 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     gait = hw.load_gait("rabbit")
     rows = [single(gait, c, v, args.steps, args.repeat) for v in ("robust", "paper") for c in CONTROLLERS]
-    rows.append(batch(gait, args.batch, args.steps, max(2, args.repeat // 2)))
-    rows += [mujoco_ratio(gait, c, args.steps, max(2, args.repeat // 2)) for c in ("hzd", "hinf_output_feedback")]
-    print(f"{'run':38s} {'RTF':>8s} {'floor RTF':>10s} {'ratio':>6s}")
+    rows.append(batch(gait, args.batch, args.steps, args.repeat))
+    rows += [mujoco_ratio(gait, c, args.steps, args.repeat) for c in ("hzd", "hinf_output_feedback")]
+    print(f"{'run':42s} {'RTF':>8s} {'floor RTF':>10s} {'ratio':>6s}")
     for r in rows:
-        print(f"{r['controller']:38s} {r['rtf']:8.1f} {r['floor']:10.1f} {r['rtf'] / r['floor']:6.2f}")
+        print(f"{r['controller']:42s} {r['rtf']:8.1f} {r['floor']:10.1f} {r['ratio']:6.2f}")
 
 
 if __name__ == "__main__":
