@@ -213,8 +213,8 @@ class ImpactBlend:
 
     @functools.cached_property
     def _state_function(self) -> ca.Function:
-        """:meth:`state_from` as a CasADi function of (q, dq, phi, dphi), built once (3 ms: once per run
-        before, a tenth of a batched run's Python)."""
+        """:meth:`state_from` as a CasADi function of (q, dq, phi, dphi), built once (building it took
+        0.8 ms of every run's start)."""
         m = self.gait.model
         qs, dqs = ca.SX.sym("q", m.n), ca.SX.sym("dq", m.n)
         ps, dps = ca.SX.sym("phi", m.n_u), ca.SX.sym("dphi", m.n_u)

@@ -1304,7 +1304,8 @@ class _Log:
 
         Kept as given, not copied: every caller passes (views of) arrays made for this chunk that
         nothing writes to afterwards; :meth:`arrays` concatenates them once at the end (copying each
-        block here cost 5 % of a batched run).
+        block here cost 5 % of a batched run; a chunk cut by an event keeps its whole array alive until
+        the run ends, at most the samples the chunk computed).
         """
         if acc.shape[1] == 0:
             return
