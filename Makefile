@@ -22,7 +22,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --maxprocesses=4
 
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow || test $$? -eq 5  # 5: no slow tests collected
+	$(BIN)/python -m pytest -q -n auto --maxprocesses=4 -m slow || test $$? -eq 5  # 5: no slow tests collected
 
 bench: $(STAMP)
 	@for f in bench/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
