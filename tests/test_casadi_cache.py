@@ -139,7 +139,7 @@ def test_concurrent_processes_compile_a_library_once(cache, tmp_path):
 
 def test_flags_are_part_of_the_key_and_give_the_same_numbers(cache, monkeypatch):
     x = np.array([0.3, -1.2, 2.0])
-    assert C.default_flags() == C.DEFAULT_FLAGS == ("-O1",)
+    assert C.default_flags() == C.DEFAULT_FLAGS
     f2 = C.compile_function(_fn("flagged"))
     monkeypatch.setenv("HINFWALK_CFLAGS", "-O0 -fno-fast-math")
     assert C.default_flags() == ("-O0", "-fno-fast-math")
@@ -190,3 +190,33 @@ def test_compile_modes(cache, monkeypatch):
     monkeypatch.delenv("HINFWALK_COMPILE")
     monkeypatch.setenv("HINFWALK_NO_COMPILE", "1")
     assert C.compile_mode() == "never"
+
+
+def _helpers_fn(name: str) -> ca.Function:
+    """A function whose C uses CasADi's generated helpers and multiply-adds (what FMA contraction would fuse)."""
+    x = ca.SX.sym("x", 4)
+    grid = np.linspace(-3.0, 3.0, 41)
+    linear = ca.interpolant("lin", "linear", [grid], np.cos(grid) + 0.1 * grid**2)
+    spline = ca.interpolant("spl", "bspline", [grid], np.sin(grid))
+    out = [
+        x[0] * x[1] + x[2],
+        x[0] * x[1] - x[2] * x[3],
+        ca.sin(x[0]) * ca.cos(x[1]) + ca.cos(x[0]) * ca.sin(x[1]),
+        ca.fmax(x[0], x[1]) * ca.fmin(x[2], x[3]) + ca.fabs(x[3]) * x[0],
+        x[0] ** 2 * x[1] + x[2] ** 2,
+        ca.if_else(x[0] > x[1], x[2] * x[3] + 1.0, x[3] * x[0] - 1.0),
+        linear(x[0]) * x[1] + spline(x[2]),
+        ca.sqrt(ca.fabs(x[0] * x[3] + x[1] * x[2])) + ca.atan2(x[1], x[2] * x[0] + x[3]),
+    ]
+    return ca.Function(name, [x], [ca.vertcat(*out)])
+
+
+def test_default_flags_give_bitwise_the_vms_numbers(cache):
+    # the default flags inline the helpers and optimize (-O3) but must not change a rounding: no FMA contraction,
+    # no fast-math; 400 random points where a fused multiply-add would differ from the VM in some last bits
+    fn = _helpers_fn("helpers_bitwise")
+    X = np.random.default_rng(7).uniform(-2.5, 2.5, size=(4, 400))
+    vm = np.asarray(fn.map(400)(X))
+    compiled = C.compile_function(fn).map(400)
+    assert list(cache.glob("helpers_bitwise_*.so"))
+    assert np.array_equal(np.asarray(compiled(X)), vm)

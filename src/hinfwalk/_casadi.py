@@ -14,9 +14,17 @@ Two things make CasADi fast from Python:
   run) pays nothing. Without a compiler the CasADi virtual machine is used,
   which gives the same numbers, only slower.
 
-Compile time (measured on the simulator's chunks, 0.2-7 MB of C): ``-O1``
-compiles 18-44 % faster than ``-O2`` and runs within 5 % of it; ``-O0``
-compiles 2-5x faster but runs 1.4-1.9x slower. ``-O1`` is the default;
+The default flags, ``-O3 -fno-semantic-interposition -ffp-contract=off``
+(measured on the simulator's chunks): CasADi's generated helpers
+(``casadi_sq``, ``casadi_fabs``, ``casadi_copy``, ...) are global symbols of
+a position-independent library, so without ``-fno-semantic-interposition``
+the compiler may not inline them, and ``-O2``/``-O3`` then run within 4-10 %
+of ``-O1``; with it the replayed chunk calls of a 10-step walk run 1.27-1.35x
+faster than at ``-O1`` (the robust output feedback and HZD), for 1.5-2x the
+compile time. ``-ffp-contract=off`` keeps the compiler from fusing a
+multiply and an add into one rounding (FMA, the default at ``-O2`` on targets
+that have it): the compiled numbers stay bitwise those of CasADi's VM and of
+``-O1``. ``-O0`` compiles 2-5x faster than ``-O1`` but runs 1.4-1.9x slower.
 ``HINFWALK_CFLAGS`` chooses others. ``HINFWALK_COMPILE`` (:func:`compile_mode`)
 says whether to compile at all: a simulator that runs once is done sooner in
 CasADi's VM than compiled (e.g. 0.7 s against 2.9 s for 18 steps of the
@@ -104,7 +112,7 @@ def _compiler() -> str | None:
 
 
 #: Optimization flags of the C compiler (``$HINFWALK_CFLAGS`` overrides them).
-DEFAULT_FLAGS: tuple[str, ...] = ("-O1",)
+DEFAULT_FLAGS: tuple[str, ...] = ("-O3", "-fno-semantic-interposition", "-ffp-contract=off")
 
 
 def compile_function(fn: ca.Function, *, flags: tuple[str, ...] | None = None, verbose: bool = False) -> ca.Function:
