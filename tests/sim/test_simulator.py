@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from hinfwalk.control import ConstantTorque, Controller, JointPD, ZeroTorque
@@ -192,3 +194,74 @@ def test_simulator_rejects_sensor_controller_mismatch(model):
 
     with pytest.raises(ValueError, match="expects"):
         Simulator(model, ZeroTorque(), sensor=JointSensor(velocities=False))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), scuffing=st.sampled_from(["fall", "ignored"]), extra=st.floats(0.0, 0.3))
+def test_exact_tests_at_flagged_samples_find_what_testing_every_sample_finds(model, seed, scuffing, extra):
+    """The first special sample and the section crossings before it, found by testing only the samples the
+    compiled sample flagged, are those of the exact tests applied to every sample (an independent reference)."""
+    sim = _event_sim(model)
+    sim.scuffing = scuffing
+    lay, B, N = sim.layout, 3, 16
+    rng = np.random.default_rng(seed)
+    outs = np.zeros((lay.n_out, B, N))
+    q0 = lay.out_quant.start
+    # values near each test's threshold, so that every test fires now and then
+    outs[lay.out_err] = rng.uniform(0.0, 1.05, (B, N))
+    outs[q0 + 0] = rng.uniform(-0.01, 0.2, (B, N))  # swing-foot clearance
+    outs[q0 + 1] = rng.uniform(-0.1, 0.3, (B, N))  # swing-foot x
+    outs[q0 + 2] = rng.uniform(sim.hip_min - 0.01, sim.hip_min + 0.3, (B, N))
+    for k in range(len(sim.fall_points)):
+        outs[q0 + 3 + k] = rng.uniform(-0.01, 0.5, (B, N))
+    theta = np.cumsum(rng.uniform(-0.05, 0.01, (B, N + 1)), axis=1) + sim.options.section + 0.1
+    theta0, outs[q0 + lay.THETA] = theta[:, 0], theta[:, 1:]
+    outs[lay.out_grf.start + 1] = rng.uniform(-5.0, 200.0, (B, N))
+    outs[lay.out_grf.start] = rng.uniform(-130.0, 130.0, (B, N))
+    clearance0 = rng.uniform(-0.01, 0.1, B)
+    n_time = rng.integers(0, N + 1, B)
+
+    class Run:
+        pass
+
+    section = sim.options.section
+    for i in range(B):
+        r = Run()
+        r.clearance = clearance0[i]
+        # the reference: every test at every sample
+        clear, special = outs[q0, i], np.zeros(N, dtype=bool)
+        for j in range(N):
+            clear_start = clearance0[i] if j == 0 else clear[j - 1]
+            strike = clear[j] < 0 and (
+                scuffing == "fall" or (clear_start >= 0 and outs[q0 + 1, i, j] > sim.strike_min_x)
+            )
+            grf = outs[lay.out_grf, i, j]
+            special[j] = (
+                outs[lay.out_err, i, j] > 1.0
+                or strike
+                or outs[q0 + 2, i, j] < sim.hip_min
+                or any(outs[q0 + 3 + k, i, j] < 0 for k in range(len(sim.fall_points)))
+                or grf[1] <= 0
+                or abs(grf[0]) > sim.mu * grf[1]
+                or j >= n_time[i]
+            )
+        first = int(np.argmax(special)) if special.any() else N
+        starts = np.concatenate([[theta0[i]], outs[q0 + lay.THETA, i, :-1]])
+        crossings = [j for j in range(first) if starts[j] > section >= outs[q0 + lay.THETA, i, j]]
+        # the compiled sample's flag: a superset of the tests (plus samples flagged for nothing)
+        flagged = special.copy()
+        flagged[: n_time[i]] = special[: n_time[i]] | (rng.uniform(size=n_time[i]) < extra)
+        flagged |= (starts > section - 1e-9) & (outs[q0 + lay.THETA, i] <= section + 1e-9)
+        flagged &= np.arange(N) < n_time[i]  # (past the time limit: the time test, done for every sample)
+        got = sim._first_special(r, i, flagged, int(n_time[i]), theta0, outs)
+        assert got == (first, crossings)
+
+
+_EVENT_SIM = {}
+
+
+def _event_sim(model):
+    """A simulator of RABBIT with a Poincare section (its layout and event tests; built once, never run)."""
+    if "sim" not in _EVENT_SIM:
+        _EVENT_SIM["sim"] = Simulator(model, ZeroTorque(), options=SimOptions(compile=False))
+    return _EVENT_SIM["sim"]

@@ -965,10 +965,12 @@ class Simulator(Engine):
 
         ``acc0`` (n_acc, B) are the runs' packed states at the chunk's start,
         ``acc_out`` (n_acc, B, N) and ``outs`` (n_out, B, N) the chunk's
-        results. The tests for "needs attention" are done for every run at
-        once; only the handling of a special sample is per run.
+        results. The time limits are tested for every run at once, the exact
+        tests of the other faults and events only at the samples the compiled
+        sample flagged (its attention output, a superset of them); only the
+        handling of a special sample is per run.
         """
-        lay, h, opts = self.layout, self.h, self.options
+        lay, h = self.layout, self.h
         B, N = acc_out.shape[1], acc_out.shape[2]
         acc_start = np.concatenate([acc0[:, :, None], acc_out[:, :, :-1]], axis=2)
         if not self.pinned and self._quiet(runs, acc_start, outs):
@@ -976,52 +978,37 @@ class Simulator(Engine):
             for i, r in enumerate(runs):
                 self._take_samples(r, i, N, acc_start, acc_out, outs)
             return
-        grf = outs[lay.out_grf]
-        quant = outs[lay.out_quant]
-        clear_end = quant[_Layout.CLEARANCE]
-        t_start = acc_start[0]
-        t_max = np.array([r.t_max for r in runs])[:, None]
-        t_step = np.array([r.t_step_start for r in runs])[:, None]
-
-        special = outs[lay.out_err] > 1.0
-        special |= self._strike(runs, quant, clear_end)
-        special |= quant[_Layout.HIP] < self.hip_min
-        if self.fall_points:
-            special |= np.min(quant[_Layout.FALL0 : lay.THETA], axis=0) < 0.0
-        pull = grf[1] <= 0.0
-        slip = np.abs(grf[0]) > self.mu * grf[1] if opts.check_friction else np.zeros((B, N), dtype=bool)
-        if not self.pinned:
-            special |= pull | slip
-        special |= t_start + h > t_max + 1e-12
-        special |= t_start + h - t_step > opts.max_step_time
-        n_ok = np.where(special.any(axis=1), special.argmax(axis=1), N)
-        if self.pinned:  # counted where they happen (up to the special sample included); never a fall
-            upto = np.arange(N)[None, :] < np.minimum(n_ok + 1, N)[:, None]
-            n_pull = np.count_nonzero(pull & upto, axis=1)
-            n_slip = np.count_nonzero(slip & ~pull & upto, axis=1)
-        section = opts.section
-        if section is not None:
-            theta_end = quant[lay.THETA]
-            theta0 = self.phase_row @ acc0[lay.x][: self.n]
-            theta_start = np.concatenate([theta0[:, None], theta_end[:, :-1]], axis=1)
-            cross = (theta_start > section) & (theta_end <= section) & (np.arange(N)[None, :] < n_ok[:, None])
-            any_cross = cross.any(axis=1)
+        if self.pinned:
+            n_ok, crossings = self._special_samples_pinned(runs, acc0, acc_start, outs)
+        else:
+            t_start = acc_start[0]
+            t_max = np.array([r.t_max for r in runs])[:, None]
+            t_step = np.array([r.t_step_start for r in runs])[:, None]
+            timeout = (t_start + h > t_max + 1e-12) | (t_start + h - t_step > self.options.max_step_time)
+            n_ok = np.where(timeout.any(axis=1), timeout.argmax(axis=1), N)
+            crossings = [()] * B
+            attention = outs[lay.out_attention] != 0.0
+            busy = np.flatnonzero(attention.any(axis=1))
+            # theta at each run's chunk start, computed as the vectorized tests do (the same rounding)
+            theta0 = self.phase_row @ acc0[lay.x][: self.n] if len(busy) and self.options.section is not None else None
+            for i in busy:
+                n_ok[i], crossings[i] = self._first_special(runs[i], int(i), attention[i], int(n_ok[i]), theta0, outs)
+        section = self.options.section
+        theta_end = outs[lay.out_quant.start + lay.THETA]
         for i, r in enumerate(runs):
             k = int(n_ok[i])
-            if self.pinned:
-                r.violations["stance_pull"] += int(n_pull[i])
-                r.violations["stance_slip"] += int(n_slip[i])
-            if section is not None and any_cross[i]:
+            if crossings[i]:
                 # Section crossings inside accepted samples are located afterwards, from
                 # the sample's start (the chunk need not be cut for them).
-                for j in np.flatnonzero(cross[i]):
-                    j = int(j)
+                for j in crossings[i]:
                     Xj = (
                         np.concatenate([acc_start[lay.x, i, j], acc_start[lay.z, i, j]])
                         if self.continuous
                         else acc_start[lay.x, i, j]
                     )
-                    self._maybe_section(r, t_start[i, j], Xj, outs[lay.out_tau, i, j], h, section, th1=theta_end[i, j])
+                    self._maybe_section(
+                        r, acc_start[0, i, j], Xj, outs[lay.out_tau, i, j], h, section, th1=theta_end[i, j]
+                    )
                     if r.stop is not None and len(r.sections.rows) >= r.stop:
                         r.log.add_block(acc_start[:, i, : j + 1], outs[:, i, : j + 1], r.step, r.foot)
                         r.t = r.sections.rows[-1][0]
@@ -1042,6 +1029,82 @@ class Simulator(Engine):
                     o[lay.out_y],
                     o[lay.out_diag],
                 )
+
+    def _first_special(self, r, i: int, attention: np.ndarray, n_time: int, theta0, outs) -> tuple[int, list]:
+        """The first special sample of run ``r`` (column ``i``) before ``n_time`` (its first sample past a time
+        limit), and its section crossings before that sample (sample indices); ``theta0`` (B,): theta at the
+        runs' chunk starts (None without a section).
+
+        Only the samples the compiled sample flagged can be special for another reason than the time limits or
+        cross the section (the flag is a superset of these tests), so only they are tested, one by one, with
+        the comparisons of the vectorized tests (:meth:`_special_samples_pinned`).
+        """
+        lay, opts = self.layout, self.options
+        q0 = lay.out_quant.start
+        g_fx, g_fy = lay.out_grf.start, lay.out_grf.start + 1
+        section, crossings = opts.section, []
+        for j in np.flatnonzero(attention[:n_time]):
+            j = int(j)
+            o = outs[:, i, j]
+            clear_end = o[q0 + _Layout.CLEARANCE]
+            if self.scuffing != "ignored":
+                strike = clear_end < 0.0
+            else:
+                clear_start = r.clearance if j == 0 else outs[q0 + _Layout.CLEARANCE, i, j - 1]
+                strike = clear_end < 0.0 and clear_start >= 0.0 and o[q0 + _Layout.SWING_X] > self.strike_min_x
+            if (
+                o[lay.out_err] > 1.0
+                or strike
+                or o[q0 + _Layout.HIP] < self.hip_min
+                or (self.fall_points and np.min(o[q0 + _Layout.FALL0 : q0 + lay.THETA]) < 0.0)
+                or o[g_fy] <= 0.0
+                or (opts.check_friction and np.abs(o[g_fx]) > self.mu * o[g_fy])
+            ):
+                return j, crossings
+            if section is not None:
+                theta_start = theta0[i] if j == 0 else outs[q0 + lay.THETA, i, j - 1]
+                if theta_start > section and o[q0 + lay.THETA] <= section:
+                    crossings.append(j)
+        return n_time, crossings
+
+    def _special_samples_pinned(self, runs, acc0, acc_start, outs) -> tuple[np.ndarray, list]:
+        """With pinned contact: each run's first special sample and section crossings before it (vectorized
+        exact tests over every sample), the stance-force violations counted up to that sample included."""
+        lay, h, opts = self.layout, self.h, self.options
+        B, N = outs.shape[1], outs.shape[2]
+        grf = outs[lay.out_grf]
+        quant = outs[lay.out_quant]
+        clear_end = quant[_Layout.CLEARANCE]
+        t_start = acc_start[0]
+        t_max = np.array([r.t_max for r in runs])[:, None]
+        t_step = np.array([r.t_step_start for r in runs])[:, None]
+
+        special = outs[lay.out_err] > 1.0
+        special |= self._strike(runs, quant, clear_end)
+        special |= quant[_Layout.HIP] < self.hip_min
+        if self.fall_points:
+            special |= np.min(quant[_Layout.FALL0 : lay.THETA], axis=0) < 0.0
+        pull = grf[1] <= 0.0
+        slip = np.abs(grf[0]) > self.mu * grf[1] if opts.check_friction else np.zeros((B, N), dtype=bool)
+        special |= t_start + h > t_max + 1e-12
+        special |= t_start + h - t_step > opts.max_step_time
+        n_ok = np.where(special.any(axis=1), special.argmax(axis=1), N)
+        # counted where they happen (up to the special sample included); never a fall
+        upto = np.arange(N)[None, :] < np.minimum(n_ok + 1, N)[:, None]
+        n_pull = np.count_nonzero(pull & upto, axis=1)
+        n_slip = np.count_nonzero(slip & ~pull & upto, axis=1)
+        for i, r in enumerate(runs):
+            r.violations["stance_pull"] += int(n_pull[i])
+            r.violations["stance_slip"] += int(n_slip[i])
+        crossings = [()] * B
+        section = opts.section
+        if section is not None:
+            theta_end = quant[lay.THETA]
+            theta0 = self.phase_row @ acc0[lay.x][: self.n]
+            theta_start = np.concatenate([theta0[:, None], theta_end[:, :-1]], axis=1)
+            cross = (theta_start > section) & (theta_end <= section) & (np.arange(N)[None, :] < n_ok[:, None])
+            crossings = [[int(j) for j in np.flatnonzero(cross[i])] for i in range(B)]
+        return n_ok, crossings
 
     def _take_samples(self, r, i: int, k: int, acc_start, acc_out, outs) -> None:
         """Log the first ``k`` samples of run ``r`` (column ``i`` of the chunk) and move the run to the end of them."""
