@@ -265,3 +265,51 @@ def _event_sim(model):
     if "sim" not in _EVENT_SIM:
         _EVENT_SIM["sim"] = Simulator(model, ZeroTorque(), options=SimOptions(compile=False))
     return _EVENT_SIM["sim"]
+
+
+@pytest.fixture(scope="module")
+def locating_sims(model):
+    """Compiled simulators of the unactuated RABBIT: the default event tolerance and a tolerance so tight that
+    the Newton iteration often needs more evaluations than the compiled locator has."""
+    return [Simulator(model, ZeroTorque()), Simulator(model, ZeroTorque(), options=SimOptions(event_tol=1e-16))]
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    u=st.floats(0.02, 1.3),
+    scale=st.floats(0.6, 1.6),
+    which=st.sampled_from(["clearance", "theta"]),
+    tight=st.booleans(),
+)
+def test_compiled_locator_is_the_python_loop_bit_for_bit(model, locating_sims, u, scale, which, tight):
+    """Where the compiled locator answers (ok), its crossing time and state are bitwise those of the Python loop;
+    it answers exactly when the Python loop needed at most LOCATE_EVALUATIONS evaluations after the first."""
+    from hinfwalk.sim import simulator as S
+
+    sim = locating_sims[int(tight)]
+    q, dq = near_strike_state(model, 0.005)
+    dq = scale * dq
+    X = np.concatenate([q, dq])
+    tau, alpha, p, h = np.zeros(sim.n_u), np.zeros(2), np.zeros(sim.n_p), sim.h
+    rates = sim._rates(X, alpha)
+    index = S._Layout.CLEARANCE if which == "clearance" else sim.layout.THETA
+    value = sim._quantities(0.0, X, tau, alpha, p)[index]
+    level = value + u * h * rates[0 if which == "clearance" else 1]  # crossed at about u h (u > 1: not crossed)
+    locator = sim._locators[index]
+    t_c, X_c, ok = locator(0.0, X, tau, h, alpha, level, p)
+    substeps = []  # of each flow the Python loop integrates (more than one: a refined flow)
+    original, saved = sim._flow, sim._locators
+
+    def counting(*args):
+        out = original(*args)
+        substeps.append(out[1])
+        return out
+
+    sim._locators, sim._flow = {}, counting
+    try:
+        t_py, X_py = sim._locate(0.0, X, tau, h, alpha, index, level, p)
+    finally:
+        sim._locators, sim._flow = saved, original
+    assert bool(ok) == (len(substeps) - 1 <= S.LOCATE_EVALUATIONS and set(substeps) == {1})
+    if ok:
+        assert t_c == t_py and np.array_equal(X_c, X_py)

@@ -13,9 +13,11 @@ How one run proceeds
 * The impact is located inside the sample where the swing foot's ground
   clearance changes sign (ahead of the model's ``strike_min_x``), by a
   safeguarded Newton iteration on the integrated flow, to ``event_tol``
-  (1e-11 s by default); the impact map is applied there and the rest of the
-  sample is integrated with the held torque (relabeled by the model's
-  ``torque_relabel``: the motors keep pushing the same physical joints).
+  (1e-11 s by default; the iteration is compiled with the chunk, the Python
+  loop taking over where it needs more evaluations or a refined flow); the
+  impact map is applied there and the rest of the sample is integrated with
+  the held torque (relabeled by the model's ``torque_relabel``: the motors
+  keep pushing the same physical joints).
 * Falls end the run with a reason instead of an exception: hip below a bound,
   one of the model's ``fall_points`` (RABBIT: the knees and the top of the
   torso) touching the ground, the stance-foot force pulling (F_y <= 0) or
@@ -76,9 +78,13 @@ __all__ = ["SimOptions", "Simulator", "simulate", "integrate_swing", "offset_exp
 
 #: Longest sample (in plant substeps) compiled to C; longer ones run in CasADi's VM.
 COMPILE_MAX_SUBSTEPS = 10
+#: Flow evaluations of the compiled event locator after the first (over the whole interval): the Python loop
+#: needs one to two Newton updates and a last evaluation at the converged time for RABBIT's impacts and section
+#: crossings (160 of 160 in 10-step walks of every controller); beyond, the Python loop takes over.
+LOCATE_EVALUATIONS = 4
 
 #: Version of :meth:`Simulator._chunk_key`'s scheme (a change of what it covers starts new keys).
-_CHUNK_KEY_VERSION = "simulator-chunk-1"
+_CHUNK_KEY_VERSION = "simulator-chunk-2"  # 2: the event library holds the compiled locators
 
 
 @dataclass(frozen=True)
@@ -568,7 +574,7 @@ class Simulator(Engine):
             self._build_python_side(dist, sensor, t, x, p)
             self._build_sample_reset()
             chunk, *events = stored
-            self._set_event_functions(events)
+            self._set_event_functions(events, compiled=True)
             self.compiled = True
             self._chunk_fn = chunk
             self._chunk = FastFunction(chunk)
@@ -587,7 +593,10 @@ class Simulator(Engine):
             "swing_foot_position", [x], [self.model.casadi.points(x[:n])[:, names.index("swing_foot")]]
         )
         # the event functions (impact and section location, refined samples) are compiled with the chunk
-        events = [aux, rates, swing_foot, self._plant_function(self.n_sub)]
+        plant = self._plant_function(self.n_sub)
+        events = [aux, rates, swing_foot, plant]
+        if not self.continuous and self.n_sub == 1:
+            events += [self._locate_function(aux, rates, plant, which) for which in (_Layout.CLEARANCE, lay.THETA)]
         self._set_event_functions(events)
         self._build_python_side(dist, sensor, t, x, p)
         ctrl_fn = None if self.continuous else self.controller.casadi_update()
@@ -647,7 +656,7 @@ class Simulator(Engine):
         self.compiled = may_compile
         if self.compiled:
             chunk, *events = compile_functions([chunk, *events], alias=key)
-            self._set_event_functions(events)
+            self._set_event_functions(events, compiled=chunk.class_name() == "External")
         self._chunk_fn = chunk
         self._chunk = FastFunction(chunk)
         self._n_out = lay.n_out
@@ -735,10 +744,72 @@ class Simulator(Engine):
         out = step.mapaccum("dopri5_substeps", n_sub)(ca.vertcat(X, 0), params)[:, -1]
         return out[:nX], out[nX]
 
-    def _set_event_functions(self, fns) -> None:
-        aux, rates, swing_foot, plant = fns
+    def _set_event_functions(self, fns, compiled: bool = False) -> None:
+        aux, rates, swing_foot, plant, *locators = fns
         self._aux, self._rates, self._swing_foot = FastFunction(aux), FastFunction(rates), FastFunction(swing_foot)
         self._plant_cache[self.n_sub] = FastFunction(plant)
+        # compiled only: in CasADi's VM the fixed iterations cost more than the Python loop's calls
+        self._locators = (
+            {which: FastFunction(fn) for which, fn in zip((_Layout.CLEARANCE, self.layout.THETA), locators)}
+            if compiled
+            else {}
+        )
+
+    def _locate_function(self, aux: ca.Function, rates: ca.Function, plant: ca.Function, which: int) -> ca.Function:
+        """:meth:`_locate`'s safeguarded Newton iteration as one function (sampled mode, one substep per sample).
+
+        ``(t, X, tau, h, alpha, level, p) -> (t_cross, X_cross, ok)``: the same operations on the same
+        compiled flow, quantities and rates as the Python loop (called, not inlined), for
+        :data:`LOCATE_EVALUATIONS` evaluations of the flow after the first one over the whole interval;
+        ``ok = 0`` when the Python loop would have gone further (not converged by then) or would have refined
+        a flow (an error estimate above 1), and the caller then runs the Python loop. Branches are CasADi
+        ``if_else`` selections, so the results are bitwise the Python loop's.
+        """
+        t, h, level = ca.MX.sym("t"), ca.MX.sym("h"), ca.MX.sym("level")
+        X, tau = ca.MX.sym("X", 2 * self.n), ca.MX.sym("tau", self.n_u)
+        alpha, p = ca.MX.sym("alpha", 2), ca.MX.sym("p", self.n_p)
+        rate_index = 0 if which == _Layout.CLEARANCE else 1
+        tol = float(self.options.event_tol)
+        no, yes = ca.logic_not, ca.logic_and
+
+        def quantity(tt, XX):
+            return aux(tt, XX, tau, alpha, p)[1][which] - level
+
+        g0 = quantity(t, X)
+        X1, err1 = plant(t, X, tau, h, p)
+        g1 = quantity(t + h, X1)
+        refine = no(err1 <= 1.0)
+        early = g0 * g1 > 0  # no sign change: the crossing was at the very start
+        lo, hi, glo = ca.MX(0.0), h, g0
+        dt = h * g0 / (g0 - g1)  # secant start
+        Xd = X
+        active, final = no(early), ca.MX(0.0)
+        for _ in range(LOCATE_EVALUATIONS):
+            X_flow, err = plant(t, X, tau, dt, p)
+            after = dt > 0.0
+            Xn = ca.if_else(after, X_flow, X)  # (the Python loop integrates only over dt > 0)
+            gd = quantity(t + dt, Xn)
+            refine = ca.logic_or(refine, yes(yes(active, after), no(err <= 1.0)))
+            Xd = ca.if_else(active, Xn, Xd)
+            going = yes(yes(active, no(final)), gd != 0.0)  # an update of the bracket and of dt
+            same = (gd < 0.0) == (glo < 0.0)
+            lo, glo, hi = (
+                ca.if_else(yes(going, same), dt, lo),
+                ca.if_else(yes(going, same), gd, glo),
+                ca.if_else(yes(going, no(same)), dt, hi),
+            )
+            rate = rates(Xn, alpha)[rate_index]
+            step = ca.if_else(rate != 0.0, gd / rate, np.inf)
+            new = dt - step
+            new = ca.if_else(yes(lo < new, new < hi), new, 0.5 * (lo + hi))
+            converged = ca.logic_or(ca.fabs(new - dt) <= tol, hi - lo <= tol)
+            dt = ca.if_else(going, new, dt)
+            active, final = going, yes(going, converged)  # converged: one more evaluation, at the new dt
+        ok = yes(no(refine), no(active))
+        t_cross = ca.if_else(early, t, t + dt)
+        X_cross = ca.if_else(early, X, Xd)
+        name = "locate_clearance" if which == _Layout.CLEARANCE else "locate_theta"
+        return ca.Function(name, [t, X, tau, h, alpha, level, p], [t_cross, X_cross, ok])
 
     def _plant_function(self, n_sub: int) -> ca.Function:
         """``(t, X, tau, h, p) -> (X_next, err)`` with ``n_sub`` substeps."""
@@ -780,6 +851,11 @@ class Simulator(Engine):
         to bisection whenever a Newton step leaves the bracket: three to four
         flow evaluations instead of Brent's ten to fifteen.
         """
+        locator = self._locators.get(which)
+        if locator is not None:
+            t_cross, X_cross, ok = locator(t, X, tau, h, alpha, level, p)
+            if ok:
+                return t_cross, X_cross
         rate_index = 0 if which == _Layout.CLEARANCE else 1
 
         def g(dt):
