@@ -220,3 +220,22 @@ def test_default_flags_give_bitwise_the_vms_numbers(cache):
     compiled = C.compile_function(fn).map(400)
     assert list(cache.glob("helpers_bitwise_*.so"))
     assert np.array_equal(np.asarray(compiled(X)), vm)
+
+
+def test_a_native_library_is_keyed_by_the_processor(cache, monkeypatch):
+    # a library compiled for this processor's instruction set must never be loaded on another one (a shared cache)
+    native = (*C.PORTABLE_FLAGS, "-march=native")
+    assert C._target(native) == (C.host_cpu(),) and C._target(C.PORTABLE_FLAGS) == ()
+    assert C.host_cpu() and C.host_cpu() == C.host_cpu()
+    here = C.compile_function(_fn("native_keyed"), flags=native)
+    assert len(list(cache.glob("native_keyed_*.so"))) == 1
+    path_here = C._alias_path("some-alias", native, C._compiler())
+    monkeypatch.setattr(C, "host_cpu", lambda: "another processor")
+    there = C.compile_function(_fn("native_keyed"), flags=native)
+    assert len(list(cache.glob("native_keyed_*.so"))) == 2  # compiled again, not loaded
+    assert C._alias_path("some-alias", native, C._compiler()) != path_here
+    assert C._alias_path("some-alias", C.PORTABLE_FLAGS, C._compiler()) == C._alias_path(
+        "some-alias", C.PORTABLE_FLAGS, C._compiler()
+    )
+    x = np.array([0.3, -1.2, 2.0])
+    assert np.array_equal(np.asarray(here(x)), np.asarray(there(x)))

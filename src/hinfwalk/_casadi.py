@@ -19,12 +19,17 @@ The default flags, ``-O3 -fno-semantic-interposition -ffp-contract=off``
 (``casadi_sq``, ``casadi_fabs``, ``casadi_copy``, ...) are global symbols of
 a position-independent library, so without ``-fno-semantic-interposition``
 the compiler may not inline them, and ``-O2``/``-O3`` then run within 4-10 %
-of ``-O1``; with it the replayed chunk calls of a 10-step walk run 1.27-1.35x
-faster than at ``-O1`` (the robust output feedback and HZD), for 1.5-2x the
-compile time. ``-ffp-contract=off`` keeps the compiler from fusing a
+of ``-O1``; with it the replayed chunk calls of a 10-step walk run 1.17-1.32x
+faster than at ``-O1`` (best of 31 replays in one process: HZD paper 1.18,
+output feedback 1.24-1.31, PD 1.26, state feedback 1.32), for about 1.5x the
+compile CPU (the test suite's 8 chunk libraries: 21 -> 32 s). ``-ffp-contract=off`` keeps the compiler from fusing a
 multiply and an add into one rounding (FMA, the default at ``-O2`` on targets
 that have it): the compiled numbers stay bitwise those of CasADi's VM and of
-``-O1``. ``-O0`` compiles 2-5x faster than ``-O1`` but runs 1.4-1.9x slower.
+``-O1``. On Linux x86-64 ``-march=native`` is added (the processor's own
+instructions, AVX and the like; still no FMA): another 4-7 %, 1.35x over
+``-O1`` for the robust output feedback; the library's key then holds the
+processor (:func:`host_cpu`). ``-O0`` compiles 2-5x faster than ``-O1`` but
+runs 1.4-1.9x slower.
 ``HINFWALK_CFLAGS`` chooses others. ``HINFWALK_COMPILE`` (:func:`compile_mode`)
 says whether to compile at all: a simulator that runs once is done sooner in
 CasADi's VM than compiled (e.g. 0.7 s against 2.9 s for 18 steps of the
@@ -34,12 +39,15 @@ H-infinity output feedback, 0.9 s against 17 s for the 10 ms sample).
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import os
+import platform
 import shutil
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 import warnings
@@ -59,6 +67,8 @@ __all__ = [
     "clean_stale_temporaries",
     "default_flags",
     "DEFAULT_FLAGS",
+    "PORTABLE_FLAGS",
+    "host_cpu",
     "compile_mode",
     "COMPILE_MODES",
 ]
@@ -111,8 +121,40 @@ def _compiler() -> str | None:
     return None
 
 
-#: Optimization flags of the C compiler (``$HINFWALK_CFLAGS`` overrides them).
-DEFAULT_FLAGS: tuple[str, ...] = ("-O3", "-fno-semantic-interposition", "-ffp-contract=off")
+#: Flags of the C compiler for any target: optimized, CasADi's helpers inlinable, no fused multiply-adds.
+PORTABLE_FLAGS: tuple[str, ...] = ("-O3", "-fno-semantic-interposition", "-ffp-contract=off")
+#: Optimization flags of the C compiler (``$HINFWALK_CFLAGS`` overrides them): :data:`PORTABLE_FLAGS`, and on
+#: Linux x86-64 (where GCC and Clang both take it and :func:`host_cpu` can name the processor) also
+#: ``-march=native``, the processor's own instruction set (with ``-ffp-contract=off`` the numbers stay bitwise the
+#: VM's; the library is keyed by the processor, so a shared cache never hands it to another one).
+DEFAULT_FLAGS: tuple[str, ...] = PORTABLE_FLAGS + (
+    ("-march=native",) if sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64") else ()
+)
+_NATIVE = ("-march=native", "-mcpu=native", "-mtune=native")
+
+
+@functools.lru_cache(maxsize=None)
+def host_cpu() -> str:
+    """The processor a ``-march=native`` library is compiled for: its vendor, model and instruction-set flags
+    (``/proc/cpuinfo``; elsewhere :func:`platform.uname`'s machine and processor).
+
+    Returns
+    -------
+    str
+        An identity string; equal on processors with the same model and the same flags.
+    """
+    with contextlib.suppress(OSError, ValueError):
+        first = Path("/proc/cpuinfo").read_text().split("\n\n", 1)[0]
+        fields = {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in first.splitlines())}
+        keys = ("vendor_id", "model name", "flags", "CPU implementer", "CPU part", "Features")
+        return "|".join(fields.get(k, "") for k in keys)
+    uname = platform.uname()
+    return f"{uname.machine}|{uname.processor}"
+
+
+def _target(flags: tuple[str, ...]) -> tuple[str, ...]:
+    """What a library's key holds besides its flags: the processor, for flags that compile for this one."""
+    return (host_cpu(),) if any(f.startswith(_NATIVE) for f in flags) else ()
 
 
 def compile_function(fn: ca.Function, *, flags: tuple[str, ...] | None = None, verbose: bool = False) -> ca.Function:
@@ -167,7 +209,7 @@ def compile_functions(
     if key is None:  # a function CasADi cannot serialize: key the library by its C source
         source = _generate(fns, name)
         key = "c:" + source
-    digest = hashlib.sha256("|".join((key, *flags, cc, ca.__version__)).encode()).hexdigest()[:16]
+    digest = hashlib.sha256("|".join((key, *flags, cc, ca.__version__, *_target(flags))).encode()).hexdigest()[:16]
     t_gen = time.perf_counter() - t_gen
     folder = cache_dir()
     lib = folder / f"{name}_{digest}.so"
@@ -196,7 +238,7 @@ def compile_functions(
 
 
 def _alias_path(alias: str, flags: tuple[str, ...], cc: str) -> Path:
-    digest = hashlib.sha256("|".join((alias, *flags, cc, ca.__version__)).encode()).hexdigest()[:32]
+    digest = hashlib.sha256("|".join((alias, *flags, cc, ca.__version__, *_target(flags))).encode()).hexdigest()[:32]
     return cache_dir() / "aliases" / f"{digest}.json"
 
 
