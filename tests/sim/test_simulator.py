@@ -197,12 +197,18 @@ def test_simulator_rejects_sensor_controller_mismatch(model):
 
 
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), scuffing=st.sampled_from(["fall", "ignored"]), extra=st.floats(0.0, 0.3))
-def test_exact_tests_at_flagged_samples_find_what_testing_every_sample_finds(model, seed, scuffing, extra):
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    scuffing=st.sampled_from(["fall", "ignored"]),
+    pinned=st.booleans(),
+    extra=st.floats(0.0, 0.3),
+)
+def test_exact_tests_at_flagged_samples_find_what_testing_every_sample_finds(model, seed, scuffing, pinned, extra):
     """The first special sample and the section crossings before it, found by testing only the samples the
-    compiled sample flagged, are those of the exact tests applied to every sample (an independent reference)."""
+    compiled sample flagged, are those of the exact tests applied to every sample (an independent reference;
+    with pinned contact a pulling or slipping stance foot is not special)."""
     sim = _event_sim(model)
-    sim.scuffing = scuffing
+    sim.scuffing, sim.pinned = scuffing, pinned
     lay, B, N = sim.layout, 3, 16
     rng = np.random.default_rng(seed)
     outs = np.zeros((lay.n_out, B, N))
@@ -241,8 +247,7 @@ def test_exact_tests_at_flagged_samples_find_what_testing_every_sample_finds(mod
                 or strike
                 or outs[q0 + 2, i, j] < sim.hip_min
                 or any(outs[q0 + 3 + k, i, j] < 0 for k in range(len(sim.fall_points)))
-                or grf[1] <= 0
-                or abs(grf[0]) > sim.mu * grf[1]
+                or (not pinned and (grf[1] <= 0 or abs(grf[0]) > sim.mu * grf[1]))
                 or j >= n_time[i]
             )
         first = int(np.argmax(special)) if special.any() else N

@@ -1054,21 +1054,20 @@ class Simulator(Engine):
             for i, r in enumerate(runs):
                 self._take_samples(r, i, N, acc_start, acc_out, outs)
             return
+        t_start = acc_start[0]
+        t_max = np.array([r.t_max for r in runs])[:, None]
+        t_step = np.array([r.t_step_start for r in runs])[:, None]
+        timeout = (t_start + h > t_max + 1e-12) | (t_start + h - t_step > self.options.max_step_time)
+        n_ok = np.where(timeout.any(axis=1), timeout.argmax(axis=1), N)
+        crossings = [()] * B
+        attention = outs[lay.out_attention] != 0.0
+        busy = np.flatnonzero(attention.any(axis=1))
+        # theta at each run's chunk start, computed as the vectorized tests did (the same rounding)
+        theta0 = self.phase_row @ acc0[lay.x][: self.n] if len(busy) and self.options.section is not None else None
+        for i in busy:
+            n_ok[i], crossings[i] = self._first_special(runs[i], int(i), attention[i], int(n_ok[i]), theta0, outs)
         if self.pinned:
-            n_ok, crossings = self._special_samples_pinned(runs, acc0, acc_start, outs)
-        else:
-            t_start = acc_start[0]
-            t_max = np.array([r.t_max for r in runs])[:, None]
-            t_step = np.array([r.t_step_start for r in runs])[:, None]
-            timeout = (t_start + h > t_max + 1e-12) | (t_start + h - t_step > self.options.max_step_time)
-            n_ok = np.where(timeout.any(axis=1), timeout.argmax(axis=1), N)
-            crossings = [()] * B
-            attention = outs[lay.out_attention] != 0.0
-            busy = np.flatnonzero(attention.any(axis=1))
-            # theta at each run's chunk start, computed as the vectorized tests do (the same rounding)
-            theta0 = self.phase_row @ acc0[lay.x][: self.n] if len(busy) and self.options.section is not None else None
-            for i in busy:
-                n_ok[i], crossings[i] = self._first_special(runs[i], int(i), attention[i], int(n_ok[i]), theta0, outs)
+            self._count_stance_violations(runs, outs, n_ok)
         section = self.options.section
         theta_end = outs[lay.out_quant.start + lay.THETA]
         for i, r in enumerate(runs):
@@ -1112,8 +1111,9 @@ class Simulator(Engine):
         runs' chunk starts (None without a section).
 
         Only the samples the compiled sample flagged can be special for another reason than the time limits or
-        cross the section (the flag is a superset of these tests), so only they are tested, one by one, with
-        the comparisons of the vectorized tests (:meth:`_special_samples_pinned`).
+        cross the section (the flag is a superset of these tests, :meth:`_attention_expr`), so only they are
+        tested, one by one. With pinned contact a pulling or slipping stance foot is not special (it is counted,
+        :meth:`_count_stance_violations`).
         """
         lay, opts = self.layout, self.options
         q0 = lay.out_quant.start
@@ -1133,8 +1133,8 @@ class Simulator(Engine):
                 or strike
                 or o[q0 + _Layout.HIP] < self.hip_min
                 or (self.fall_points and np.min(o[q0 + _Layout.FALL0 : q0 + lay.THETA]) < 0.0)
-                or o[g_fy] <= 0.0
-                or (opts.check_friction and np.abs(o[g_fx]) > self.mu * o[g_fy])
+                or (not self.pinned and o[g_fy] <= 0.0)
+                or (not self.pinned and opts.check_friction and np.abs(o[g_fx]) > self.mu * o[g_fy])
             ):
                 return j, crossings
             if section is not None:
@@ -1143,44 +1143,18 @@ class Simulator(Engine):
                     crossings.append(j)
         return n_time, crossings
 
-    def _special_samples_pinned(self, runs, acc0, acc_start, outs) -> tuple[np.ndarray, list]:
-        """With pinned contact: each run's first special sample and section crossings before it (vectorized
-        exact tests over every sample), the stance-force violations counted up to that sample included."""
-        lay, h, opts = self.layout, self.h, self.options
-        B, N = outs.shape[1], outs.shape[2]
-        grf = outs[lay.out_grf]
-        quant = outs[lay.out_quant]
-        clear_end = quant[_Layout.CLEARANCE]
-        t_start = acc_start[0]
-        t_max = np.array([r.t_max for r in runs])[:, None]
-        t_step = np.array([r.t_step_start for r in runs])[:, None]
-
-        special = outs[lay.out_err] > 1.0
-        special |= self._strike(runs, quant, clear_end)
-        special |= quant[_Layout.HIP] < self.hip_min
-        if self.fall_points:
-            special |= np.min(quant[_Layout.FALL0 : lay.THETA], axis=0) < 0.0
+    def _count_stance_violations(self, runs, outs, n_ok) -> None:
+        """Pinned contact: count each run's pulling and slipping stance-foot samples up to its first special
+        sample included (they are never a fall)."""
+        grf, N = outs[self.layout.out_grf], outs.shape[2]
         pull = grf[1] <= 0.0
-        slip = np.abs(grf[0]) > self.mu * grf[1] if opts.check_friction else np.zeros((B, N), dtype=bool)
-        special |= t_start + h > t_max + 1e-12
-        special |= t_start + h - t_step > opts.max_step_time
-        n_ok = np.where(special.any(axis=1), special.argmax(axis=1), N)
-        # counted where they happen (up to the special sample included); never a fall
+        slip = np.abs(grf[0]) > self.mu * grf[1] if self.options.check_friction else np.zeros(pull.shape, dtype=bool)
         upto = np.arange(N)[None, :] < np.minimum(n_ok + 1, N)[:, None]
         n_pull = np.count_nonzero(pull & upto, axis=1)
         n_slip = np.count_nonzero(slip & ~pull & upto, axis=1)
         for i, r in enumerate(runs):
             r.violations["stance_pull"] += int(n_pull[i])
             r.violations["stance_slip"] += int(n_slip[i])
-        crossings = [()] * B
-        section = opts.section
-        if section is not None:
-            theta_end = quant[lay.THETA]
-            theta0 = self.phase_row @ acc0[lay.x][: self.n]
-            theta_start = np.concatenate([theta0[:, None], theta_end[:, :-1]], axis=1)
-            cross = (theta_start > section) & (theta_end <= section) & (np.arange(N)[None, :] < n_ok[:, None])
-            crossings = [[int(j) for j in np.flatnonzero(cross[i])] for i in range(B)]
-        return n_ok, crossings
 
     def _take_samples(self, r, i: int, k: int, acc_start, acc_out, outs) -> None:
         """Log the first ``k`` samples of run ``r`` (column ``i`` of the chunk) and move the run to the end of them."""
@@ -1205,17 +1179,6 @@ class Simulator(Engine):
             ):
                 return False
         return True
-
-    def _strike(self, runs, quant, clear_end) -> np.ndarray:
-        """Samples (B, N) whose end shows a swing-foot strike (or, with ``scuffing = "fall"``,
-        any swing foot below the ground).
-        """
-        below = clear_end < 0.0
-        if self.scuffing != "ignored":
-            return below
-        clear0 = np.array([r.clearance for r in runs])
-        clear_start = np.concatenate([clear0[:, None], clear_end[:, :-1]], axis=1)
-        return below & (clear_start >= 0.0) & (quant[_Layout.SWING_X] > self.strike_min_x)
 
     def _special_sample(self, r, tau_k, grf_k, z_next, s_next, y_k, d_k) -> None:
         """Sample by sample in Python: faults at its start, an accurate (refined) integration, an impact inside it,
