@@ -308,6 +308,14 @@ def test_an_existing_output_is_kept(bad_files, battery):
     assert (bad_files / "existing" / "undisturbed.npz").read_bytes() == b"an earlier run"
 
 
+def _sigint_as_in_a_terminal():
+    """In the child before exec: SIGINT at its default (pytest started as a background job ignores it, and so would
+    the command, as it should: it keeps an ignored SIGINT ignored)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigint_during_simulate_exits_130_and_writes_nothing(tmp_path):
     """Ctrl-C in the middle of a run: one line saying so, exit 130, no file, no lock, no folder left."""
     import signal
@@ -320,6 +328,7 @@ def test_sigint_during_simulate_exits_130_and_writes_nothing(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_sigint_as_in_a_terminal,
     )
     lock = out / ".undisturbed_mujoco.npz.lock"
     t0 = time.monotonic()
@@ -367,7 +376,13 @@ cli.main()
 def test_a_swallowed_ctrl_c_still_interrupts_and_writes_nothing(tmp_path):
     """A Ctrl-C whose KeyboardInterrupt a C extension swallows is recorded: the run stops at its next chunk (130)."""
     out = tmp_path / "runs"
-    p = subprocess.run([sys.executable, "-c", _SWALLOWED_SIGINT, str(out)], capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-c", _SWALLOWED_SIGINT, str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        preexec_fn=_sigint_as_in_a_terminal,
+    )
     assert p.returncode == 130, (p.stdout, p.stderr)
     assert p.stderr.strip().splitlines() == ["interrupted; nothing was written (rerun the command to start again)"]
     assert not out.exists()
@@ -625,7 +640,14 @@ def test_ctrl_c_during_an_atlas_is_one_line_and_the_rerun_says_what_it_reuses(tm
     cmd = [HINFWALK, "atlas", "paper", "--out", str(out), "--workers", "1", "--progress", "lines"]
 
     def interrupted_run(wait_for):
-        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        p = subprocess.Popen(
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+            preexec_fn=_sigint_as_in_a_terminal,
+        )
         t0 = time.monotonic()
         while not wait_for() and p.poll() is None and time.monotonic() - t0 < 300:
             time.sleep(0.2)
