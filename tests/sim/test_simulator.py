@@ -318,3 +318,26 @@ def test_compiled_locator_is_the_python_loop_bit_for_bit(model, locating_sims, u
     assert bool(ok) == (len(substeps) - 1 <= S.LOCATE_EVALUATIONS and set(substeps) == {1})
     if ok:
         assert t_c == t_py and np.array_equal(X_c, X_py)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    n_sub=st.sampled_from([3, 5, 16, 64]),
+    seed=st.integers(0, 2**32 - 1),
+    h=st.floats(1e-5, 2e-3),
+    push=st.booleans(),
+)
+def test_a_refined_flow_is_the_inlined_substeps_bit_for_bit(model, n_sub, seed, h, push):
+    """The refinement's flow (an MX function calling one substep n times, built in milliseconds) gives bitwise
+    the numbers of the same substeps inlined into one SX graph (the chunk's construction)."""
+    sim = _event_sim(model)
+    inlined = _EVENT_SIM.setdefault(("inlined", n_sub), sim._plant_function(n_sub))
+    called = _EVENT_SIM.setdefault(("called", n_sub), sim._plant_function(n_sub, inline=False))
+    assert called.is_a("MXFunction") and inlined.is_a("SXFunction")
+    rng = np.random.default_rng(seed)
+    q, dq = near_strike_state(model, 0.05)
+    X = np.concatenate([q, 2.0 * dq]) + rng.normal(scale=0.05, size=sim.n_X)
+    tau, t = rng.normal(scale=30.0, size=sim.n_u), rng.uniform(0.0, 3.0)
+    p = rng.normal(scale=20.0, size=sim.n_p) if push else np.zeros(sim.n_p)
+    for a, b in zip(inlined(t, X, tau, h, p), called(t, X, tau, h, p)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))

@@ -726,7 +726,16 @@ class Simulator(Engine):
         n_sub = self.n_sub if n_sub is None else int(n_sub)
         if n_sub <= 2:
             return integrate_fixed(lambda tt, XX: f(tt, XX, tau), t, X, h, n_sub, rtol=opts.rtol, atol=opts.atol)
+        step = self._substep_function(f, p, X.numel())
+        dt = h / n_sub
+        params = ca.horzcat(*[ca.vertcat(t + i * dt, tau, dt, p) for i in range(n_sub)])
+        out = step.mapaccum("dopri5_substeps", n_sub)(ca.vertcat(X, 0), params)[:, -1]
         nX = X.numel()
+        return out[:nX], out[nX]
+
+    def _substep_function(self, f, p, nX: int) -> ca.Function:
+        """One Dormand-Prince substep ``([X; e], [t; tau; dt; p]) -> [X_next; max(e, err)]`` of the flow ``f``."""
+        opts = self.options
         Xs, ts, taus, dts, es = (
             ca.SX.sym("X", nX),
             ca.SX.sym("t"),
@@ -736,13 +745,9 @@ class Simulator(Engine):
         )
         X1, e1 = dopri5_step(lambda tt, XX: f(tt, XX, taus), ts, Xs, dts, rtol=opts.rtol, atol=opts.atol)
         # the run-time magnitudes p are free symbols of f: pass them to the substep as parameters
-        step = ca.Function(
+        return ca.Function(
             "dopri5_substep", [ca.vertcat(Xs, es), ca.vertcat(ts, taus, dts, p)], [ca.vertcat(X1, ca.fmax(es, e1))]
         )
-        dt = h / n_sub
-        params = ca.horzcat(*[ca.vertcat(t + i * dt, tau, dt, p) for i in range(n_sub)])
-        out = step.mapaccum("dopri5_substeps", n_sub)(ca.vertcat(X, 0), params)[:, -1]
-        return out[:nX], out[nX]
 
     def _set_event_functions(self, fns, compiled: bool = False) -> None:
         aux, rates, swing_foot, plant, *locators = fns
@@ -811,11 +816,27 @@ class Simulator(Engine):
         name = "locate_clearance" if which == _Layout.CLEARANCE else "locate_theta"
         return ca.Function(name, [t, X, tau, h, alpha, level, p], [t_cross, X_cross, ok])
 
-    def _plant_function(self, n_sub: int) -> ca.Function:
-        """``(t, X, tau, h, p) -> (X_next, err)`` with ``n_sub`` substeps."""
+    def _plant_function(self, n_sub: int, inline: bool = True) -> ca.Function:
+        """``(t, X, tau, h, p) -> (X_next, err)`` with ``n_sub`` substeps.
+
+        ``inline=False`` (beyond two substeps): an MX function that calls one
+        substep's SX function ``n_sub`` times instead of inlining them all,
+        the same operations on the same numbers (the inlined graph of 256
+        substeps of output feedback's continuous loop took 3 s to build, the
+        call graph takes milliseconds).
+        """
         p = ca.SX.sym("p", self.n_p)
         dist, sensor = self._symbolic_parts(p)
         f = self._rhs(dist, sensor)
+        if not inline and n_sub > 2:
+            step = self._substep_function(f, p, self.n_X)
+            t, X, tau, hh, P = (
+                ca.MX.sym(k, m) for k, m in (("t", 1), ("X", self.n_X), ("tau", self.n_u), ("h", 1), ("p", self.n_p))
+            )
+            dt = hh / n_sub
+            params = ca.horzcat(*[ca.vertcat(t + i * dt, tau, dt, P) for i in range(n_sub)])
+            out = step.mapaccum("dopri5_substeps", n_sub)(ca.vertcat(X, 0), params)[:, -1]
+            return ca.Function(f"plant{n_sub}", [t, X, tau, hh, P], [out[: self.n_X], out[self.n_X]])
         t = ca.SX.sym("t")
         X = ca.SX.sym("X", self.n_X)
         tau = ca.SX.sym("tau", self.n_u)
@@ -827,7 +848,7 @@ class Simulator(Engine):
         """``_plant_function(n_sub)`` for NumPy (the sample's own substep count is compiled with the chunk)."""
         fast = self._plant_cache.get(n_sub)
         if fast is None:
-            fast = self._plant_cache[n_sub] = FastFunction(self._plant_function(n_sub))
+            fast = self._plant_cache[n_sub] = FastFunction(self._plant_function(n_sub, inline=False))
         return fast
 
     def _flow(self, t: float, X: np.ndarray, tau: np.ndarray, h: float, p: np.ndarray) -> tuple[np.ndarray, int]:
