@@ -28,10 +28,10 @@ run: $(STAMP)
 	$(BIN)/hinfwalk reproduce --out out/paper
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --maxprocesses=4
+	$(BIN)/python -m pytest -q -n auto --maxprocesses=4 --dist loadgroup
 
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --maxprocesses=4 -m slow || test $$? -eq 5  # 5: no slow tests collected
+	$(BIN)/python -m pytest -q -n auto --maxprocesses=4 --dist loadgroup -m slow || test $$? -eq 5  # 5: no slow tests collected
 
 bench: $(STAMP)
 	@for f in bench/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done

@@ -288,6 +288,7 @@ def test_the_battery_is_broad():
     assert len(BAD) >= 60
 
 
+@pytest.mark.xdist_group("battery")  # make test: one worker runs the battery's interpreter, not each
 @pytest.mark.parametrize("case", list(BAD), ids=list(BAD))
 def test_bad_input_is_one_line_exit_2_no_traceback(battery, bad_files, case):
     got = battery[case]
@@ -303,6 +304,7 @@ def test_bad_input_is_one_line_exit_2_no_traceback(battery, bad_files, case):
     assert got["changed"] == [], got["changed"]
 
 
+@pytest.mark.xdist_group("battery")
 def test_an_existing_output_is_kept(bad_files, battery):
     assert (bad_files / "existing.png").read_bytes() == b"an earlier figure"
     assert (bad_files / "existing" / "undisturbed.npz").read_bytes() == b"an earlier run"

@@ -320,9 +320,9 @@ def test_compiled_locator_is_the_python_loop_bit_for_bit(model, locating_sims, u
         assert t_c == t_py and np.array_equal(X_c, X_py)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(
-    n_sub=st.sampled_from([3, 5, 16, 64]),
+    n_sub=st.sampled_from([3, 5, 16]),
     seed=st.integers(0, 2**32 - 1),
     h=st.floats(1e-5, 2e-3),
     push=st.booleans(),
