@@ -84,6 +84,7 @@ def test_every_input_of_the_generated_code_changes_the_key(gait, hzd, key_of, mo
         "substep": key_of(m, hzd, options=SimOptions(max_substep=5e-4)),
         "friction": key_of(m, hzd, options=SimOptions(friction_coefficient=0.5)),
         "section": key_of(m, hzd, options=SimOptions(section=1.6)),
+        "mode": key_of(m, hzd, mode="continuous"),
     }
     with monkeypatch.context() as mp:
         mp.setattr("hinfwalk._store.source_digest", _Returns("another version of the sources"))
@@ -155,6 +156,36 @@ def test_the_warm_path_loads_the_cold_paths_library_and_gives_the_same_run(gait,
     a, b = cold.run(q0, dq0, steps=3), warm.run(q0, dq0, steps=3)
     assert a.status == b.status == "completed"
     for name in ("t", "q", "dq", "torque", "grf", "controller_state", "impact_t", "impact_q_plus"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_a_continuous_loop_is_keyed_and_its_warm_path_gives_the_same_run(gait, monkeypatch, tmp_path):
+    """The idealized closed loop (``mode="continuous"``, the Poincare and L2-gain tools) is keyed as the sampled one:
+    a warm simulator loads the library without building the graph (8 s for an L2-gain loop) and runs bitwise alike."""
+    log = tmp_path / "compile.jsonl"
+    monkeypatch.setenv("HINFWALK_COMPILE_LOG", str(log))
+    m = gait.model
+    q0, dq0 = gait.deviated_initial_state(0.02)
+    opts = SimOptions(section=1.6)
+
+    def sim():
+        return Simulator(m, ConstantTorque(np.full(m.n_u, 0.5)), mode="continuous", options=opts)
+
+    with monkeypatch.context() as mp:
+        mp.setattr(simulator_module, "load_compiled", _Returns(None))  # the cold path: the graph is built
+        cold = sim()
+    with monkeypatch.context() as mp:
+
+        def no_graph(self, *args):
+            raise AssertionError("the warm path built the closed loop's integration graph")
+
+        mp.setattr(Simulator, "_integrate", functools.partialmethod(no_graph))
+        warm = sim()
+    records = [json.loads(line) for line in log.read_text().splitlines()]
+    assert [r["alias"] for r in records] == [False, True] and records[0]["digest"] == records[1]["digest"]
+    a, b = cold.run(q0, dq0, steps=1, t_max=0.3), warm.run(q0, dq0, steps=1, t_max=0.3)
+    assert a.status == b.status and a.t.size > 100
+    for name in ("t", "q", "dq", "torque", "grf", "controller_state"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 

@@ -559,7 +559,7 @@ class Simulator(Engine):
         opts, lay, n = self.options, self.layout, self.n
         # a sample of more than COMPILE_MAX_SUBSTEPS substeps runs in CasADi's VM (see below)
         may_compile = bool(opts.compile) and self.n_sub <= COMPILE_MAX_SUBSTEPS
-        key = self._chunk_key() if may_compile and not self.continuous else None
+        key = self._chunk_key() if may_compile else None
         stored = load_compiled(key) if key is not None else None
         t = ca.SX.sym("t")
         x = ca.SX.sym("x", 2 * n)
@@ -568,7 +568,6 @@ class Simulator(Engine):
         alpha = ca.SX.sym("alpha", 2)  # virtual slopes (ahead, behind) of the stance foot
         p = ca.SX.sym("p", self.n_p)
         dist, sensor = self._symbolic_parts(p)
-        f = self._rhs(dist, sensor)
 
         if stored is not None:  # built before from the same state: the compiled chunk and events, no graph
             self._build_python_side(dist, sensor, t, x, p)
@@ -580,6 +579,7 @@ class Simulator(Engine):
             self._chunk = FastFunction(chunk)
             self._n_out = lay.n_out
             return
+        f = self._rhs(dist, sensor)
         grf, quant = self._aux_expr(dist, t, x, tau, alpha)
         aux = ca.Function("aux", [t, x, tau, alpha, p], [grf, quant])
         # time derivatives of the swing-foot clearance and of theta, for event location
