@@ -1015,6 +1015,8 @@ class MuJoCoSimulator(Engine):
         offset = _offset_expr(self.disturbance, t, m.n)
         self._offset_zero = bool(ca.SX(offset).is_zero())
         self._zero_offset = np.zeros(2 * m.n)  # the measurement offset w_y and its rate, when there is none
+        self._phase_row = m.phase_row  # (a property of the model that copies)
+        self._zero_torque = np.zeros(m.n_u)
         self._offset = FastFunction(ca.Function("offset", [t], [offset]))
         sensor_fn = self.sensor.casadi_function(m)
         self._sensor = FastFunction(compile_function(sensor_fn) if compile_ else sensor_fn)
@@ -1044,9 +1046,14 @@ class MuJoCoSimulator(Engine):
     # -- terrain ----------------------------------------------------------------------------
     def _ground_height(self, x: float) -> float:
         """Height (m, project y) of the virtual-slope polyline through the stance foothold at x."""
-        xf, yf = self._foothold
-        slope = self._alpha[0] if x >= xf else self._alpha[1]
-        return yf + math.tan(slope) * (x - xf)
+        xf, yf, tan_ahead, tan_behind = self._ground
+        return yf + (tan_ahead if x >= xf else tan_behind) * (x - xf)
+
+    def _set_ground(self, foothold: np.ndarray, alpha: np.ndarray) -> None:
+        """The stance foothold (x, y) (m) and the virtual slopes (ahead, behind) (rad); the same as Python
+        floats with the slopes' tangents for :meth:`_ground_height` (called twice per sample)."""
+        self._foothold, self._alpha = foothold, alpha
+        self._ground = (float(foothold[0]), float(foothold[1]), math.tan(alpha[0]), math.tan(alpha[1]))
 
     def _place_patch(self, leg: int, x: float, y: float):
         """Level patch under foot ``leg``: its top ``foot_radius`` below the foothold (x, y)."""
@@ -1076,10 +1083,11 @@ class MuJoCoSimulator(Engine):
     def _link_contact(self) -> str | None:
         """Name of a link (torso, femur, tibia ...) touching the ground at the last MuJoCo step, or None."""
         geoms = self.layout.link_geoms
-        found = self.data.sensordata[6 : 6 + len(geoms)]
-        if not found.any():
-            return None
-        return geoms[int(np.flatnonzero(found)[0])]
+        found = self.data.sensordata[6 : 6 + len(geoms)].tolist()
+        for name, touching in zip(geoms, found):
+            if touching:
+                return name
+        return None
 
     def _follow(self, leg: int, fw, x_stance: float):
         """The swing foot's patch follows it at the polyline's height; with scuffing "ignored" it is hidden
@@ -1120,8 +1128,7 @@ class MuJoCoSimulator(Engine):
         mj, d, p = self.mj, self.data, self.layout
         mujoco.mj_resetData(mj, d)
         r.stance = 0
-        self._foothold = np.zeros(2)
-        self._alpha = np.array([r.terrain.slope(0), 0.0])
+        self._set_ground(np.zeros(2), np.array([r.terrain.slope(0), 0.0]))
         qpos, qvel = qpos_from_project(p, q0, dq0, r.stance)
         d.qpos[:], d.qvel[:] = qpos, qvel
         self._place_segments()
@@ -1220,7 +1227,7 @@ class MuJoCoSimulator(Engine):
         log["z"].append(r.z.copy())
         log["y"].append(y.copy())
         log["d"].append(diag_k)
-        if not np.all(np.isfinite(tau)):
+        if math.isnan(float(tau @ self._zero_torque)):  # 0 * (inf or nan) is nan: a non-finite entry
             log["grf"].append(np.full(2, np.nan))
             r.status, r.reason = "fall", f"controller returned a non-finite torque at t = {r.t:.4f} s"
             return
@@ -1266,7 +1273,7 @@ class MuJoCoSimulator(Engine):
         clearance = fw[1] - self._ground_height(fw[0])
         if not r.on[w]:
             self._follow(w, fw, p.foot_state(d.qpos, d.qvel, r.stance)[0] if p.scuffing == "ignored" else 0.0)
-        theta, dtheta = float(self.model.phase_row @ q), float(self.model.phase_row @ dq)
+        theta, dtheta = float(self._phase_row @ q), float(self._phase_row @ dq)
         section = self.options.section
         return bool(
             r.double_support
@@ -1281,22 +1288,24 @@ class MuJoCoSimulator(Engine):
         mj, d, nsub, dt = self.mj, self.data, self.n_sub, self.contact.timestep
         mujoco.mj_step(mj, d)
         sd = d.sensordata
-        F = np.array([[-sd[0], -sd[2]], [-sd[3], -sd[5]]])
+        s0 = sd[:6].tolist()
+        F = np.array([[-s0[0], -s0[2]], [-s0[3], -s0[5]]])
         r.log["grf"].append(F[r.stance].copy())
-        fn0 = float(F[r.stance, 1])
+        fn0 = -s0[3 * r.stance + 2]  # F[r.stance, 1]
         if nsub > 1:
             mujoco.mj_step(mj, d, nsub - 1)
-        F1 = np.array([[-sd[0], -sd[2]], [-sd[3], -sd[5]]])
-        if d.warning[_BAD_QACC].number > 0 or not math.isfinite(float(d.qpos.sum())):
+        s1 = sd[:6].tolist()
+        F1 = np.array([[-s1[0], -s1[2]], [-s1[3], -s1[5]]])
+        if d.warning[_BAD_QACC].number > 0 or not math.isfinite(sum(d.qpos.tolist())):
             r.status, r.reason = (
                 "fall",
                 f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {r.t:.4f} s",
             )
             return nsub - 1
         diag = r.diag
-        diag["fn"] = max(diag["fn"], fn0, float(F1[0, 1]), float(F1[1, 1]))
+        diag["fn"] = max(diag["fn"], fn0, -s1[2], -s1[5])
         diag["readings"] += 2
-        diag["unloaded"] += int(fn0 <= 0.0) + int(F1[r.stance, 1] <= 0.0)
+        diag["unloaded"] += int(fn0 <= 0.0) + int(-s1[3 * r.stance + 2] <= 0.0)
         self._contact_update(r, F, r.t)
         self._contact_update(r, F1, r.t + (nsub - 1) * dt)
         return nsub - 1
@@ -1444,8 +1453,10 @@ class MuJoCoSimulator(Engine):
         r.stance, r.armed[w] = w, False
         r.step += 1
         r.t_step_start = tj
-        self._foothold = np.array([fwj[0], self._ground_height(fwj[0])])
-        self._alpha = np.array([r.terrain.slope(r.step), r.terrain.slope(r.step - 1)])
+        self._set_ground(
+            np.array([fwj[0], self._ground_height(fwj[0])]),
+            np.array([r.terrain.slope(r.step), r.terrain.slope(r.step - 1)]),
+        )
         self._place_segments()
         r.slip_ref = (fwj[0], float(imp["qp"][-1][0]))
         r.slip_max = 0.0
