@@ -52,7 +52,7 @@ Sources and digits:
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
@@ -81,11 +81,21 @@ def test_rimless_wheel_eigenvalue_is_exact():
 @settings(max_examples=6, deadline=None)
 @given(n_spokes=st.integers(6, 12), slope=st.floats(0.05, 0.2))
 def test_rimless_wheel_eigenvalue_for_other_wheels(n_spokes, slope):
+    """Wheels whose fixed point passes the vertical with at least 2 % of its post-impact kinetic energy.
+
+    Towards the smallest slope on which the fixed point rolls over at all, the wheel creeps past the vertical,
+    the step time grows without bound and so does the multiplier's sensitivity to the integration error
+    (measured at the default tolerances, 8 spokes: relative error 1e-11 at 4 % of the energy left at the top,
+    2e-10 at 0.27 %, 4e-4 at 1e-9 above the smallest slope): no fixed tolerance holds up to that boundary.
+    """
     alpha = np.pi / n_spokes
     try:
         sys, ex = rimless_wheel(alpha=alpha, slope=min(slope, 0.9 * alpha), g_over_l=9.81)
     except ValueError:
         return  # the fixed point does not roll over the spoke on that slope
+    # (omega at the vertical / omega after the impact)^2, from the energy of the pendulum phase
+    energy_left = 1.0 - 2.0 * ex.g_over_l * (1.0 - np.cos(ex.theta_plus)) / ex.omega_star**2
+    assume(energy_left >= 0.02)
     orb = find_orbit(sys, [ex.theta_plus, 1.1 * ex.omega_star])
     assert abs(orb.multipliers[0] - ex.eigenvalue) / ex.eigenvalue <= 1e-10
 
