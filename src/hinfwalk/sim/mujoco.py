@@ -1080,6 +1080,11 @@ class MuJoCoSimulator(Engine):
         lay = self.layout
         return lay.ctrl_sign[stance] * tau[lay.ctrl_index[stance]]
 
+    def _foot_forces(self) -> np.ndarray:
+        """Ground forces on the feet at the last MuJoCo step, (2, 2): per MuJoCo leg (tangential, normal) (N)."""
+        s = self.data.sensordata[:6].tolist()  # the feet's contact sensors (MuJoCo x, y, z each), negated below
+        return np.array([[-s[0], -s[2]], [-s[3], -s[5]]])
+
     def _link_contact(self) -> str | None:
         """Name of a link (torso, femur, tibia ...) touching the ground at the last MuJoCo step, or None."""
         geoms = self.layout.link_geoms
@@ -1287,15 +1292,12 @@ class MuJoCoSimulator(Engine):
         """Fast path: one MuJoCo step (the forces at t_k), then the rest of the sample in one call; its last index."""
         mj, d, nsub, dt = self.mj, self.data, self.n_sub, self.contact.timestep
         mujoco.mj_step(mj, d)
-        sd = d.sensordata
-        s0 = sd[:6].tolist()
-        F = np.array([[-s0[0], -s0[2]], [-s0[3], -s0[5]]])
+        F = self._foot_forces()
         r.log["grf"].append(F[r.stance].copy())
-        fn0 = -s0[3 * r.stance + 2]  # F[r.stance, 1]
+        fn0 = float(F[r.stance, 1])
         if nsub > 1:
             mujoco.mj_step(mj, d, nsub - 1)
-        s1 = sd[:6].tolist()
-        F1 = np.array([[-s1[0], -s1[2]], [-s1[3], -s1[5]]])
+        F1 = self._foot_forces()
         if d.warning[_BAD_QACC].number > 0 or not math.isfinite(sum(d.qpos.tolist())):
             r.status, r.reason = (
                 "fall",
@@ -1303,9 +1305,9 @@ class MuJoCoSimulator(Engine):
             )
             return nsub - 1
         diag = r.diag
-        diag["fn"] = max(diag["fn"], fn0, -s1[2], -s1[5])
+        diag["fn"] = max(diag["fn"], fn0, float(F1[0, 1]), float(F1[1, 1]))
         diag["readings"] += 2
-        diag["unloaded"] += int(fn0 <= 0.0) + int(-s1[3 * r.stance + 2] <= 0.0)
+        diag["unloaded"] += int(fn0 <= 0.0) + int(F1[r.stance, 1] <= 0.0)
         self._contact_update(r, F, r.t)
         self._contact_update(r, F1, r.t + (nsub - 1) * dt)
         return nsub - 1
@@ -1334,7 +1336,7 @@ class MuJoCoSimulator(Engine):
                 )
                 break
             # ground forces (F_x, F_y) (N) on foot 0 and foot 1 at t_j (the state before this step)
-            F = -d.sensordata[:6].reshape(2, 3)[:, (0, 2)]
+            F = self._foot_forces()
             fn = F[:, 1]
             if j == 0:
                 r.log["grf"].append(F[r.stance].copy())

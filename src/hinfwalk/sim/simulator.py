@@ -726,7 +726,12 @@ class Simulator(Engine):
         n_sub = self.n_sub if n_sub is None else int(n_sub)
         if n_sub <= 2:
             return integrate_fixed(lambda tt, XX: f(tt, XX, tau), t, X, h, n_sub, rtol=opts.rtol, atol=opts.atol)
-        step = self._substep_function(f, p, X.numel())
+        return self._chain_substeps(self._substep_function(f, p, X.numel()), t, X, tau, h, p, n_sub)
+
+    @staticmethod
+    def _chain_substeps(step: ca.Function, t, X, tau, h, p, n_sub: int):
+        """``n_sub`` equal substeps of ``step`` over ``[t, t + h]`` (a ``mapaccum``), with the largest error
+        estimate: ``(X_next, err)``. On SX symbols the substeps are inlined, on MX ones ``step`` is called."""
         dt = h / n_sub
         params = ca.horzcat(*[ca.vertcat(t + i * dt, tau, dt, p) for i in range(n_sub)])
         out = step.mapaccum("dopri5_substeps", n_sub)(ca.vertcat(X, 0), params)[:, -1]
@@ -833,10 +838,8 @@ class Simulator(Engine):
             t, X, tau, hh, P = (
                 ca.MX.sym(k, m) for k, m in (("t", 1), ("X", self.n_X), ("tau", self.n_u), ("h", 1), ("p", self.n_p))
             )
-            dt = hh / n_sub
-            params = ca.horzcat(*[ca.vertcat(t + i * dt, tau, dt, P) for i in range(n_sub)])
-            out = step.mapaccum("dopri5_substeps", n_sub)(ca.vertcat(X, 0), params)[:, -1]
-            return ca.Function(f"plant{n_sub}", [t, X, tau, hh, P], [out[: self.n_X], out[self.n_X]])
+            X_next, err = self._chain_substeps(step, t, X, tau, hh, P, n_sub)
+            return ca.Function(f"plant{n_sub}", [t, X, tau, hh, P], [X_next, err])
         t = ca.SX.sym("t")
         X = ca.SX.sym("X", self.n_X)
         tau = ca.SX.sym("tau", self.n_u)
