@@ -190,11 +190,12 @@ def mujoco_ratio(gait, ctype: str, steps: int, repeat: int) -> dict:
 
     res = sim.run(q0, dq0, steps=steps)
     rec = _StepRecorder(mujoco, sim.mj)
-    engine.mujoco = rec
+    # recorded on the Python loop (the quiet samples' C loop calls mj_step from C): bitwise the same states
+    engine.mujoco, quiet, sim._quiet = rec, sim._quiet, None
     try:
         sim.run(q0, dq0, steps=steps)
     finally:
-        engine.mujoco = mujoco
+        engine.mujoco, sim._quiet = mujoco, quiet
     cpu, raw, ratio = _paired(run_once, rec.replay, repeat)
     simulated = float(res.end_time)
     return {

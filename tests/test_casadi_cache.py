@@ -239,3 +239,43 @@ def test_a_native_library_is_keyed_by_the_processor(cache, monkeypatch):
     )
     x = np.array([0.3, -1.2, 2.0])
     assert np.array_equal(np.asarray(here(x)), np.asarray(there(x)))
+
+
+def test_compiled_library_names_the_symbol_of_a_compiled_function(cache):
+    """The C entry of a compiled function (what the MuJoCo engine's C loop calls): its library and symbol,
+    with CasADi's work-size function beside it; none for the VM's function."""
+    import ctypes
+
+    f = _fn("quiet_probe")
+    assert C.compiled_library(f) is None
+    lib, name = C.compiled_library(C.compile_function(f))
+    assert name == "quiet_probe" and Path(lib).parent == cache
+    assert hasattr(ctypes.CDLL(lib), "quiet_probe_work")
+    again = C.load_compiled  # a library loaded through an alias is known too
+    C.compile_functions([_fn("quiet_alias")], alias="probe-alias")
+    (loaded,) = again("probe-alias")
+    assert C.compiled_library(loaded)[1] == "quiet_alias"
+
+
+def test_a_c_library_of_the_callers_is_compiled_once_and_keyed(cache, monkeypatch):
+    """compile_c_library: compiled once (the second call finds it), a new source or key is a new library, the
+    "cached" mode compiles nothing, "never" gives none, a source that does not compile gives None and a warning."""
+    import ctypes
+
+    src = "double twice(double x) { return 2.0 * x; }\n"
+    lib = C.compile_c_library("probe", src)
+    fn = ctypes.CDLL(str(lib)).twice
+    fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
+    assert fn(1.25) == 2.5
+    stamp = lib.stat().st_mtime_ns
+    assert C.compile_c_library("probe", src) == lib and lib.stat().st_mtime_ns == stamp
+    other = C.compile_c_library("probe", src, key="headers 2")
+    assert other is not None and other != lib
+    monkeypatch.setenv("HINFWALK_COMPILE", "cached")
+    assert C.compile_c_library("probe", src) == lib
+    assert C.compile_c_library("probe", src + "int unused;\n") is None
+    monkeypatch.setenv("HINFWALK_COMPILE", "never")
+    assert C.compile_c_library("probe", src) is None
+    monkeypatch.setenv("HINFWALK_COMPILE", "always")
+    with pytest.warns(UserWarning, match="compiling broken failed, using Python instead"):
+        assert C.compile_c_library("broken", "this is not C") is None

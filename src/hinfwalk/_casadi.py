@@ -51,6 +51,7 @@ import sys
 import tempfile
 import time
 import warnings
+import weakref
 from pathlib import Path
 
 import casadi as ca
@@ -71,6 +72,8 @@ __all__ = [
     "host_cpu",
     "compile_mode",
     "COMPILE_MODES",
+    "compiled_library",
+    "compile_c_library",
 ]
 
 
@@ -234,7 +237,38 @@ def compile_functions(
     )
     if alias is not None:
         _record_alias(alias, flags, cc, lib, names)
-    return [ca.external(n, str(lib)) for n in names]
+    return _externals(lib, names)
+
+
+#: The shared library and symbol of each function that :func:`compile_functions` or :func:`load_compiled` returned.
+_LIBRARY_OF: "weakref.WeakKeyDictionary[ca.Function, tuple[str, str]]" = weakref.WeakKeyDictionary()
+
+
+def _externals(lib: Path, names: list) -> list:
+    fns = [ca.external(str(n), str(lib)) for n in names]
+    for f, n in zip(fns, names):
+        _LIBRARY_OF[f] = (str(lib), str(n))
+    return fns
+
+
+def compiled_library(fn: ca.Function) -> tuple[str, str] | None:
+    """Where a compiled function's C code is: (shared library path, symbol name), or None.
+
+    For the functions :func:`compile_functions` and :func:`load_compiled` return (None for any other,
+    the CasADi VM's among them). The symbol follows CasADi's generated C interface
+    (``name(arg, res, iw, w, mem)`` with ``name_work`` giving the work sizes), so C code of the
+    caller's can call it with no Python in between (the MuJoCo engine's quiet samples do).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        A function returned by :func:`compile_functions` or :func:`load_compiled`.
+
+    Returns
+    -------
+    tuple of (str, str) or None
+    """
+    return _LIBRARY_OF.get(fn)
 
 
 def _alias_path(alias: str, flags: tuple[str, ...], cc: str) -> Path:
@@ -287,7 +321,7 @@ def load_compiled(alias: str, *, flags: tuple[str, ...] | None = None) -> list |
     if Path(str(lib_name)).name != lib_name or not lib.is_file():
         return None
     try:
-        fns = [ca.external(str(n), str(lib)) for n in names]
+        fns = _externals(lib, names)
     except RuntimeError:  # a library that does not load (or lacks a function): build and compile instead
         return None
     base = lib.stem.rsplit("_", 1)
@@ -324,16 +358,72 @@ def default_flags() -> tuple[str, ...]:
     return tuple(env.split()) if env else DEFAULT_FLAGS
 
 
-def _compile_source(cc: str, flags: tuple[str, ...], name: str, source: str, lib: Path, verbose: bool) -> bool:
+def compile_c_library(
+    name: str, source: str, *, extra_flags: tuple[str, ...] = (), include: tuple[str, ...] = (), key: str = ""
+) -> Path | None:
+    """A shared library of C ``source`` of the caller's, compiled once into :func:`cache_dir`; None if none is had.
+
+    Keyed like :func:`compile_functions`' libraries (the source, the flags, the compiler, the processor for
+    ``-march=native``) and by ``key`` (what else the library depends on: the versions of the headers it
+    includes); compiled under a lock, replaced atomically. None when :func:`compile_mode` is ``"never"``,
+    when it is ``"cached"`` and the library was never compiled, when no compiler is found or when the
+    compile fails (a warning says so).
+
+    Parameters
+    ----------
+    name : str
+        Stem of the library's file name.
+    source : str
+        The C source (one file).
+    extra_flags : tuple of str
+        Compiler flags after :func:`default_flags`.
+    include : tuple of str
+        Folders of headers (``-I``).
+    key : str
+        More of the library's key.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The library's path.
+    """
+    cc = _compiler()
+    if cc is None:
+        return None
+    flags = (*default_flags(), *extra_flags)
+    extra = tuple(a for folder in include for a in ("-I", str(folder)))
+    digest = hashlib.sha256("|".join((source, *flags, *extra, cc, key, *_target(flags))).encode()).hexdigest()[:16]
+    lib = cache_dir() / f"{name}_{digest}.so"
+    if lib.exists():
+        return lib
+    if compile_mode() == "cached":
+        return None
+    with _compile_lock(lib.parent / f".{lib.name}.lock"):
+        if lib.exists() or _compile_source(cc, flags, name, source, lib, False, extra=extra, fallback="Python"):
+            return lib
+    return None
+
+
+def _compile_source(
+    cc: str,
+    flags: tuple[str, ...],
+    name: str,
+    source: str,
+    lib: Path,
+    verbose: bool,
+    extra: tuple[str, ...] = (),
+    fallback: str = "the CasADi VM",
+) -> bool:
     """Compile ``source`` into ``lib`` through a temporary folder named after this process
-    (see :func:`clean_stale_temporaries`).
+    (see :func:`clean_stale_temporaries`); ``extra``: more compiler arguments (include folders);
+    ``fallback``: what the warning of a failed compile says is used instead.
     """
     tmp = Path(tempfile.mkdtemp(dir=lib.parent, prefix=_tmp_prefix()))
     try:
         src_path = tmp / f"{name}.c"
         src_path.write_text(source)
         out_path = tmp / f"{name}.so"
-        cmd = [cc, *flags, "-shared", "-fPIC", str(src_path), "-o", str(out_path), "-lm"]
+        cmd = [cc, *flags, *extra, "-shared", "-fPIC", str(src_path), "-o", str(out_path), "-lm"]
         if verbose:
             print(" ".join(cmd))
         proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -344,7 +434,7 @@ def _compile_source(cc: str, flags: tuple[str, ...], name: str, source: str, lib
                 raise KeyboardInterrupt
             raise RuntimeError(f"compiling {name}: the C compiler was stopped by signal {-proc.returncode}")
         if proc.returncode != 0:
-            warnings.warn(f"compiling {name} failed, using the CasADi VM instead: {proc.stderr[-500:]}", stacklevel=3)
+            warnings.warn(f"compiling {name} failed, using {fallback} instead: {proc.stderr[-500:]}", stacklevel=3)
             return False
         os.replace(out_path, lib)  # atomic: a concurrent process sees all or nothing
         return True

@@ -5,6 +5,8 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hinfwalk.control import ZeroTorque
 from hinfwalk.control.hzd import HZDController
@@ -291,3 +293,101 @@ def test_other_robots_run_on_mujoco(name):
     res = MuJoCoSimulator(m, ZeroTorque(m)).run(q0, np.zeros(m.n), steps=2, t_max=1.5)
     assert res.status == "fall" and res.fall_reason
     assert res.q.shape[1] == m.n and res.torque.shape[1] == m.n_u and res.section_x.shape[1] == 2 * m.n
+
+
+# -- quiet samples in C (hinfwalk.sim._mujoco_quiet) ----------------------------------------------------------
+
+
+def _same_run(a: SimResult, b: SimResult) -> list:
+    """The fields (arrays, meta but wall times, status) in which two runs differ (bitwise)."""
+    import dataclasses
+
+    bad = [
+        f.name
+        for f in dataclasses.fields(a)
+        if isinstance(getattr(a, f.name), np.ndarray)
+        and not (
+            getattr(a, f.name).shape == getattr(b, f.name).shape
+            and np.array_equal(getattr(a, f.name), getattr(b, f.name), equal_nan=True)
+        )
+    ]
+    bad += [k for k in a.meta if "wall" not in k and a.meta[k] != b.meta.get(k)]
+    if (a.status, a.fall_reason, a.end_time) != (b.status, b.fall_reason, b.end_time):
+        bad.append("status")
+    return bad
+
+
+def _c_and_python(ctrl, model=None, **kw) -> tuple[MuJoCoSimulator, MuJoCoSimulator]:
+    model = model if model is not None else ctrl.model
+    in_c, in_python = MuJoCoSimulator(model, ctrl, **kw), MuJoCoSimulator(model, ctrl, **kw)
+    in_python._quiet = None
+    return in_c, in_python
+
+
+def test_quiet_samples_run_in_c_when_a_compiler_is_there(gait):
+    """With a C compiler the quiet samples have their C loop, and a walk leaves only its events to Python."""
+    from hinfwalk import _casadi
+
+    if _casadi._compiler() is None:
+        pytest.skip("no C compiler: the engine runs its Python loop")
+    sim = MuJoCoSimulator(gait.model, HZDController(gait.model, gait))
+    assert sim._quiet is not None
+    in_python = []
+    sample = sim._sample
+    sim._sample = lambda r: (in_python.append(r.t), sample(r))
+    q0, dq0 = gait.initial_state()
+    res = sim.run(q0, dq0, steps=3)
+    assert res.status == "completed"
+    # touchdowns, soft impacts and section crossings: about 25 samples a step of ~540
+    assert 0 < len(in_python) < 0.05 * len(res.t)
+    assert (
+        MuJoCoSimulator(gait.model, HZDController(gait.model, gait), options=MuJoCoOptions(compile=False))._quiet
+        is None
+    )
+    assert (
+        MuJoCoSimulator(gait.model, HZDController(gait.model, gait), disturbance=HipForce(force=(5.0, 0.0)))._quiet
+        is None
+    )
+
+
+@pytest.mark.parametrize(
+    "robot, controller, deviation, kw",
+    [
+        ("rabbit", "hinf_output_feedback", 0.03, {"terrain": SlopeSequence([3.0, -4.0, 2.0])}),
+        ("rabbit", "pd_luenberger", 0.1, {}),
+        ("rabbit", "hzd", 0.3, {}),  # falls: a strike behind the stance foot
+        ("rabbit", "hinf_output_feedback", 0.25, {}),  # falls: the torso on the ground (a fall test in C fires)
+        ("five_link_2003", "hzd", 0.03, {}),
+        ("three_link", "hzd", 0.03, {}),  # scuffing "ignored": the hidden patch and the buried-foot test
+    ],
+)
+def test_quiet_samples_in_c_are_the_python_loop_bit_for_bit(robot, controller, deviation, kw):
+    import hinfwalk as hw
+
+    g = hw.load_gait(robot)
+    in_c, in_python = _c_and_python(hw.controller(g, controller), g.model, **kw)
+    q0, dq0 = g.deviated_initial_state(deviation)
+    a, b = in_c.run(q0, dq0, steps=4), in_python.run(q0, dq0, steps=4)
+    assert _same_run(a, b) == []
+    assert len(a.t) > 100
+
+
+def test_quiet_samples_stop_at_t_max_as_python_does(gait):
+    in_c, in_python = _c_and_python(HZDController(gait.model, gait))
+    q0, dq0 = gait.initial_state()
+    a, b = in_c.run(q0, dq0, steps=5, t_max=0.4567), in_python.run(q0, dq0, steps=5, t_max=0.4567)
+    assert a.status == "t_max" and _same_run(a, b) == []
+
+
+@settings(max_examples=6, deadline=None)
+@given(
+    deviation=st.floats(0.01, 0.12),
+    slopes=st.lists(st.floats(-6.0, 6.0), min_size=1, max_size=3),
+    friction=st.sampled_from([0.7, 1.0]),
+)
+def test_quiet_samples_bit_for_bit_over_starts_slopes_and_contacts(gait, deviation, slopes, friction):
+    """Any start, slope sequence and friction coefficient: the C loop's run is the Python loop's, bit for bit."""
+    ctrl = HZDController(gait.model, gait)
+    in_c, in_python = _c_and_python(ctrl, terrain=SlopeSequence(slopes), contact=ContactSettings(friction=friction))
+    q0, dq0 = gait.deviated_initial_state(deviation)
+    assert _same_run(in_c.run(q0, dq0, steps=2), in_python.run(q0, dq0, steps=2)) == []

@@ -91,6 +91,17 @@ between MuJoCo steps) located to one MuJoCo step. A foot is off the ground
 once its normal force has been zero for ``off_time`` (1 ms): a stiff soft
 contact chatters at the micrometre level, which is not a lift-off.
 
+The quiet samples (about 98 % of a walk's) run in C, one after the other
+with no Python between MuJoCo's steps (:mod:`hinfwalk.sim._mujoco_quiet`:
+the state map, the compiled sensor and controller through their C entry
+points, the motor commands, ``mj_step``, the contact states and the fall
+tests, with the same floating-point operations as the Python loop, so a run
+is bitwise the same); Python takes the other samples. A 10-step walk runs
+about 3x faster (RTF 18-20 against 6-7; 0.75 of its bare ``mj_step`` calls
+against 0.26, ``bench/bench_floor.py``). Runs with a force, sensor noise or
+a measurement offset, a Python-only controller, or without a C compiler or
+MuJoCo's headers keep the Python loop.
+
 What the rigid model cannot show is recorded in ``SimResult.meta``: stance
 slip (the displacement of the stance foot's material contact point,
 ``Δx_centre + r Δa_tibia``, i.e. rolling of the sphere removed), time
@@ -120,6 +131,7 @@ from ..control.base import Controller
 from ..model.biped import PlanarBiped
 from ..model.description import RobotDescription
 from ..model.parameters import BipedParameters
+from ._mujoco_quiet import HW_CHECK, HW_PYTHON, HW_UNSTABLE, QuietLoop
 from .disturbances import CompositeDisturbance, Disturbance, NoDisturbance
 from .loop import Engine
 from .loop import estimate_keyword as _estimate
@@ -1042,6 +1054,8 @@ class MuJoCoSimulator(Engine):
         # one of (t, q) only (a hip force) once per sample away from contact events
         self._force_per_step = self._has_force and bool(ca.depends_on(w, dq))
         self._impact_parts = [p for p in _parts(self.disturbance) if type(p).impact is not Disturbance.impact]
+        # the quiet samples in C when the compiled pieces allow it (hinfwalk.sim._mujoco_quiet), else None
+        self._quiet = QuietLoop.build(self, (_PATCH_HALF[2], _HIDDEN, _BURIED)) if compile_ else None
 
     # -- terrain ----------------------------------------------------------------------------
     def _ground_height(self, x: float) -> float:
@@ -1187,12 +1201,30 @@ class MuJoCoSimulator(Engine):
         return r
 
     def _advance(self, runs: list, batch: bool) -> None:
-        """Up to 100 samples of each run (one after the other: the runs share the MuJoCo data)."""
+        """Up to 100 samples of each run (one after the other: the runs share the MuJoCo data).
+
+        Quiet samples run in C (:class:`~hinfwalk.sim._mujoco_quiet.QuietLoop`, bitwise the same numbers),
+        the others in :meth:`_sample`.
+        """
+        quiet = self._quiet
         for r in runs:
-            for _ in range(100):
+            left = 100
+            while left > 0 and r.status is None:
+                if quiet is not None and quiet.ready(r):
+                    done, why = quiet.run(r, left)
+                    left -= done
+                    if why == HW_UNSTABLE:
+                        r.status, r.reason = (
+                            "fall",
+                            "MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at "
+                            f"t = {r.t:.4f} s",
+                        )
+                    elif why == HW_CHECK:
+                        self._check_falls(r)
+                    if why != HW_PYTHON or left <= 0:
+                        continue
                 self._sample(r)
-                if r.status is not None:
-                    break
+                left -= 1
 
     def _sample(self, r: "_MuJoCoRun") -> None:
         """One controller sample at t_k: measure, update the controller, then the MuJoCo steps of the sample."""
