@@ -67,7 +67,7 @@ def single(gait, ctype: str, variant: str, steps: int, repeat: int) -> dict:
 
     res = sim.run(q0, dq0, steps=steps)
     rec = _Recorder(sim._chunk)
-    sim._chunk = rec
+    sim._chunk = rec  # a stand-in for the chunk: the run takes its Python loop (bitwise the same calls) and records
     try:
         sim.run(q0, dq0, steps=steps)
     finally:

@@ -341,3 +341,99 @@ def test_a_refined_flow_is_the_inlined_substeps_bit_for_bit(model, n_sub, seed, 
     p = rng.normal(scale=20.0, size=sim.n_p) if push else np.zeros(sim.n_p)
     for a, b in zip(inlined(t, X, tau, h, p), called(t, X, tau, h, p)):
         assert np.array_equal(np.asarray(a), np.asarray(b))
+
+
+# -- quiet chunks in C (hinfwalk.sim._quiet_chunks) -----------------------------------------------------------
+
+
+def _run_difference(a: SimResult, b: SimResult) -> list:
+    """The fields (arrays, meta but wall times, status) in which two runs differ, bitwise."""
+    import dataclasses
+
+    bad = [
+        f.name
+        for f in dataclasses.fields(a)
+        if isinstance(getattr(a, f.name), np.ndarray)
+        and not (
+            getattr(a, f.name).shape == getattr(b, f.name).shape
+            and np.array_equal(getattr(a, f.name), getattr(b, f.name), equal_nan=True)
+        )
+    ]
+    bad += [k for k in a.meta if "wall" not in k and a.meta[k] != b.meta.get(k)]
+    if (a.status, a.fall_reason, a.end_time) != (b.status, b.fall_reason, b.end_time):
+        bad.append("status")
+    return bad
+
+
+def _in_c_and_in_python(ctrl, **kw):
+    import hinfwalk as hw
+
+    in_c, in_python = hw.simulator(ctrl, **kw), hw.simulator(ctrl, **kw)
+    in_python._c_chunks = (in_python._chunk, None)  # this one keeps the Python loop
+    return in_c, in_python
+
+
+@pytest.mark.parametrize(
+    "robot, controller, variant, deviation, sim_kw, run_kw",
+    [
+        ("rabbit", "hzd", "paper", 0.05, {}, {}),
+        ("rabbit", "hinf_output_feedback", "robust", 0.05, {}, {"terrain": "slopes"}),
+        ("rabbit", "hinf_output_feedback", "robust", 0.03, {"sensor": "noisy"}, {"seed": 7}),
+        ("rabbit", "pd_luenberger", "robust", 0.05, {"disturbance": "push"}, {"disturbance": "push"}),
+        ("rabbit", "hinf_state_feedback", "paper", 0.05, {}, {"t_max": 1.2345}),
+        ("rabbit", "hzd", "paper", 0.05, {}, {"stop_after_sections": 3}),
+        ("rabbit", "hzd", "robust", 0.2, {}, {}),  # a fall (the stance foot slips after 91 samples)
+        ("three_link", "hzd", "paper", 0.03, {}, {}),  # scuffing "ignored"
+    ],
+)
+def test_quiet_chunks_in_c_are_the_python_loop_bit_for_bit(robot, controller, variant, deviation, sim_kw, run_kw):
+    """The chunks run in C one after the other are the Python loop's chunk calls: the same run, bit for bit
+    (slopes, sensor noise drawn ahead and rewound, a per-run force, the time limit, sections, a fall)."""
+    import hinfwalk as hw
+    from hinfwalk.sim import HipForce, JointSensor, SlopeSequence
+
+    gait = hw.load_gait(robot)
+    ctrl = hw.controller(gait, controller, variant=variant)
+    sim_kw = {
+        **({"sensor": JointSensor(velocities=False, position_noise=2e-3)} if sim_kw.get("sensor") else {}),
+        **({"disturbance": HipForce(force=(5.0, 0.0))} if sim_kw.get("disturbance") else {}),
+    }
+    if run_kw.get("terrain"):
+        run_kw = {**run_kw, "terrain": SlopeSequence([3.0, -4.0, 2.0])}
+    if run_kw.get("disturbance"):
+        run_kw = {**run_kw, "disturbance": HipForce(force=(8.0, 0.0))}  # another magnitude for this run
+    in_c, in_python = _in_c_and_in_python(ctrl, **sim_kw)
+    q0, dq0 = gait.deviated_initial_state(deviation)
+    a = in_c.run(q0, dq0, steps=5, **run_kw)
+    assert in_c._quiet_chunks() is not None
+    b = in_python.run(q0, dq0, steps=5, **run_kw)
+    assert in_python._quiet_chunks() is None
+    assert _run_difference(a, b) == []
+    assert len(a.t) > 80
+
+
+def test_most_chunks_of_a_walk_run_in_c():
+    """A 5-step walk: the C loop computes the chunks, Python only the one of each event."""
+    import hinfwalk as hw
+
+    gait = hw.load_gait("rabbit")
+    sim = hw.simulator(hw.controller(gait, "hzd", variant="paper"))
+    quiet = sim._quiet_chunks()
+    assert quiet is not None
+    calls, chunks = [], []
+    run = quiet.run
+
+    def counted(*args):
+        out = run(*args)
+        calls.append(1)
+        chunks.append(out[0])
+        return out
+
+    quiet.run = counted
+    accepted = []
+    accept = sim._accept
+    sim._accept = lambda *a: (accepted.append(1), accept(*a))
+    res = sim.run(*gait.initial_state(), steps=5)
+    assert res.status == "completed"
+    # about 9 chunks a step, 2 of them (impact, section crossing) handed to Python
+    assert sum(chunks) > 40 and len(accepted) <= 2 * 5 + 2 and len(calls) <= len(accepted) + 1

@@ -22,24 +22,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .._casadi import compile_c_library, compiled_library
+from .._casadi import compile_c_library
+from ._c_calls import DOUBLE_P, CasadiCall, casadi_call
 
 _MAXN, _MAXC = 32, 16
 _SOURCE = Path(__file__).with_name("_mujoco_quiet.c")
 HW_DONE, HW_PYTHON, HW_UNSTABLE, HW_CHECK = 0, 1, 2, 3
 
-_dp, _ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_longlong)
-
-
-class _Call(ctypes.Structure):
-    _fields_ = [
-        ("fn", ctypes.c_void_p),
-        ("arg", ctypes.POINTER(_dp)),
-        ("res", ctypes.POINTER(_dp)),
-        ("iw", _ip),
-        ("w", _dp),
-        ("mem", ctypes.c_int),
-    ]
+_dp = DOUBLE_P
 
 
 def _d(*names):
@@ -61,8 +51,8 @@ class _Loop(ctypes.Structure):
         ("m", ctypes.c_void_p),
         ("d", ctypes.c_void_p),
         ("mj_step", ctypes.c_void_p),
-        ("sensor", _Call),
-        ("ctrl", _Call),
+        ("sensor", CasadiCall),
+        ("ctrl", CasadiCall),
         *_i("sensor_n_out", "ctrl_n_out"),
         *_i("n", "n_u", "n_y", "n_z", "n_s", "n_diag", "nsub", "n_link", "link0"),
         *_d("h", "dt", "off_time", "rooty0", "foot_x", "foot_y", "hip_x", "hip_y", "foot_radius", "patch_half_z"),
@@ -145,24 +135,6 @@ def _library():
     return _LIBRARY["loop"]
 
 
-def _call(fn, n_in: int, n_out: int, keep: list) -> _Call | None:
-    """The C entry of a compiled CasADi function (its generated ``name``, ``name_work`` and ``name_checkout``)."""
-    where = compiled_library(fn)
-    if where is None:
-        return None
-    lib = ctypes.CDLL(where[0])
-    name = where[1]
-    sz = [ctypes.c_longlong() for _ in ("arg", "res", "iw", "w")]
-    getattr(lib, f"{name}_work")(*(ctypes.byref(v) for v in sz))
-    n_arg, n_res, n_iw, n_w = (max(int(v.value), 1) for v in sz)
-    checkout = getattr(lib, f"{name}_checkout", None)
-    mem = int(checkout()) if checkout is not None else 0
-    arg, res = (_dp * max(n_arg, n_in))(), (_dp * max(n_res, n_out))()
-    iw, w = (ctypes.c_longlong * n_iw)(), (ctypes.c_double * n_w)()
-    keep += [lib, arg, res, iw, w]
-    return _Call(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value, arg, res, iw, w, mem)
-
-
 class QuietLoop:
     """The C loop of one :class:`~hinfwalk.sim.mujoco.MuJoCoSimulator` (see the module docstring).
 
@@ -172,7 +144,7 @@ class QuietLoop:
 
     CAPACITY = 128
 
-    def __init__(self, sim, lib, mj_step, sensor: _Call, ctrl: _Call, patch: tuple[float, float, float]):
+    def __init__(self, sim, lib, mj_step, sensor: CasadiCall, ctrl: CasadiCall, patch: tuple[float, float, float]):
         self.sim, self.lib = sim, lib
         p, m = sim.layout, sim.model
         n, nu, cap = m.n, m.n_u, self.CAPACITY
@@ -234,8 +206,8 @@ class QuietLoop:
             return None
         lib, mj_step = found
         keep: list = []
-        sensor = _call(sim._sensor.fn, 7, sim._sensor.fn.n_out(), keep)
-        ctrl = _call(sim._ctrl.fn, 5, sim._ctrl.fn.n_out(), keep)
+        sensor = casadi_call(sim._sensor.fn, keep)
+        ctrl = casadi_call(sim._ctrl.fn, keep)
         if sensor is None or ctrl is None or sim._sensor.fn.n_in() != 7 or sim._ctrl.fn.n_in() != 5:
             return None
         loop = cls(sim, lib, mj_step, sensor, ctrl, patch)

@@ -931,6 +931,10 @@ class Simulator(Engine):
         N = int(self.options.chunk)
         if not batch:
             (run,) = runs
+            quiet = self._quiet_chunks()
+            if quiet is not None:
+                self._advance_in_c(run, quiet)
+                return
             if self._chunk is not None:
                 acc0, noise, flag = self._chunk_inputs(run)
                 acc_out, outs = self._chunk(acc0, noise, flag, run.alpha, self.h, run.p)
@@ -952,6 +956,51 @@ class Simulator(Engine):
         acc_out = np.asarray(acc_out).reshape(self.n_acc, k, N)
         outs = np.asarray(outs).reshape(self._n_out, k, N)
         self._accept(runs, A, acc_out, outs)
+
+    def _quiet_chunks(self):
+        """The C loop of this simulator's compiled chunk (:class:`~hinfwalk.sim._quiet_chunks.QuietChunks`), or
+        None (no compiled chunk, no compiler, pinned contact or the continuous mode: the Python loop).
+
+        Built on first use for the chunk in place (an attribute set after :meth:`_build`, so not part of
+        the chunk's key).
+        """
+        chunk = self._chunk
+        cached = getattr(self, "_c_chunks", None)
+        if cached is not None and cached[0] is chunk:
+            return cached[1]
+        quiet = None
+        if chunk is not None and not self.pinned and not self.continuous and bool(self.options.compile):
+            from ._quiet_chunks import QuietChunks
+
+            quiet = QuietChunks.build(self)
+        self._c_chunks = (chunk, quiet)
+        return quiet
+
+    def _advance_in_c(self, run, quiet) -> None:
+        """Chunks of one run in C until one needs attention, which :meth:`_accept` then handles: the same
+        chunk calls with the same inputs as the Python loop's (bitwise the same run)."""
+        N = int(self.options.chunk)
+        acc0 = self._chunk_state(run)
+        M = quiet.MAX_CHUNKS
+        noise = None
+        if self.n_noise:
+            # the noise of M chunks drawn as M chunk draws would (one sequential stream), rewound below to
+            # what the chunks used
+            state = run.rng.bit_generator.state
+            noise = np.ascontiguousarray(run.rng.standard_normal((M, self.n_noise, N)).transpose(0, 2, 1))
+        k, attention, acc, out = quiet.run(
+            acc0, run.flag, run.alpha, self.h, run.p, run.t_max, run.t_step_start, noise, M
+        )
+        if self.n_noise and k < M:
+            run.rng.bit_generator.state = state
+            run.rng.standard_normal((k, self.n_noise, N))
+        done = (k - attention) * N  # samples of the quiet chunks
+        if done:
+            acc_start = np.concatenate([acc0[:, None], acc[:, : done - 1]], axis=1)[:, None, :]
+            self._take_samples(run, 0, done, acc_start, acc[:, None, :done], out[:, None, :done].copy())
+        if attention:
+            a0 = acc0 if not done else acc[:, done - 1].copy()
+            self._accept([run], a0[:, None], acc[:, None, done:].copy(), out[:, None, done:].copy())
 
     def _batch_chunk(self, B: int) -> FastFunction:
         fast = self._batch_cache.get(B)
@@ -1033,11 +1082,15 @@ class Simulator(Engine):
     def _X(self, r) -> np.ndarray:
         return np.concatenate([r.x, r.z]) if self.continuous else r.x
 
-    def _chunk_inputs(self, r):
-        """Packed state, noise and impact flag of the next chunk of run ``r``."""
+    def _chunk_state(self, r) -> np.ndarray:
+        """Packed state (n_acc,) at the next chunk's start of run ``r`` (the controller's impact reset applied)."""
         if r.flag and self._sample_reset is not None:
             r.z = np.asarray(self._sample_reset(r.z), dtype=float).reshape(self.n_z)
-        acc0 = np.concatenate([[r.t], r.x, r.taup, r.z, r.s])
+        return np.concatenate([[r.t], r.x, r.taup, r.z, r.s])
+
+    def _chunk_inputs(self, r):
+        """Packed state, noise and impact flag of the next chunk of run ``r``."""
+        acc0 = self._chunk_state(r)
         N = int(self.options.chunk)
         noise = r.rng.standard_normal((self.n_noise, N)) if self.n_noise else np.zeros((0, N))
         return acc0, noise, r.flag
@@ -1136,36 +1189,40 @@ class Simulator(Engine):
 
         Only the samples the compiled sample flagged can be special for another reason than the time limits or
         cross the section (the flag is a superset of these tests, :meth:`_attention_expr`), so only they are
-        tested, one by one. With pinned contact a pulling or slipping stance foot is not special (it is counted,
-        :meth:`_count_stance_violations`).
+        tested (together, as vectors). With pinned contact a pulling or slipping stance foot is not special (it is
+        counted, :meth:`_count_stance_violations`).
         """
         lay, opts = self.layout, self.options
         q0 = lay.out_quant.start
         g_fx, g_fy = lay.out_grf.start, lay.out_grf.start + 1
-        section, crossings = opts.section, []
-        for j in np.flatnonzero(attention[:n_time]):
-            j = int(j)
-            o = outs[:, i, j]
-            clear_end = o[q0 + _Layout.CLEARANCE]
-            if self.scuffing != "ignored":
-                strike = clear_end < 0.0
-            else:
-                clear_start = r.clearance if j == 0 else outs[q0 + _Layout.CLEARANCE, i, j - 1]
-                strike = clear_end < 0.0 and clear_start >= 0.0 and o[q0 + _Layout.SWING_X] > self.strike_min_x
-            if (
-                o[lay.out_err] > 1.0
-                or strike
-                or o[q0 + _Layout.HIP] < self.hip_min
-                or (self.fall_points and np.min(o[q0 + _Layout.FALL0 : q0 + lay.THETA]) < 0.0)
-                or (not self.pinned and o[g_fy] <= 0.0)
-                or (not self.pinned and opts.check_friction and np.abs(o[g_fx]) > self.mu * o[g_fy])
-            ):
-                return j, crossings
-            if section is not None:
-                theta_start = theta0[i] if j == 0 else outs[q0 + lay.THETA, i, j - 1]
-                if theta_start > section and o[q0 + lay.THETA] <= section:
-                    crossings.append(j)
-        return n_time, crossings
+        flagged = np.flatnonzero(attention[:n_time])
+        if not len(flagged):
+            return n_time, []
+        # the tests of every flagged sample at once (comparisons and one product, as sample by sample)
+        o = outs[:, i, :]
+        clear_end = o[q0 + _Layout.CLEARANCE, flagged]
+        if self.scuffing != "ignored":
+            strike = clear_end < 0.0
+        else:
+            clear_start = np.where(flagged == 0, r.clearance, o[q0 + _Layout.CLEARANCE, flagged - 1])
+            strike = (clear_end < 0.0) & (clear_start >= 0.0) & (o[q0 + _Layout.SWING_X, flagged] > self.strike_min_x)
+        fault = (o[lay.out_err, flagged] > 1.0) | strike | (o[q0 + _Layout.HIP, flagged] < self.hip_min)
+        if self.fall_points:
+            fault |= np.min(o[q0 + _Layout.FALL0 : q0 + lay.THETA][:, flagged], axis=0) < 0.0
+        if not self.pinned:
+            fy = o[g_fy, flagged]
+            fault |= fy <= 0.0
+            if opts.check_friction:
+                fault |= np.abs(o[g_fx, flagged]) > self.mu * fy
+        first = int(fault.argmax()) if fault.any() else len(flagged)
+        crossings = []
+        if opts.section is not None and first:
+            before = flagged[:first]
+            theta = o[q0 + lay.THETA]
+            theta_start = np.where(before == 0, theta0[i] if theta0 is not None else np.nan, theta[before - 1])
+            crossed = (theta_start > opts.section) & (theta[before] <= opts.section)
+            crossings = [int(j) for j in before[crossed]]
+        return (int(flagged[first]) if first < len(flagged) else n_time), crossings
 
     def _count_stance_violations(self, runs, outs, n_ok) -> None:
         """Pinned contact: count each run's pulling and slipping stance-foot samples up to its first special
