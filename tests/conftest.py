@@ -22,6 +22,31 @@ def random_state(rng, scale_q=1.0, scale_dq=3.0):
     return q, dq
 
 
+def _run_difference(a, b) -> list:
+    """The fields of two SimResults that differ bitwise (arrays, ``meta`` but wall times, status)."""
+    import dataclasses
+
+    bad = [
+        f.name
+        for f in dataclasses.fields(a)
+        if isinstance(getattr(a, f.name), np.ndarray)
+        and not (
+            getattr(a, f.name).shape == getattr(b, f.name).shape
+            and np.array_equal(getattr(a, f.name), getattr(b, f.name), equal_nan=True)
+        )
+    ]
+    bad += [k for k in a.meta if "wall" not in k and a.meta[k] != b.meta.get(k)]
+    if (a.status, a.fall_reason, a.end_time) != (b.status, b.fall_reason, b.end_time):
+        bad.append("status")
+    return bad
+
+
+@pytest.fixture(scope="session")
+def run_difference():
+    """``run_difference(a, b)``: the fields in which two runs differ, bitwise (empty: the same run)."""
+    return _run_difference
+
+
 def pytest_runtest_setup(item):
     """With ``$HINFWALK_COMPILE_LOG`` set (bench/suite_cold.py), each compile record names the test that ran it."""
     if os.environ.get("HINFWALK_COMPILE_LOG"):

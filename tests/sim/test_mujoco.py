@@ -298,25 +298,6 @@ def test_other_robots_run_on_mujoco(name):
 # -- quiet samples in C (hinfwalk.sim._mujoco_quiet) ----------------------------------------------------------
 
 
-def _same_run(a: SimResult, b: SimResult) -> list:
-    """The fields (arrays, meta but wall times, status) in which two runs differ (bitwise)."""
-    import dataclasses
-
-    bad = [
-        f.name
-        for f in dataclasses.fields(a)
-        if isinstance(getattr(a, f.name), np.ndarray)
-        and not (
-            getattr(a, f.name).shape == getattr(b, f.name).shape
-            and np.array_equal(getattr(a, f.name), getattr(b, f.name), equal_nan=True)
-        )
-    ]
-    bad += [k for k in a.meta if "wall" not in k and a.meta[k] != b.meta.get(k)]
-    if (a.status, a.fall_reason, a.end_time) != (b.status, b.fall_reason, b.end_time):
-        bad.append("status")
-    return bad
-
-
 def _c_and_python(ctrl, model=None, **kw) -> tuple[MuJoCoSimulator, MuJoCoSimulator]:
     model = model if model is not None else ctrl.model
     in_c, in_python = MuJoCoSimulator(model, ctrl, **kw), MuJoCoSimulator(model, ctrl, **kw)
@@ -361,22 +342,22 @@ def test_quiet_samples_run_in_c_when_a_compiler_is_there(gait):
         ("three_link", "hzd", 0.03, {}),  # scuffing "ignored": the hidden patch and the buried-foot test
     ],
 )
-def test_quiet_samples_in_c_are_the_python_loop_bit_for_bit(robot, controller, deviation, kw):
+def test_quiet_samples_in_c_are_the_python_loop_bit_for_bit(robot, controller, deviation, kw, run_difference):
     import hinfwalk as hw
 
     g = hw.load_gait(robot)
     in_c, in_python = _c_and_python(hw.controller(g, controller), g.model, **kw)
     q0, dq0 = g.deviated_initial_state(deviation)
     a, b = in_c.run(q0, dq0, steps=4), in_python.run(q0, dq0, steps=4)
-    assert _same_run(a, b) == []
+    assert run_difference(a, b) == []
     assert len(a.t) > 100
 
 
-def test_quiet_samples_stop_at_t_max_as_python_does(gait):
+def test_quiet_samples_stop_at_t_max_as_python_does(gait, run_difference):
     in_c, in_python = _c_and_python(HZDController(gait.model, gait))
     q0, dq0 = gait.initial_state()
     a, b = in_c.run(q0, dq0, steps=5, t_max=0.4567), in_python.run(q0, dq0, steps=5, t_max=0.4567)
-    assert a.status == "t_max" and _same_run(a, b) == []
+    assert a.status == "t_max" and run_difference(a, b) == []
 
 
 @settings(max_examples=6, deadline=None)
@@ -385,9 +366,9 @@ def test_quiet_samples_stop_at_t_max_as_python_does(gait):
     slopes=st.lists(st.floats(-6.0, 6.0), min_size=1, max_size=3),
     friction=st.sampled_from([0.7, 1.0]),
 )
-def test_quiet_samples_bit_for_bit_over_starts_slopes_and_contacts(gait, deviation, slopes, friction):
+def test_quiet_samples_bit_for_bit_over_starts_slopes_and_contacts(gait, deviation, slopes, friction, run_difference):
     """Any start, slope sequence and friction coefficient: the C loop's run is the Python loop's, bit for bit."""
     ctrl = HZDController(gait.model, gait)
     in_c, in_python = _c_and_python(ctrl, terrain=SlopeSequence(slopes), contact=ContactSettings(friction=friction))
     q0, dq0 = gait.deviated_initial_state(deviation)
-    assert _same_run(in_c.run(q0, dq0, steps=2), in_python.run(q0, dq0, steps=2)) == []
+    assert run_difference(in_c.run(q0, dq0, steps=2), in_python.run(q0, dq0, steps=2)) == []

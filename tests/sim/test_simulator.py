@@ -346,25 +346,6 @@ def test_a_refined_flow_is_the_inlined_substeps_bit_for_bit(model, n_sub, seed, 
 # -- quiet chunks in C (hinfwalk.sim._quiet_chunks) -----------------------------------------------------------
 
 
-def _run_difference(a: SimResult, b: SimResult) -> list:
-    """The fields (arrays, meta but wall times, status) in which two runs differ, bitwise."""
-    import dataclasses
-
-    bad = [
-        f.name
-        for f in dataclasses.fields(a)
-        if isinstance(getattr(a, f.name), np.ndarray)
-        and not (
-            getattr(a, f.name).shape == getattr(b, f.name).shape
-            and np.array_equal(getattr(a, f.name), getattr(b, f.name), equal_nan=True)
-        )
-    ]
-    bad += [k for k in a.meta if "wall" not in k and a.meta[k] != b.meta.get(k)]
-    if (a.status, a.fall_reason, a.end_time) != (b.status, b.fall_reason, b.end_time):
-        bad.append("status")
-    return bad
-
-
 def _in_c_and_in_python(ctrl, **kw):
     import hinfwalk as hw
 
@@ -386,7 +367,9 @@ def _in_c_and_in_python(ctrl, **kw):
         ("three_link", "hzd", "paper", 0.03, {}, {}),  # scuffing "ignored"
     ],
 )
-def test_quiet_chunks_in_c_are_the_python_loop_bit_for_bit(robot, controller, variant, deviation, sim_kw, run_kw):
+def test_quiet_chunks_in_c_are_the_python_loop_bit_for_bit(
+    robot, controller, variant, deviation, sim_kw, run_kw, run_difference
+):
     """The chunks run in C one after the other are the Python loop's chunk calls: the same run, bit for bit
     (slopes, sensor noise drawn ahead and rewound, a per-run force, the time limit, sections, a fall)."""
     import hinfwalk as hw
@@ -408,7 +391,7 @@ def test_quiet_chunks_in_c_are_the_python_loop_bit_for_bit(robot, controller, va
     assert in_c._quiet_chunks() is not None
     b = in_python.run(q0, dq0, steps=5, **run_kw)
     assert in_python._quiet_chunks() is None
-    assert _run_difference(a, b) == []
+    assert run_difference(a, b) == []
     assert len(a.t) > 80
 
 

@@ -11,12 +11,15 @@ Python in between: the same numbers bit for bit.
 from __future__ import annotations
 
 import ctypes
+from pathlib import Path
 
 import casadi as ca
 
-from .._casadi import compiled_library
+from .._casadi import compile_c_library, compiled_library
 
-__all__ = ["CasadiCall", "casadi_call", "DOUBLE_P"]
+__all__ = ["CasadiCall", "casadi_call", "DOUBLE_P", "load_loop"]
+
+_HERE = Path(__file__).parent
 
 DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
@@ -63,3 +66,47 @@ def casadi_call(fn: ca.Function, keep: list) -> CasadiCall | None:
     iw, w = (ctypes.c_longlong * n_iw)(), (ctypes.c_double * n_w)()
     keep += [lib, arg, res, iw, w]
     return CasadiCall(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value, arg, res, iw, w, mem)
+
+
+def _source(name: str) -> str:
+    """The C source ``name`` of this folder with ``_hw_call.h`` inlined (the library's key is the whole text)."""
+    header = (_HERE / "_hw_call.h").read_text()
+    return (_HERE / name).read_text().replace('#include "_hw_call.h"\n', header)
+
+
+def load_loop(
+    name: str, struct: type, run: str, layout: str, fields: tuple[str, ...], **compile_options
+) -> ctypes.CDLL | None:
+    """A C loop of this folder compiled (:func:`hinfwalk._casadi.compile_c_library`) and loaded, or None.
+
+    Its ``run(struct*, int) -> int`` gets its ctypes signature; its ``layout(long*) -> int`` must give
+    ``sizeof`` of the struct and the offsets of ``fields``, as ``struct`` (the Python mirror) has them, or
+    the library is not used (None).
+
+    Parameters
+    ----------
+    name : str
+        The source, ``name + ".c"``.
+    struct : ctypes.Structure subclass
+        The mirror of the loop's C struct.
+    run, layout : str
+        The names of the loop's entry and of its layout function.
+    fields : tuple of str
+        Fields whose offsets are checked.
+    **compile_options
+        For :func:`hinfwalk._casadi.compile_c_library` (``extra_flags``, ``include``, ``key``).
+
+    Returns
+    -------
+    ctypes.CDLL or None
+    """
+    path = compile_c_library(name, _source(f"{name}.c"), **compile_options)
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    entry = getattr(lib, run)
+    entry.argtypes, entry.restype = [ctypes.POINTER(struct), ctypes.c_int], ctypes.c_int
+    out = (ctypes.c_long * max(64, len(fields) + 1))()  # room for what the C side writes
+    count = getattr(lib, layout)(out)
+    want = [ctypes.sizeof(struct)] + [getattr(struct, f).offset for f in fields]
+    return lib if count == len(want) and list(out[:count]) == want else None

@@ -17,23 +17,13 @@
 #include <math.h>
 #include <mujoco/mujoco.h>
 
-typedef long long hw_int; /* casadi_int */
-typedef int (*hw_casadi_fn)(const double** arg, double** res, hw_int* iw, double* w, int mem);
+#include "_hw_call.h"
 typedef void (*hw_step_fn)(const mjModel* m, mjData* d);
 
 #define HW_MAXN 32
 #define HW_MAXC 16
 
 enum { HW_DONE = 0, HW_PYTHON = 1, HW_UNSTABLE = 2, HW_CHECK = 3 };
-
-typedef struct {
-    hw_casadi_fn fn;
-    const double** arg;
-    double** res;
-    hw_int* iw;
-    double* w;
-    int mem;
-} HwCall;
 
 typedef struct {
     /* MuJoCo */

@@ -22,11 +22,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .._casadi import compile_c_library
-from ._c_calls import DOUBLE_P, CasadiCall, casadi_call
+from .._casadi import compile_mode
+from ._c_calls import DOUBLE_P, CasadiCall, casadi_call, load_loop
 
 _MAXN, _MAXC = 32, 16
-_SOURCE = Path(__file__).with_name("_mujoco_quiet.c")
 HW_DONE, HW_PYTHON, HW_UNSTABLE, HW_CHECK = 0, 1, 2, 3
 
 _dp = DOUBLE_P
@@ -113,21 +112,19 @@ def _library():
     if not (include / "mujoco" / "mujoco.h").is_file() or mjlib is None:
         _LIBRARY["loop"] = None
         return None
-    lib = compile_c_library(
-        "mujoco_quiet",
-        _SOURCE.read_text(),
+    c = load_loop(
+        "_mujoco_quiet",
+        _Loop,
+        "hw_run",
+        "hw_layout",
+        _CHECKED,
         extra_flags=("-fno-builtin-sin", "-fno-builtin-cos"),  # no sincos merging: libm's sin and cos, as Python's
         include=(str(include),),
         key=f"mujoco {mujoco.__version__}",
     )
-    if lib is None:
-        return None
-    c = ctypes.CDLL(str(lib))
-    c.hw_run.argtypes, c.hw_run.restype = [ctypes.POINTER(_Loop), ctypes.c_int], ctypes.c_int
-    out = (ctypes.c_long * 64)()
-    count = c.hw_layout(out)
-    want = [ctypes.sizeof(_Loop)] + [getattr(_Loop, f).offset for f in _CHECKED]
-    if list(out[:count]) != want:  # the mirror does not match the C struct: never call it
+    if c is None:
+        if compile_mode() != "always":
+            return None  # this process's mode only: looked for again
         _LIBRARY["loop"] = None
         return None
     step = ctypes.CDLL(str(mjlib)).mj_step

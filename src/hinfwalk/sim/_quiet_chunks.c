@@ -7,17 +7,7 @@
    a chunk needs attention (Python handles that one) or max_chunks are done. The chunk is the same
    compiled function called with the same inputs, so the numbers are bitwise those of the Python loop. */
 
-typedef long long hw_int; /* casadi_int */
-typedef int (*hw_casadi_fn)(const double** arg, double** res, hw_int* iw, double* w, int mem);
-
-typedef struct {
-    hw_casadi_fn fn;
-    const double** arg;
-    double** res;
-    hw_int* iw;
-    double* w;
-    int mem;
-} HwCall;
+#include "_hw_call.h"
 
 typedef struct {
     HwCall chunk; /* (acc0, noise, flag, alpha, h, p) -> (acc (n_acc, N), out (n_out, N)) */

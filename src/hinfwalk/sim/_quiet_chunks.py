@@ -14,18 +14,16 @@ CasADi's VM, the simulator keeps its Python loop.
 from __future__ import annotations
 
 import ctypes
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from .._casadi import compile_c_library
-from ._c_calls import DOUBLE_P, CasadiCall, casadi_call
+from .._casadi import compile_mode
+from ._c_calls import DOUBLE_P, CasadiCall, casadi_call, load_loop
 
 __all__ = ["QuietChunks", "HW_QUIET", "HW_ATTENTION"]
 
 HW_QUIET, HW_ATTENTION = 0, 1
-_SOURCE = Path(__file__).with_name("_quiet_chunks.c")
 
 
 class _Chunks(ctypes.Structure):
@@ -40,22 +38,17 @@ class _Chunks(ctypes.Structure):
     ]
 
 
+_CHECKED = ("n_acc", "h", "acc0", "acc", "chunks")
 _LIBRARY: dict = {}
 
 
 def _library():
     """The compiled loop (ctypes.CDLL) or None; a miss of this process's compile mode only is retried."""
-    if "lib" in _LIBRARY:
-        return _LIBRARY["lib"]
-    path = compile_c_library("quiet_chunks", _SOURCE.read_text())
-    if path is None:
-        return None
-    lib = ctypes.CDLL(str(path))
-    lib.hw_chunks.argtypes, lib.hw_chunks.restype = [ctypes.POINTER(_Chunks), ctypes.c_int], ctypes.c_int
-    out = (ctypes.c_long * 16)()
-    count = lib.hw_chunks_layout(out)
-    want = [ctypes.sizeof(_Chunks)] + [getattr(_Chunks, f).offset for f in ("n_acc", "h", "acc0", "acc", "chunks")]
-    _LIBRARY["lib"] = lib if list(out[:count]) == want else None
+    if "lib" not in _LIBRARY:
+        lib = load_loop("_quiet_chunks", _Chunks, "hw_chunks", "hw_chunks_layout", _CHECKED)
+        if lib is None and compile_mode() != "always":
+            return None
+        _LIBRARY["lib"] = lib
     return _LIBRARY["lib"]
 
 
