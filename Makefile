@@ -9,14 +9,17 @@ STAMP  := $(VENV)/.installed
 UV     := uv==0.9.30
 
 # uv installs the same pinned packages as pip in a fourth of the time (21 s against 77 s for the test extra on a
-# fresh venv); where uv cannot be had, pip does it
+# fresh venv); where uv cannot be had, pip does it. The venv is made without pip (7 s less: uv needs none) and uv
+# goes into $(VENV)/uv through the system pip; without those, the venv gets pip (ensurepip) and pip installs.
 $(STAMP): pyproject.toml
-	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	@if $(BIN)/python -m pip install --quiet --disable-pip-version-check '$(UV)' 2>/dev/null \
-		&& $(BIN)/uv pip install --quiet --compile-bytecode --python $(BIN)/python -e '.[test]'; then :; \
+	@test -x $(BIN)/python || $(PYTHON) -m venv --without-pip $(VENV)
+	@if $(PYTHON) -m pip install --quiet --disable-pip-version-check --upgrade --target $(VENV)/uv '$(UV)' \
+		>/dev/null 2>&1 && $(VENV)/uv/bin/uv pip install --quiet --compile-bytecode --python $(BIN)/python -e '.[test]'; \
+	then :; \
 	else \
 		echo "uv did not install; pip does"; \
-		$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'; \
+		$(BIN)/python -m ensurepip --upgrade >/dev/null \
+			&& $(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'; \
 	fi
 	@touch $(STAMP)
 
