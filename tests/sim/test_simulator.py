@@ -420,3 +420,17 @@ def test_most_chunks_of_a_walk_run_in_c():
     assert res.status == "completed"
     # about 9 chunks a step, 2 of them (impact, section crossing) handed to Python
     assert sum(chunks) > 40 and len(accepted) <= 2 * 5 + 2 and len(calls) <= len(accepted) + 1
+
+
+def test_the_c_loops_take_only_functions_of_the_sizes_of_their_buffers():
+    import casadi as ca
+
+    from hinfwalk.sim._c_calls import has_sizes
+
+    x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 2, 2)
+    f = ca.Function("f", [x, y], [ca.vertcat(x, 1), y @ y, ca.sum1(x)])
+    assert has_sizes(f, (3, 4), (4, 4)) and has_sizes(f, (3, 4), (4, 4, 1))
+    assert not has_sizes(f, (3, 4), (3, 4))  # an output of another size
+    assert not has_sizes(f, (3,), (4,)) and not has_sizes(f, (3, 4), (4, 4, 1, 1))
+    sparse = ca.Function("g", [x], [ca.SX(ca.Sparsity.diag(3))])
+    assert not has_sizes(sparse, (3,), (9,))  # the C loops write dense buffers

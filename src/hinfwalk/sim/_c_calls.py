@@ -17,7 +17,7 @@ import casadi as ca
 
 from .._casadi import compile_c_library, compiled_library
 
-__all__ = ["CasadiCall", "casadi_call", "DOUBLE_P", "load_loop"]
+__all__ = ["CasadiCall", "casadi_call", "DOUBLE_P", "load_loop", "has_sizes"]
 
 _HERE = Path(__file__).parent
 
@@ -110,3 +110,22 @@ def load_loop(
     count = getattr(lib, layout)(out)
     want = [ctypes.sizeof(struct)] + [getattr(struct, f).offset for f in fields]
     return lib if count == len(want) and list(out[:count]) == want else None
+
+
+def has_sizes(fn: ca.Function, inputs: tuple[int, ...], outputs: tuple[int, ...]) -> bool:
+    """Whether ``fn`` has exactly these dense input sizes and at least these dense output sizes (numbers of
+    entries; the outputs past them are not written by the C loops): what a loop's buffers are sized for.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+    inputs, outputs : tuple of int
+
+    Returns
+    -------
+    bool
+    """
+    if fn.n_in() != len(inputs) or fn.n_out() < len(outputs):
+        return False
+    dense_in = all(fn.sparsity_in(i).is_dense() and fn.numel_in(i) == k for i, k in enumerate(inputs))
+    return dense_in and all(fn.sparsity_out(i).is_dense() and fn.numel_out(i) == k for i, k in enumerate(outputs))

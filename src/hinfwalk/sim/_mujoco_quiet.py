@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from .._casadi import compile_mode
-from ._c_calls import DOUBLE_P, CasadiCall, casadi_call, load_loop
+from ._c_calls import DOUBLE_P, CasadiCall, casadi_call, has_sizes, load_loop
 
 _MAXN, _MAXC = 32, 16
 HW_DONE, HW_PYTHON, HW_UNSTABLE, HW_CHECK = 0, 1, 2, 3
@@ -202,10 +202,16 @@ class QuietLoop:
         if found is None:
             return None
         lib, mj_step = found
+        n, nu, ny, nz, ns, nd = m.n, m.n_u, sim.sensor.n_y, sim.n_z, sim.n_s, sim.n_diag
+        # the sizes the loop's buffers are made for (a plug-in sensor or controller of other sizes stays in Python)
+        if not has_sizes(sim._sensor.fn, (1, 2 * n, nu, ns, 0, 1, 2 * n), (ny, ns)) or not has_sizes(
+            sim._ctrl.fn, (1, 1, ny, 1, nz), (nu, nz) + ((nd,) if nd else ())
+        ):
+            return None
         keep: list = []
         sensor = casadi_call(sim._sensor.fn, keep)
         ctrl = casadi_call(sim._ctrl.fn, keep)
-        if sensor is None or ctrl is None or sim._sensor.fn.n_in() != 7 or sim._ctrl.fn.n_in() != 5:
+        if sensor is None or ctrl is None:
             return None
         loop = cls(sim, lib, mj_step, sensor, ctrl, patch)
         loop._keep = keep

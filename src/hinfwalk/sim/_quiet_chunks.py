@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from .._casadi import compile_mode
-from ._c_calls import DOUBLE_P, CasadiCall, casadi_call, load_loop
+from ._c_calls import DOUBLE_P, CasadiCall, casadi_call, has_sizes, load_loop
 
 __all__ = ["QuietChunks", "HW_QUIET", "HW_ATTENTION"]
 
@@ -94,7 +94,9 @@ class QuietChunks:
     def build(cls, sim) -> "QuietChunks | None":
         """The loop of simulator ``sim``'s compiled chunk, or None (no compiled chunk or no compiler)."""
         fn = getattr(sim._chunk, "fn", None)  # a FastFunction's function (not a stand-in's)
-        if not isinstance(fn, ca.Function) or fn.n_in() != 6 or fn.n_out() != 2:
+        lay, N = sim.layout, int(sim.options.chunk)
+        sizes_in = (lay.n_acc, sim.n_noise * N, 1, 2, 1, sim.n_p)
+        if not isinstance(fn, ca.Function) or not has_sizes(fn, sizes_in, (lay.n_acc * N, lay.n_out * N)):
             return None
         lib = _library()
         if lib is None:
@@ -103,7 +105,6 @@ class QuietChunks:
         call = casadi_call(fn, keep)
         if call is None:
             return None
-        lay = sim.layout
         return cls(
             lib, call, lay.n_acc, lay.n_out, int(sim.options.chunk), lay.out_attention, sim.n_noise, sim.n_p,
             float(sim.options.max_step_time), keep,
