@@ -279,3 +279,14 @@ def test_a_c_library_of_the_callers_is_compiled_once_and_keyed(cache, monkeypatc
     monkeypatch.setenv("HINFWALK_COMPILE", "always")
     with pytest.warns(UserWarning, match="compiling broken failed, using Python instead"):
         assert C.compile_c_library("broken", "this is not C") is None
+
+
+def test_a_c_library_in_a_read_only_cache_is_none_with_a_warning(cache, monkeypatch):
+    """A cache that cannot be written (its other libraries already there): no library, a warning, no error."""
+
+    def read_only(*args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(cache))
+
+    monkeypatch.setattr(C.tempfile, "mkdtemp", read_only)  # where the compile writes first
+    with pytest.warns(UserWarning, match="compiling probe_ro failed, using Python instead: .*Permission denied"):
+        assert C.compile_c_library("probe_ro", "int one(void) { return 1; }\n") is None

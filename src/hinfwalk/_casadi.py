@@ -367,7 +367,7 @@ def compile_c_library(
     ``-march=native``) and by ``key`` (what else the library depends on: the versions of the headers it
     includes); compiled under a lock, replaced atomically. None when :func:`compile_mode` is ``"never"``,
     when it is ``"cached"`` and the library was never compiled, when no compiler is found or when the
-    compile fails (a warning says so).
+    compile fails or the cache cannot be written (a warning says so).
 
     Parameters
     ----------
@@ -398,9 +398,12 @@ def compile_c_library(
         return lib
     if compile_mode() == "cached":
         return None
-    with _compile_lock(lib.parent / f".{lib.name}.lock"):
-        if lib.exists() or _compile_source(cc, flags, name, source, lib, False, extra=extra, fallback="Python"):
-            return lib
+    try:
+        with _compile_lock(lib.parent / f".{lib.name}.lock"):
+            if lib.exists() or _compile_source(cc, flags, name, source, lib, False, extra=extra, fallback="Python"):
+                return lib
+    except OSError as exc:  # e.g. a read-only cache that holds the other libraries: the caller's Python path
+        warnings.warn(f"compiling {name} failed, using Python instead: {exc}", stacklevel=2)
     return None
 
 
