@@ -335,6 +335,7 @@ def test_quiet_samples_run_in_c_when_a_compiler_is_there(gait):
     "robot, controller, deviation, kw",
     [
         ("rabbit", "hinf_output_feedback", 0.03, {"terrain": SlopeSequence([3.0, -4.0, 2.0])}),
+        ("rabbit", "hinf_output_feedback", 0.03, {"sensor": "noisy"}),  # noise drawn ahead, rewound to what was used
         ("rabbit", "pd_luenberger", 0.1, {}),
         ("rabbit", "hzd", 0.3, {}),  # falls: a strike behind the stance foot
         ("rabbit", "hinf_output_feedback", 0.25, {}),  # falls: the torso on the ground (a fall test in C fires)
@@ -346,7 +347,12 @@ def test_quiet_samples_in_c_are_the_python_loop_bit_for_bit(robot, controller, d
     import hinfwalk as hw
 
     g = hw.load_gait(robot)
+    if kw.get("sensor") == "noisy":
+        from hinfwalk.sim import JointSensor
+
+        kw = {"sensor": JointSensor(velocities=False, position_noise=2e-3)}
     in_c, in_python = _c_and_python(hw.controller(g, controller), g.model, **kw)
+    assert in_c._quiet is not None
     q0, dq0 = g.deviated_initial_state(deviation)
     a, b = in_c.run(q0, dq0, steps=4), in_python.run(q0, dq0, steps=4)
     assert run_difference(a, b) == []

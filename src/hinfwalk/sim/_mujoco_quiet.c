@@ -2,7 +2,7 @@
 
    A quiet sample is one that MuJoCoSimulator._sample would take on its fast path: single support, the
    stance foot on the ground, the swing foot clear of the ground, away from the Poincare section, no
-   velocity-dependent force, no impact flag. This file does such samples one after the other with no Python
+   velocity-dependent force, no impact flag (sensor noise comes drawn ahead, one row per logged sample). This file does such samples one after the other with no Python
    between them: the project state from MuJoCo's qpos/qvel, the compiled sensor and controller (CasADi's
    generated functions, called through their C interface), the motor commands, the swing foot's patch, the
    sample's MuJoCo steps, the feet's contact states and the end-of-sample fall tests. It stops before a
@@ -35,7 +35,7 @@ typedef struct {
     HwCall sensor, ctrl;
     int sensor_n_out, ctrl_n_out;
     /* sizes */
-    int n, n_u, n_y, n_z, n_s, n_diag, nsub, n_link, link0;
+    int n, n_u, n_y, n_z, n_s, n_diag, nsub, n_link, link0, n_noise;
     /* constants */
     double h, dt, off_time, rooty0, foot_x, foot_y, hip_x, hip_y, foot_radius, patch_half_z, hidden, buried;
     double strike_min_x, max_slip, hip_min, t_max, max_step_time, section;
@@ -50,7 +50,7 @@ typedef struct {
     double ctrl_sign[2][HW_MAXN];
     int patch_mocap[2];
     /* scratch (Python's buffers) */
-    double *x, *y, *s_next, *tau, *z_next, *diag, *zero_noise, *zero_offset;
+    double *x, *y, *s_next, *tau, *z_next, *diag, *noise, *zero_offset; /* noise: (rows, n_noise), drawn ahead */
     /* the run's state (in and out; NaN stands for Python's None) */
     double t, t_step_start, zero_since[2], both_zero_since, airborne, fn_max, slip_max, slip_ref[2], pen;
     double foothold[2], ground[4]; /* ground: foothold x, y and the tangents ahead, behind */
@@ -235,7 +235,7 @@ int hw_run(HwLoop* L, int max_samples) {
         double zero = 0.0;
         const double** a = L->sensor.arg;
         double** r = L->sensor.res;
-        a[0] = &L->t, a[1] = L->x, a[2] = L->taup, a[3] = L->s, a[4] = L->zero_noise, a[5] = &zero;
+        a[0] = &L->t, a[1] = L->x, a[2] = L->taup, a[3] = L->s, a[4] = L->noise + (long)L->rows * L->n_noise, a[5] = &zero;
         a[6] = L->zero_offset;
         r[0] = L->y, r[1] = L->s_next;
         for (int j = 2; j < L->sensor_n_out; j++) r[j] = 0; /* generated code skips a null output */

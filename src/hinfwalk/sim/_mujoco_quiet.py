@@ -1,9 +1,10 @@
 """The MuJoCo engine's quiet samples as one C call (``_mujoco_quiet.c``): no Python between ``mj_step`` calls.
 
 A quiet sample is one that :meth:`MuJoCoSimulator._sample` takes on its fast path (single support, the stance
-foot on the ground, the swing foot clear of it, away from the Poincaré section, no force, no noise, no
-impact flag): measure, the compiled sensor and controller, the motor commands, the swing foot's patch, the
-sample's MuJoCo steps, the feet's contact states, the end-of-sample fall tests. :class:`QuietLoop` runs
+foot on the ground, the swing foot clear of it, away from the Poincaré section, no force or measurement offset,
+no impact flag; sensor noise is drawn ahead as the Python samples would draw it): measure, the compiled
+sensor and controller, the motor commands, the swing foot's patch, the sample's MuJoCo steps, the feet's
+contact states, the end-of-sample fall tests. :class:`QuietLoop` runs
 such samples one after the other in C and hands back to Python the sample that needs it (an event near,
 a fall test that fires, an unstable step); the numbers are bitwise those of the Python loop (same
 operations in the same order; a test compares whole runs).
@@ -53,7 +54,7 @@ class _Loop(ctypes.Structure):
         ("sensor", CasadiCall),
         ("ctrl", CasadiCall),
         *_i("sensor_n_out", "ctrl_n_out"),
-        *_i("n", "n_u", "n_y", "n_z", "n_s", "n_diag", "nsub", "n_link", "link0"),
+        *_i("n", "n_u", "n_y", "n_z", "n_s", "n_diag", "nsub", "n_link", "link0", "n_noise"),
         *_d("h", "dt", "off_time", "rooty0", "foot_x", "foot_y", "hip_x", "hip_y", "foot_radius", "patch_half_z"),
         *_d("hidden", "buried", "strike_min_x", "max_slip", "hip_min", "t_max", "max_step_time", "section"),
         *_i("section_on", "scuffing_ignored"),
@@ -69,7 +70,7 @@ class _Loop(ctypes.Structure):
         ("ctrl_index", (ctypes.c_int * _MAXN) * 2),
         ("ctrl_sign", (ctypes.c_double * _MAXN) * 2),
         ("patch_mocap", ctypes.c_int * 2),
-        *_p("x", "y", "s_next", "tau", "z_next", "diag", "zero_noise", "zero_offset"),
+        *_p("x", "y", "s_next", "tau", "z_next", "diag", "noise", "zero_offset"),
         *_d("t", "t_step_start"),
         ("zero_since", ctypes.c_double * 2),
         *_d("both_zero_since", "airborne", "fn_max", "slip_max"),
@@ -150,7 +151,7 @@ class QuietLoop:
         L.sensor, L.ctrl = sensor, ctrl
         L.sensor_n_out, L.ctrl_n_out = sim._sensor.fn.n_out(), sim._ctrl.fn.n_out()
         L.n, L.n_u, L.n_y, L.n_z, L.n_s, L.n_diag = n, nu, sim.sensor.n_y, sim.n_z, sim.n_s, sim.n_diag
-        L.nsub, L.n_link, L.link0 = sim.n_sub, len(p.link_geoms), 6
+        L.nsub, L.n_link, L.link0, L.n_noise = sim.n_sub, len(p.link_geoms), 6, sim.n_noise
         L.h, L.dt, L.off_time, L.rooty0 = sim.h, sim.contact.timestep, sim.options.off_time, p.rooty0
         L.foot_x, L.foot_y, L.hip_x, L.hip_y = p.foot.real, p.foot.imag, p.hip_local.real, p.hip_local.imag
         L.foot_radius, (L.patch_half_z, L.hidden, L.buried) = sim.contact.foot_radius, patch
@@ -174,7 +175,7 @@ class QuietLoop:
         # Python-owned buffers (kept alive by self) the C side reads and writes
         self.buf = {
             "x": np.zeros(2 * n), "y": np.zeros(max(ny, 1)), "s_next": np.zeros(max(ns, 1)), "tau": np.zeros(nu),
-            "z_next": np.zeros(max(nz, 1)), "diag": np.zeros(max(nd, 1)), "zero_noise": np.zeros(1),
+            "z_next": np.zeros(max(nz, 1)), "diag": np.zeros(max(nd, 1)), "noise": np.zeros(1),
             "zero_offset": np.zeros(2 * n), "taup": np.zeros(nu), "s": np.zeros(max(ns, 1)), "z": np.zeros(max(nz, 1)),
             "log_t": np.zeros(cap), "log_x": np.zeros((cap, 2 * n)), "log_tau": np.zeros((cap, nu)),
             "log_grf": np.zeros((cap, 2)), "log_z": np.zeros((cap, nz)), "log_y": np.zeros((cap, ny)),
@@ -193,7 +194,7 @@ class QuietLoop:
         ``patch``: the foothold patch's half height, the depth of a hidden patch and of a buried swing
         foot (m; the engine's constants).
         """
-        if sim._ctrl is None or sim._has_force or sim.n_noise or not sim._offset_zero:
+        if sim._ctrl is None or sim._has_force or not sim._offset_zero:
             return None
         m = sim.model
         if m.n > _MAXN or len(sim.layout.chains[0]) > _MAXC or len(sim.layout.chains[1]) > _MAXC:
@@ -204,7 +205,7 @@ class QuietLoop:
         lib, mj_step = found
         n, nu, ny, nz, ns, nd = m.n, m.n_u, sim.sensor.n_y, sim.n_z, sim.n_s, sim.n_diag
         # the sizes the loop's buffers are made for (a plug-in sensor or controller of other sizes stays in Python)
-        if not has_sizes(sim._sensor.fn, (1, 2 * n, nu, ns, 0, 1, 2 * n), (ny, ns)) or not has_sizes(
+        if not has_sizes(sim._sensor.fn, (1, 2 * n, nu, ns, sim.n_noise, 1, 2 * n), (ny, ns)) or not has_sizes(
             sim._ctrl.fn, (1, 1, ny, 1, nz), (nu, nz) + ((nd,) if nd else ())
         ):
             return None
@@ -243,8 +244,19 @@ class QuietLoop:
         b["taup"][:] = r.taup
         b["s"][:n_s] = r.s
         b["z"][:n_z] = r.z
-        code = self.lib.hw_run(ctypes.byref(L), int(max_samples))
+        max_samples = min(int(max_samples), self.CAPACITY)
+        if sim.n_noise:
+            # the noise of the samples to come drawn as their Python samples would (one sequential stream),
+            # rewound below to the rows the C side used (one per logged sample)
+            state = r.rng.bit_generator.state
+            noise = np.ascontiguousarray(r.rng.standard_normal((max_samples, sim.n_noise)))
+            L.noise = noise.ctypes.data_as(_dp)
+        code = self.lib.hw_run(ctypes.byref(L), max_samples)
         m = L.rows
+        if sim.n_noise:
+            L.noise = b["noise"].ctypes.data_as(_dp)
+            r.rng.bit_generator.state = state
+            r.rng.standard_normal((m, sim.n_noise))
         # the state out
         r.t, r.k = L.t, L.k
         r.on = [bool(L.on[0]), bool(L.on[1])]

@@ -98,9 +98,10 @@ points, the motor commands, ``mj_step``, the contact states and the fall
 tests, with the same floating-point operations as the Python loop, so a run
 is bitwise the same); Python takes the other samples. A 10-step walk runs
 about 3x faster (RTF 18-20 against 6-7; 0.75 of its bare ``mj_step`` calls
-against 0.26, ``bench/bench_floor.py``). Runs with a force, sensor noise or
-a measurement offset, a Python-only controller, or without a C compiler or
-MuJoCo's headers keep the Python loop.
+against 0.26, ``bench/bench_floor.py``; sensor noise is drawn ahead as the
+Python samples draw it). Runs with a force or a measurement offset, a
+Python-only controller, or without a C compiler or MuJoCo's headers keep
+the Python loop.
 
 What the rigid model cannot show is recorded in ``SimResult.meta``: stance
 slip (the displacement of the stance foot's material contact point,
