@@ -3,7 +3,8 @@
 Run: ``.venv/bin/python bench/bench_mujoco.py``. Each controller walks 10 steps
 from the orbit at 1 ms samples on both engines: the rigid simulator (compiled
 chunks of samples, rtol = atol = 1e-9) and MuJoCo (0.2 ms steps, the
-controller's compiled update called once per 1 ms sample from Python).
+controller's compiled update called once per 1 ms sample; the quiet samples
+in C, ``hinfwalk.sim._mujoco_quiet``, the others from Python).
 Construction and compilation are excluded (C code is built once and cached);
 the best of three runs is reported, timed with ``time.perf_counter``.
 """
