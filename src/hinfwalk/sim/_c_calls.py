@@ -15,11 +15,12 @@ from pathlib import Path
 
 import casadi as ca
 
-from .._casadi import compile_c_library, compiled_library
+from .._casadi import compile_c_library, compile_mode, compiled_library
 
 __all__ = ["CasadiCall", "casadi_call", "DOUBLE_P", "load_loop", "has_sizes"]
 
 _HERE = Path(__file__).parent
+_LOADED: dict = {}  # name -> the loaded loop or None, once known for this process
 
 DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
@@ -99,9 +100,17 @@ def load_loop(
     Returns
     -------
     ctypes.CDLL or None
+        Once loaded (or failed for good), the same answer for the rest of the process; a library missing
+        only for this process's compile mode (:func:`hinfwalk._casadi.compile_mode` ``"never"``, or
+        ``"cached"`` before it was ever compiled) is looked for again at the next call.
     """
+    if name in _LOADED:
+        return _LOADED[name]
     path = compile_c_library(name, _source(f"{name}.c"), **compile_options)
     if path is None:
+        if compile_mode() != "always":
+            return None
+        _LOADED[name] = None
         return None
     lib = ctypes.CDLL(str(path))
     entry = getattr(lib, run)
@@ -109,7 +118,8 @@ def load_loop(
     out = (ctypes.c_long * max(64, len(fields) + 1))()  # room for what the C side writes
     count = getattr(lib, layout)(out)
     want = [ctypes.sizeof(struct)] + [getattr(struct, f).offset for f in fields]
-    return lib if count == len(want) and list(out[:count]) == want else None
+    _LOADED[name] = lib if count == len(want) and list(out[:count]) == want else None
+    return _LOADED[name]
 
 
 def has_sizes(fn: ca.Function, inputs: tuple[int, ...], outputs: tuple[int, ...]) -> bool:

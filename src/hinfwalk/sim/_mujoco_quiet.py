@@ -17,13 +17,13 @@ wheel); where any of that is missing the engine runs its Python loop, with the s
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from .._casadi import compile_mode
 from ._c_calls import DOUBLE_P, CasadiCall, casadi_call, has_sizes, load_loop
 
 _MAXN, _MAXC = 32, 16
@@ -91,9 +91,8 @@ class _Loop(ctypes.Structure):
 _CHECKED = ("sensor", "ctrl", "n", "h", "section_on", "fast_idx", "chain_len", "phase_row", "ctrl_index")
 _CHECKED += ("patch_mocap", "x", "t", "flag", "k", "taup", "cap", "log_t", "log_d")
 
-_LIBRARY: dict = {}  # "loop": (ctypes.CDLL, mj_step's address) or None, once known for this process
 
-
+@functools.lru_cache(maxsize=None)
 def _mujoco_library() -> Path | None:
     folder = Path(mujoco.__file__).parent
     found = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
@@ -101,17 +100,10 @@ def _mujoco_library() -> Path | None:
 
 
 def _library():
-    """The compiled quiet-sample loop and MuJoCo's ``mj_step``, or None (no compiler, headers or library).
-
-    A library missing for this process's compile mode only (:func:`hinfwalk._casadi.compile_mode`
-    ``"never"``, or ``"cached"`` before it was ever compiled) is looked for again on the next call.
-    """
-    if "loop" in _LIBRARY:
-        return _LIBRARY["loop"]
+    """The compiled quiet-sample loop and MuJoCo's ``mj_step``, or None (no compiler, headers or library)."""
     include = Path(mujoco.__file__).parent / "include"
     mjlib = _mujoco_library()
     if not (include / "mujoco" / "mujoco.h").is_file() or mjlib is None:
-        _LIBRARY["loop"] = None
         return None
     c = load_loop(
         "_mujoco_quiet",
@@ -124,20 +116,15 @@ def _library():
         key=f"mujoco {mujoco.__version__}",
     )
     if c is None:
-        if compile_mode() != "always":
-            return None  # this process's mode only: looked for again
-        _LIBRARY["loop"] = None
         return None
-    step = ctypes.CDLL(str(mjlib)).mj_step
-    _LIBRARY["loop"] = (c, ctypes.cast(step, ctypes.c_void_p).value)
-    return _LIBRARY["loop"]
+    return c, ctypes.cast(ctypes.CDLL(str(mjlib)).mj_step, ctypes.c_void_p).value
 
 
 class QuietLoop:
     """The C loop of one :class:`~hinfwalk.sim.mujoco.MuJoCoSimulator` (see the module docstring).
 
     Built by :meth:`build`; None there when the simulator's samples cannot run in C (no compiled sensor or
-    controller, a force or noise or measurement offset, sizes past the C side's).
+    controller, a force or a measurement offset, sizes past the C side's).
     """
 
     CAPACITY = 128
@@ -176,7 +163,7 @@ class QuietLoop:
         self.buf = {
             "x": np.zeros(2 * n), "y": np.zeros(max(ny, 1)), "s_next": np.zeros(max(ns, 1)), "tau": np.zeros(nu),
             "z_next": np.zeros(max(nz, 1)), "diag": np.zeros(max(nd, 1)), "noise": np.zeros(1),
-            "zero_offset": np.zeros(2 * n), "taup": np.zeros(nu), "s": np.zeros(max(ns, 1)), "z": np.zeros(max(nz, 1)),
+            "zero_offset": sim._zero_offset, "taup": np.zeros(nu), "s": np.zeros(max(ns, 1)), "z": np.zeros(max(nz, 1)),
             "log_t": np.zeros(cap), "log_x": np.zeros((cap, 2 * n)), "log_tau": np.zeros((cap, nu)),
             "log_grf": np.zeros((cap, 2)), "log_z": np.zeros((cap, nz)), "log_y": np.zeros((cap, ny)),
             "log_d": np.zeros((cap, nd)),

@@ -18,7 +18,6 @@ import ctypes
 import casadi as ca
 import numpy as np
 
-from .._casadi import compile_mode
 from ._c_calls import DOUBLE_P, CasadiCall, casadi_call, has_sizes, load_loop
 
 __all__ = ["QuietChunks", "HW_QUIET", "HW_ATTENTION"]
@@ -39,17 +38,11 @@ class _Chunks(ctypes.Structure):
 
 
 _CHECKED = ("n_acc", "h", "acc0", "acc", "chunks")
-_LIBRARY: dict = {}
 
 
 def _library():
-    """The compiled loop (ctypes.CDLL) or None; a miss of this process's compile mode only is retried."""
-    if "lib" not in _LIBRARY:
-        lib = load_loop("_quiet_chunks", _Chunks, "hw_chunks", "hw_chunks_layout", _CHECKED)
-        if lib is None and compile_mode() != "always":
-            return None
-        _LIBRARY["lib"] = lib
-    return _LIBRARY["lib"]
+    """The compiled loop (ctypes.CDLL) or None."""
+    return load_loop("_quiet_chunks", _Chunks, "hw_chunks", "hw_chunks_layout", _CHECKED)
 
 
 class QuietChunks:

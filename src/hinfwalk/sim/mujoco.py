@@ -1215,11 +1215,7 @@ class MuJoCoSimulator(Engine):
                     done, why = quiet.run(r, left)
                     left -= done
                     if why == HW_UNSTABLE:
-                        r.status, r.reason = (
-                            "fall",
-                            "MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at "
-                            f"t = {r.t:.4f} s",
-                        )
+                        _unstable(r, r.t)
                     elif why == HW_CHECK:
                         self._check_falls(r)
                     if why != HW_PYTHON or left <= 0:
@@ -1332,10 +1328,7 @@ class MuJoCoSimulator(Engine):
             mujoco.mj_step(mj, d, nsub - 1)
         F1 = self._foot_forces()
         if d.warning[_BAD_QACC].number > 0 or not math.isfinite(sum(d.qpos.tolist())):
-            r.status, r.reason = (
-                "fall",
-                f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {r.t:.4f} s",
-            )
+            _unstable(r, r.t)
             return nsub - 1
         diag = r.diag
         diag["fn"] = max(diag["fn"], fn0, float(F1[0, 1]), float(F1[1, 1]))
@@ -1362,11 +1355,7 @@ class MuJoCoSimulator(Engine):
             pre_pos, pre_vel = d.qpos.copy(), d.qvel.copy()
             mujoco.mj_step(mj, d)
             if d.warning[_BAD_QACC].number > 0 or not np.all(np.isfinite(d.qpos)):
-                r.status, r.reason = (
-                    "fall",
-                    "MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) "
-                    f"at t = {tj:.4f} s",
-                )
+                _unstable(r, tj)
                 break
             # ground forces (F_x, F_y) (N) on foot 0 and foot 1 at t_j (the state before this step)
             F = self._foot_forces()
@@ -1596,6 +1585,12 @@ class MuJoCoSimulator(Engine):
             end_time=end_time,
             meta=meta,
         )
+
+
+def _unstable(r: "_MuJoCoRun", t: float) -> None:
+    """End run ``r`` as a fall: MuJoCo's step went unstable at ``t`` (s)."""
+    r.status = "fall"
+    r.reason = f"MuJoCo became unstable (bad acceleration; contact too stiff for the time step?) at t = {t:.4f} s"
 
 
 def _rows(values, shape) -> np.ndarray:
